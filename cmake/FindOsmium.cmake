@@ -1,0 +1,20 @@
+# FindOsmium: the header-only libosmium (Debian libosmium2-dev) and the libraries it reads
+# files with. Defines Osmium::Osmium.
+find_path(Osmium_INCLUDE_DIR osmium/version.hpp)
+find_package(ZLIB REQUIRED)
+find_package(BZip2 REQUIRED)
+find_package(EXPAT REQUIRED)
+find_package(Threads REQUIRED)
+find_library(Osmium_LZ4_LIBRARY lz4)
+include(FindPackageHandleStandardArgs)
+find_package_handle_standard_args(Osmium REQUIRED_VARS Osmium_INCLUDE_DIR)
+if(Osmium_FOUND AND NOT TARGET Osmium::Osmium)
+  add_library(Osmium::Osmium INTERFACE IMPORTED)
+  target_include_directories(Osmium::Osmium SYSTEM INTERFACE ${Osmium_INCLUDE_DIR})
+  target_link_libraries(Osmium::Osmium INTERFACE ZLIB::ZLIB BZip2::BZip2 EXPAT::EXPAT
+                        Threads::Threads)
+  if(Osmium_LZ4_LIBRARY)
+    target_compile_definitions(Osmium::Osmium INTERFACE OSMIUM_WITH_LZ4)
+    target_link_libraries(Osmium::Osmium INTERFACE ${Osmium_LZ4_LIBRARY})
+  endif()
+endif()

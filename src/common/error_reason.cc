@@ -1,0 +1,57 @@
+#include "common/error_reason.h"
+
+#include <absl/strings/cord.h>
+#include <absl/strings/str_cat.h>
+
+namespace hivt {
+namespace {
+
+constexpr std::string_view kPayloadUrl = "type.hivt/error_reason";
+
+constexpr ErrorReason kAllReasons[] = {
+    ErrorReason::kUnknown,       ErrorReason::kInvalidRequest, ErrorReason::kInvalidScene,
+    ErrorReason::kInvalidAgent,  ErrorReason::kInvalidHistory, ErrorReason::kInvalidMap,
+    ErrorReason::kMapUnavailable, ErrorReason::kUnimplemented, ErrorReason::kQueueFull,
+    ErrorReason::kDeadlineExceeded, ErrorReason::kShuttingDown, ErrorReason::kInternal,
+};
+
+}  // namespace
+
+std::string_view ErrorReasonName(ErrorReason reason) {
+  switch (reason) {
+    case ErrorReason::kUnknown: return "unknown";
+    case ErrorReason::kInvalidRequest: return "invalid_request";
+    case ErrorReason::kInvalidScene: return "invalid_scene";
+    case ErrorReason::kInvalidAgent: return "invalid_agent";
+    case ErrorReason::kInvalidHistory: return "invalid_history";
+    case ErrorReason::kInvalidMap: return "invalid_map";
+    case ErrorReason::kMapUnavailable: return "map_unavailable";
+    case ErrorReason::kUnimplemented: return "unimplemented";
+    case ErrorReason::kQueueFull: return "queue_full";
+    case ErrorReason::kDeadlineExceeded: return "deadline_exceeded";
+    case ErrorReason::kShuttingDown: return "shutting_down";
+    case ErrorReason::kInternal: return "internal";
+  }
+  return "unknown";
+}
+
+absl::Status MakeError(absl::StatusCode code, ErrorReason reason, std::string_view message) {
+  absl::Status status(code, absl::StrCat(ErrorReasonName(reason), ": ", message));
+  status.SetPayload(kPayloadUrl, absl::Cord(ErrorReasonName(reason)));
+  return status;
+}
+
+absl::Status InvalidArgument(ErrorReason reason, std::string_view field, std::string_view what) {
+  return MakeError(absl::StatusCode::kInvalidArgument, reason, absl::StrCat(field, ": ", what));
+}
+
+ErrorReason ReasonOf(const absl::Status& status) {
+  std::optional<absl::Cord> payload = status.GetPayload(kPayloadUrl);
+  if (!payload.has_value()) return ErrorReason::kUnknown;
+  for (ErrorReason reason : kAllReasons) {
+    if (*payload == ErrorReasonName(reason)) return reason;
+  }
+  return ErrorReason::kUnknown;
+}
+
+}  // namespace hivt

@@ -1,0 +1,38 @@
+// ErrorReason: the stable snake_case catalog of why a request failed. A reason rides on an
+// absl::Status as a payload; it prefixes the message and labels the failure metric.
+#pragma once
+
+#include <string_view>
+
+#include <absl/status/status.h>
+
+namespace hivt {
+
+enum class ErrorReason {
+  kUnknown,
+  kInvalidRequest,    // the request as a whole (no scenes, too many scenes)
+  kInvalidScene,      // a scene field (city, frame, horizon, modes)
+  kInvalidAgent,      // an agent field (track id, type, role)
+  kInvalidHistory,    // a history state (count, non-finite values, no valid step)
+  kInvalidMap,        // an inline map that does not parse
+  kMapUnavailable,    // the requested map is not known to the server
+  kUnimplemented,     // a valid request for something this build does not do yet
+  kQueueFull,         // backpressure
+  kDeadlineExceeded,  // expired before the model ran
+  kShuttingDown,      // draining
+  kInternal,          // our bug
+};
+
+// The stable name, e.g. "invalid_history".
+std::string_view ErrorReasonName(ErrorReason reason);
+
+// Builds a status of `code` whose message is "<reason>: <message>" and whose payload is the reason.
+absl::Status MakeError(absl::StatusCode code, ErrorReason reason, std::string_view message);
+
+// Shorthand for the most common case: INVALID_ARGUMENT naming a field.
+absl::Status InvalidArgument(ErrorReason reason, std::string_view field, std::string_view what);
+
+// The reason attached by MakeError, or kUnknown for OK / foreign statuses.
+ErrorReason ReasonOf(const absl::Status& status);
+
+}  // namespace hivt

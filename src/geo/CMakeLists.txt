@@ -1,0 +1,1 @@
+# hivt::geo — see docs/architecture.md for what this library owns.

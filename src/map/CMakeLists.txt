@@ -1,0 +1,1 @@
+# hivt::map — see docs/architecture.md for what this library owns.

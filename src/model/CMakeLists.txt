@@ -1,0 +1,1 @@
+# hivt::model — see docs/architecture.md for what this library owns.

@@ -1,0 +1,1 @@
+# hivt::scene — see docs/architecture.md for what this library owns.

@@ -1,0 +1,1 @@
+# hivt::service — see docs/architecture.md for what this library owns.

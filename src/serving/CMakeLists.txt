@@ -1,0 +1,1 @@
+# hivt::serving — see docs/architecture.md for what this library owns.
