@@ -1,1 +1,4 @@
-# hivt::geo — see docs/architecture.md for what this library owns.
+hivt_add_library(geo
+  SOURCES city_frame.cc
+  PUBLIC_DEPS hivt::common
+  PRIVATE_DEPS PROJ::proj)

@@ -1,1 +1,1 @@
-# hivt::model — see docs/architecture.md for what this library owns.
+# hivt::model: HiVT in libtorch (filled in by the model work in progress).

@@ -1,0 +1,104 @@
+// SceneInput / SceneForecast: the plain request and answer types the core speaks. Field names
+// mirror hivt.v1 (proto/hivt/v1/scene.proto, forecast.proto); the service layer translates.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace hivt::scene {
+
+inline constexpr int kHistorySteps = 50;  // 5 s at 10 Hz; the last slot is "now"
+inline constexpr int kFutureSteps = 60;   // 6 s at 10 Hz
+inline constexpr int kMaxModes = 6;
+
+// The six Argoverse 2 cities, each with its own city frame.
+enum class City { kAustin, kDearborn, kMiami, kPaloAlto, kPittsburgh, kWashingtonDc };
+inline constexpr int kNumCities = 6;
+
+// The AV2 object types; the enum value is the model's class input index (preprocessing.md 2.2).
+enum class ObjectType {
+  kVehicle = 0,
+  kPedestrian = 1,
+  kMotorcyclist = 2,
+  kCyclist = 3,
+  kBus = 4,
+  kStatic = 5,
+  kBackground = 6,
+  kConstruction = 7,
+  kRiderlessBicycle = 8,
+  kUnknown = 9,
+};
+inline constexpr int kNumObjectTypes = 10;
+
+// The agent's part in the scene (AV2 object_category 3 focal, 2 scored; the ego vehicle).
+enum class AgentRole { kOther, kFocal, kScored, kAv };
+
+enum class MapSource { kHd, kOsm, kNone, kAuto };
+
+// Which agents the caller wants forecast.
+enum class AgentSelection { kAll, kScored, kFocal };
+
+struct AgentState {
+  bool valid = false;
+  double x_m = 0.0;  // city frame
+  double y_m = 0.0;
+  std::optional<double> heading_rad;  // city frame, counter-clockwise from +x
+  std::optional<double> velocity_x_mps;
+  std::optional<double> velocity_y_mps;
+};
+
+struct AgentInput {
+  std::string track_id;
+  ObjectType object_type = ObjectType::kUnknown;
+  AgentRole role = AgentRole::kOther;
+  // At most kHistorySteps states at 10 Hz, right-aligned: history.back() is "now" (slot 49).
+  std::vector<AgentState> history;
+};
+
+struct SceneInput {
+  std::string scene_id;
+  City city = City::kAustin;
+  MapSource map_source = MapSource::kAuto;
+  std::vector<AgentInput> agents;
+  std::string hd_map_json;  // an inline AV2 log map archive, or empty
+  std::string hd_map_id;    // a map the server holds, or empty
+  int horizon_steps = kFutureSteps;
+  int num_modes = kMaxModes;
+  AgentSelection predict = AgentSelection::kAll;
+};
+
+struct ForecastMode {
+  double probability = 0.0;
+  std::vector<std::array<double, 2>> points_m;  // city frame, one per future step
+  std::vector<std::array<double, 2>> scales_m;  // Laplace scale along / left of heading_rad
+};
+
+struct AgentForecast {
+  std::string track_id;
+  double heading_rad = 0.0;          // city-frame heading the scales are expressed along
+  std::vector<ForecastMode> modes;  // ranked, most probable first; probabilities sum to 1
+};
+
+struct SceneForecast {
+  std::string scene_id;
+  MapSource map_source_used = MapSource::kNone;
+  bool fallback = false;
+  std::string fallback_reason;
+  std::vector<AgentForecast> agents;
+  std::vector<std::string> not_forecast_track_ids;  // context-only or not observed now
+};
+
+// Lower-case names as Argoverse 2 writes them ("vehicle", "riderless_bicycle") and back.
+std::string_view ObjectTypeName(ObjectType type);
+std::optional<ObjectType> ObjectTypeFromName(std::string_view name);
+// AV2 city codes ("ATX", "PIT", ...) and the scenario files' names ("austin", "pittsburgh", ...).
+std::string_view CityCode(City city);
+std::string_view CityName(City city);
+std::optional<City> CityFromCodeOrName(std::string_view code_or_name);
+std::string_view MapSourceName(MapSource source);
+
+}  // namespace hivt::scene
