@@ -1,0 +1,1 @@
+// placeholder: the model work in progress replaces this file
