@@ -20,6 +20,7 @@ list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
 include(Warnings)
 include(Sanitizers)
 include(HivtAddLibrary)
+include(HivtProto)
 
 find_package(Threads REQUIRED)
 find_package(absl CONFIG REQUIRED)

@@ -1,4 +1,5 @@
 hivt_add_library(common
-  SOURCES error_reason.cc paths.cc
-  PUBLIC_DEPS absl::status absl::statusor absl::strings)
+  SOURCES config_reader.cc error_reason.cc paths.cc
+  PUBLIC_DEPS absl::status absl::statusor absl::strings absl::time absl::synchronization
+  PRIVATE_DEPS yaml-cpp)
 target_compile_definitions(hivt_common PRIVATE HIVT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

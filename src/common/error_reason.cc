@@ -6,7 +6,7 @@
 namespace hivt {
 namespace {
 
-constexpr std::string_view kPayloadUrl = "type.hivt/error_reason";
+constexpr absl::string_view kPayloadUrl = "type.hivt/error_reason";
 
 constexpr ErrorReason kAllReasons[] = {
     ErrorReason::kUnknown,       ErrorReason::kInvalidRequest, ErrorReason::kInvalidScene,
@@ -17,7 +17,7 @@ constexpr ErrorReason kAllReasons[] = {
 
 }  // namespace
 
-std::string_view ErrorReasonName(ErrorReason reason) {
+absl::string_view ErrorReasonName(ErrorReason reason) {
   switch (reason) {
     case ErrorReason::kUnknown: return "unknown";
     case ErrorReason::kInvalidRequest: return "invalid_request";
@@ -35,18 +35,18 @@ std::string_view ErrorReasonName(ErrorReason reason) {
   return "unknown";
 }
 
-absl::Status MakeError(absl::StatusCode code, ErrorReason reason, std::string_view message) {
+absl::Status MakeError(absl::StatusCode code, ErrorReason reason, absl::string_view message) {
   absl::Status status(code, absl::StrCat(ErrorReasonName(reason), ": ", message));
   status.SetPayload(kPayloadUrl, absl::Cord(ErrorReasonName(reason)));
   return status;
 }
 
-absl::Status InvalidArgument(ErrorReason reason, std::string_view field, std::string_view what) {
+absl::Status InvalidArgument(ErrorReason reason, absl::string_view field, absl::string_view what) {
   return MakeError(absl::StatusCode::kInvalidArgument, reason, absl::StrCat(field, ": ", what));
 }
 
 ErrorReason ReasonOf(const absl::Status& status) {
-  std::optional<absl::Cord> payload = status.GetPayload(kPayloadUrl);
+  absl::optional<absl::Cord> payload = status.GetPayload(kPayloadUrl);
   if (!payload.has_value()) return ErrorReason::kUnknown;
   for (ErrorReason reason : kAllReasons) {
     if (*payload == ErrorReasonName(reason)) return reason;

@@ -2,7 +2,7 @@
 // absl::Status as a payload; it prefixes the message and labels the failure metric.
 #pragma once
 
-#include <string_view>
+#include <absl/strings/string_view.h>
 
 #include <absl/status/status.h>
 
@@ -24,13 +24,13 @@ enum class ErrorReason {
 };
 
 // The stable name, e.g. "invalid_history".
-std::string_view ErrorReasonName(ErrorReason reason);
+absl::string_view ErrorReasonName(ErrorReason reason);
 
 // Builds a status of `code` whose message is "<reason>: <message>" and whose payload is the reason.
-absl::Status MakeError(absl::StatusCode code, ErrorReason reason, std::string_view message);
+absl::Status MakeError(absl::StatusCode code, ErrorReason reason, absl::string_view message);
 
 // Shorthand for the most common case: INVALID_ARGUMENT naming a field.
-absl::Status InvalidArgument(ErrorReason reason, std::string_view field, std::string_view what);
+absl::Status InvalidArgument(ErrorReason reason, absl::string_view field, absl::string_view what);
 
 // The reason attached by MakeError, or kUnknown for OK / foreign statuses.
 ErrorReason ReasonOf(const absl::Status& status);

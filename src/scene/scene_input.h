@@ -83,6 +83,17 @@ struct AgentForecast {
   std::vector<ForecastMode> modes;  // ranked, most probable first; probabilities sum to 1
 };
 
+// Seconds per stage of one scene (or, summed, of one request).
+struct StageTimings {
+  double validate_s = 0.0;
+  double map_lookup_s = 0.0;
+  double preprocess_s = 0.0;
+  double queue_s = 0.0;
+  double model_s = 0.0;
+  double postprocess_s = 0.0;
+  double total_s = 0.0;
+};
+
 struct SceneForecast {
   std::string scene_id;
   MapSource map_source_used = MapSource::kNone;
@@ -90,6 +101,7 @@ struct SceneForecast {
   std::string fallback_reason;
   std::vector<AgentForecast> agents;
   std::vector<std::string> not_forecast_track_ids;  // context-only or not observed now
+  StageTimings timings;
 };
 
 // Lower-case names as Argoverse 2 writes them ("vehicle", "riderless_bicycle") and back.

@@ -1,1 +1,5 @@
-# hivt::service — see docs/architecture.md for what this library owns.
+# hivt::service: gRPC callback services over the core; generated types end here.
+hivt_add_library(service
+  SOURCES grpc_status.cc proto_convert.cc services.cc
+  PUBLIC_DEPS hivt::proto hivt::serving hivt::scene gRPC::grpc++
+  PRIVATE_DEPS spdlog::spdlog)

@@ -1,0 +1,386 @@
+// hivt-client: smoke tests and evaluation against a running hivt-server. Results go to stdout
+// (a table, or JSON with --json); logs and errors to stderr.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <map>
+
+#include <CLI/CLI.hpp>
+#include <google/protobuf/util/json_util.h>
+#include <grpcpp/grpcpp.h>
+#include <nlohmann/json.hpp>
+
+#include <absl/strings/str_format.h>
+
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "hivt/v1/prediction_service.grpc.pb.h"
+#include "scene/forecast_metrics.h"
+#include "scene/scenario_csv.h"
+#include "scene_request.h"
+#include "svg_writer.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+namespace v1 = hivt::v1;
+
+constexpr int kExitOk = 0;
+constexpr int kExitFailure = 1;
+constexpr int kExitUsage = 2;
+
+struct CommonOptions {
+  std::string target = "127.0.0.1:50051";
+  double timeout_s = 30.0;
+  bool json = false;
+};
+
+struct PredictOptions {
+  std::string scene_path;
+  std::string map_path;
+  std::string map_source = "auto";
+  std::string svg_path;
+  int horizon_steps = 60;
+  int num_modes = 6;
+};
+
+struct EvalOptions {
+  std::string scenes_dir;
+  std::string map_source = "auto";
+};
+
+v1::MapSource ParseMapSource(const std::string& name) {
+  if (name == "hd") return v1::MAP_SOURCE_HD;
+  if (name == "osm") return v1::MAP_SOURCE_OSM;
+  if (name == "none") return v1::MAP_SOURCE_NONE;
+  return v1::MAP_SOURCE_AUTO;
+}
+
+std::shared_ptr<grpc::Channel> MakeChannel(const CommonOptions& options) {
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(64 << 20);
+  args.SetMaxSendMessageSize(64 << 20);
+  return grpc::CreateCustomChannel(options.target, grpc::InsecureChannelCredentials(), args);
+}
+
+void SetDeadline(grpc::ClientContext* context, const CommonOptions& options) {
+  context->set_deadline(std::chrono::system_clock::now() +
+                        std::chrono::microseconds(static_cast<int64_t>(options.timeout_s * 1e6)));
+}
+
+int FailRpc(const char* what, const grpc::Status& status) {
+  static constexpr const char* kCodes[] = {
+      "OK", "CANCELLED", "UNKNOWN", "INVALID_ARGUMENT", "DEADLINE_EXCEEDED", "NOT_FOUND",
+      "ALREADY_EXISTS", "PERMISSION_DENIED", "RESOURCE_EXHAUSTED", "FAILED_PRECONDITION",
+      "ABORTED", "OUT_OF_RANGE", "UNIMPLEMENTED", "INTERNAL", "UNAVAILABLE", "DATA_LOSS",
+      "UNAUTHENTICATED"};
+  const int code = static_cast<int>(status.error_code());
+  std::fprintf(stderr, "error: %s failed: %s: %s\n", what,
+               code >= 0 && code <= 16 ? kCodes[code] : "UNKNOWN", status.error_message().c_str());
+  return kExitFailure;
+}
+
+std::string ToJson(const google::protobuf::Message& message) {
+  std::string json;
+  google::protobuf::util::JsonPrintOptions options;
+  options.add_whitespace = true;
+  options.preserve_proto_field_names = true;
+  (void)google::protobuf::util::MessageToJsonString(message, &json, options);
+  return json;
+}
+
+int RunHealth(const CommonOptions& options) {
+  auto stub = grpc::health::v1::Health::NewStub(MakeChannel(options));
+  grpc::health::v1::HealthCheckRequest request;
+  grpc::health::v1::HealthCheckResponse response;
+  grpc::ClientContext context;
+  SetDeadline(&context, options);
+  const grpc::Status status = stub->Check(&context, request, &response);
+  if (!status.ok()) return FailRpc("health", status);
+  const std::string state = grpc::health::v1::HealthCheckResponse::ServingStatus_Name(response.status());
+  if (options.json) {
+    std::printf("{\"status\": \"%s\"}\n", state.c_str());
+  } else {
+    std::printf("%s\n", state.c_str());
+  }
+  return response.status() == grpc::health::v1::HealthCheckResponse::SERVING ? kExitOk
+                                                                               : kExitFailure;
+}
+
+int RunInfo(const CommonOptions& options) {
+  auto stub = v1::ModelService::NewStub(MakeChannel(options));
+  v1::GetModelInfoRequest request;
+  v1::GetModelInfoResponse response;
+  grpc::ClientContext context;
+  SetDeadline(&context, options);
+  const grpc::Status status = stub->GetModelInfo(&context, request, &response);
+  if (!status.ok()) return FailRpc("GetModelInfo", status);
+  if (options.json) {
+    std::printf("%s\n", ToJson(response).c_str());
+    return kExitOk;
+  }
+  for (const v1::ModelInfo& model : response.models()) {
+    std::printf("%s%s  version=%s kind=%s device=%s trained=%s\n", model.name().c_str(),
+                model.is_default() ? " (default)" : "", model.version().c_str(),
+                model.kind().c_str(), model.device().c_str(), model.trained() ? "yes" : "no");
+    std::map<std::string, std::string> config(model.config().begin(), model.config().end());
+    for (const auto& [key, value] : config) std::printf("  %s: %s\n", key.c_str(), value.c_str());
+    if (!model.weights_path().empty()) {
+      std::printf("  weights: %s (sha256 %s)\n", model.weights_path().c_str(),
+                  model.weights_sha256().c_str());
+    }
+  }
+  return kExitOk;
+}
+
+void PrintForecastTable(const v1::SceneForecast& forecast) {
+  std::printf("scene %s  map=%s%s%s\n", forecast.scene_id().c_str(),
+              v1::MapSource_Name(forecast.map_source_used()).c_str(),
+              forecast.fallback() ? "  fallback: " : "", forecast.fallback_reason().c_str());
+  std::printf("%-40s %4s %8s %12s %12s %12s %12s\n", "track", "rank", "prob", "x_1s", "y_1s",
+              "x_end", "y_end");
+  for (const v1::AgentForecast& agent : forecast.agents()) {
+    for (int r = 0; r < agent.trajectories_size(); ++r) {
+      const v1::Trajectory& trajectory = agent.trajectories(r);
+      const int n = trajectory.points_size();
+      const v1::TrajectoryPoint& one_s = trajectory.points(std::min(9, n - 1));
+      const v1::TrajectoryPoint& end = trajectory.points(n - 1);
+      std::printf("%-40s %4d %8.4f %12.3f %12.3f %12.3f %12.3f\n",
+                  r == 0 ? agent.track_id().c_str() : "", r, trajectory.probability(), one_s.x(),
+                  one_s.y(), end.x(), end.y());
+    }
+  }
+  const v1::StageTimings& t = forecast.timings();
+  std::printf("not forecast: %d agents; server time %.3f ms (queue %.3f, model %.3f)\n",
+              forecast.not_forecast_track_ids_size(), t.total_seconds() * 1e3,
+              t.queue_seconds() * 1e3, t.model_seconds() * 1e3);
+}
+
+int RunPredict(const CommonOptions& options, const PredictOptions& predict) {
+  absl::StatusOr<hivt::scene::ScenarioFile> scenario =
+      hivt::scene::ReadScenarioCsv(predict.scene_path);
+  if (!scenario.ok()) {
+    std::fprintf(stderr, "error: %s\n", scenario.status().ToString().c_str());
+    return kExitFailure;
+  }
+  hivt::client::SceneRequestOptions request_options;
+  request_options.map_source = ParseMapSource(predict.map_source);
+  if (!predict.map_path.empty()) request_options.map_json = predict.map_path;
+  request_options.horizon_steps = predict.horizon_steps;
+  request_options.num_modes = predict.num_modes;
+  absl::StatusOr<v1::Scene> scene = hivt::client::SceneFromScenario(*scenario, request_options);
+  if (!scene.ok()) {
+    std::fprintf(stderr, "error: %s\n", scene.status().ToString().c_str());
+    return kExitFailure;
+  }
+  v1::PredictRequest request;
+  *request.add_scenes() = *std::move(scene);
+  v1::PredictResponse response;
+  grpc::ClientContext context;
+  SetDeadline(&context, options);
+  auto stub = v1::PredictionService::NewStub(MakeChannel(options));
+  const grpc::Status status = stub->Predict(&context, request, &response);
+  if (!status.ok()) return FailRpc("Predict", status);
+  if (options.json) {
+    std::printf("%s\n", ToJson(response).c_str());
+  } else {
+    std::printf("model %s %s\n", response.model_name().c_str(), response.model_version().c_str());
+    for (const v1::SceneForecast& forecast : response.scenes()) PrintForecastTable(forecast);
+  }
+  if (!predict.svg_path.empty()) {
+    absl::Status written = hivt::client::WriteForecastSvg(predict.svg_path, *scenario, {},
+                                                          response.scenes(0));
+    if (!written.ok()) {
+      std::fprintf(stderr, "error: %s\n", written.ToString().c_str());
+      return kExitFailure;
+    }
+    std::fprintf(stderr, "wrote %s\n", predict.svg_path.c_str());
+  }
+  return kExitOk;
+}
+
+// Scores one response against the scenario's ground truth, per group and k.
+struct EvalGroups {
+  std::map<std::string, hivt::scene::MetricAccumulator> by_group_k;  // "scored/k6"
+};
+
+void ScoreScene(const hivt::scene::ScenarioFile& scenario, const v1::SceneForecast& forecast,
+                EvalGroups* groups) {
+  std::map<std::string, size_t> agent_index;
+  for (size_t i = 0; i < scenario.scene.agents.size(); ++i) {
+    agent_index[scenario.scene.agents[i].track_id] = i;
+  }
+  for (const v1::AgentForecast& agent : forecast.agents()) {
+    const size_t i = agent_index.at(agent.track_id());
+    const int category = scenario.object_categories[i];
+    if (category < 2) continue;
+    std::vector<std::array<double, 2>> truth;
+    for (const hivt::scene::AgentState& state : scenario.futures[i]) {
+      if (!state.valid) break;
+      truth.push_back({state.x_m, state.y_m});
+    }
+    if (truth.size() != static_cast<size_t>(hivt::scene::kFutureSteps)) continue;
+    hivt::scene::AgentForecast ranked;
+    for (const v1::Trajectory& trajectory : agent.trajectories()) {
+      hivt::scene::ForecastMode mode;
+      mode.probability = trajectory.probability();
+      for (const v1::TrajectoryPoint& point : trajectory.points()) {
+        mode.points_m.push_back({point.x(), point.y()});
+      }
+      ranked.modes.push_back(std::move(mode));
+    }
+    for (int k : {1, 6}) {
+      if (k > static_cast<int>(ranked.modes.size())) continue;
+      const hivt::scene::AgentScore score = hivt::scene::ScoreAgent(ranked, truth, k);
+      groups->by_group_k["scored/k" + std::to_string(k)].Add(score);
+      if (category == 3) groups->by_group_k["focal/k" + std::to_string(k)].Add(score);
+    }
+  }
+}
+
+double Percentile(std::vector<double> values, double q) {
+  if (values.empty()) return 0.0;
+  std::sort(values.begin(), values.end());
+  const size_t index = std::min(values.size() - 1, static_cast<size_t>(q * (values.size() - 1) + 0.5));
+  return values[index];
+}
+
+int RunEval(const CommonOptions& options, const EvalOptions& eval) {
+  std::vector<fs::path> scene_dirs;
+  for (const auto& entry : fs::recursive_directory_iterator(eval.scenes_dir)) {
+    if (entry.is_regular_file() && entry.path().filename() == "scenario.csv") {
+      scene_dirs.push_back(entry.path().parent_path());
+    }
+  }
+  std::sort(scene_dirs.begin(), scene_dirs.end());
+  if (scene_dirs.empty()) {
+    std::fprintf(stderr, "error: no scenario.csv under %s\n", eval.scenes_dir.c_str());
+    return kExitFailure;
+  }
+  auto stub = v1::PredictionService::NewStub(MakeChannel(options));
+  EvalGroups groups;
+  std::vector<double> latencies_ms;
+  std::string model_name;
+  std::map<std::string, int> map_used;
+  for (const fs::path& dir : scene_dirs) {
+    absl::StatusOr<hivt::scene::ScenarioFile> scenario =
+        hivt::scene::ReadScenarioCsv(dir / "scenario.csv");
+    if (!scenario.ok()) {
+      std::fprintf(stderr, "error: %s\n", scenario.status().ToString().c_str());
+      return kExitFailure;
+    }
+    hivt::client::SceneRequestOptions request_options;
+    request_options.map_source = ParseMapSource(eval.map_source);
+    if (request_options.map_source != v1::MAP_SOURCE_NONE) {
+      request_options.map_json = hivt::client::FindMapJson(dir);
+    }
+    absl::StatusOr<v1::Scene> scene = hivt::client::SceneFromScenario(*scenario, request_options);
+    if (!scene.ok()) {
+      std::fprintf(stderr, "error: %s\n", scene.status().ToString().c_str());
+      return kExitFailure;
+    }
+    v1::PredictRequest request;
+    *request.add_scenes() = *std::move(scene);
+    v1::PredictResponse response;
+    grpc::ClientContext context;
+    SetDeadline(&context, options);
+    const auto start = std::chrono::steady_clock::now();
+    const grpc::Status status = stub->Predict(&context, request, &response);
+    latencies_ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+    if (!status.ok()) return FailRpc("Predict", status);
+    model_name = response.model_name();
+    ++map_used[v1::MapSource_Name(response.scenes(0).map_source_used())];
+    ScoreScene(*scenario, response.scenes(0), &groups);
+  }
+  const char* kGroups[] = {"focal/k1", "focal/k6", "scored/k1", "scored/k6"};
+  if (options.json) {
+    nlohmann::json out;
+    out["model"] = model_name;
+    out["map_source"] = eval.map_source;
+    out["scenes"] = scene_dirs.size();
+    out["map_source_used"] = map_used;
+    for (const char* key : kGroups) {
+      const hivt::scene::MetricSummary s = groups.by_group_k[key].Summary();
+      out["metrics"][key] = {{"count", s.count},           {"min_ade", s.min_ade_m},
+                             {"min_fde", s.min_fde_m},     {"miss_rate", s.miss_rate},
+                             {"brier_min_fde", s.brier_min_fde_m}};
+    }
+    out["latency_ms"] = {{"p50", Percentile(latencies_ms, 0.5)},
+                         {"p90", Percentile(latencies_ms, 0.9)},
+                         {"p99", Percentile(latencies_ms, 0.99)},
+                         {"max", Percentile(latencies_ms, 1.0)}};
+    std::printf("%s\n", out.dump(2).c_str());
+    return kExitOk;
+  }
+  std::printf("model %s  map source %s  scenes %zu\n", model_name.c_str(),
+              eval.map_source.c_str(), scene_dirs.size());
+  std::printf("%-10s %6s %9s %9s %7s %13s\n", "group", "count", "minADE", "minFDE", "MR@2m",
+              "brier-minFDE");
+  for (const char* key : kGroups) {
+    const hivt::scene::MetricSummary s = groups.by_group_k[key].Summary();
+    std::printf("%-10s %6d %9.3f %9.3f %7.3f %13.3f\n", key, s.count, s.min_ade_m, s.min_fde_m,
+                s.miss_rate, s.brier_min_fde_m);
+  }
+  std::printf("latency ms  p50 %.2f  p90 %.2f  p99 %.2f  max %.2f\n",
+              Percentile(latencies_ms, 0.5), Percentile(latencies_ms, 0.9),
+              Percentile(latencies_ms, 0.99), Percentile(latencies_ms, 1.0));
+  return kExitOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CommonOptions common;
+  PredictOptions predict;
+  EvalOptions eval;
+  CLI::App app{"hivt-client: talk to a hivt-server"};
+  app.set_version_flag("--version", std::string(HIVT_VERSION));
+  app.require_subcommand(1);
+  auto add_common = [&](CLI::App* command) {
+    command->add_option("--target", common.target, "server address HOST:PORT")
+        ->capture_default_str();
+    command->add_option("--timeout", common.timeout_s, "RPC deadline in seconds")
+        ->capture_default_str()
+        ->check(CLI::PositiveNumber);
+    command->add_flag("--json", common.json, "print JSON instead of a table");
+  };
+  CLI::App* health = app.add_subcommand("health", "gRPC health check (exit 0 when SERVING)");
+  add_common(health);
+  CLI::App* info = app.add_subcommand("info", "the served models and their provenance");
+  add_common(info);
+  CLI::App* predict_cmd = app.add_subcommand("predict", "forecast one AV2 scenario.csv");
+  add_common(predict_cmd);
+  predict_cmd->add_option("--scene", predict.scene_path, "AV2 scenario.csv")
+      ->required()
+      ->check(CLI::ExistingFile);
+  predict_cmd->add_option("--map", predict.map_path, "AV2 map JSON to send inline")
+      ->check(CLI::ExistingFile);
+  predict_cmd->add_option("--map-source", predict.map_source, "hd, osm, none or auto")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"hd", "osm", "none", "auto"}));
+  predict_cmd->add_option("--svg", predict.svg_path, "write a picture of the forecast");
+  predict_cmd->add_option("--horizon", predict.horizon_steps, "forecast steps (1-60)")
+      ->capture_default_str();
+  predict_cmd->add_option("--modes", predict.num_modes, "trajectories per agent (1-6)")
+      ->capture_default_str();
+  CLI::App* eval_cmd =
+      app.add_subcommand("eval", "forecast every scene under a directory and score it");
+  add_common(eval_cmd);
+  eval_cmd->add_option("--scenes", eval.scenes_dir, "directory of scene folders")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  eval_cmd->add_option("--map-source", eval.map_source, "hd, osm, none or auto")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"hd", "osm", "none", "auto"}));
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& error) {
+    return app.exit(error) == 0 ? kExitOk : kExitUsage;
+  }
+  if (health->parsed()) return RunHealth(common);
+  if (info->parsed()) return RunInfo(common);
+  if (predict_cmd->parsed()) return RunPredict(common, predict);
+  return RunEval(common, eval);
+}

@@ -1,0 +1,78 @@
+#include "scene_request.h"
+
+#include <fstream>
+#include <sstream>
+
+#include <absl/strings/match.h>
+#include <absl/strings/str_cat.h>
+
+namespace hivt::client {
+namespace {
+
+v1::City CityToProto(scene::City city) {
+  return static_cast<v1::City>(static_cast<int>(city) + v1::CITY_AUSTIN);
+}
+
+v1::AgentRole RoleToProto(scene::AgentRole role) {
+  switch (role) {
+    case scene::AgentRole::kFocal: return v1::AGENT_ROLE_FOCAL;
+    case scene::AgentRole::kScored: return v1::AGENT_ROLE_SCORED;
+    case scene::AgentRole::kAv: return v1::AGENT_ROLE_AV;
+    case scene::AgentRole::kOther: return v1::AGENT_ROLE_OTHER;
+  }
+  return v1::AGENT_ROLE_OTHER;
+}
+
+}  // namespace
+
+absl::StatusOr<v1::Scene> SceneFromScenario(const scene::ScenarioFile& scenario,
+                                            const SceneRequestOptions& options) {
+  v1::Scene out;
+  out.set_scene_id(scenario.scenario_id);
+  out.set_city(CityToProto(scenario.scene.city));
+  out.set_map_source(options.map_source);
+  out.set_frame(v1::COORDINATE_FRAME_AV2_CITY);
+  out.set_horizon_steps(options.horizon_steps);
+  out.set_num_modes(options.num_modes);
+  for (const scene::AgentInput& agent : scenario.scene.agents) {
+    bool any_valid = false;
+    for (const scene::AgentState& state : agent.history) any_valid = any_valid || state.valid;
+    if (!any_valid) continue;
+    v1::Agent* agent_out = out.add_agents();
+    agent_out->set_track_id(agent.track_id);
+    agent_out->set_object_type(
+        static_cast<v1::ObjectType>(static_cast<int>(agent.object_type) + v1::OBJECT_TYPE_VEHICLE));
+    agent_out->set_role(RoleToProto(agent.role));
+    for (const scene::AgentState& state : agent.history) {
+      v1::AgentState* state_out = agent_out->add_states();
+      state_out->set_valid(state.valid);
+      if (!state.valid) continue;
+      state_out->set_x(state.x_m);
+      state_out->set_y(state.y_m);
+      if (state.heading_rad) state_out->set_heading_rad(*state.heading_rad);
+      if (state.velocity_x_mps) state_out->set_velocity_x_mps(*state.velocity_x_mps);
+      if (state.velocity_y_mps) state_out->set_velocity_y_mps(*state.velocity_y_mps);
+    }
+  }
+  if (options.map_json) {
+    std::ifstream in(*options.map_json, std::ios::binary);
+    if (!in) return absl::NotFoundError(absl::StrCat(options.map_json->string(), ": cannot open"));
+    std::ostringstream bytes;
+    bytes << in.rdbuf();
+    out.mutable_hd_map()->set_av2_map_json(bytes.str());
+  }
+  return out;
+}
+
+std::optional<std::filesystem::path> FindMapJson(const std::filesystem::path& dir) {
+  std::optional<std::filesystem::path> found;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    const std::string name = entry.path().filename().string();
+    if (absl::StartsWith(name, "log_map_archive_") && absl::EndsWith(name, ".json")) {
+      if (!found || entry.path() < *found) found = entry.path();
+    }
+  }
+  return found;
+}
+
+}  // namespace hivt::client

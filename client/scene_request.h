@@ -1,0 +1,30 @@
+// Builds hivt.v1 requests from Argoverse 2 scenario files: history = time steps 0-49, the rest
+// is ground truth kept on the client for evaluation.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include <absl/status/statusor.h>
+
+#include "hivt/v1/prediction_service.pb.h"
+#include "scene/scenario_csv.h"
+
+namespace hivt::client {
+
+struct SceneRequestOptions {
+  v1::MapSource map_source = v1::MAP_SOURCE_AUTO;
+  std::optional<std::filesystem::path> map_json;  // inline this AV2 map archive
+  int horizon_steps = 60;
+  int num_modes = 6;
+};
+
+// Agents without any valid history state are left out (they cannot be forecast).
+absl::StatusOr<v1::Scene> SceneFromScenario(const scene::ScenarioFile& scenario,
+                                            const SceneRequestOptions& options);
+
+// The first log_map_archive_*.json in `dir`, if any.
+std::optional<std::filesystem::path> FindMapJson(const std::filesystem::path& dir);
+
+}  // namespace hivt::client

@@ -1,0 +1,161 @@
+// hivt-server: flags -> config -> object graph -> serve -> graceful stop on SIGTERM/SIGINT.
+#include <csignal>
+#include <cstdio>
+#include <memory>
+#include <thread>
+
+#include <CLI/CLI.hpp>
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <prometheus/exposer.h>
+#include <prometheus/registry.h>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include <absl/strings/str_cat.h>
+#include <absl/strings/str_split.h>
+#include <absl/time/clock.h>
+
+#include "service/services.h"
+#include "serving/constant_velocity_predictor.h"
+#include "serving/metrics.h"
+#include "serving/request_executor.h"
+#include "serving/server_config.h"
+
+namespace {
+
+constexpr int kExitOk = 0;
+constexpr int kExitFailure = 1;
+constexpr int kExitUsage = 2;
+
+struct Flags {
+  std::string config_path;
+  std::string listen;
+  std::string metrics_listen;
+  std::string log_level;
+  bool print_config = false;
+};
+
+// Host and port parts of "host:port", to log the ports actually bound when 0 was asked for.
+std::string HostOf(const std::string& address) {
+  const size_t colon = address.rfind(':');
+  return colon == std::string::npos ? address : address.substr(0, colon);
+}
+std::string PortOf(const std::string& address) {
+  const size_t colon = address.rfind(':');
+  return colon == std::string::npos ? "" : address.substr(colon + 1);
+}
+
+int Run(const Flags& flags) {
+  absl::StatusOr<hivt::serving::ServerConfig> loaded =
+      flags.config_path.empty() ? hivt::serving::ServerConfig()
+                                : hivt::serving::LoadServerConfig(flags.config_path);
+  if (!loaded.ok()) {
+    spdlog::error("config_failed status={}", loaded.status().ToString());
+    return kExitFailure;
+  }
+  hivt::serving::ServerConfig config = *std::move(loaded);
+  if (!flags.listen.empty()) config.listen_address = flags.listen;
+  if (!flags.metrics_listen.empty()) config.metrics_listen_address = flags.metrics_listen;
+  if (!flags.log_level.empty()) config.log_level = flags.log_level;
+  if (absl::Status status = config.Validate(); !status.ok()) {
+    spdlog::error("config_failed status={}", status.ToString());
+    return kExitFailure;
+  }
+  spdlog::set_level(spdlog::level::from_str(config.log_level));
+  if (flags.print_config) {
+    std::fputs(hivt::serving::ToYaml(config).c_str(), stdout);
+    return kExitOk;
+  }
+
+  // Signals are taken by sigwait in this thread only: block them before any thread starts.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGTERM);
+  sigaddset(&stop_signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+
+  auto registry = std::make_shared<prometheus::Registry>();
+  hivt::serving::Metrics metrics(*registry);
+  std::unique_ptr<prometheus::Exposer> exposer;
+  try {
+    exposer = std::make_unique<prometheus::Exposer>(config.metrics_listen_address);
+  } catch (const std::exception& error) {
+    spdlog::error("metrics_listen_failed address={} error={}", config.metrics_listen_address,
+                  error.what());
+    return kExitFailure;
+  }
+  exposer->RegisterCollectable(registry);
+  std::string metrics_address = config.metrics_listen_address;
+  if (PortOf(metrics_address) == "0") {
+    const std::vector<int> ports = exposer->GetListeningPorts();
+    if (!ports.empty()) metrics_address = absl::StrCat(HostOf(metrics_address), ":", ports[0]);
+  }
+
+  hivt::serving::ConstantVelocityPredictor predictor;
+  hivt::serving::RequestExecutor executor(predictor, config.executor);
+  hivt::service::PredictionServiceImpl prediction_service(executor, predictor.Info(),
+                                                          config.limits, metrics);
+  hivt::service::ModelServiceImpl model_service({&predictor.Info()}, metrics);
+  hivt::service::MapServiceImpl map_service(metrics);
+
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  int bound_port = 0;
+  builder.AddListeningPort(config.listen_address, grpc::InsecureServerCredentials(), &bound_port);
+  builder.SetMaxReceiveMessageSize(config.max_message_bytes);
+  builder.SetMaxSendMessageSize(config.max_message_bytes);
+  builder.RegisterService(&prediction_service);
+  builder.RegisterService(&model_service);
+  builder.RegisterService(&map_service);
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  if (server == nullptr || bound_port == 0) {
+    spdlog::error("listen_failed address={}", config.listen_address);
+    return kExitFailure;
+  }
+  grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
+  health->SetServingStatus(true);
+  spdlog::info("server_started listen={}:{} metrics={} predictor={} workers={}",
+               HostOf(config.listen_address), bound_port, metrics_address,
+               predictor.Info().name, config.executor.worker_threads);
+
+  int signal_number = 0;
+  sigwait(&stop_signals, &signal_number);
+  spdlog::info("shutdown_started signal={} drain_timeout_s={}", signal_number,
+               absl::ToDoubleSeconds(config.drain_timeout));
+  health->SetServingStatus(false);
+  const absl::Time drain_deadline = absl::Now() + config.drain_timeout;
+  // gRPC's Shutdown waits for in-flight calls, which finish on executor threads; draining the
+  // executor alongside it answers anything still queued at the deadline with UNAVAILABLE.
+  std::thread grpc_shutdown([&] { server->Shutdown(absl::ToChronoTime(drain_deadline)); });
+  executor.Drain(drain_deadline);
+  grpc_shutdown.join();
+  server->Wait();
+  spdlog::info("shutdown_done");
+  return kExitOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  spdlog::set_default_logger(spdlog::stderr_color_mt("hivt-server"));
+  Flags flags;
+  CLI::App app{"hivt-server: HiVT trajectory forecasts over gRPC"};
+  app.set_version_flag("--version", std::string(HIVT_VERSION));
+  app.add_option("--config", flags.config_path, "YAML config file (default: embedded defaults)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--listen", flags.listen, "gRPC listen address HOST:PORT (port 0: pick one)");
+  app.add_option("--metrics-listen", flags.metrics_listen,
+                 "Prometheus /metrics address HOST:PORT (port 0: pick one)");
+  app.add_option("--log-level", flags.log_level, "trace, debug, info, warn, error")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
+  app.add_flag("--print-config", flags.print_config, "Print the effective config and exit");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& error) {
+    return app.exit(error) == 0 ? kExitOk : kExitUsage;
+  }
+  return Run(flags);
+}

@@ -1,0 +1,207 @@
+#include "service/proto_convert.h"
+
+#include <absl/strings/str_cat.h>
+
+#include "common/error_reason.h"
+
+namespace hivt::service {
+namespace {
+
+absl::StatusOr<scene::City> CityFromProto(v1::City city, const std::string& field) {
+  switch (city) {
+    case v1::CITY_AUSTIN: return scene::City::kAustin;
+    case v1::CITY_DEARBORN: return scene::City::kDearborn;
+    case v1::CITY_MIAMI: return scene::City::kMiami;
+    case v1::CITY_PALO_ALTO: return scene::City::kPaloAlto;
+    case v1::CITY_PITTSBURGH: return scene::City::kPittsburgh;
+    case v1::CITY_WASHINGTON_DC: return scene::City::kWashingtonDc;
+    default:
+      return InvalidArgument(ErrorReason::kInvalidScene, field,
+                             absl::StrCat("unknown city ", static_cast<int>(city),
+                                          " (one of the six AV2 cities is required)"));
+  }
+}
+
+absl::StatusOr<scene::ObjectType> ObjectTypeFromProto(v1::ObjectType type,
+                                                      const std::string& field) {
+  const int value = static_cast<int>(type);
+  if (value < v1::OBJECT_TYPE_VEHICLE || value > v1::OBJECT_TYPE_UNKNOWN) {
+    return InvalidArgument(ErrorReason::kInvalidAgent, field,
+                           absl::StrCat("unknown object type ", value,
+                                        " (one of the ten AV2 types is required)"));
+  }
+  return static_cast<scene::ObjectType>(value - v1::OBJECT_TYPE_VEHICLE);
+}
+
+absl::StatusOr<scene::AgentRole> RoleFromProto(v1::AgentRole role, const std::string& field) {
+  switch (role) {
+    case v1::AGENT_ROLE_UNSPECIFIED:
+    case v1::AGENT_ROLE_OTHER: return scene::AgentRole::kOther;
+    case v1::AGENT_ROLE_FOCAL: return scene::AgentRole::kFocal;
+    case v1::AGENT_ROLE_SCORED: return scene::AgentRole::kScored;
+    case v1::AGENT_ROLE_AV: return scene::AgentRole::kAv;
+    default:
+      return InvalidArgument(ErrorReason::kInvalidAgent, field,
+                             absl::StrCat("unknown role ", static_cast<int>(role)));
+  }
+}
+
+absl::StatusOr<scene::MapSource> MapSourceFromProto(v1::MapSource source,
+                                                    const std::string& field) {
+  switch (source) {
+    case v1::MAP_SOURCE_UNSPECIFIED:
+    case v1::MAP_SOURCE_AUTO: return scene::MapSource::kAuto;
+    case v1::MAP_SOURCE_HD: return scene::MapSource::kHd;
+    case v1::MAP_SOURCE_OSM: return scene::MapSource::kOsm;
+    case v1::MAP_SOURCE_NONE: return scene::MapSource::kNone;
+    default:
+      return InvalidArgument(ErrorReason::kInvalidScene, field,
+                             absl::StrCat("unknown map source ", static_cast<int>(source)));
+  }
+}
+
+absl::StatusOr<scene::AgentSelection> SelectionFromProto(v1::AgentSelection selection,
+                                                         const std::string& field) {
+  switch (selection) {
+    case v1::AGENT_SELECTION_UNSPECIFIED:
+    case v1::AGENT_SELECTION_ALL: return scene::AgentSelection::kAll;
+    case v1::AGENT_SELECTION_SCORED: return scene::AgentSelection::kScored;
+    case v1::AGENT_SELECTION_FOCAL: return scene::AgentSelection::kFocal;
+    default:
+      return InvalidArgument(ErrorReason::kInvalidScene, field,
+                             absl::StrCat("unknown agent selection ", static_cast<int>(selection)));
+  }
+}
+
+absl::Status CheckFrame(v1::CoordinateFrame frame, const std::string& field) {
+  switch (frame) {
+    case v1::COORDINATE_FRAME_UNSPECIFIED:
+    case v1::COORDINATE_FRAME_AV2_CITY: return absl::OkStatus();
+    case v1::COORDINATE_FRAME_WGS84:
+      return MakeError(absl::StatusCode::kUnimplemented, ErrorReason::kUnimplemented,
+                       absl::StrCat(field, ": WGS84 input is not supported yet; send AV2 city "
+                                           "frame coordinates"));
+    default:
+      return InvalidArgument(ErrorReason::kInvalidScene, field,
+                             absl::StrCat("unknown frame ", static_cast<int>(frame)));
+  }
+}
+
+absl::StatusOr<scene::SceneInput> SceneFromProto(const v1::Scene& in, const std::string& field) {
+  scene::SceneInput out;
+  out.scene_id = in.scene_id();
+  if (auto status = CheckFrame(in.frame(), field + ".frame"); !status.ok()) return status;
+  auto city = CityFromProto(in.city(), field + ".city");
+  if (!city.ok()) return city.status();
+  out.city = *city;
+  auto map_source = MapSourceFromProto(in.map_source(), field + ".map_source");
+  if (!map_source.ok()) return map_source.status();
+  out.map_source = *map_source;
+  auto selection = SelectionFromProto(in.predict_agents(), field + ".predict_agents");
+  if (!selection.ok()) return selection.status();
+  out.predict = *selection;
+  out.horizon_steps = in.horizon_steps() == 0 ? scene::kFutureSteps : in.horizon_steps();
+  out.num_modes = in.num_modes() == 0 ? scene::kMaxModes : in.num_modes();
+  if (in.has_hd_map()) {
+    out.hd_map_json = in.hd_map().av2_map_json();
+    out.hd_map_id = in.hd_map().log_map_id();
+  }
+  out.agents.reserve(in.agents_size());
+  for (int i = 0; i < in.agents_size(); ++i) {
+    const v1::Agent& agent_in = in.agents(i);
+    const std::string agent_field = absl::StrCat(field, ".agents[", i, "]");
+    scene::AgentInput agent;
+    agent.track_id = agent_in.track_id();
+    auto type = ObjectTypeFromProto(agent_in.object_type(), agent_field + ".object_type");
+    if (!type.ok()) return type.status();
+    agent.object_type = *type;
+    auto role = RoleFromProto(agent_in.role(), agent_field + ".role");
+    if (!role.ok()) return role.status();
+    agent.role = *role;
+    agent.history.reserve(agent_in.states_size());
+    for (const v1::AgentState& state_in : agent_in.states()) {
+      scene::AgentState state;
+      state.valid = state_in.valid();
+      state.x_m = state_in.x();
+      state.y_m = state_in.y();
+      if (state_in.has_heading_rad()) state.heading_rad = state_in.heading_rad();
+      if (state_in.has_velocity_x_mps()) state.velocity_x_mps = state_in.velocity_x_mps();
+      if (state_in.has_velocity_y_mps()) state.velocity_y_mps = state_in.velocity_y_mps();
+      agent.history.push_back(state);
+    }
+    out.agents.push_back(std::move(agent));
+  }
+  return out;
+}
+
+}  // namespace
+
+absl::StatusOr<std::vector<scene::SceneInput>> FromProto(const v1::PredictRequest& request) {
+  std::vector<scene::SceneInput> scenes;
+  scenes.reserve(request.scenes_size());
+  for (int i = 0; i < request.scenes_size(); ++i) {
+    auto scene = SceneFromProto(request.scenes(i), absl::StrCat("scenes[", i, "]"));
+    if (!scene.ok()) return scene.status();
+    scenes.push_back(*std::move(scene));
+  }
+  return scenes;
+}
+
+v1::MapSource ToProto(scene::MapSource source) {
+  switch (source) {
+    case scene::MapSource::kHd: return v1::MAP_SOURCE_HD;
+    case scene::MapSource::kOsm: return v1::MAP_SOURCE_OSM;
+    case scene::MapSource::kNone: return v1::MAP_SOURCE_NONE;
+    case scene::MapSource::kAuto: return v1::MAP_SOURCE_AUTO;
+  }
+  return v1::MAP_SOURCE_UNSPECIFIED;
+}
+
+void ToProto(const scene::SceneForecast& forecast, v1::SceneForecast* out) {
+  out->set_scene_id(forecast.scene_id);
+  out->set_map_source_used(ToProto(forecast.map_source_used));
+  out->set_fallback(forecast.fallback);
+  out->set_fallback_reason(forecast.fallback_reason);
+  for (const scene::AgentForecast& agent : forecast.agents) {
+    v1::AgentForecast* agent_out = out->add_agents();
+    agent_out->set_track_id(agent.track_id);
+    agent_out->set_heading_rad(agent.heading_rad);
+    for (const scene::ForecastMode& mode : agent.modes) {
+      v1::Trajectory* trajectory = agent_out->add_trajectories();
+      trajectory->set_probability(mode.probability);
+      for (size_t k = 0; k < mode.points_m.size(); ++k) {
+        v1::TrajectoryPoint* point = trajectory->add_points();
+        point->set_x(mode.points_m[k][0]);
+        point->set_y(mode.points_m[k][1]);
+        point->set_scale_longitudinal_m(mode.scales_m[k][0]);
+        point->set_scale_lateral_m(mode.scales_m[k][1]);
+      }
+    }
+  }
+  for (const std::string& track_id : forecast.not_forecast_track_ids) {
+    out->add_not_forecast_track_ids(track_id);
+  }
+  v1::StageTimings* timings = out->mutable_timings();
+  timings->set_validate_seconds(forecast.timings.validate_s);
+  timings->set_map_lookup_seconds(forecast.timings.map_lookup_s);
+  timings->set_preprocess_seconds(forecast.timings.preprocess_s);
+  timings->set_queue_seconds(forecast.timings.queue_s);
+  timings->set_model_seconds(forecast.timings.model_s);
+  timings->set_postprocess_seconds(forecast.timings.postprocess_s);
+  timings->set_total_seconds(forecast.timings.total_s);
+}
+
+void ToProto(const serving::PredictorInfo& info, bool is_default, v1::ModelInfo* out) {
+  out->set_name(info.name);
+  out->set_version(info.version);
+  out->set_kind(info.kind);
+  out->set_device(info.device);
+  out->set_trained(info.trained);
+  for (const auto& [key, value] : info.config) (*out->mutable_config())[key] = value;
+  for (const auto& [key, value] : info.preprocessing) (*out->mutable_preprocessing())[key] = value;
+  out->set_weights_path(info.weights_path);
+  out->set_weights_sha256(info.weights_sha256);
+  out->set_is_default(is_default);
+}
+
+}  // namespace hivt::service

@@ -1,0 +1,23 @@
+// Translation between hivt.v1 messages and the core's plain types. Enum and frame checks that
+// only the wire can violate (UNSPECIFIED values, unknown numbers) happen here, named by field.
+#pragma once
+
+#include <vector>
+
+#include <absl/status/statusor.h>
+
+#include "hivt/v1/prediction_service.pb.h"
+#include "scene/scene_input.h"
+#include "serving/predictor.h"
+
+namespace hivt::service {
+
+absl::StatusOr<std::vector<scene::SceneInput>> FromProto(const v1::PredictRequest& request);
+
+void ToProto(const scene::SceneForecast& forecast, v1::SceneForecast* out);
+
+void ToProto(const serving::PredictorInfo& info, bool is_default, v1::ModelInfo* out);
+
+v1::MapSource ToProto(scene::MapSource source);
+
+}  // namespace hivt::service

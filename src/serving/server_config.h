@@ -1,0 +1,41 @@
+// ServerConfig: everything hivt-server reads from its YAML file, with the defaults that run the
+// embedded demo. Each library's options live next to the class that uses them.
+#pragma once
+
+#include <filesystem>
+#include <string>
+
+#include <absl/status/statusor.h>
+#include <absl/time/time.h>
+
+#include "scene/validation.h"
+#include "serving/request_executor.h"
+
+namespace hivt::serving {
+
+struct PredictorConfig {
+  std::string kind = "constant_velocity";  // the only kind until HiVT serving lands
+};
+
+struct ServerConfig {
+  std::string listen_address = "127.0.0.1:50051";          // host:port; port 0 picks one
+  std::string metrics_listen_address = "127.0.0.1:9464";   // Prometheus /metrics; port 0 picks one
+  absl::Duration drain_timeout = absl::Seconds(10);        // SIGTERM: finish in-flight work
+  int max_message_bytes = 16 << 20;                        // an inline HD map is a few MB
+  std::string log_level = "info";
+  scene::ValidationLimits limits;
+  ExecutorOptions executor;
+  PredictorConfig predictor;
+
+  absl::Status Validate() const;
+};
+
+// Reads a YAML file (keys as in ToYaml's output); absent keys keep their defaults, unknown keys
+// are errors that name the key path.
+absl::StatusOr<ServerConfig> LoadServerConfig(const std::filesystem::path& path);
+absl::StatusOr<ServerConfig> ParseServerConfig(const std::string& yaml, const std::string& name);
+
+// The effective configuration as YAML (for --print-config and as documentation).
+std::string ToYaml(const ServerConfig& config);
+
+}  // namespace hivt::serving
