@@ -1,0 +1,5 @@
+hivt_add_test(hivt_integration_test
+  SOURCES server_test.cc
+  DEPS hivt::test_support hivt::client_support hivt::reflection_proto hivt::proto hivt::scene
+       gRPC::grpc++
+  LABEL integration)
