@@ -8,14 +8,14 @@
 #include <map>
 
 #include <CLI/CLI.hpp>
+#include <absl/strings/str_format.h>
 #include <google/protobuf/util/json_util.h>
 #include <grpcpp/grpcpp.h>
 #include <nlohmann/json.hpp>
 
-#include <absl/strings/str_format.h>
-
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
+#include "map/hd_map_loader.h"
 #include "scene/forecast_metrics.h"
 #include "scene/scenario_csv.h"
 #include "scene_request.h"
@@ -70,11 +70,23 @@ void SetDeadline(grpc::ClientContext* context, const CommonOptions& options) {
 }
 
 int FailRpc(const char* what, const grpc::Status& status) {
-  static constexpr const char* kCodes[] = {
-      "OK", "CANCELLED", "UNKNOWN", "INVALID_ARGUMENT", "DEADLINE_EXCEEDED", "NOT_FOUND",
-      "ALREADY_EXISTS", "PERMISSION_DENIED", "RESOURCE_EXHAUSTED", "FAILED_PRECONDITION",
-      "ABORTED", "OUT_OF_RANGE", "UNIMPLEMENTED", "INTERNAL", "UNAVAILABLE", "DATA_LOSS",
-      "UNAUTHENTICATED"};
+  static constexpr const char* kCodes[] = {"OK",
+                                           "CANCELLED",
+                                           "UNKNOWN",
+                                           "INVALID_ARGUMENT",
+                                           "DEADLINE_EXCEEDED",
+                                           "NOT_FOUND",
+                                           "ALREADY_EXISTS",
+                                           "PERMISSION_DENIED",
+                                           "RESOURCE_EXHAUSTED",
+                                           "FAILED_PRECONDITION",
+                                           "ABORTED",
+                                           "OUT_OF_RANGE",
+                                           "UNIMPLEMENTED",
+                                           "INTERNAL",
+                                           "UNAVAILABLE",
+                                           "DATA_LOSS",
+                                           "UNAUTHENTICATED"};
   const int code = static_cast<int>(status.error_code());
   std::fprintf(stderr, "error: %s failed: %s: %s\n", what,
                code >= 0 && code <= 16 ? kCodes[code] : "UNKNOWN", status.error_message().c_str());
@@ -98,14 +110,15 @@ int RunHealth(const CommonOptions& options) {
   SetDeadline(&context, options);
   const grpc::Status status = stub->Check(&context, request, &response);
   if (!status.ok()) return FailRpc("health", status);
-  const std::string state = grpc::health::v1::HealthCheckResponse::ServingStatus_Name(response.status());
+  const std::string state =
+      grpc::health::v1::HealthCheckResponse::ServingStatus_Name(response.status());
   if (options.json) {
     std::printf("{\"status\": \"%s\"}\n", state.c_str());
   } else {
     std::printf("%s\n", state.c_str());
   }
   return response.status() == grpc::health::v1::HealthCheckResponse::SERVING ? kExitOk
-                                                                               : kExitFailure;
+                                                                             : kExitFailure;
 }
 
 int RunInfo(const CommonOptions& options) {
@@ -189,8 +202,17 @@ int RunPredict(const CommonOptions& options, const PredictOptions& predict) {
     for (const v1::SceneForecast& forecast : response.scenes()) PrintForecastTable(forecast);
   }
   if (!predict.svg_path.empty()) {
-    absl::Status written = hivt::client::WriteForecastSvg(predict.svg_path, *scenario, {},
-                                                          response.scenes(0));
+    std::vector<hivt::map::LanePolyline> lanes;
+    if (!predict.map_path.empty()) {
+      absl::StatusOr<hivt::map::HdMap> map = hivt::map::LoadHdMapFile(predict.map_path);
+      if (!map.ok()) {
+        std::fprintf(stderr, "error: %s\n", map.status().ToString().c_str());
+        return kExitFailure;
+      }
+      lanes = map->centerlines;
+    }
+    absl::Status written =
+        hivt::client::WriteForecastSvg(predict.svg_path, *scenario, lanes, response.scenes(0));
     if (!written.ok()) {
       std::fprintf(stderr, "error: %s\n", written.ToString().c_str());
       return kExitFailure;
@@ -242,7 +264,8 @@ void ScoreScene(const hivt::scene::ScenarioFile& scenario, const v1::SceneForeca
 double Percentile(std::vector<double> values, double q) {
   if (values.empty()) return 0.0;
   std::sort(values.begin(), values.end());
-  const size_t index = std::min(values.size() - 1, static_cast<size_t>(q * (values.size() - 1) + 0.5));
+  const size_t index =
+      std::min(values.size() - 1, static_cast<size_t>(q * (values.size() - 1) + 0.5));
   return values[index];
 }
 
@@ -288,7 +311,8 @@ int RunEval(const CommonOptions& options, const EvalOptions& eval) {
     const auto start = std::chrono::steady_clock::now();
     const grpc::Status status = stub->Predict(&context, request, &response);
     latencies_ms.push_back(
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+            .count());
     if (!status.ok()) return FailRpc("Predict", status);
     model_name = response.model_name();
     ++map_used[v1::MapSource_Name(response.scenes(0).map_source_used())];
@@ -303,8 +327,10 @@ int RunEval(const CommonOptions& options, const EvalOptions& eval) {
     out["map_source_used"] = map_used;
     for (const char* key : kGroups) {
       const hivt::scene::MetricSummary s = groups.by_group_k[key].Summary();
-      out["metrics"][key] = {{"count", s.count},           {"min_ade", s.min_ade_m},
-                             {"min_fde", s.min_fde_m},     {"miss_rate", s.miss_rate},
+      out["metrics"][key] = {{"count", s.count},
+                             {"min_ade", s.min_ade_m},
+                             {"min_fde", s.min_fde_m},
+                             {"miss_rate", s.miss_rate},
                              {"brier_min_fde", s.brier_min_fde_m}};
     }
     out["latency_ms"] = {{"p50", Percentile(latencies_ms, 0.5)},
@@ -314,8 +340,8 @@ int RunEval(const CommonOptions& options, const EvalOptions& eval) {
     std::printf("%s\n", out.dump(2).c_str());
     return kExitOk;
   }
-  std::printf("model %s  map source %s  scenes %zu\n", model_name.c_str(),
-              eval.map_source.c_str(), scene_dirs.size());
+  std::printf("model %s  map source %s  scenes %zu\n", model_name.c_str(), eval.map_source.c_str(),
+              scene_dirs.size());
   std::printf("%-10s %6s %9s %9s %7s %13s\n", "group", "count", "minADE", "minFDE", "MR@2m",
               "brier-minFDE");
   for (const char* key : kGroups) {
@@ -323,9 +349,9 @@ int RunEval(const CommonOptions& options, const EvalOptions& eval) {
     std::printf("%-10s %6d %9.3f %9.3f %7.3f %13.3f\n", key, s.count, s.min_ade_m, s.min_fde_m,
                 s.miss_rate, s.brier_min_fde_m);
   }
-  std::printf("latency ms  p50 %.2f  p90 %.2f  p99 %.2f  max %.2f\n",
-              Percentile(latencies_ms, 0.5), Percentile(latencies_ms, 0.9),
-              Percentile(latencies_ms, 0.99), Percentile(latencies_ms, 1.0));
+  std::printf("latency ms  p50 %.2f  p90 %.2f  p99 %.2f  max %.2f\n", Percentile(latencies_ms, 0.5),
+              Percentile(latencies_ms, 0.9), Percentile(latencies_ms, 0.99),
+              Percentile(latencies_ms, 1.0));
   return kExitOk;
 }
 

@@ -15,10 +15,14 @@ v1::City CityToProto(scene::City city) {
 
 v1::AgentRole RoleToProto(scene::AgentRole role) {
   switch (role) {
-    case scene::AgentRole::kFocal: return v1::AGENT_ROLE_FOCAL;
-    case scene::AgentRole::kScored: return v1::AGENT_ROLE_SCORED;
-    case scene::AgentRole::kAv: return v1::AGENT_ROLE_AV;
-    case scene::AgentRole::kOther: return v1::AGENT_ROLE_OTHER;
+    case scene::AgentRole::kFocal:
+      return v1::AGENT_ROLE_FOCAL;
+    case scene::AgentRole::kScored:
+      return v1::AGENT_ROLE_SCORED;
+    case scene::AgentRole::kAv:
+      return v1::AGENT_ROLE_AV;
+    case scene::AgentRole::kOther:
+      return v1::AGENT_ROLE_OTHER;
   }
   return v1::AGENT_ROLE_OTHER;
 }

@@ -66,8 +66,9 @@ absl::Status WriteForecastSvg(const std::filesystem::path& path,
     }
   }
   const double cx = 0.5 * (box.min_x + box.max_x), cy = 0.5 * (box.min_y + box.max_y);
-  const double half = std::min(kMaxExtentM, 0.5 * std::max(box.max_x - box.min_x,
-                                                             box.max_y - box.min_y)) + kMarginM;
+  const double half =
+      std::min(kMaxExtentM, 0.5 * std::max(box.max_x - box.min_x, box.max_y - box.min_y)) +
+      kMarginM;
   box = Box{cx - half, cy - half, cx + half, cy + half};
   Canvas canvas(box);
 
@@ -84,8 +85,8 @@ absl::Status WriteForecastSvg(const std::filesystem::path& path,
       absl::StrAppend(&points, canvas.Point(p.x_m, p.y_m), " ");
     }
     if (!visible) continue;
-    const bool intersection = !lane.segment_is_intersection.empty() &&
-                              lane.segment_is_intersection.front() != 0;
+    const bool intersection =
+        !lane.segment_is_intersection.empty() && lane.segment_is_intersection.front() != 0;
     absl::StrAppend(&svg, "<polyline points=\"", points, "\" stroke=\"",
                     intersection ? "#e0b070" : "#c8c8c8", "\" stroke-width=\"4\"/>\n");
   }
@@ -125,15 +126,16 @@ absl::Status WriteForecastSvg(const std::filesystem::path& path,
     }
   }
   absl::StrAppend(&svg, "</g>\n");
-  absl::StrAppend(&svg, absl::StrFormat(
-                            "<text x=\"8\" y=\"18\" font-family=\"sans-serif\" font-size=\"14\">"
+  absl::StrAppend(
+      &svg, absl::StrFormat("<text x=\"8\" y=\"18\" font-family=\"sans-serif\" font-size=\"14\">"
                             "%s · map %s · blue history, green truth, red forecasts "
                             "(opacity = probability)</text>\n</svg>\n",
                             forecast.scene_id(), v1::MapSource_Name(forecast.map_source_used())));
   std::ofstream out(path);
   if (!out) return absl::PermissionDeniedError(absl::StrCat(path.string(), ": cannot write"));
   out << svg;
-  return out ? absl::OkStatus() : absl::DataLossError(absl::StrCat(path.string(), ": write failed"));
+  return out ? absl::OkStatus()
+             : absl::DataLossError(absl::StrCat(path.string(), ": write failed"));
 }
 
 }  // namespace hivt::client

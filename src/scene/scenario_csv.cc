@@ -57,8 +57,18 @@ absl::StatusOr<ScenarioFile> ReadScenarioCsv(const std::filesystem::path& path) 
     reader.read_header(io::ignore_extra_column, "track_id", "object_type", "object_category",
                        "timestep", "position_x", "position_y", "heading", "velocity_x",
                        "velocity_y", "scenario_id", "focal_track_id", "city");
-    char *track_id, *object_type, *category_text, *timestep_text, *x_text, *y_text, *heading_text,
-        *vx_text, *vy_text, *scenario_id, *focal_track_id, *city_text;
+    char* track_id = nullptr;
+    char* object_type = nullptr;
+    char* category_text = nullptr;
+    char* timestep_text = nullptr;
+    char* x_text = nullptr;
+    char* y_text = nullptr;
+    char* heading_text = nullptr;
+    char* vx_text = nullptr;
+    char* vy_text = nullptr;
+    char* scenario_id = nullptr;
+    char* focal_track_id = nullptr;
+    char* city_text = nullptr;
     while (reader.read_row(track_id, object_type, category_text, timestep_text, x_text, y_text,
                            heading_text, vx_text, vy_text, scenario_id, focal_track_id,
                            city_text)) {
@@ -115,9 +125,8 @@ absl::StatusOr<ScenarioFile> ReadScenarioCsv(const std::filesystem::path& path) 
         file.object_categories.push_back(category);
       }
       const size_t agent = it->second;
-      AgentState& slot = timestep < kHistorySteps
-                             ? file.scene.agents[agent].history[timestep]
-                             : file.futures[agent][timestep - kHistorySteps];
+      AgentState& slot = timestep < kHistorySteps ? file.scene.agents[agent].history[timestep]
+                                                  : file.futures[agent][timestep - kHistorySteps];
       if (slot.valid) {
         return row_error("timestep", absl::StrCat("second row for track ", track_id,
                                                   " at time step ", timestep));

@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# The README's demo: installs dependencies, builds the release preset, starts hivt-server on
+# free loopback ports with the embedded defaults, forecasts a bundled real Argoverse 2 scene
+# (table + SVG), evaluates every bundled scene, shows /metrics and stops the server.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+scripts/install-deps.sh
+export CCACHE_BASEDIR="$PWD"
+cmake --preset release >/dev/null
+cmake --build --preset release -j "$(nproc)" --target hivt-server hivt-client
+
+bin=build/release
+out=build/demo
+mkdir -p "$out"
+log="$out/server.log"
+"$bin/server/hivt-server" --listen 127.0.0.1:0 --metrics-listen 127.0.0.1:0 2>"$log" &
+server_pid=$!
+trap 'kill -TERM $server_pid 2>/dev/null || true; wait $server_pid 2>/dev/null || true' EXIT
+
+listen="" metrics=""
+for _ in $(seq 1 100); do
+  if line=$(grep -m1 'server_started' "$log" 2>/dev/null); then
+    listen=$(sed -E 's/.*listen=([^ ]+).*/\1/' <<<"$line")
+    metrics=$(sed -E 's/.*metrics=([^ ]+).*/\1/' <<<"$line")
+    break
+  fi
+  kill -0 $server_pid 2>/dev/null || { cat "$log"; exit 1; }
+  sleep 0.1
+done
+[ -n "$listen" ] || { echo "server did not start"; cat "$log"; exit 1; }
+for _ in $(seq 1 50); do
+  "$bin/client/hivt-client" health --target "$listen" --timeout 1 >/dev/null 2>&1 && break
+  sleep 0.1
+done
+echo "== hivt-server on $listen, metrics on $metrics"
+"$bin/client/hivt-client" health --target "$listen"
+"$bin/client/hivt-client" info --target "$listen"
+
+scene=data/scenes/0a1e6f0a-1817-4a98-b02e-db8c9327d151
+echo "== predict $scene"
+"$bin/client/hivt-client" predict --target "$listen" --scene "$scene/scenario.csv" \
+  --map "$(ls "$scene"/log_map_archive_*.json | head -1)" --svg "$out/forecast.svg" --modes 3 \
+  | head -40
+echo "== eval data/scenes"
+"$bin/client/hivt-client" eval --target "$listen" --scenes data/scenes
+echo "== /metrics (hivt_ series)"
+curl -sf "http://$metrics/metrics" | grep -E '^hivt_(requests_total|request_duration_seconds_count|request_scenes_count)' | grep -v ' 0$'
+echo "== picture: $out/forecast.svg"

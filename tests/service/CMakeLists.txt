@@ -1,0 +1,3 @@
+hivt_add_test(hivt_service_test
+  SOURCES proto_convert_test.cc grpc_status_test.cc
+  DEPS hivt::service)

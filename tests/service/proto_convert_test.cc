@@ -1,0 +1,100 @@
+#include "service/proto_convert.h"
+
+#include <gtest/gtest.h>
+
+namespace hivt::service {
+namespace {
+
+v1::PredictRequest OneAgentRequest() {
+  v1::PredictRequest request;
+  v1::Scene* scene = request.add_scenes();
+  scene->set_scene_id("s");
+  scene->set_city(v1::CITY_PITTSBURGH);
+  v1::Agent* agent = scene->add_agents();
+  agent->set_track_id("a");
+  agent->set_object_type(v1::OBJECT_TYPE_PEDESTRIAN);
+  agent->set_role(v1::AGENT_ROLE_FOCAL);
+  for (int t = 0; t < 3; ++t) {
+    v1::AgentState* state = agent->add_states();
+    state->set_valid(true);
+    state->set_x(t);
+    state->set_y(2 * t);
+  }
+  agent->mutable_states(2)->set_heading_rad(0.5);
+  return request;
+}
+
+void ExpectInvalid(const absl::Status& status, const std::string& field) {
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument) << status;
+  EXPECT_NE(status.message().find(field + ": "), std::string::npos) << status;
+}
+
+TEST(ProtoConvertTest, TranslatesEveryField) {
+  absl::StatusOr<std::vector<scene::SceneInput>> scenes = FromProto(OneAgentRequest());
+  ASSERT_TRUE(scenes.ok()) << scenes.status();
+  const scene::SceneInput& scene = (*scenes)[0];
+  EXPECT_EQ(scene.city, scene::City::kPittsburgh);
+  EXPECT_EQ(scene.map_source, scene::MapSource::kAuto) << "unspecified means AUTO";
+  EXPECT_EQ(scene.horizon_steps, 60) << "0 means 60";
+  EXPECT_EQ(scene.num_modes, 6) << "0 means 6";
+  ASSERT_EQ(scene.agents.size(), 1u);
+  EXPECT_EQ(scene.agents[0].object_type, scene::ObjectType::kPedestrian);
+  EXPECT_EQ(scene.agents[0].role, scene::AgentRole::kFocal);
+  ASSERT_EQ(scene.agents[0].history.size(), 3u);
+  EXPECT_EQ(scene.agents[0].history[2].y_m, 4.0);
+  EXPECT_EQ(scene.agents[0].history[2].heading_rad, 0.5);
+  EXPECT_FALSE(scene.agents[0].history[1].heading_rad.has_value());
+}
+
+TEST(ProtoConvertTest, RejectsAnUnspecifiedCity) {
+  v1::PredictRequest request = OneAgentRequest();
+  request.mutable_scenes(0)->set_city(v1::CITY_UNSPECIFIED);
+  ExpectInvalid(FromProto(request).status(), "scenes[0].city");
+}
+
+TEST(ProtoConvertTest, RejectsAnUnknownCityNumber) {
+  v1::PredictRequest request = OneAgentRequest();
+  request.mutable_scenes(0)->set_city(static_cast<v1::City>(42));
+  ExpectInvalid(FromProto(request).status(), "scenes[0].city");
+}
+
+TEST(ProtoConvertTest, RejectsAnUnspecifiedObjectType) {
+  v1::PredictRequest request = OneAgentRequest();
+  request.mutable_scenes(0)->mutable_agents(0)->set_object_type(v1::OBJECT_TYPE_UNSPECIFIED);
+  ExpectInvalid(FromProto(request).status(), "scenes[0].agents[0].object_type");
+}
+
+TEST(ProtoConvertTest, RejectsAnUnknownObjectTypeNumber) {
+  v1::PredictRequest request = OneAgentRequest();
+  request.mutable_scenes(0)->mutable_agents(0)->set_object_type(static_cast<v1::ObjectType>(11));
+  ExpectInvalid(FromProto(request).status(), "scenes[0].agents[0].object_type");
+}
+
+TEST(ProtoConvertTest, AnswersUnimplementedForWgs84) {
+  v1::PredictRequest request = OneAgentRequest();
+  request.mutable_scenes(0)->set_frame(v1::COORDINATE_FRAME_WGS84);
+  EXPECT_EQ(FromProto(request).status().code(), absl::StatusCode::kUnimplemented);
+}
+
+TEST(ProtoConvertTest, ForecastKeepsRankOrderPointsAndScales) {
+  scene::SceneForecast forecast;
+  forecast.scene_id = "s";
+  forecast.map_source_used = scene::MapSource::kHd;
+  scene::AgentForecast agent;
+  agent.track_id = "a";
+  scene::ForecastMode mode;
+  mode.probability = 1.0;
+  mode.points_m = {{1.0, 2.0}};
+  mode.scales_m = {{0.3, 0.2}};
+  agent.modes.push_back(mode);
+  forecast.agents.push_back(agent);
+  v1::SceneForecast out;
+  ToProto(forecast, &out);
+  EXPECT_EQ(out.map_source_used(), v1::MAP_SOURCE_HD);
+  ASSERT_EQ(out.agents(0).trajectories(0).points_size(), 1);
+  EXPECT_EQ(out.agents(0).trajectories(0).points(0).y(), 2.0);
+  EXPECT_EQ(out.agents(0).trajectories(0).points(0).scale_lateral_m(), 0.2);
+}
+
+}  // namespace
+}  // namespace hivt::service
