@@ -1,4 +1,4 @@
 hivt_add_library(geo
   SOURCES city_frame.cc
-  PUBLIC_DEPS hivt::common
-  PRIVATE_DEPS PROJ::proj)
+  PUBLIC_DEPS hivt::common absl::span absl::status absl::statusor
+  PRIVATE_DEPS PROJ::proj absl::strings)

@@ -1,1 +1,196 @@
-// placeholder: filled in by the geo work in progress
+// CityFrame: PROJ pipelines for the AV2 city frames; RAII over PJ_CONTEXT and PJ.
+#include "geo/city_frame.h"
+
+#include <array>
+#include <charconv>
+#include <cmath>
+#include <utility>
+
+#include <absl/strings/str_cat.h>
+#include <proj.h>
+
+namespace hivt::geo {
+namespace {
+
+// data/geo/av2_city_frames.json, digit for digit (tests/geo compares the two). The easting and
+// northing are the origin's UTM coordinates; the frame is defined by them, not by the lat/lon.
+constexpr std::array<CityFrameParams, 6> kAv2CityFrames = {{
+    {"ATX", "austin", 30.27464237939507, -97.7404457407424, 14, 621150.0274805943,
+     3349889.999564846},
+    {"DTW", "dearborn", 42.29993066912924, -83.17555750783717, 17, 320669.93464632105,
+     4685369.998813102},
+    {"MIA", "miami", 25.77452579915163, -80.19656914449405, 17, 580560.0087868234,
+     2850959.9998887307},
+    {"PAO", "palo-alto", 37.416065, -122.13571963362166, 10, 576480.0005919499, 4141379.935333304},
+    {"PIT", "pittsburgh", 40.44177902989321, -80.01294377242584, 17, 583710.0070315006,
+     4477259.999832617},
+    {"WDC", "washington-dc", 38.889377, -77.0355047439081, 18, 323459.99969330523,
+     4306469.987038729},
+}};
+
+// Shortest decimal that reads back as the same double (what Python's repr wrote into the JSON),
+// so the pipeline string carries the exact origin.
+std::string ShortestDouble(double value) {
+  std::array<char, 32> buffer{};
+  const std::to_chars_result result =
+      std::to_chars(buffer.data(), buffer.data() + buffer.size(), value);
+  return std::string(buffer.data(), result.ptr);
+}
+
+struct ContextDeleter {
+  void operator()(PJ_CONTEXT* context) const { proj_context_destroy(context); }
+};
+struct PjDeleter {
+  void operator()(PJ* pj) const { proj_destroy(pj); }
+};
+using ContextPtr = std::unique_ptr<PJ_CONTEXT, ContextDeleter>;
+using PjPtr = std::unique_ptr<PJ, PjDeleter>;
+
+// Debian's abseil keeps its own string_view type, which StrCat needs.
+absl::string_view Absl(std::string_view text) {
+  return absl::string_view(text.data(), text.size());
+}
+
+bool IsFinite(double a, double b) { return std::isfinite(a) && std::isfinite(b); }
+
+}  // namespace
+
+absl::Span<const CityFrameParams> Av2CityFrames() { return kAv2CityFrames; }
+
+absl::StatusOr<CityFrameParams> FindAv2CityFrame(std::string_view code_or_city_name) {
+  for (const CityFrameParams& params : kAv2CityFrames) {
+    if (params.code == code_or_city_name || params.city_name == code_or_city_name) return params;
+  }
+  return absl::NotFoundError(absl::StrCat("city \"", Absl(code_or_city_name),
+                                          "\": not an Argoverse 2 city (expected one of ATX, DTW, "
+                                          "MIA, PAO, PIT, WDC or its scene city name)"));
+}
+
+std::string CityToLonLatPipeline(const CityFrameParams& params) {
+  return absl::StrCat(
+      "+proj=pipeline +step +proj=affine +xoff=", ShortestDouble(params.origin_easting_m),
+      " +yoff=", ShortestDouble(params.origin_northing_m),
+      " +step +inv +proj=utm +zone=", params.utm_zone,
+      " +ellps=WGS84 +step +proj=unitconvert +xy_in=rad +xy_out=deg");
+}
+
+// Destruction order matters: the PJ belongs to the context, so it goes first (members are
+// destroyed in reverse order of declaration).
+struct CityFrame::Impl {
+  CityFrameParams params;
+  ContextPtr context;
+  PjPtr city_to_lonlat;  // forward: city frame -> lon/lat degrees; inverse: lon/lat -> city
+
+  absl::Status Error(std::string_view what) const {
+    const int err = proj_context_errno(context.get());
+    return absl::InternalError(absl::StrCat(
+        "city frame ", Absl(params.code), ": ", Absl(what), ": ",
+        err != 0 ? proj_context_errno_string(context.get(), err) : "no PROJ error code"));
+  }
+
+  // Transforms `count` points held at x[i * stride], y[i * stride] in place. PROJ marks a point it
+  // cannot convert with HUGE_VAL and carries on, so callers check every output.
+  void Transform(PJ_DIRECTION direction, double* x, double* y, size_t stride_bytes, size_t count) {
+    proj_errno_reset(city_to_lonlat.get());
+    proj_trans_generic(city_to_lonlat.get(), direction, x, stride_bytes, count, y, stride_bytes,
+                       count, nullptr, 0, 0, nullptr, 0, 0);
+  }
+};
+
+CityFrame::CityFrame(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+CityFrame::~CityFrame() = default;
+
+absl::StatusOr<std::unique_ptr<CityFrame>> CityFrame::Create(std::string_view code_or_city_name) {
+  absl::StatusOr<CityFrameParams> params = FindAv2CityFrame(code_or_city_name);
+  if (!params.ok()) return params.status();
+  return Create(*params);
+}
+
+absl::StatusOr<std::unique_ptr<CityFrame>> CityFrame::Create(const CityFrameParams& params) {
+  if (params.utm_zone < 1 || params.utm_zone > 60) {
+    return absl::InvalidArgumentError(absl::StrCat("city frame ", Absl(params.code), ": utm_zone ",
+                                                   params.utm_zone, " not in 1..60"));
+  }
+  if (!IsFinite(params.origin_easting_m, params.origin_northing_m)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("city frame ", Absl(params.code), ": origin easting/northing not finite"));
+  }
+  auto impl = std::make_unique<Impl>();
+  impl->params = params;
+  impl->context.reset(proj_context_create());
+  if (impl->context == nullptr) return absl::InternalError("proj_context_create failed");
+  // Errors come back as Status; PROJ's own stderr logging would only duplicate them.
+  proj_log_level(impl->context.get(), PJ_LOG_NONE);
+  const std::string pipeline = CityToLonLatPipeline(params);
+  impl->city_to_lonlat.reset(proj_create(impl->context.get(), pipeline.c_str()));
+  if (impl->city_to_lonlat == nullptr) {
+    return impl->Error(absl::StrCat("proj_create(\"", pipeline, "\") failed"));
+  }
+  return std::unique_ptr<CityFrame>(new CityFrame(std::move(impl)));
+}
+
+const CityFrameParams& CityFrame::Params() const { return impl_->params; }
+
+absl::StatusOr<CityPoint> CityFrame::ToCity(LonLat wgs84) {
+  CityPoint out;
+  if (absl::Status status = ToCity(absl::MakeConstSpan(&wgs84, 1), absl::MakeSpan(&out, 1));
+      !status.ok()) {
+    return status;
+  }
+  return out;
+}
+
+absl::StatusOr<LonLat> CityFrame::ToWgs84(CityPoint city) {
+  LonLat out;
+  if (absl::Status status = ToWgs84(absl::MakeConstSpan(&city, 1), absl::MakeSpan(&out, 1));
+      !status.ok()) {
+    return status;
+  }
+  return out;
+}
+
+absl::Status CityFrame::ToCity(absl::Span<const LonLat> wgs84, absl::Span<CityPoint> out) {
+  if (out.size() != wgs84.size()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("ToCity: ", wgs84.size(), " inputs but ", out.size(), " outputs"));
+  }
+  for (size_t i = 0; i < wgs84.size(); ++i) {
+    if (!IsFinite(wgs84[i].lon_deg, wgs84[i].lat_deg)) {
+      return absl::InvalidArgumentError(absl::StrCat("ToCity: point ", i, ": not finite"));
+    }
+    out[i] = CityPoint{wgs84[i].lon_deg, wgs84[i].lat_deg};
+  }
+  if (out.empty()) return absl::OkStatus();
+  impl_->Transform(PJ_INV, &out[0].x_m, &out[0].y_m, sizeof(CityPoint), out.size());
+  for (size_t i = 0; i < out.size(); ++i) {
+    if (!IsFinite(out[i].x_m, out[i].y_m)) {
+      return impl_->Error(absl::StrCat("WGS84 -> city: point ", i, " (lon ", wgs84[i].lon_deg,
+                                       ", lat ", wgs84[i].lat_deg, ") could not be converted"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status CityFrame::ToWgs84(absl::Span<const CityPoint> city, absl::Span<LonLat> out) {
+  if (out.size() != city.size()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("ToWgs84: ", city.size(), " inputs but ", out.size(), " outputs"));
+  }
+  for (size_t i = 0; i < city.size(); ++i) {
+    if (!IsFinite(city[i].x_m, city[i].y_m)) {
+      return absl::InvalidArgumentError(absl::StrCat("ToWgs84: point ", i, ": not finite"));
+    }
+    out[i] = LonLat{city[i].x_m, city[i].y_m};
+  }
+  if (out.empty()) return absl::OkStatus();
+  impl_->Transform(PJ_FWD, &out[0].lon_deg, &out[0].lat_deg, sizeof(LonLat), out.size());
+  for (size_t i = 0; i < out.size(); ++i) {
+    if (!IsFinite(out[i].lon_deg, out[i].lat_deg)) {
+      return impl_->Error(absl::StrCat("city -> WGS84: point ", i, " (x ", city[i].x_m, ", y ",
+                                       city[i].y_m, ") could not be converted"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace hivt::geo

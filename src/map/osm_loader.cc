@@ -1,1 +1,238 @@
-// placeholder: filled in by the map work in progress
+// OSM reading: one pass over nodes and ways with a libosmium handler, then node locations are
+// resolved for the road ways. libosmium's exceptions end here and become Status.
+#include "map/osm_loader.h"
+
+#include <algorithm>
+#include <cstring>
+#include <exception>
+#include <fstream>
+#include <limits>
+#include <new>
+#include <optional>
+#include <system_error>
+#include <utility>
+
+#include <absl/strings/str_cat.h>
+#include <osmium/handler.hpp>
+#include <osmium/index/map/flex_mem.hpp>
+#include <osmium/io/any_input.hpp>
+#include <osmium/osm/location.hpp>
+#include <osmium/osm/node.hpp>
+#include <osmium/osm/tag.hpp>
+#include <osmium/osm/way.hpp>
+#include <osmium/visitor.hpp>
+
+namespace hivt::map {
+namespace {
+
+// spec/osm_map.md section 2.
+constexpr const char* kRoadHighways[] = {
+    "motorway",      "trunk",        "primary",        "secondary",
+    "tertiary",      "unclassified", "residential",    "motorway_link",
+    "trunk_link",    "primary_link", "secondary_link", "tertiary_link",
+    "living_street", "service",      "busway",         "road",
+};
+constexpr const char* kExcludedServices[] = {"parking_aisle", "driveway", "drive-through",
+                                             "emergency_access"};
+
+bool IsOneOf(const char* value, const char* const* begin, const char* const* end) {
+  return value != nullptr &&
+         std::any_of(begin, end, [value](const char* v) { return std::strcmp(value, v) == 0; });
+}
+template <size_t N>
+bool IsOneOf(const char* value, const char* const (&set)[N]) {
+  return IsOneOf(value, set, set + N);
+}
+bool Is(const char* value, const char* expected) {
+  return value != nullptr && std::strcmp(value, expected) == 0;
+}
+
+// The direction of a road way, or nullopt when the way is not a road (sections 2 and 6).
+std::optional<OsmDirection> RoadDirection(const osmium::TagList& tags) {
+  const char* highway = tags["highway"];
+  if (!IsOneOf(highway, kRoadHighways)) return std::nullopt;
+  if (Is(tags["area"], "yes")) return std::nullopt;
+  if (Is(highway, "service") && IsOneOf(tags["service"], kExcludedServices)) return std::nullopt;
+
+  const char* oneway = tags["oneway"];
+  if (Is(oneway, "-1") || Is(oneway, "reverse")) return OsmDirection::kReverse;
+  if (Is(oneway, "yes") || Is(oneway, "true") || Is(oneway, "1")) return OsmDirection::kForward;
+  // An explicit oneway=no overrides what a roundabout or a motorway implies.
+  if (Is(oneway, "no")) return OsmDirection::kTwoWay;
+  const char* junction = tags["junction"];
+  if (Is(junction, "roundabout") || Is(junction, "circular")) return OsmDirection::kForward;
+  if (Is(highway, "motorway")) return OsmDirection::kForward;
+  return OsmDirection::kTwoWay;
+}
+
+// Section 7: stop signs and traffic lights, including signal-controlled crossings.
+bool IsMarker(const osmium::TagList& tags) {
+  const char* highway = tags["highway"];
+  return Is(highway, "traffic_signals") || Is(highway, "stop") ||
+         Is(tags["crossing"], "traffic_signals");
+}
+
+// Ids are signed; the index is keyed by their two's-complement bits, so a negative id (never seen
+// in our files, allowed by OSM editors) cannot collide with a positive one.
+uint64_t IndexKey(osmium::object_id_type id) { return static_cast<uint64_t>(id); }
+
+using LocationIndex = osmium::index::map::FlexMem<uint64_t, osmium::Location>;
+
+struct RawWay {
+  int64_t id;
+  OsmDirection direction;
+  size_t first_ref;
+  uint32_t num_refs;
+};
+
+// Collects locations of all nodes, the road ways' node references and the marker nodes while the
+// file streams by; nothing is resolved until the whole file has been seen (Overpass order), which
+// is why this is not osmium's NodeLocationsForWays: that handler resolves inside way(). Lookups use
+// the index's get_noexcept(), so a missing node is counted rather than thrown (its
+// ignore_errors()). Confined to the thread that calls osmium::apply.
+class RoadCollector : public osmium::handler::Handler {
+ public:
+  explicit RoadCollector(LocationIndex& locations) : locations_(locations) {}
+
+  void node(const osmium::Node& node) {
+    ++num_nodes_;
+    locations_.set(IndexKey(node.id()), node.location());
+    if (!node.tags().empty() && IsMarker(node.tags()) && node.location().valid()) {
+      markers_.push_back(OsmMarkerNode{node.id(), node.location().lon_without_check(),
+                                       node.location().lat_without_check()});
+    }
+  }
+
+  void way(const osmium::Way& way) {
+    ++num_ways_;
+    const std::optional<OsmDirection> direction = RoadDirection(way.tags());
+    if (!direction.has_value()) return;
+    const osmium::WayNodeList& nodes = way.nodes();
+    ways_.push_back(
+        RawWay{way.id(), *direction, refs_.size(), static_cast<uint32_t>(nodes.size())});
+    for (const osmium::NodeRef& ref : nodes) refs_.push_back(ref.ref());
+  }
+
+  int64_t num_nodes() const { return num_nodes_; }
+  int64_t num_ways() const { return num_ways_; }
+  std::vector<RawWay>& ways() { return ways_; }
+  std::vector<osmium::object_id_type>& refs() { return refs_; }
+  std::vector<OsmMarkerNode>& markers() { return markers_; }
+
+ private:
+  LocationIndex& locations_;
+  int64_t num_nodes_ = 0;
+  int64_t num_ways_ = 0;
+  std::vector<RawWay> ways_;
+  std::vector<osmium::object_id_type> refs_;
+  std::vector<OsmMarkerNode> markers_;
+};
+
+// Builds the network from what the collector saw: ways by id (a repeated id keeps its first
+// version), each reference resolved or NaN, markers by id.
+absl::StatusOr<OsmRoadNetwork> Resolve(RoadCollector& collector, LocationIndex& locations,
+                                       std::string file) {
+  if (collector.refs().size() > std::numeric_limits<uint32_t>::max()) {
+    return absl::ResourceExhaustedError(absl::StrCat(file, ": ", collector.refs().size(),
+                                                     " road way node references, more than 2^32"));
+  }
+  locations.sort();
+  OsmRoadNetwork network;
+  network.report.file = std::move(file);
+  network.report.num_nodes = collector.num_nodes();
+  network.report.num_ways = collector.num_ways();
+
+  std::vector<RawWay>& raw_ways = collector.ways();
+  std::stable_sort(raw_ways.begin(), raw_ways.end(),
+                   [](const RawWay& a, const RawWay& b) { return a.id < b.id; });
+  raw_ways.erase(std::unique(raw_ways.begin(), raw_ways.end(),
+                             [](const RawWay& a, const RawWay& b) { return a.id == b.id; }),
+                 raw_ways.end());
+
+  const std::vector<osmium::object_id_type>& refs = collector.refs();
+  size_t num_refs = 0;
+  for (const RawWay& raw : raw_ways) num_refs += raw.num_refs;
+  network.ways.reserve(raw_ways.size());
+  network.way_nodes.reserve(num_refs);
+  std::vector<uint64_t> kept_keys;
+  kept_keys.reserve(num_refs);
+  constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+  for (const RawWay& raw : raw_ways) {
+    network.ways.push_back(OsmRoadWay{
+        raw.id, raw.direction, static_cast<uint32_t>(network.way_nodes.size()), raw.num_refs});
+    for (size_t i = raw.first_ref; i < raw.first_ref + raw.num_refs; ++i) {
+      const uint64_t key = IndexKey(refs[i]);
+      const osmium::Location location = locations.get_noexcept(key);
+      if (location.valid()) {
+        network.way_nodes.push_back(
+            OsmWayNode{location.lon_without_check(), location.lat_without_check()});
+        kept_keys.push_back(key);
+      } else {
+        network.way_nodes.push_back(OsmWayNode{kNaN, kNaN});
+        ++network.report.num_missing_node_refs;
+      }
+    }
+  }
+  std::sort(kept_keys.begin(), kept_keys.end());
+  network.report.num_kept_nodes =
+      std::unique(kept_keys.begin(), kept_keys.end()) - kept_keys.begin();
+  network.report.num_road_ways = static_cast<int64_t>(network.ways.size());
+
+  network.markers = std::move(collector.markers());
+  std::stable_sort(network.markers.begin(), network.markers.end(),
+                   [](const OsmMarkerNode& a, const OsmMarkerNode& b) { return a.id < b.id; });
+  network.markers.erase(
+      std::unique(network.markers.begin(), network.markers.end(),
+                  [](const OsmMarkerNode& a, const OsmMarkerNode& b) { return a.id == b.id; }),
+      network.markers.end());
+  network.report.num_markers = static_cast<int64_t>(network.markers.size());
+  return network;
+}
+
+absl::Status CheckReadable(const std::filesystem::path& file) {
+  std::error_code error;
+  const std::filesystem::file_status status = std::filesystem::status(file, error);
+  if (error || !std::filesystem::exists(status)) {
+    return absl::NotFoundError(absl::StrCat(file.string(), ": OSM file does not exist"));
+  }
+  if (!std::filesystem::is_regular_file(status)) {
+    return absl::NotFoundError(absl::StrCat(file.string(), ": not a regular file"));
+  }
+  if (!std::ifstream(file, std::ios::binary).is_open()) {
+    return absl::NotFoundError(absl::StrCat(file.string(), ": cannot be opened for reading"));
+  }
+  // libosmium reads an empty file as an empty map; an empty file is always a broken one.
+  if (std::filesystem::file_size(file, error) == 0 && !error) {
+    return absl::InvalidArgumentError(absl::StrCat(file.string(), ": empty file, not OSM data"));
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
+absl::StatusOr<OsmRoadNetwork> ReadOsmRoadNetwork(const std::filesystem::path& file) {
+  if (absl::Status status = CheckReadable(file); !status.ok()) return status;
+  try {
+    const osmium::io::File input(file.string());
+    if (input.format() == osmium::io::file_format::unknown) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          file.string(), ": unknown OSM format (expected .osm, .osm.bz2, .osm.gz or .osm.pbf)"));
+    }
+    LocationIndex locations;
+    RoadCollector collector(locations);
+    osmium::io::Reader reader(input, osmium::osm_entity_bits::node | osmium::osm_entity_bits::way);
+    osmium::apply(reader, collector);
+    reader.close();
+    return Resolve(collector, locations, file.string());
+  } catch (const std::bad_alloc&) {
+    return absl::ResourceExhaustedError(
+        absl::StrCat(file.string(), ": out of memory while reading"));
+  } catch (const std::exception& e) {
+    // osmium::io_error, xml_error, pbf_error, bzip2_error, gzip_error, std::system_error: the file
+    // is there but its content is not OSM data we can read.
+    return absl::InvalidArgumentError(
+        absl::StrCat(file.string(), ": cannot read as OSM data: ", e.what()));
+  }
+}
+
+}  // namespace hivt::map

@@ -1,0 +1,83 @@
+// CityFrame: the Argoverse 2 city frames (UTM zone minus a city origin, metres, x east, y north)
+// and WGS84 <-> city-frame conversion through PROJ. The six frames' parameters are compiled in, so
+// the server needs neither data/geo nor a proj.db.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <string_view>
+
+#include <absl/status/status.h>
+#include <absl/status/statusor.h>
+#include <absl/types/span.h>
+
+namespace hivt::geo {
+
+// One city frame: the values of data/geo/av2_city_frames.json (the tests compare them).
+struct CityFrameParams {
+  std::string_view code;       // AV2 city code: "ATX", "DTW", "MIA", "PAO", "PIT", "WDC"
+  std::string_view city_name;  // as in the scene CSV's city column: "austin", "palo-alto", ...
+  double origin_lat_deg = 0.0;
+  double origin_lon_deg = 0.0;
+  int utm_zone = 0;  // northern hemisphere, WGS84 ellipsoid
+  double origin_easting_m = 0.0;
+  double origin_northing_m = 0.0;
+};
+
+// The six AV2 frames, ordered by code.
+absl::Span<const CityFrameParams> Av2CityFrames();
+
+// The AV2 frame by code ("MIA") or by scene city name ("miami"); NotFound for anything else.
+absl::StatusOr<CityFrameParams> FindAv2CityFrame(std::string_view code_or_city_name);
+
+// The PROJ pipeline city frame -> (longitude, latitude) in degrees, spelled as the JSON's
+// `pipeline_city_to_lonlat` (numbers in shortest round-trip form).
+std::string CityToLonLatPipeline(const CityFrameParams& params);
+
+struct LonLat {
+  double lon_deg = 0.0;  // WGS84
+  double lat_deg = 0.0;  // WGS84
+};
+
+struct CityPoint {
+  double x_m = 0.0;  // city frame, east
+  double y_m = 0.0;  // city frame, north
+};
+
+// Converts between WGS84 and one city frame. Owns one PROJ context and one transformation.
+//
+// Thread safety: confined to one thread at a time. A PROJ PJ and its PJ_CONTEXT keep per-call
+// state (errno, caches), so concurrent calls on one CityFrame race; each worker thread makes its
+// own CityFrame per city (creation is cheap: no database, no grids). A CityFrame may move to
+// another thread between uses.
+class CityFrame {
+ public:
+  // The AV2 frame of `code_or_city_name` (see FindAv2CityFrame).
+  static absl::StatusOr<std::unique_ptr<CityFrame>> Create(std::string_view code_or_city_name);
+  // Any UTM-north frame, for data outside the six AV2 cities (benchmarks on other extracts).
+  // `params.code` and `params.city_name` must outlive the CityFrame.
+  static absl::StatusOr<std::unique_ptr<CityFrame>> Create(const CityFrameParams& params);
+
+  CityFrame(const CityFrame&) = delete;
+  CityFrame& operator=(const CityFrame&) = delete;
+  ~CityFrame();
+
+  const CityFrameParams& Params() const;
+
+  absl::StatusOr<CityPoint> ToCity(LonLat wgs84);
+  absl::StatusOr<LonLat> ToWgs84(CityPoint city);
+
+  // Batched conversions through one proj_trans_generic call. `out` must have the size of `in` and
+  // must not overlap it. An error names the first point PROJ could not convert; the other points
+  // of `out` are then unspecified.
+  absl::Status ToCity(absl::Span<const LonLat> wgs84, absl::Span<CityPoint> out);
+  absl::Status ToWgs84(absl::Span<const CityPoint> city, absl::Span<LonLat> out);
+
+ private:
+  struct Impl;
+  explicit CityFrame(std::unique_ptr<Impl> impl);
+
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace hivt::geo
