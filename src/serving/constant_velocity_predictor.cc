@@ -21,8 +21,8 @@ constexpr FanMode kFan[scene::kMaxModes] = {
 };
 
 struct Motion {
-  double x_m, y_m;           // now
-  double vx_mps, vy_mps;     // velocity
+  double x_m, y_m;        // now
+  double vx_mps, vy_mps;  // velocity
   double heading_rad;
 };
 
@@ -76,6 +76,36 @@ scene::AgentForecast ForecastAgent(const scene::AgentInput& agent, int horizon_s
   return forecast;
 }
 
+// The baseline needs no features: the prepared scene is the input itself.
+class PreparedInput final : public PreparedScene {
+ public:
+  explicit PreparedInput(const scene::SceneInput& scene) : input(scene) {}
+  SceneCost Cost() const override { return {static_cast<int>(input.agents.size()), 0}; }
+  scene::SceneInput input;
+};
+
+scene::SceneForecast ForecastScene(const scene::SceneInput& input) {
+  scene::SceneForecast forecast;
+  forecast.scene_id = input.scene_id;
+  forecast.map_source_used = scene::MapSource::kNone;
+  if (input.map_source == scene::MapSource::kHd || input.map_source == scene::MapSource::kOsm) {
+    forecast.fallback = true;
+    forecast.fallback_reason = "the constant-velocity predictor uses no map";
+  }
+  const std::vector<int> selected = scene::SelectedAgents(input);
+  size_t next = 0;
+  for (int i = 0; i < static_cast<int>(input.agents.size()); ++i) {
+    if (next < selected.size() && selected[next] == i) {
+      forecast.agents.push_back(
+          ForecastAgent(input.agents[i], input.horizon_steps, input.num_modes));
+      ++next;
+    } else {
+      forecast.not_forecast_track_ids.push_back(input.agents[i].track_id);
+    }
+  }
+  return forecast;
+}
+
 }  // namespace
 
 ConstantVelocityPredictor::ConstantVelocityPredictor() {
@@ -89,30 +119,20 @@ ConstantVelocityPredictor::ConstantVelocityPredictor() {
   info_.preprocessing = {{"map", "none"}};
 }
 
-absl::StatusOr<std::vector<scene::SceneForecast>> ConstantVelocityPredictor::Predict(
-    const std::vector<scene::SceneInput>& scenes) {
+absl::StatusOr<std::unique_ptr<PreparedScene>> ConstantVelocityPredictor::Prepare(
+    const scene::SceneInput& scene) {
+  return std::make_unique<PreparedInput>(scene);
+}
+
+absl::StatusOr<std::vector<scene::SceneForecast>> ConstantVelocityPredictor::RunBatch(
+    std::vector<std::unique_ptr<PreparedScene>> scenes) {
   std::vector<scene::SceneForecast> forecasts;
   forecasts.reserve(scenes.size());
-  for (const scene::SceneInput& input : scenes) {
-    scene::SceneForecast forecast;
-    forecast.scene_id = input.scene_id;
-    forecast.map_source_used = scene::MapSource::kNone;
-    if (input.map_source == scene::MapSource::kHd || input.map_source == scene::MapSource::kOsm) {
-      forecast.fallback = true;
-      forecast.fallback_reason = "the constant-velocity predictor uses no map";
-    }
-    const std::vector<int> selected = scene::SelectedAgents(input);
-    size_t next = 0;
-    for (int i = 0; i < static_cast<int>(input.agents.size()); ++i) {
-      if (next < selected.size() && selected[next] == i) {
-        forecast.agents.push_back(
-            ForecastAgent(input.agents[i], input.horizon_steps, input.num_modes));
-        ++next;
-      } else {
-        forecast.not_forecast_track_ids.push_back(input.agents[i].track_id);
-      }
-    }
-    forecasts.push_back(std::move(forecast));
+  for (const std::unique_ptr<PreparedScene>& prepared : scenes) {
+    // Only scenes from Prepare above reach here, so the downcast is safe.
+    const auto& input = static_cast<const PreparedInput&>(*prepared).input;
+    forecasts.push_back(ForecastScene(input));
+    forecasts.back().timings = prepared->timings;
   }
   return forecasts;
 }

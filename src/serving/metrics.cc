@@ -15,11 +15,10 @@ const prometheus::Histogram::BucketBoundaries kCountBuckets = {1,  2,   4,   8, 
                                                                64, 128, 256, 512, 1024};
 
 constexpr const char* kCodeNames[] = {
-    "OK",        "CANCELLED",         "UNKNOWN",          "INVALID_ARGUMENT",
-    "DEADLINE_EXCEEDED", "NOT_FOUND", "ALREADY_EXISTS",   "PERMISSION_DENIED",
-    "RESOURCE_EXHAUSTED", "FAILED_PRECONDITION", "ABORTED", "OUT_OF_RANGE",
-    "UNIMPLEMENTED", "INTERNAL",      "UNAVAILABLE",      "DATA_LOSS",
-    "UNAUTHENTICATED"};
+    "OK",        "CANCELLED",      "UNKNOWN",           "INVALID_ARGUMENT",   "DEADLINE_EXCEEDED",
+    "NOT_FOUND", "ALREADY_EXISTS", "PERMISSION_DENIED", "RESOURCE_EXHAUSTED", "FAILED_PRECONDITION",
+    "ABORTED",   "OUT_OF_RANGE",   "UNIMPLEMENTED",     "INTERNAL",           "UNAVAILABLE",
+    "DATA_LOSS", "UNAUTHENTICATED"};
 
 constexpr const char* kStageNames[kNumStages] = {"validate", "map",     "features",
                                                  "queue",    "forward", "decode"};
@@ -28,9 +27,12 @@ constexpr const char* kStageNames[kNumStages] = {"validate", "map",     "feature
 
 absl::string_view MethodName(Method method) {
   switch (method) {
-    case Method::kPredict: return "Predict";
-    case Method::kGetModelInfo: return "GetModelInfo";
-    case Method::kListRegions: return "ListRegions";
+    case Method::kPredict:
+      return "Predict";
+    case Method::kGetModelInfo:
+      return "GetModelInfo";
+    case Method::kListRegions:
+      return "ListRegions";
   }
   return "unknown";
 }
@@ -60,7 +62,8 @@ Metrics::Metrics(prometheus::Registry& registry) {
     request_duration_[m] = &duration.Add({{"method", method}}, kLatencyBuckets);
   }
   for (int r = 0; r < kNumReasons; ++r) {
-    failures_[r] = &failures.Add({{"reason", std::string(ErrorReasonName(static_cast<ErrorReason>(r)))}});
+    failures_[r] =
+        &failures.Add({{"reason", std::string(ErrorReasonName(static_cast<ErrorReason>(r)))}});
   }
   for (int s = 0; s < kNumStages; ++s) {
     stage_duration_[s] = &stages.Add({{"stage", kStageNames[s]}}, kLatencyBuckets);

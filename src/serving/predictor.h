@@ -1,7 +1,10 @@
 // Predictor: the one interface every forecasting model implements (constant velocity, HiVT).
-// The RPC layer never sees which one answers; it only translates and delegates.
+// It has a CPU half (Prepare: map lookup and features for one scene, on any thread) and a device
+// half (RunBatch: one forward over prepared scenes from any number of requests), so that a
+// batcher can group scenes across requests. The RPC layer never sees which model answers.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -24,14 +27,38 @@ struct PredictorInfo {
   std::string weights_sha256;
 };
 
-// Implementations are thread-safe: several workers may call Predict at once.
+// What a scene costs in a batch: the batcher's limits are in these units.
+struct SceneCost {
+  int agents = 0;         // model nodes
+  int lane_segments = 0;  // map vectors
+};
+
+// A scene after the CPU half, owned by whoever runs the batch. Each predictor subclasses it.
+class PreparedScene {
+ public:
+  virtual ~PreparedScene() = default;
+  virtual SceneCost Cost() const = 0;
+  scene::StageTimings timings;  // map lookup and preprocessing, filled by Prepare
+};
+
+// Implementations are thread-safe: Prepare may run on many threads while RunBatch runs.
 class Predictor {
  public:
   virtual ~Predictor() = default;
   virtual const PredictorInfo& Info() const = 0;
-  // Forecasts validated scenes (scene::ValidateScenes passed); one forecast per scene, in order.
-  virtual absl::StatusOr<std::vector<scene::SceneForecast>> Predict(
-      const std::vector<scene::SceneInput>& scenes) = 0;
+
+  // Map lookup and features for one validated scene (scene::ValidateScene passed).
+  virtual absl::StatusOr<std::unique_ptr<PreparedScene>> Prepare(
+      const scene::SceneInput& scene) = 0;
+
+  // Forecasts scenes prepared by this predictor; one forecast per scene, in order. Fills the
+  // model and postprocess timings; keeps those of Prepare.
+  virtual absl::StatusOr<std::vector<scene::SceneForecast>> RunBatch(
+      std::vector<std::unique_ptr<PreparedScene>> scenes) = 0;
+
+  // Prepare every scene, then one RunBatch.
+  absl::StatusOr<std::vector<scene::SceneForecast>> Predict(
+      const std::vector<scene::SceneInput>& scenes);
 };
 
 }  // namespace hivt::serving

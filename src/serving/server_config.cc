@@ -15,8 +15,8 @@ absl::StatusOr<ServerConfig> FromRoot(const ConfigNode& root) {
 
   HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> server, root.Child("server"));
   if (server) {
-    HIVT_RETURN_IF_ERROR(server->CheckKeys({"listen", "metrics_listen", "drain_timeout_s",
-                                            "max_message_bytes", "log_level"}));
+    HIVT_RETURN_IF_ERROR(server->CheckKeys(
+        {"listen", "metrics_listen", "drain_timeout_s", "max_message_bytes", "log_level"}));
     HIVT_RETURN_IF_ERROR(server->Read("listen", &config.listen_address));
     HIVT_RETURN_IF_ERROR(server->Read("metrics_listen", &config.metrics_listen_address));
     double drain_s = absl::ToDoubleSeconds(config.drain_timeout);
@@ -62,9 +62,8 @@ absl::Status ServerConfig::Validate() const {
     return absl::InvalidArgumentError("server.max_message_bytes: must be at least 1024");
   }
   if (predictor.kind != "constant_velocity") {
-    return absl::InvalidArgumentError(
-        absl::StrCat("predictor.kind: unknown kind '", predictor.kind,
-                     "' (this build serves: constant_velocity)"));
+    return absl::InvalidArgumentError(absl::StrCat("predictor.kind: unknown kind '", predictor.kind,
+                                                   "' (this build serves: constant_velocity)"));
   }
   HIVT_RETURN_IF_ERROR(limits.Validate());
   return executor.Validate();

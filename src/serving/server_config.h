@@ -18,10 +18,10 @@ struct PredictorConfig {
 };
 
 struct ServerConfig {
-  std::string listen_address = "127.0.0.1:50051";          // host:port; port 0 picks one
-  std::string metrics_listen_address = "127.0.0.1:9464";   // Prometheus /metrics; port 0 picks one
-  absl::Duration drain_timeout = absl::Seconds(10);        // SIGTERM: finish in-flight work
-  int max_message_bytes = 16 << 20;                        // an inline HD map is a few MB
+  std::string listen_address = "127.0.0.1:50051";         // host:port; port 0 picks one
+  std::string metrics_listen_address = "127.0.0.1:9464";  // Prometheus /metrics; port 0 picks one
+  absl::Duration drain_timeout = absl::Seconds(10);       // SIGTERM: finish in-flight work
+  int max_message_bytes = 16 << 20;                       // an inline HD map is a few MB
   std::string log_level = "info";
   scene::ValidationLimits limits;
   ExecutorOptions executor;

@@ -1,20 +1,26 @@
 #include "serving/request_executor.h"
 
-#include <gtest/gtest.h>
-
 #include <absl/synchronization/notification.h>
+#include <gtest/gtest.h>
 
 #include "support/scene_builders.h"
 
 namespace hivt::serving {
 namespace {
 
-// Holds every Predict until released, so tests control what is running and what is queued.
+struct NoFeatures final : PreparedScene {
+  SceneCost Cost() const override { return {1, 0}; }
+};
+
+// Holds every RunBatch until released, so tests control what is running and what is queued.
 class GatedPredictor final : public Predictor {
  public:
   const PredictorInfo& Info() const override { return info_; }
-  absl::StatusOr<std::vector<scene::SceneForecast>> Predict(
-      const std::vector<scene::SceneInput>& scenes) override {
+  absl::StatusOr<std::unique_ptr<PreparedScene>> Prepare(const scene::SceneInput&) override {
+    return std::make_unique<NoFeatures>();
+  }
+  absl::StatusOr<std::vector<scene::SceneForecast>> RunBatch(
+      std::vector<std::unique_ptr<PreparedScene>> scenes) override {
     if (!started_.HasBeenNotified()) started_.Notify();  // the first call only
     release_.WaitForNotification();
     return std::vector<scene::SceneForecast>(scenes.size());

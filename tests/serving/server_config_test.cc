@@ -17,7 +17,8 @@ TEST(ServerConfigTest, ReadsEverySectionAndKeepsDefaultsForTheRest) {
   EXPECT_EQ(config->drain_timeout, absl::Milliseconds(2500));
   EXPECT_EQ(config->limits.max_agents_per_scene, 32);
   EXPECT_EQ(config->executor.worker_threads, 3);
-  EXPECT_EQ(config->limits.max_scenes_per_request, scene::ValidationLimits().max_scenes_per_request);
+  EXPECT_EQ(config->limits.max_scenes_per_request,
+            scene::ValidationLimits().max_scenes_per_request);
 }
 
 TEST(ServerConfigTest, RejectsAnUnknownKeyByItsPath) {
