@@ -23,6 +23,7 @@ include(HivtAddLibrary)
 include(HivtProto)
 
 find_package(Threads REQUIRED)
+find_package(OpenSSL REQUIRED)
 find_package(absl CONFIG REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)

@@ -7,8 +7,11 @@ target_link_libraries(hivt_client_support PUBLIC hivt::proto hivt::scene hivt::m
                       PRIVATE absl::str_format)
 hivt_set_warnings(hivt_client_support)
 
-add_executable(hivt-client main.cc)
+# bench reads the server's /metrics over HTTP.
+find_package(CURL REQUIRED)
+add_executable(hivt-client main.cc bench.cc)
 target_link_libraries(hivt-client PRIVATE hivt::client_support hivt::proto hivt::scene hivt::map
-                      gRPC::grpc++ CLI11::CLI11 nlohmann_json::nlohmann_json absl::str_format)
+                      gRPC::grpc++ CLI11::CLI11 nlohmann_json::nlohmann_json absl::str_format
+                      CURL::libcurl)
 target_compile_definitions(hivt-client PRIVATE HIVT_VERSION="${PROJECT_VERSION}")
 hivt_set_warnings(hivt-client)

@@ -13,6 +13,7 @@
 #include <grpcpp/grpcpp.h>
 #include <nlohmann/json.hpp>
 
+#include "bench.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "map/hd_map_loader.h"
@@ -400,6 +401,8 @@ int main(int argc, char** argv) {
   eval_cmd->add_option("--map-source", eval.map_source, "hd, osm, none or auto")
       ->capture_default_str()
       ->check(CLI::IsMember({"hd", "osm", "none", "auto"}));
+  hivt::client::BenchOptions bench;
+  CLI::App* bench_cmd = hivt::client::AddBenchCommand(app, bench);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& error) {
@@ -408,5 +411,6 @@ int main(int argc, char** argv) {
   if (health->parsed()) return RunHealth(common);
   if (info->parsed()) return RunInfo(common);
   if (predict_cmd->parsed()) return RunPredict(common, predict);
+  if (bench_cmd->parsed()) return hivt::client::RunBench(bench);
   return RunEval(common, eval);
 }

@@ -11,8 +11,36 @@ server:
 limits:
   max_scenes_per_request: 64         # more gives INVALID_ARGUMENT naming the limit
   max_agents_per_scene: 256          # more gives INVALID_ARGUMENT naming the limit
-executor:
-  worker_threads: 2                  # requests forecast at once (one per core)
-  max_queued_requests: 256           # beyond this Predict answers RESOURCE_EXHAUSTED at once
+batching:                          # one dynamic batcher per model and device
+  max_batch_scenes: 16               # scenes per forward pass; 1 turns batching off
+  max_batch_agents: 4096             # agents (model nodes) per forward; a larger scene runs alone
+  max_batch_lane_segments: 65536     # lane segments (map vectors) per forward
+  max_batch_delay_ms: 2              # how long the oldest queued scene waits for company
+  max_queued_scenes: 512             # admitted, unanswered scenes; beyond: RESOURCE_EXHAUSTED
+  max_queued_agents: 65536           # the same bound in agents (memory); retry-after-ms trailer
+  workers: 1                         # batches running at once per model and device
+  prepare_threads: 2                 # CPU threads for map lookup and features (Prepare)
+  intra_op_threads: 0                # libtorch threads per worker; 0: cores / workers
 predictor:
-  kind: constant_velocity            # the served model (HiVT arrives with its weights)
+  kind: constant_velocity            # constant_velocity, or hivt (the keys below apply to hivt)
+  name: hivt                         # reported by GetModelInfo and in every response
+  version: "0"
+  weights: ""                        # official-format state_dict (torch.save of a dict); required
+  trained: false                     # false: fixture/random weights; responses say model_trained=false
+  device: cpu                        # cpu, cuda or cuda:N (CUDA needs a CUDA libtorch)
+  map_radius_m: 100                  # receptive field: lane selection and lane-actor pairs (125 for OSM)
+  on_missing_map: fallback           # fallback: HD -> OSM -> no map, flagged; fail: FAILED_PRECONDITION
+  model:                             # the architecture the weights were trained with
+    embed_dim: 128                   # 64 (HiVT-64) or 128 (HiVT-128)
+    historical_steps: 50
+    future_steps: 60
+    num_modes: 6
+    num_heads: 8
+    num_temporal_layers: 4
+    num_global_layers: 3
+    local_radius: 50                 # agent-agent interaction radius per time step
+    parallel: true                   # all history steps in one pass (same results as per step)
+    class_input: false               # AV2 class embedding (weights must have type_embed)
+maps:
+  hd_map_dir: ""                     # preload every log_map_archive_*.json here (by log id)
+  hd_memory_budget_mb: 256           # parsed HD maps; inline request maps are LRU-evicted beyond

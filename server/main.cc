@@ -1,10 +1,14 @@
 // hivt-server: flags -> config -> object graph -> serve -> graceful stop on SIGTERM/SIGINT.
+#include <algorithm>
 #include <csignal>
 #include <cstdio>
 #include <memory>
 #include <thread>
 
 #include <CLI/CLI.hpp>
+#include <absl/strings/str_cat.h>
+#include <absl/strings/str_split.h>
+#include <absl/time/clock.h>
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
@@ -13,14 +17,14 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
-#include <absl/strings/str_cat.h>
-#include <absl/strings/str_split.h>
-#include <absl/time/clock.h>
-
+#include "common/clock.h"
+#include "map/hd_map_store.h"
 #include "service/services.h"
 #include "serving/constant_velocity_predictor.h"
+#include "serving/dynamic_batcher.h"
+#include "serving/hivt_predictor.h"
 #include "serving/metrics.h"
-#include "serving/request_executor.h"
+#include "serving/scheduler.h"
 #include "serving/server_config.h"
 
 namespace {
@@ -93,10 +97,62 @@ int Run(const Flags& flags) {
     if (!ports.empty()) metrics_address = absl::StrCat(HostOf(metrics_address), ":", ports[0]);
   }
 
-  hivt::serving::ConstantVelocityPredictor predictor;
-  hivt::serving::RequestExecutor executor(predictor, config.executor);
-  hivt::service::PredictionServiceImpl prediction_service(executor, predictor.Info(),
-                                                          config.limits, metrics);
+  // One batcher per model and device: a CPU pool for Prepare and timers, a worker pool that runs
+  // at most `workers` batches at once. Torch-backed predictors take IntraOpThreads(cores).
+  const int cores = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int intra_op_threads = config.batching.IntraOpThreads(cores);
+
+  hivt::map::HdMapStoreOptions store_options;
+  store_options.memory_budget_bytes = int64_t{config.maps.hd_memory_budget_mb} << 20;
+  absl::StatusOr<std::unique_ptr<hivt::map::HdMapStore>> hd_maps =
+      hivt::map::HdMapStore::Create(store_options);
+  if (hd_maps.ok() && !config.maps.hd_map_dir.empty()) {
+    if (absl::Status status = (*hd_maps)->PreloadDirectory(config.maps.hd_map_dir); !status.ok()) {
+      hd_maps = status;
+    }
+  }
+  if (!hd_maps.ok()) {
+    spdlog::error("hd_maps_failed status={}", hd_maps.status().ToString());
+    return kExitFailure;
+  }
+  spdlog::info("hd_maps_ready dir={} maps={} resident_bytes={}", config.maps.hd_map_dir,
+               (*hd_maps)->GetStats().num_maps, (*hd_maps)->GetStats().resident_bytes);
+
+  std::unique_ptr<hivt::serving::Predictor> predictor_holder;
+  if (config.predictor.kind == "hivt") {
+    hivt::serving::HivtPredictorOptions hivt_options = config.predictor.hivt;
+    hivt_options.model.intra_op_threads = intra_op_threads;
+    const absl::Time load_start = absl::Now();
+    absl::StatusOr<std::unique_ptr<hivt::serving::HivtPredictor>> hivt =
+        hivt::serving::HivtPredictor::Create(hivt_options, **hd_maps, nullptr);
+    if (!hivt.ok()) {
+      spdlog::error("model_load_failed name={} status={}", hivt_options.name,
+                    hivt.status().ToString());
+      return kExitFailure;
+    }
+    spdlog::info("model_loaded name={} device={} trained={} weights_sha256={} load_s={:.2f}",
+                 (*hivt)->Info().name, (*hivt)->Info().device, (*hivt)->Info().trained,
+                 (*hivt)->Info().weights_sha256, absl::ToDoubleSeconds(absl::Now() - load_start));
+    if (!(*hivt)->Info().trained) {
+      spdlog::warn("model_untrained name={} forecasts are not meaningful", (*hivt)->Info().name);
+    }
+    predictor_holder = *std::move(hivt);
+  } else {
+    predictor_holder = std::make_unique<hivt::serving::ConstantVelocityPredictor>();
+  }
+  hivt::serving::Predictor& predictor = *predictor_holder;
+  if (config.batching.workers * intra_op_threads > cores) {
+    spdlog::warn("batching_oversubscribed workers={} intra_op_threads={} cores={}",
+                 config.batching.workers, intra_op_threads, cores);
+  }
+  hivt::RealClock clock;
+  hivt::serving::ThreadPoolScheduler prepare_pool("prepare", config.batching.prepare_threads);
+  hivt::serving::ThreadPoolScheduler batch_pool("batch", config.batching.workers);
+  hivt::serving::DynamicBatcher batcher(
+      predictor, config.batching, prepare_pool, batch_pool, clock,
+      metrics.ForBatcher(predictor.Info().name, predictor.Info().device));
+  hivt::service::PredictionServiceImpl prediction_service(batcher, predictor.Info(), config.limits,
+                                                          metrics);
   hivt::service::ModelServiceImpl model_service({&predictor.Info()}, metrics);
   hivt::service::MapServiceImpl map_service(metrics);
 
@@ -117,9 +173,12 @@ int Run(const Flags& flags) {
   }
   grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
   health->SetServingStatus(true);
-  spdlog::info("server_started listen={}:{} metrics={} predictor={} workers={}",
-               HostOf(config.listen_address), bound_port, metrics_address,
-               predictor.Info().name, config.executor.worker_threads);
+  spdlog::info(
+      "server_started listen={}:{} metrics={} predictor={} workers={} intra_op_threads={} "
+      "max_batch_scenes={} max_batch_delay_ms={}",
+      HostOf(config.listen_address), bound_port, metrics_address, predictor.Info().name,
+      config.batching.workers, intra_op_threads, config.batching.max_batch_scenes,
+      absl::ToDoubleMilliseconds(config.batching.max_batch_delay));
 
   int signal_number = 0;
   sigwait(&stop_signals, &signal_number);
@@ -127,12 +186,16 @@ int Run(const Flags& flags) {
                absl::ToDoubleSeconds(config.drain_timeout));
   health->SetServingStatus(false);
   const absl::Time drain_deadline = absl::Now() + config.drain_timeout;
-  // gRPC's Shutdown waits for in-flight calls, which finish on executor threads; draining the
-  // executor alongside it answers anything still queued at the deadline with UNAVAILABLE.
+  // gRPC's Shutdown waits for in-flight calls, which finish on batcher threads; draining the
+  // batcher alongside it answers anything still queued at the deadline with UNAVAILABLE.
   std::thread grpc_shutdown([&] { server->Shutdown(absl::ToChronoTime(drain_deadline)); });
-  executor.Drain(drain_deadline);
+  batcher.Drain(drain_deadline);
   grpc_shutdown.join();
   server->Wait();
+  // Every request is answered; finish the batches still running, then the pools go before the
+  // batcher they call into.
+  batch_pool.Stop();
+  prepare_pool.Stop();
   spdlog::info("shutdown_done");
   return kExitOk;
 }

@@ -1,8 +1,7 @@
 #include "common/config_reader.h"
 
-#include <yaml-cpp/yaml.h>
-
 #include <absl/strings/str_cat.h>
+#include <yaml-cpp/yaml.h>
 
 namespace hivt {
 
@@ -57,15 +56,15 @@ absl::StatusOr<ConfigNode> ConfigNode::ParseFile(const std::filesystem::path& pa
   }
 }
 
-absl::StatusOr<ConfigNode> ConfigNode::ParseString(absl::string_view yaml,
-                                                   absl::string_view name) {
+absl::StatusOr<ConfigNode> ConfigNode::ParseString(absl::string_view yaml, absl::string_view name) {
   try {
     auto impl = std::make_shared<Impl>();
     impl->node = YAML::Load(std::string(yaml));
     impl->base_dir = std::filesystem::current_path();
     impl->source = std::string(name);
     if (impl->node.IsNull()) impl->node = YAML::Node(YAML::NodeType::Map);
-    if (!impl->node.IsMap()) return absl::InvalidArgumentError(absl::StrCat(name, ": expected a mapping"));
+    if (!impl->node.IsMap())
+      return absl::InvalidArgumentError(absl::StrCat(name, ": expected a mapping"));
     return ConfigNode(std::move(impl), "");
   } catch (const YAML::Exception& error) {
     return absl::InvalidArgumentError(absl::StrCat(name, ": ", error.what()));
@@ -111,7 +110,8 @@ absl::Status ConfigNode::ReadPath(absl::string_view key, std::string* out) const
 absl::StatusOr<std::optional<ConfigNode>> ConfigNode::Child(absl::string_view key) const {
   const YAML::Node value = impl_->node[std::string(key)];
   if (!value) return std::optional<ConfigNode>();
-  if (!value.IsMap()) return absl::InvalidArgumentError(absl::StrCat(KeyPath(key), ": expected a mapping"));
+  if (!value.IsMap())
+    return absl::InvalidArgumentError(absl::StrCat(KeyPath(key), ": expected a mapping"));
   auto impl = std::make_shared<Impl>(Impl{value, impl_->base_dir, impl_->source});
   return std::optional<ConfigNode>(ConfigNode(std::move(impl), KeyPath(key)));
 }

@@ -9,28 +9,40 @@ namespace {
 constexpr absl::string_view kPayloadUrl = "type.hivt/error_reason";
 
 constexpr ErrorReason kAllReasons[] = {
-    ErrorReason::kUnknown,       ErrorReason::kInvalidRequest, ErrorReason::kInvalidScene,
-    ErrorReason::kInvalidAgent,  ErrorReason::kInvalidHistory, ErrorReason::kInvalidMap,
-    ErrorReason::kMapUnavailable, ErrorReason::kUnimplemented, ErrorReason::kQueueFull,
-    ErrorReason::kDeadlineExceeded, ErrorReason::kShuttingDown, ErrorReason::kInternal,
+    ErrorReason::kUnknown,          ErrorReason::kInvalidRequest, ErrorReason::kInvalidScene,
+    ErrorReason::kInvalidAgent,     ErrorReason::kInvalidHistory, ErrorReason::kInvalidMap,
+    ErrorReason::kMapUnavailable,   ErrorReason::kUnimplemented,  ErrorReason::kQueueFull,
+    ErrorReason::kDeadlineExceeded, ErrorReason::kShuttingDown,   ErrorReason::kInternal,
 };
 
 }  // namespace
 
 absl::string_view ErrorReasonName(ErrorReason reason) {
   switch (reason) {
-    case ErrorReason::kUnknown: return "unknown";
-    case ErrorReason::kInvalidRequest: return "invalid_request";
-    case ErrorReason::kInvalidScene: return "invalid_scene";
-    case ErrorReason::kInvalidAgent: return "invalid_agent";
-    case ErrorReason::kInvalidHistory: return "invalid_history";
-    case ErrorReason::kInvalidMap: return "invalid_map";
-    case ErrorReason::kMapUnavailable: return "map_unavailable";
-    case ErrorReason::kUnimplemented: return "unimplemented";
-    case ErrorReason::kQueueFull: return "queue_full";
-    case ErrorReason::kDeadlineExceeded: return "deadline_exceeded";
-    case ErrorReason::kShuttingDown: return "shutting_down";
-    case ErrorReason::kInternal: return "internal";
+    case ErrorReason::kUnknown:
+      return "unknown";
+    case ErrorReason::kInvalidRequest:
+      return "invalid_request";
+    case ErrorReason::kInvalidScene:
+      return "invalid_scene";
+    case ErrorReason::kInvalidAgent:
+      return "invalid_agent";
+    case ErrorReason::kInvalidHistory:
+      return "invalid_history";
+    case ErrorReason::kInvalidMap:
+      return "invalid_map";
+    case ErrorReason::kMapUnavailable:
+      return "map_unavailable";
+    case ErrorReason::kUnimplemented:
+      return "unimplemented";
+    case ErrorReason::kQueueFull:
+      return "queue_full";
+    case ErrorReason::kDeadlineExceeded:
+      return "deadline_exceeded";
+    case ErrorReason::kShuttingDown:
+      return "shutting_down";
+    case ErrorReason::kInternal:
+      return "internal";
   }
   return "unknown";
 }

@@ -2,9 +2,8 @@
 // absl::Status as a payload; it prefixes the message and labels the failure metric.
 #pragma once
 
-#include <absl/strings/string_view.h>
-
 #include <absl/status/status.h>
+#include <absl/strings/string_view.h>
 
 namespace hivt {
 

@@ -1,1 +1,235 @@
-// placeholder: filled in by the map work in progress
+#include "map/hd_map_store.h"
+
+#include <algorithm>
+#include <fstream>
+#include <iterator>
+#include <system_error>
+#include <utility>
+#include <vector>
+
+#include <absl/strings/escaping.h>
+#include <absl/strings/match.h>
+#include <absl/strings/str_cat.h>
+#include <openssl/evp.h>
+
+#include "common/error_reason.h"
+#include "common/status_macros.h"
+
+namespace hivt::map {
+namespace {
+
+constexpr absl::string_view kArchivePrefix = "log_map_archive_";
+constexpr absl::string_view kArchiveSuffix = ".json";
+constexpr absl::string_view kCitySeparator = "____";
+
+// A cryptographic digest, because content keys come from callers: one who could make two maps
+// collide could otherwise have another caller's scenes run on a map of their choosing.
+std::string Sha256(absl::string_view bytes) {
+  unsigned char digest[EVP_MAX_MD_SIZE];
+  unsigned int length = 0;
+  EVP_Digest(bytes.data(), bytes.size(), digest, &length, EVP_sha256(), nullptr);
+  return std::string(reinterpret_cast<const char*>(digest), length);
+}
+
+std::string KeyOfDigest(absl::string_view digest) {
+  return absl::StrCat("sha256:", absl::BytesToHexString(digest));
+}
+
+// "log_map_archive_<log id>.json" (motion forecasting) or
+// "log_map_archive_<log id>____<city>_city_<n>.json" (sensor logs) -> <log id>.
+std::string LogIdOfArchive(absl::string_view file_name) {
+  absl::string_view id = file_name.substr(
+      kArchivePrefix.size(), file_name.size() - kArchivePrefix.size() - kArchiveSuffix.size());
+  return std::string(id.substr(0, id.find(kCitySeparator)));
+}
+
+}  // namespace
+
+absl::Status HdMapStoreOptions::Validate() const {
+  if (memory_budget_bytes <= 0) {
+    return InvalidArgument(ErrorReason::kInvalidMap, "hd_map_store.memory_budget_bytes",
+                           "must be positive");
+  }
+  return map.Validate();
+}
+
+absl::StatusOr<std::unique_ptr<HdMapStore>> HdMapStore::Create(const HdMapStoreOptions& options) {
+  HIVT_RETURN_IF_ERROR(options.Validate());
+  return std::unique_ptr<HdMapStore>(new HdMapStore(options));
+}
+
+std::string HdMapStore::ContentKey(absl::string_view json) { return KeyOfDigest(Sha256(json)); }
+
+absl::Status HdMapStore::PreloadDirectory(const std::filesystem::path& dir) {
+  std::error_code error;
+  std::filesystem::directory_iterator it(dir, error);
+  if (error) {
+    return MakeError(absl::StatusCode::kNotFound, ErrorReason::kMapUnavailable,
+                     absl::StrCat(dir.string(), ": ", error.message()));
+  }
+  std::vector<std::filesystem::path> files;
+  for (; it != std::filesystem::directory_iterator(); it.increment(error)) {
+    if (error) break;
+    const std::string name = it->path().filename().string();
+    if (absl::StartsWith(name, kArchivePrefix) && absl::EndsWith(name, kArchiveSuffix) &&
+        it->is_regular_file()) {
+      files.push_back(it->path());
+    }
+  }
+  if (error) {
+    return MakeError(absl::StatusCode::kNotFound, ErrorReason::kMapUnavailable,
+                     absl::StrCat(dir.string(), ": ", error.message()));
+  }
+  std::sort(files.begin(), files.end());
+
+  // Parse everything first, so that a bad file leaves the store as it was.
+  struct Loaded {
+    std::string map_id;
+    Entry entry;
+  };
+  std::vector<Loaded> loaded;
+  int64_t new_pinned_bytes = 0;
+  for (const std::filesystem::path& file : files) {
+    const std::string name = file.filename().string();
+    std::string map_id = LogIdOfArchive(name);
+    for (const Loaded& other : loaded) {
+      if (other.map_id == map_id) {
+        return MakeError(absl::StatusCode::kAlreadyExists, ErrorReason::kInvalidMap,
+                         absl::StrCat(file.string(), ": map id ", map_id, " appears twice"));
+      }
+    }
+    HIVT_ASSIGN_OR_RETURN(HdMap map, LoadHdMapFile(file, options_.map));
+    // Read again for the digest (startup only): the loader names the file in its errors.
+    std::ifstream in(file, std::ios::binary);
+    const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    Entry entry;
+    entry.bytes = static_cast<int64_t>(map.ApproximateBytes());
+    entry.map = std::make_shared<const HdMap>(std::move(map));
+    entry.content_digest = Sha256(bytes);
+    entry.pinned = true;
+    new_pinned_bytes += entry.bytes;
+    loaded.push_back(Loaded{std::move(map_id), std::move(entry)});
+  }
+
+  absl::MutexLock lock(&mu_);
+  int64_t replaced_pinned_bytes = 0;
+  for (const Loaded& item : loaded) {
+    const auto existing = entries_.find(item.map_id);
+    if (existing != entries_.end() && existing->second.pinned) {
+      replaced_pinned_bytes += existing->second.bytes;
+    }
+  }
+  const int64_t pinned_after = pinned_bytes_ - replaced_pinned_bytes + new_pinned_bytes;
+  if (pinned_after > options_.memory_budget_bytes) {
+    return MakeError(absl::StatusCode::kResourceExhausted, ErrorReason::kInvalidMap,
+                     absl::StrCat(dir.string(), ": preloaded maps take ", pinned_after,
+                                  " bytes, over the budget of ", options_.memory_budget_bytes));
+  }
+  for (Loaded& item : loaded) {
+    if (entries_.count(item.map_id) != 0) EraseLocked(item.map_id);
+    resident_bytes_ += item.entry.bytes;
+    pinned_bytes_ += item.entry.bytes;
+    entries_.emplace(std::move(item.map_id), std::move(item.entry));
+  }
+  EvictOverBudgetLocked();
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::shared_ptr<const HdMap>> HdMapStore::Get(absl::string_view map_id) {
+  absl::MutexLock lock(&mu_);
+  const auto it = entries_.find(std::string(map_id));
+  if (it == entries_.end()) {
+    return MakeError(absl::StatusCode::kNotFound, ErrorReason::kMapUnavailable,
+                     absl::StrCat("hd_map_id: no map \"", map_id, "\""));
+  }
+  TouchLocked(it->second);
+  return it->second.map;
+}
+
+absl::StatusOr<HdMapStore::Inserted> HdMapStore::Insert(absl::string_view json,
+                                                        absl::string_view map_id) {
+  std::string digest = Sha256(json);
+  std::string key = map_id.empty() ? KeyOfDigest(digest) : std::string(map_id);
+  auto pinned_conflict = [&key] {
+    return MakeError(absl::StatusCode::kFailedPrecondition, ErrorReason::kInvalidMap,
+                     absl::StrCat("hd_map_id: \"", key,
+                                  "\" is a preloaded map; an inline map may not replace it"));
+  };
+  {
+    absl::MutexLock lock(&mu_);
+    const auto it = entries_.find(key);
+    if (it != entries_.end()) {
+      if (it->second.content_digest == digest) {
+        TouchLocked(it->second);
+        return Inserted{key, it->second.map};
+      }
+      if (it->second.pinned) return pinned_conflict();
+    }
+  }
+
+  HIVT_ASSIGN_OR_RETURN(HdMap parsed, ParseHdMapJson(json, options_.map));
+  Entry entry;
+  entry.bytes = static_cast<int64_t>(parsed.ApproximateBytes());
+  entry.map = std::make_shared<const HdMap>(std::move(parsed));
+  entry.content_digest = std::move(digest);
+
+  absl::MutexLock lock(&mu_);
+  if (entry.bytes > options_.memory_budget_bytes - pinned_bytes_) {
+    return MakeError(
+        absl::StatusCode::kResourceExhausted, ErrorReason::kInvalidMap,
+        absl::StrCat("hd_map_json: the parsed map takes ", entry.bytes,
+                     " bytes; the map budget has ", options_.memory_budget_bytes - pinned_bytes_,
+                     " bytes for inline maps"));
+  }
+  // Another request may have stored this id while we parsed.
+  if (const auto it = entries_.find(key); it != entries_.end()) {
+    if (it->second.content_digest == entry.content_digest) {
+      TouchLocked(it->second);
+      return Inserted{key, it->second.map};
+    }
+    if (it->second.pinned) return pinned_conflict();
+    EraseLocked(key);
+  }
+  lru_.push_front(key);
+  entry.lru_position = lru_.begin();
+  resident_bytes_ += entry.bytes;
+  std::shared_ptr<const HdMap> map = entry.map;
+  entries_.emplace(key, std::move(entry));
+  EvictOverBudgetLocked();
+  return Inserted{std::move(key), std::move(map)};
+}
+
+HdMapStore::Stats HdMapStore::GetStats() {
+  absl::MutexLock lock(&mu_);
+  Stats stats;
+  stats.num_maps = entries_.size();
+  stats.num_pinned = entries_.size() - lru_.size();
+  stats.resident_bytes = resident_bytes_;
+  return stats;
+}
+
+void HdMapStore::TouchLocked(Entry& entry) {
+  if (entry.pinned) return;
+  lru_.splice(lru_.begin(), lru_, entry.lru_position);
+}
+
+void HdMapStore::EraseLocked(const std::string& map_id) {
+  const auto it = entries_.find(map_id);
+  if (it == entries_.end()) return;
+  resident_bytes_ -= it->second.bytes;
+  if (it->second.pinned) {
+    pinned_bytes_ -= it->second.bytes;
+  } else {
+    lru_.erase(it->second.lru_position);
+  }
+  entries_.erase(it);
+}
+
+void HdMapStore::EvictOverBudgetLocked() {
+  while (resident_bytes_ > options_.memory_budget_bytes && !lru_.empty()) {
+    const std::string oldest = lru_.back();
+    EraseLocked(oldest);
+  }
+}
+
+}  // namespace hivt::map

@@ -1,4 +1,18 @@
-# hivt::model: HiVT in libtorch (filled in by the model work in progress).
+# hivt::model: HiVT in libtorch (modules file-for-file with the official models/*.py), options,
+# strict weight loading, scene-graph batching and parity checks against the reference fixtures.
 hivt_add_library(model
-  SOURCES placeholder.cc
-  PUBLIC_DEPS ${TORCH_LIBRARIES} hivt::common)
+  SOURCES
+    batching.cc
+    decoder.cc
+    embedding.cc
+    global_interactor.cc
+    graph_ops.cc
+    hivt.cc
+    hivt_model.cc
+    hivt_options.cc
+    local_encoder.cc
+    parity.cc
+    tensor_dict.cc
+    weights.cc
+  PUBLIC_DEPS ${TORCH_LIBRARIES} hivt::common
+  PRIVATE_DEPS nlohmann_json::nlohmann_json)

@@ -37,7 +37,8 @@ AgentScore ScoreAgent(const AgentForecast& forecast,
   score.min_ade_m = sum_error / static_cast<double>(steps);
   score.miss = best_fde > kMissThresholdM;
   score.best_probability = best.probability / top_k_probability;
-  score.brier_min_fde_m = best_fde + (1.0 - score.best_probability) * (1.0 - score.best_probability);
+  score.brier_min_fde_m =
+      best_fde + (1.0 - score.best_probability) * (1.0 - score.best_probability);
   return score;
 }
 

@@ -12,11 +12,11 @@ namespace hivt::scene {
 inline constexpr double kMissThresholdM = 2.0;
 
 struct AgentScore {
-  int best_rank = 0;           // rank (0 = most probable) of the best-endpoint mode among the top k
+  int best_rank = 0;  // rank (0 = most probable) of the best-endpoint mode among the top k
   double best_probability = 0.0;  // its probability renormalised over the top k
-  double min_ade_m = 0.0;      // ADE of the best-endpoint mode (not the minimum ADE over modes)
+  double min_ade_m = 0.0;         // ADE of the best-endpoint mode (not the minimum ADE over modes)
   double min_fde_m = 0.0;
-  bool miss = false;           // min_fde_m > kMissThresholdM
+  bool miss = false;  // min_fde_m > kMissThresholdM
   double brier_min_fde_m = 0.0;
   std::vector<double> error_by_step_m;  // |P[best, t] - G[t]| per step, for horizon curves
 };

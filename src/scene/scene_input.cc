@@ -24,8 +24,8 @@ struct CityNames {
   std::string_view name;
 };
 constexpr CityNames kCityNames[] = {
-    {City::kAustin, "ATX", "austin"},        {City::kDearborn, "DTW", "dearborn"},
-    {City::kMiami, "MIA", "miami"},          {City::kPaloAlto, "PAO", "palo-alto"},
+    {City::kAustin, "ATX", "austin"},         {City::kDearborn, "DTW", "dearborn"},
+    {City::kMiami, "MIA", "miami"},           {City::kPaloAlto, "PAO", "palo-alto"},
     {City::kPittsburgh, "PIT", "pittsburgh"}, {City::kWashingtonDc, "WDC", "washington-dc"},
 };
 
@@ -57,10 +57,14 @@ std::optional<City> CityFromCodeOrName(std::string_view code_or_name) {
 
 std::string_view MapSourceName(MapSource source) {
   switch (source) {
-    case MapSource::kHd: return "hd";
-    case MapSource::kOsm: return "osm";
-    case MapSource::kNone: return "none";
-    case MapSource::kAuto: return "auto";
+    case MapSource::kHd:
+      return "hd";
+    case MapSource::kOsm:
+      return "osm";
+    case MapSource::kNone:
+      return "none";
+    case MapSource::kAuto:
+      return "auto";
   }
   return "none";
 }

@@ -79,7 +79,7 @@ struct ForecastMode {
 
 struct AgentForecast {
   std::string track_id;
-  double heading_rad = 0.0;          // city-frame heading the scales are expressed along
+  double heading_rad = 0.0;         // city-frame heading the scales are expressed along
   std::vector<ForecastMode> modes;  // ranked, most probable first; probabilities sum to 1
 };
 

@@ -93,7 +93,8 @@ int ReferenceAgentIndex(const SceneInput& scene) {
 }
 
 bool IsForecastable(const AgentInput& agent) {
-  if (!ValidNow(agent) || static_cast<int>(agent.object_type) > static_cast<int>(ObjectType::kBus)) {
+  if (!ValidNow(agent) ||
+      static_cast<int>(agent.object_type) > static_cast<int>(ObjectType::kBus)) {
     return false;
   }
   int valid_states = 0;
@@ -133,10 +134,10 @@ absl::Status ValidateScene(const SceneInput& scene, absl::string_view field,
     return InvalidArgument(ErrorReason::kInvalidScene, prefix + ".agents", "no agents");
   }
   if (static_cast<int>(scene.agents.size()) > limits.max_agents_per_scene) {
-    return InvalidArgument(ErrorReason::kInvalidScene, prefix + ".agents",
-                           absl::StrCat(scene.agents.size(), " agents exceed the limit of ",
-                                        limits.max_agents_per_scene,
-                                        " (limits.max_agents_per_scene)"));
+    return InvalidArgument(
+        ErrorReason::kInvalidScene, prefix + ".agents",
+        absl::StrCat(scene.agents.size(), " agents exceed the limit of ",
+                     limits.max_agents_per_scene, " (limits.max_agents_per_scene)"));
   }
   std::unordered_set<std::string_view> track_ids;
   int focal_count = 0;
@@ -154,25 +155,23 @@ absl::Status ValidateScene(const SceneInput& scene, absl::string_view field,
     }
   }
   if (ReferenceAgentIndex(scene) < 0) {
-    return focal_count > 0
-               ? InvalidArgument(ErrorReason::kInvalidHistory, prefix + ".agents",
-                                 "the focal agent is not valid now (its last state)")
-               : InvalidArgument(ErrorReason::kInvalidHistory, prefix + ".agents",
-                                 "no agent is valid now (last state)");
+    return focal_count > 0 ? InvalidArgument(ErrorReason::kInvalidHistory, prefix + ".agents",
+                                             "the focal agent is not valid now (its last state)")
+                           : InvalidArgument(ErrorReason::kInvalidHistory, prefix + ".agents",
+                                             "no agent is valid now (last state)");
   }
   return absl::OkStatus();
 }
 
-absl::Status ValidateScenes(const std::vector<SceneInput>& scenes,
-                            const ValidationLimits& limits) {
+absl::Status ValidateScenes(const std::vector<SceneInput>& scenes, const ValidationLimits& limits) {
   if (scenes.empty()) {
     return InvalidArgument(ErrorReason::kInvalidRequest, "scenes", "no scenes");
   }
   if (static_cast<int>(scenes.size()) > limits.max_scenes_per_request) {
-    return InvalidArgument(ErrorReason::kInvalidRequest, "scenes",
-                           absl::StrCat(scenes.size(), " scenes exceed the limit of ",
-                                        limits.max_scenes_per_request,
-                                        " (limits.max_scenes_per_request)"));
+    return InvalidArgument(
+        ErrorReason::kInvalidRequest, "scenes",
+        absl::StrCat(scenes.size(), " scenes exceed the limit of ", limits.max_scenes_per_request,
+                     " (limits.max_scenes_per_request)"));
   }
   for (size_t i = 0; i < scenes.size(); ++i) {
     absl::Status status = ValidateScene(scenes[i], absl::StrCat("scenes[", i, "]"), limits);

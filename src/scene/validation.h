@@ -2,18 +2,18 @@
 // INVALID_ARGUMENT naming the field ("scenes[2].agents[14].states[49].x: not finite").
 #pragma once
 
-#include <absl/strings/string_view.h>
 #include <vector>
 
 #include <absl/status/status.h>
+#include <absl/strings/string_view.h>
 
 #include "scene/scene_input.h"
 
 namespace hivt::scene {
 
 struct ValidationLimits {
-  int max_scenes_per_request = 64;   // a request is one planner cycle, not a bulk job
-  int max_agents_per_scene = 256;    // AV2 scenes have < 150 tracks; bounds the O(N²) edges
+  int max_scenes_per_request = 64;  // a request is one planner cycle, not a bulk job
+  int max_agents_per_scene = 256;   // AV2 scenes have < 150 tracks; bounds the O(N²) edges
   int max_track_id_bytes = 64;
   int max_scene_id_bytes = 128;
   absl::Status Validate() const;

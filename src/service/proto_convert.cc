@@ -9,12 +9,18 @@ namespace {
 
 absl::StatusOr<scene::City> CityFromProto(v1::City city, const std::string& field) {
   switch (city) {
-    case v1::CITY_AUSTIN: return scene::City::kAustin;
-    case v1::CITY_DEARBORN: return scene::City::kDearborn;
-    case v1::CITY_MIAMI: return scene::City::kMiami;
-    case v1::CITY_PALO_ALTO: return scene::City::kPaloAlto;
-    case v1::CITY_PITTSBURGH: return scene::City::kPittsburgh;
-    case v1::CITY_WASHINGTON_DC: return scene::City::kWashingtonDc;
+    case v1::CITY_AUSTIN:
+      return scene::City::kAustin;
+    case v1::CITY_DEARBORN:
+      return scene::City::kDearborn;
+    case v1::CITY_MIAMI:
+      return scene::City::kMiami;
+    case v1::CITY_PALO_ALTO:
+      return scene::City::kPaloAlto;
+    case v1::CITY_PITTSBURGH:
+      return scene::City::kPittsburgh;
+    case v1::CITY_WASHINGTON_DC:
+      return scene::City::kWashingtonDc;
     default:
       return InvalidArgument(ErrorReason::kInvalidScene, field,
                              absl::StrCat("unknown city ", static_cast<int>(city),
@@ -26,9 +32,9 @@ absl::StatusOr<scene::ObjectType> ObjectTypeFromProto(v1::ObjectType type,
                                                       const std::string& field) {
   const int value = static_cast<int>(type);
   if (value < v1::OBJECT_TYPE_VEHICLE || value > v1::OBJECT_TYPE_UNKNOWN) {
-    return InvalidArgument(ErrorReason::kInvalidAgent, field,
-                           absl::StrCat("unknown object type ", value,
-                                        " (one of the ten AV2 types is required)"));
+    return InvalidArgument(
+        ErrorReason::kInvalidAgent, field,
+        absl::StrCat("unknown object type ", value, " (one of the ten AV2 types is required)"));
   }
   return static_cast<scene::ObjectType>(value - v1::OBJECT_TYPE_VEHICLE);
 }
@@ -36,10 +42,14 @@ absl::StatusOr<scene::ObjectType> ObjectTypeFromProto(v1::ObjectType type,
 absl::StatusOr<scene::AgentRole> RoleFromProto(v1::AgentRole role, const std::string& field) {
   switch (role) {
     case v1::AGENT_ROLE_UNSPECIFIED:
-    case v1::AGENT_ROLE_OTHER: return scene::AgentRole::kOther;
-    case v1::AGENT_ROLE_FOCAL: return scene::AgentRole::kFocal;
-    case v1::AGENT_ROLE_SCORED: return scene::AgentRole::kScored;
-    case v1::AGENT_ROLE_AV: return scene::AgentRole::kAv;
+    case v1::AGENT_ROLE_OTHER:
+      return scene::AgentRole::kOther;
+    case v1::AGENT_ROLE_FOCAL:
+      return scene::AgentRole::kFocal;
+    case v1::AGENT_ROLE_SCORED:
+      return scene::AgentRole::kScored;
+    case v1::AGENT_ROLE_AV:
+      return scene::AgentRole::kAv;
     default:
       return InvalidArgument(ErrorReason::kInvalidAgent, field,
                              absl::StrCat("unknown role ", static_cast<int>(role)));
@@ -50,10 +60,14 @@ absl::StatusOr<scene::MapSource> MapSourceFromProto(v1::MapSource source,
                                                     const std::string& field) {
   switch (source) {
     case v1::MAP_SOURCE_UNSPECIFIED:
-    case v1::MAP_SOURCE_AUTO: return scene::MapSource::kAuto;
-    case v1::MAP_SOURCE_HD: return scene::MapSource::kHd;
-    case v1::MAP_SOURCE_OSM: return scene::MapSource::kOsm;
-    case v1::MAP_SOURCE_NONE: return scene::MapSource::kNone;
+    case v1::MAP_SOURCE_AUTO:
+      return scene::MapSource::kAuto;
+    case v1::MAP_SOURCE_HD:
+      return scene::MapSource::kHd;
+    case v1::MAP_SOURCE_OSM:
+      return scene::MapSource::kOsm;
+    case v1::MAP_SOURCE_NONE:
+      return scene::MapSource::kNone;
     default:
       return InvalidArgument(ErrorReason::kInvalidScene, field,
                              absl::StrCat("unknown map source ", static_cast<int>(source)));
@@ -64,9 +78,12 @@ absl::StatusOr<scene::AgentSelection> SelectionFromProto(v1::AgentSelection sele
                                                          const std::string& field) {
   switch (selection) {
     case v1::AGENT_SELECTION_UNSPECIFIED:
-    case v1::AGENT_SELECTION_ALL: return scene::AgentSelection::kAll;
-    case v1::AGENT_SELECTION_SCORED: return scene::AgentSelection::kScored;
-    case v1::AGENT_SELECTION_FOCAL: return scene::AgentSelection::kFocal;
+    case v1::AGENT_SELECTION_ALL:
+      return scene::AgentSelection::kAll;
+    case v1::AGENT_SELECTION_SCORED:
+      return scene::AgentSelection::kScored;
+    case v1::AGENT_SELECTION_FOCAL:
+      return scene::AgentSelection::kFocal;
     default:
       return InvalidArgument(ErrorReason::kInvalidScene, field,
                              absl::StrCat("unknown agent selection ", static_cast<int>(selection)));
@@ -76,11 +93,13 @@ absl::StatusOr<scene::AgentSelection> SelectionFromProto(v1::AgentSelection sele
 absl::Status CheckFrame(v1::CoordinateFrame frame, const std::string& field) {
   switch (frame) {
     case v1::COORDINATE_FRAME_UNSPECIFIED:
-    case v1::COORDINATE_FRAME_AV2_CITY: return absl::OkStatus();
+    case v1::COORDINATE_FRAME_AV2_CITY:
+      return absl::OkStatus();
     case v1::COORDINATE_FRAME_WGS84:
       return MakeError(absl::StatusCode::kUnimplemented, ErrorReason::kUnimplemented,
-                       absl::StrCat(field, ": WGS84 input is not supported yet; send AV2 city "
-                                           "frame coordinates"));
+                       absl::StrCat(field,
+                                    ": WGS84 input is not supported yet; send AV2 city "
+                                    "frame coordinates"));
     default:
       return InvalidArgument(ErrorReason::kInvalidScene, field,
                              absl::StrCat("unknown frame ", static_cast<int>(frame)));
@@ -149,10 +168,14 @@ absl::StatusOr<std::vector<scene::SceneInput>> FromProto(const v1::PredictReques
 
 v1::MapSource ToProto(scene::MapSource source) {
   switch (source) {
-    case scene::MapSource::kHd: return v1::MAP_SOURCE_HD;
-    case scene::MapSource::kOsm: return v1::MAP_SOURCE_OSM;
-    case scene::MapSource::kNone: return v1::MAP_SOURCE_NONE;
-    case scene::MapSource::kAuto: return v1::MAP_SOURCE_AUTO;
+    case scene::MapSource::kHd:
+      return v1::MAP_SOURCE_HD;
+    case scene::MapSource::kOsm:
+      return v1::MAP_SOURCE_OSM;
+    case scene::MapSource::kNone:
+      return v1::MAP_SOURCE_NONE;
+    case scene::MapSource::kAuto:
+      return v1::MAP_SOURCE_AUTO;
   }
   return v1::MAP_SOURCE_UNSPECIFIED;
 }

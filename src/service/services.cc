@@ -1,8 +1,10 @@
 #include "service/services.h"
 
-#include <spdlog/spdlog.h>
+#include <atomic>
 
+#include <absl/strings/str_cat.h>
 #include <absl/time/clock.h>
+#include <spdlog/spdlog.h>
 
 #include "service/grpc_status.h"
 #include "service/proto_convert.h"
@@ -10,11 +12,15 @@
 namespace hivt::service {
 namespace {
 
+// The trailing-metadata key of the retry hint sent with RESOURCE_EXHAUSTED (milliseconds).
+constexpr char kRetryAfterKey[] = "retry-after-ms";
+
 // Finishes `reactor` with `status` and records the call.
-grpc::ServerUnaryReactor* FinishWith(grpc::ServerUnaryReactor* reactor, serving::Metrics& metrics,
-                                     serving::Method method, absl::Time started,
-                                     const absl::Status& status) {
-  metrics.RecordRequest(method, status, absl::ToDoubleSeconds(absl::Now() - started));
+grpc::ServerUnaryReactor* FinishWith(
+    grpc::ServerUnaryReactor* reactor, serving::Metrics& metrics, serving::Method method,
+    absl::Time started, const absl::Status& status,
+    serving::MapSourceLabel map_source = serving::MapSourceLabel::kNone) {
+  metrics.RecordRequest(method, status, absl::ToDoubleSeconds(absl::Now() - started), map_source);
   if (!status.ok()) {
     spdlog::debug("request_failed method={} status={}", std::string(serving::MethodName(method)),
                   status.ToString());
@@ -25,44 +31,82 @@ grpc::ServerUnaryReactor* FinishWith(grpc::ServerUnaryReactor* reactor, serving:
 
 }  // namespace
 
-PredictionServiceImpl::PredictionServiceImpl(serving::RequestExecutor& executor,
+// One Predict call. Cancellation reaches the batcher through OnCancel; gRPC deletes nothing of
+// ours, so the reactor deletes itself in OnDone, the last reaction.
+class PredictionServiceImpl::PredictReactor final : public grpc::ServerUnaryReactor {
+ public:
+  PredictReactor(PredictionServiceImpl& service, grpc::CallbackServerContext* context,
+                 v1::PredictResponse* response)
+      : service_(service), context_(context), response_(response) {}
+
+  void Start(const v1::PredictRequest& request) {
+    const absl::Time started = absl::Now();
+    absl::StatusOr<std::vector<scene::SceneInput>> scenes = FromProto(request);
+    absl::Status valid =
+        scenes.ok() ? scene::ValidateScenes(*scenes, service_.limits_) : scenes.status();
+    serving::Metrics& metrics = service_.metrics_;
+    if (!valid.ok()) {
+      FinishWith(this, metrics, serving::Method::kPredict, started, valid,
+                 serving::MapSourceLabel::kUnknown);
+      return;
+    }
+    metrics.RecordPredictScenes(static_cast<int>(scenes->size()));
+    for (const scene::SceneInput& input : *scenes) {
+      metrics.RecordSceneAgents(static_cast<int>(input.agents.size()));
+    }
+    const double validate_s = absl::ToDoubleSeconds(absl::Now() - started);
+    ticket_ = service_.batcher_.Submit(
+        *std::move(scenes), absl::FromChrono(context_->deadline()),
+        [this, started, validate_s](absl::StatusOr<std::vector<scene::SceneForecast>> result) {
+          Answer(started, validate_s, std::move(result));
+        });
+  }
+
+  void OnCancel() override { service_.batcher_.Cancel(ticket_.load()); }
+  void OnDone() override { delete this; }
+
+ private:
+  void Answer(absl::Time started, double validate_s,
+              absl::StatusOr<std::vector<scene::SceneForecast>> result) {
+    serving::Metrics& metrics = service_.metrics_;
+    serving::MapSourceLabel map_source = serving::MapSourceLabel::kUnknown;
+    if (result.ok()) {
+      map_source = serving::MapSourceLabelOf(*result);
+      response_->set_model_name(service_.model_.name);
+      response_->set_model_version(service_.model_.version);
+      response_->set_model_trained(service_.model_.trained);
+      const double total_s = absl::ToDoubleSeconds(absl::Now() - started);
+      for (scene::SceneForecast& forecast : *result) {
+        forecast.timings.validate_s = validate_s;
+        forecast.timings.total_s = total_s;
+        metrics.RecordStages(forecast.timings);
+        ToProto(forecast, response_->add_scenes());
+      }
+    } else if (std::optional<absl::Duration> retry = serving::RetryAfterOf(result.status())) {
+      context_->AddTrailingMetadata(kRetryAfterKey,
+                                    std::to_string(absl::ToInt64Milliseconds(*retry)));
+    }
+    FinishWith(this, metrics, serving::Method::kPredict, started, result.status(), map_source);
+  }
+
+  PredictionServiceImpl& service_;
+  grpc::CallbackServerContext* context_;
+  v1::PredictResponse* response_;
+  // Set before the reactor is returned to gRPC, read by OnCancel on a gRPC thread.
+  std::atomic<serving::DynamicBatcher::Ticket> ticket_{serving::DynamicBatcher::kNoTicket};
+};
+
+PredictionServiceImpl::PredictionServiceImpl(serving::DynamicBatcher& batcher,
                                              const serving::PredictorInfo& model,
                                              const scene::ValidationLimits& limits,
                                              serving::Metrics& metrics)
-    : executor_(executor), model_(model), limits_(limits), metrics_(metrics) {}
+    : batcher_(batcher), model_(model), limits_(limits), metrics_(metrics) {}
 
 grpc::ServerUnaryReactor* PredictionServiceImpl::Predict(grpc::CallbackServerContext* context,
                                                          const v1::PredictRequest* request,
                                                          v1::PredictResponse* response) {
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  const absl::Time started = absl::Now();
-  absl::StatusOr<std::vector<scene::SceneInput>> scenes = FromProto(*request);
-  absl::Status valid = scenes.ok() ? scene::ValidateScenes(*scenes, limits_) : scenes.status();
-  if (!valid.ok()) {
-    return FinishWith(reactor, metrics_, serving::Method::kPredict, started, valid);
-  }
-  metrics_.RecordPredictScenes(static_cast<int>(scenes->size()));
-  for (const scene::SceneInput& input : *scenes) {
-    metrics_.RecordSceneAgents(static_cast<int>(input.agents.size()));
-  }
-  const double validate_s = absl::ToDoubleSeconds(absl::Now() - started);
-  executor_.Submit(
-      *std::move(scenes), absl::FromChrono(context->deadline()),
-      [this, reactor, response, started,
-       validate_s](absl::StatusOr<std::vector<scene::SceneForecast>> result) {
-        if (result.ok()) {
-          response->set_model_name(model_.name);
-          response->set_model_version(model_.version);
-          const double total_s = absl::ToDoubleSeconds(absl::Now() - started);
-          for (scene::SceneForecast& forecast : *result) {
-            forecast.timings.validate_s = validate_s;
-            forecast.timings.total_s = total_s;
-            metrics_.RecordStages(forecast.timings);
-            ToProto(forecast, response->add_scenes());
-          }
-        }
-        FinishWith(reactor, metrics_, serving::Method::kPredict, started, result.status());
-      });
+  auto* reactor = new PredictReactor(*this, context, response);
+  reactor->Start(*request);
   return reactor;
 }
 
@@ -84,8 +128,8 @@ MapServiceImpl::MapServiceImpl(serving::Metrics& metrics) : metrics_(metrics) {}
 grpc::ServerUnaryReactor* MapServiceImpl::ListRegions(grpc::CallbackServerContext* context,
                                                       const v1::ListRegionsRequest*,
                                                       v1::ListRegionsResponse*) {
-  return FinishWith(context->DefaultReactor(), metrics_, serving::Method::kListRegions,
-                    absl::Now(), absl::OkStatus());
+  return FinishWith(context->DefaultReactor(), metrics_, serving::Method::kListRegions, absl::Now(),
+                    absl::OkStatus());
 }
 
 }  // namespace hivt::service

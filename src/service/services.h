@@ -6,16 +6,17 @@
 
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "scene/validation.h"
+#include "serving/dynamic_batcher.h"
 #include "serving/metrics.h"
 #include "serving/predictor.h"
-#include "serving/request_executor.h"
 
 namespace hivt::service {
 
-// Thread-safe; stateless beyond its collaborators.
+// Thread-safe; stateless beyond its collaborators. A client's cancellation takes its queued
+// scenes out of the batcher; RESOURCE_EXHAUSTED carries `retry-after-ms` in trailing metadata.
 class PredictionServiceImpl final : public v1::PredictionService::CallbackService {
  public:
-  PredictionServiceImpl(serving::RequestExecutor& executor, const serving::PredictorInfo& model,
+  PredictionServiceImpl(serving::DynamicBatcher& batcher, const serving::PredictorInfo& model,
                         const scene::ValidationLimits& limits, serving::Metrics& metrics);
 
   grpc::ServerUnaryReactor* Predict(grpc::CallbackServerContext* context,
@@ -23,7 +24,8 @@ class PredictionServiceImpl final : public v1::PredictionService::CallbackServic
                                     v1::PredictResponse* response) override;
 
  private:
-  serving::RequestExecutor& executor_;
+  class PredictReactor;
+  serving::DynamicBatcher& batcher_;
   const serving::PredictorInfo& model_;
   const scene::ValidationLimits limits_;
   serving::Metrics& metrics_;

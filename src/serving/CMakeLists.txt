@@ -1,7 +1,14 @@
-# hivt::serving: predictors, the request executor, metrics and the server config. Headers are
-# free of libtorch and gRPC.
+# hivt::serving: predictors, the dynamic batcher and its policy and schedulers, metrics and the
+# server config. Headers are free of libtorch and gRPC.
 hivt_add_library(serving
-  SOURCES constant_velocity_predictor.cc metrics.cc predictor.cc request_executor.cc
-          server_config.cc
+  SOURCES batch_policy.cc constant_velocity_predictor.cc dynamic_batcher.cc metrics.cc
+          predictor.cc scheduler.cc server_config.cc
   PUBLIC_DEPS hivt::scene hivt::common absl::synchronization absl::time Threads::Threads
   PRIVATE_DEPS prometheus-cpp::core absl::str_format)
+
+# hivt::serving_hivt: HiVT behind the Predictor interface (links libtorch through hivt::model;
+# kept apart so that the batcher and its tests stay torch-free).
+hivt_add_library(serving_hivt
+  SOURCES hivt_predictor.cc
+  PUBLIC_DEPS hivt::serving hivt::model hivt::common
+  PRIVATE_DEPS hivt::features hivt::map)

@@ -2,6 +2,7 @@
 
 #include <prometheus/counter.h>
 #include <prometheus/family.h>
+#include <prometheus/gauge.h>
 #include <prometheus/histogram.h>
 #include <prometheus/registry.h>
 
@@ -13,6 +14,18 @@ const prometheus::Histogram::BucketBoundaries kLatencyBuckets = {
     0.0005, 0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0};
 const prometheus::Histogram::BucketBoundaries kCountBuckets = {1,  2,   4,   8,   16,  32,
                                                                64, 128, 256, 512, 1024};
+// Agents per batch reach tens of thousands (max_batch_agents).
+const prometheus::Histogram::BucketBoundaries kAgentBuckets = {
+    1, 4, 16, 32, 64, 128, 256, 512, 1024, 2048, 4096, 8192, 16384, 32768, 65536};
+// Queue waits and batch times start well below a millisecond.
+const prometheus::Histogram::BucketBoundaries kShortLatencyBuckets = {
+    0.00001, 0.00002, 0.00005, 0.0001, 0.0002, 0.0005, 0.001, 0.002, 0.005,
+    0.01,    0.02,    0.05,    0.1,    0.2,    0.5,    1.0,   2.0,   5.0};
+
+constexpr const char* kMapSourceNames[kNumMapSourceLabels] = {"hd", "osm", "none", "mixed",
+                                                              "unknown"};
+constexpr const char* kRejectionNames[kNumRejections] = {"queue_full", "deadline_exceeded",
+                                                         "cancelled", "shutting_down", "failed"};
 
 constexpr const char* kCodeNames[] = {
     "OK",        "CANCELLED",      "UNKNOWN",           "INVALID_ARGUMENT",   "DEADLINE_EXCEEDED",
@@ -35,6 +48,64 @@ absl::string_view MethodName(Method method) {
       return "ListRegions";
   }
   return "unknown";
+}
+
+MapSourceLabel MapSourceLabelOf(const std::vector<scene::SceneForecast>& forecasts) {
+  if (forecasts.empty()) return MapSourceLabel::kNone;
+  const scene::MapSource first = forecasts.front().map_source_used;
+  for (const scene::SceneForecast& forecast : forecasts) {
+    if (forecast.map_source_used != first) return MapSourceLabel::kMixed;
+  }
+  switch (first) {
+    case scene::MapSource::kHd:
+      return MapSourceLabel::kHd;
+    case scene::MapSource::kOsm:
+      return MapSourceLabel::kOsm;
+    case scene::MapSource::kNone:
+      return MapSourceLabel::kNone;
+    case scene::MapSource::kAuto:
+      break;
+  }
+  return MapSourceLabel::kUnknown;
+}
+
+void BatcherMetrics::OnQueueDepth(int scenes, int agents) {
+  queued_scenes_->Set(scenes);
+  queued_agents_->Set(agents);
+}
+
+void BatcherMetrics::OnQueueWait(absl::Duration wait) {
+  queue_wait_->Observe(absl::ToDoubleSeconds(wait));
+}
+
+void BatcherMetrics::OnBatch(int scenes, int agents, absl::Duration model_time) {
+  batch_scenes_->Observe(scenes);
+  batch_agents_->Observe(agents);
+  batch_duration_->Observe(absl::ToDoubleSeconds(model_time));
+}
+
+void BatcherMetrics::OnRejected(Rejection reason) {
+  rejections_[static_cast<int>(reason)]->Increment();
+}
+
+Metrics::~Metrics() = default;
+
+BatcherMetrics& Metrics::ForBatcher(const std::string& model, const std::string& device) {
+  const prometheus::Labels labels = {{"model", model}, {"device", device}};
+  auto batcher = std::unique_ptr<BatcherMetrics>(new BatcherMetrics());
+  batcher->queued_scenes_ = &queued_scenes_->Add(labels);
+  batcher->queued_agents_ = &queued_agents_->Add(labels);
+  batcher->queue_wait_ = &queue_wait_->Add(labels, kShortLatencyBuckets);
+  batcher->batch_scenes_ = &batch_scenes_->Add(labels, kCountBuckets);
+  batcher->batch_agents_ = &batch_agents_->Add(labels, kAgentBuckets);
+  batcher->batch_duration_ = &batch_duration_->Add(labels, kShortLatencyBuckets);
+  for (int r = 0; r < kNumRejections; ++r) {
+    prometheus::Labels with_reason = labels;
+    with_reason["reason"] = kRejectionNames[r];
+    batcher->rejections_[r] = &rejections_->Add(with_reason);
+  }
+  batchers_.push_back(std::move(batcher));
+  return *batchers_.back();
 }
 
 Metrics::Metrics(prometheus::Registry& registry) {
@@ -78,13 +149,53 @@ Metrics::Metrics(prometheus::Registry& registry) {
                            .Help("Agents per scene in Predict requests")
                            .Register(registry)
                            .Add({}, kCountBuckets);
+  auto& predict_duration = prometheus::BuildHistogram()
+                               .Name("hivt_predict_duration_seconds")
+                               .Help("Predict latency inside the server, by the map it used")
+                               .Register(registry);
+  for (int s = 0; s < kNumMapSourceLabels; ++s) {
+    predict_duration_[s] =
+        &predict_duration.Add({{"map_source", kMapSourceNames[s]}}, kLatencyBuckets);
+  }
+  queued_scenes_ = &prometheus::BuildGauge()
+                        .Name("hivt_queued_scenes")
+                        .Help("Prepared scenes waiting for a batch, by model and device")
+                        .Register(registry);
+  queued_agents_ = &prometheus::BuildGauge()
+                        .Name("hivt_queued_agents")
+                        .Help("Agents of the prepared scenes waiting for a batch")
+                        .Register(registry);
+  queue_wait_ = &prometheus::BuildHistogram()
+                     .Name("hivt_queue_wait_seconds")
+                     .Help("Per scene: time from prepared to the start of its batch")
+                     .Register(registry);
+  batch_scenes_ = &prometheus::BuildHistogram()
+                       .Name("hivt_batch_scenes")
+                       .Help("Scenes per model forward")
+                       .Register(registry);
+  batch_agents_ = &prometheus::BuildHistogram()
+                       .Name("hivt_batch_agents")
+                       .Help("Agents per model forward")
+                       .Register(registry);
+  batch_duration_ = &prometheus::BuildHistogram()
+                         .Name("hivt_batch_duration_seconds")
+                         .Help("Model time per batch (RunBatch: forward and decode)")
+                         .Register(registry);
+  rejections_ = &prometheus::BuildCounter()
+                     .Name("hivt_batcher_rejections_total")
+                     .Help("Requests the batcher answered without forecasts, by reason")
+                     .Register(registry);
 }
 
-void Metrics::RecordRequest(Method method, const absl::Status& status, double duration_s) {
+void Metrics::RecordRequest(Method method, const absl::Status& status, double duration_s,
+                            MapSourceLabel map_source) {
   const int m = static_cast<int>(method);
   const int code = static_cast<int>(status.code());
   requests_[m][code >= 0 && code < kNumCodes ? code : 2]->Increment();
   request_duration_[m]->Observe(duration_s);
+  if (method == Method::kPredict) {
+    predict_duration_[static_cast<int>(map_source)]->Observe(duration_s);
+  }
   if (!status.ok()) failures_[static_cast<int>(ReasonOf(status))]->Increment();
 }
 

@@ -4,18 +4,24 @@
 
 #include <array>
 #include <map>
+#include <memory>
 #include <string>
+#include <vector>
 
 #include <absl/status/status.h>
 #include <absl/strings/string_view.h>
 
 #include "common/error_reason.h"
 #include "scene/scene_input.h"
+#include "serving/dynamic_batcher.h"
 
 namespace prometheus {
 class Counter;
+class Gauge;
 class Histogram;
 class Registry;
+template <typename T>
+class Family;
 }  // namespace prometheus
 
 namespace hivt::serving {
@@ -27,12 +33,44 @@ inline constexpr int kNumMethods = 3;
 enum class Stage { kValidate, kMapLookup, kPreprocess, kQueue, kModel, kPostprocess };
 inline constexpr int kNumStages = 6;
 
+// The map a Predict was answered with (its scenes' map_source_used; "mixed" when they differ,
+// "unknown" when it failed); other methods use kNone.
+enum class MapSourceLabel { kHd, kOsm, kNone, kMixed, kUnknown };
+inline constexpr int kNumMapSourceLabels = 5;
+MapSourceLabel MapSourceLabelOf(const std::vector<scene::SceneForecast>& forecasts);
+
+// The batch metrics of one model on one device, children resolved once. Thread-safe.
+class BatcherMetrics final : public BatchObserver {
+ public:
+  void OnQueueDepth(int scenes, int agents) override;
+  void OnQueueWait(absl::Duration wait) override;
+  void OnBatch(int scenes, int agents, absl::Duration model_time) override;
+  void OnRejected(Rejection reason) override;
+
+ private:
+  friend class Metrics;
+  BatcherMetrics() = default;
+  prometheus::Gauge* queued_scenes_ = nullptr;
+  prometheus::Gauge* queued_agents_ = nullptr;
+  prometheus::Histogram* queue_wait_ = nullptr;
+  prometheus::Histogram* batch_scenes_ = nullptr;
+  prometheus::Histogram* batch_agents_ = nullptr;
+  prometheus::Histogram* batch_duration_ = nullptr;
+  std::array<prometheus::Counter*, kNumRejections> rejections_{};
+};
+
 // Thread-safe (prometheus-cpp metrics are atomic).
 class Metrics {
  public:
   explicit Metrics(prometheus::Registry& registry);
+  ~Metrics();
 
-  void RecordRequest(Method method, const absl::Status& status, double duration_s);
+  // The batch metrics for one model and device; call once per batcher, at start. The result
+  // lives as long as this Metrics.
+  BatcherMetrics& ForBatcher(const std::string& model, const std::string& device);
+
+  void RecordRequest(Method method, const absl::Status& status, double duration_s,
+                     MapSourceLabel map_source = MapSourceLabel::kNone);
   void RecordPredictScenes(int scenes);
   void RecordSceneAgents(int agents);
   void RecordStages(const scene::StageTimings& timings);
@@ -43,9 +81,18 @@ class Metrics {
   std::array<std::array<prometheus::Counter*, kNumCodes>, kNumMethods> requests_{};
   std::array<prometheus::Counter*, kNumReasons> failures_{};
   std::array<prometheus::Histogram*, kNumMethods> request_duration_{};
+  std::array<prometheus::Histogram*, kNumMapSourceLabels> predict_duration_{};
   std::array<prometheus::Histogram*, kNumStages> stage_duration_{};
   prometheus::Histogram* scenes_per_request_ = nullptr;
   prometheus::Histogram* agents_per_scene_ = nullptr;
+  prometheus::Family<prometheus::Gauge>* queued_scenes_ = nullptr;
+  prometheus::Family<prometheus::Gauge>* queued_agents_ = nullptr;
+  prometheus::Family<prometheus::Histogram>* queue_wait_ = nullptr;
+  prometheus::Family<prometheus::Histogram>* batch_scenes_ = nullptr;
+  prometheus::Family<prometheus::Histogram>* batch_agents_ = nullptr;
+  prometheus::Family<prometheus::Histogram>* batch_duration_ = nullptr;
+  prometheus::Family<prometheus::Counter>* rejections_ = nullptr;
+  std::vector<std::unique_ptr<BatcherMetrics>> batchers_;
 };
 
 absl::string_view MethodName(Method method);

@@ -1,5 +1,7 @@
 #include "serving/server_config.h"
 
+#include <cmath>
+
 #include <absl/strings/str_cat.h>
 #include <absl/strings/str_format.h>
 
@@ -9,9 +11,58 @@
 namespace hivt::serving {
 namespace {
 
+// Reads an integer key into an int64 field.
+absl::Status ReadInt64(const ConfigNode& node, absl::string_view key, int64_t* out) {
+  int value = static_cast<int>(*out);
+  HIVT_RETURN_IF_ERROR(node.Read(key, &value));
+  *out = value;
+  return absl::OkStatus();
+}
+
+absl::Status ReadPredictor(const ConfigNode& node, PredictorConfig* config) {
+  HIVT_RETURN_IF_ERROR(node.CheckKeys({"kind", "name", "version", "weights", "trained", "device",
+                                       "map_radius_m", "on_missing_map", "model"}));
+  HivtPredictorOptions& hivt = config->hivt;
+  HIVT_RETURN_IF_ERROR(node.Read("kind", &config->kind));
+  HIVT_RETURN_IF_ERROR(node.Read("name", &hivt.name));
+  HIVT_RETURN_IF_ERROR(node.Read("version", &hivt.version));
+  HIVT_RETURN_IF_ERROR(node.ReadPath("weights", &hivt.weights_path));
+  HIVT_RETURN_IF_ERROR(node.Read("trained", &hivt.trained));
+  HIVT_RETURN_IF_ERROR(node.Read("device", &hivt.model.device));
+  HIVT_RETURN_IF_ERROR(node.Read("map_radius_m", &hivt.map_radius_m));
+  hivt.model.map_radius = hivt.map_radius_m;  // one radius for selection and pairs (7.5)
+  std::string on_missing_map =
+      hivt.on_missing_map == MissingMapPolicy::kFallback ? "fallback" : "fail";
+  HIVT_RETURN_IF_ERROR(node.Read("on_missing_map", &on_missing_map));
+  if (on_missing_map != "fallback" && on_missing_map != "fail") {
+    return absl::InvalidArgumentError(absl::StrCat(
+        node.path(), ".on_missing_map: expected fallback or fail, got '", on_missing_map, "'"));
+  }
+  hivt.on_missing_map = on_missing_map == "fallback" ? MissingMapPolicy::kFallback
+                                                     : MissingMapPolicy::kFailedPrecondition;
+  HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> model, node.Child("model"));
+  if (model) {
+    HIVT_RETURN_IF_ERROR(model->CheckKeys(
+        {"embed_dim", "historical_steps", "future_steps", "num_modes", "num_heads",
+         "num_temporal_layers", "num_global_layers", "local_radius", "parallel", "class_input"}));
+    model::HivtOptions& m = hivt.model;
+    HIVT_RETURN_IF_ERROR(ReadInt64(*model, "embed_dim", &m.embed_dim));
+    HIVT_RETURN_IF_ERROR(ReadInt64(*model, "historical_steps", &m.historical_steps));
+    HIVT_RETURN_IF_ERROR(ReadInt64(*model, "future_steps", &m.future_steps));
+    HIVT_RETURN_IF_ERROR(ReadInt64(*model, "num_modes", &m.num_modes));
+    HIVT_RETURN_IF_ERROR(ReadInt64(*model, "num_heads", &m.num_heads));
+    HIVT_RETURN_IF_ERROR(ReadInt64(*model, "num_temporal_layers", &m.num_temporal_layers));
+    HIVT_RETURN_IF_ERROR(ReadInt64(*model, "num_global_layers", &m.num_global_layers));
+    HIVT_RETURN_IF_ERROR(model->Read("local_radius", &m.local_radius));
+    HIVT_RETURN_IF_ERROR(model->Read("parallel", &m.parallel));
+    HIVT_RETURN_IF_ERROR(model->Read("class_input", &m.class_input));
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<ServerConfig> FromRoot(const ConfigNode& root) {
   ServerConfig config;
-  HIVT_RETURN_IF_ERROR(root.CheckKeys({"server", "limits", "executor", "predictor"}));
+  HIVT_RETURN_IF_ERROR(root.CheckKeys({"server", "limits", "batching", "predictor", "maps"}));
 
   HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> server, root.Child("server"));
   if (server) {
@@ -32,17 +83,33 @@ absl::StatusOr<ServerConfig> FromRoot(const ConfigNode& root) {
         limits->Read("max_scenes_per_request", &config.limits.max_scenes_per_request));
     HIVT_RETURN_IF_ERROR(limits->Read("max_agents_per_scene", &config.limits.max_agents_per_scene));
   }
-  HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> executor, root.Child("executor"));
-  if (executor) {
-    HIVT_RETURN_IF_ERROR(executor->CheckKeys({"worker_threads", "max_queued_requests"}));
-    HIVT_RETURN_IF_ERROR(executor->Read("worker_threads", &config.executor.worker_threads));
+  HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> batching, root.Child("batching"));
+  if (batching) {
+    BatcherOptions& options = config.batching;
     HIVT_RETURN_IF_ERROR(
-        executor->Read("max_queued_requests", &config.executor.max_queued_requests));
+        batching->CheckKeys({"max_batch_scenes", "max_batch_agents", "max_batch_lane_segments",
+                             "max_batch_delay_ms", "max_queued_scenes", "max_queued_agents",
+                             "workers", "prepare_threads", "intra_op_threads"}));
+    HIVT_RETURN_IF_ERROR(batching->Read("max_batch_scenes", &options.max_batch_scenes));
+    HIVT_RETURN_IF_ERROR(batching->Read("max_batch_agents", &options.max_batch_agents));
+    HIVT_RETURN_IF_ERROR(
+        batching->Read("max_batch_lane_segments", &options.max_batch_lane_segments));
+    double delay_ms = absl::ToDoubleMilliseconds(options.max_batch_delay);
+    HIVT_RETURN_IF_ERROR(batching->Read("max_batch_delay_ms", &delay_ms));
+    options.max_batch_delay = absl::Microseconds(std::llround(delay_ms * 1e3));
+    HIVT_RETURN_IF_ERROR(batching->Read("max_queued_scenes", &options.max_queued_scenes));
+    HIVT_RETURN_IF_ERROR(batching->Read("max_queued_agents", &options.max_queued_agents));
+    HIVT_RETURN_IF_ERROR(batching->Read("workers", &options.workers));
+    HIVT_RETURN_IF_ERROR(batching->Read("prepare_threads", &options.prepare_threads));
+    HIVT_RETURN_IF_ERROR(batching->Read("intra_op_threads", &options.intra_op_threads));
   }
   HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> predictor, root.Child("predictor"));
-  if (predictor) {
-    HIVT_RETURN_IF_ERROR(predictor->CheckKeys({"kind"}));
-    HIVT_RETURN_IF_ERROR(predictor->Read("kind", &config.predictor.kind));
+  if (predictor) HIVT_RETURN_IF_ERROR(ReadPredictor(*predictor, &config.predictor));
+  HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> maps, root.Child("maps"));
+  if (maps) {
+    HIVT_RETURN_IF_ERROR(maps->CheckKeys({"hd_map_dir", "hd_memory_budget_mb"}));
+    HIVT_RETURN_IF_ERROR(maps->ReadPath("hd_map_dir", &config.maps.hd_map_dir));
+    HIVT_RETURN_IF_ERROR(maps->Read("hd_memory_budget_mb", &config.maps.hd_memory_budget_mb));
   }
   HIVT_RETURN_IF_ERROR(config.Validate());
   return config;
@@ -61,12 +128,29 @@ absl::Status ServerConfig::Validate() const {
   if (max_message_bytes < 1024) {
     return absl::InvalidArgumentError("server.max_message_bytes: must be at least 1024");
   }
-  if (predictor.kind != "constant_velocity") {
+  if (predictor.kind != "constant_velocity" && predictor.kind != "hivt") {
     return absl::InvalidArgumentError(absl::StrCat("predictor.kind: unknown kind '", predictor.kind,
-                                                   "' (this build serves: constant_velocity)"));
+                                                   "' (constant_velocity or hivt)"));
+  }
+  if (predictor.kind == "hivt" && predictor.hivt.weights_path.empty()) {
+    return absl::InvalidArgumentError("predictor.weights: required for kind hivt");
+  }
+  if (maps.hd_memory_budget_mb < 1) {
+    return absl::InvalidArgumentError("maps.hd_memory_budget_mb: must be at least 1");
   }
   HIVT_RETURN_IF_ERROR(limits.Validate());
-  return executor.Validate();
+  HIVT_RETURN_IF_ERROR(batching.Validate());
+  if (batching.max_queued_scenes < limits.max_scenes_per_request) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "batching.max_queued_scenes: must be at least limits.max_scenes_per_request (",
+        limits.max_scenes_per_request, "), or the largest requests could never be admitted"));
+  }
+  if (batching.max_queued_agents < limits.max_agents_per_scene) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("batching.max_queued_agents: must be at least limits.max_agents_per_scene (",
+                     limits.max_agents_per_scene, ")"));
+  }
+  return absl::OkStatus();
 }
 
 absl::StatusOr<ServerConfig> LoadServerConfig(const std::filesystem::path& path) {
@@ -84,6 +168,38 @@ absl::StatusOr<ServerConfig> ParseServerConfig(const std::string& yaml, const st
   return FromRoot(root);
 }
 
+namespace {
+
+std::string HivtYaml(const HivtPredictorOptions& hivt) {
+  const model::HivtOptions& m = hivt.model;
+  return absl::StrFormat(
+      "  name: \"%s\"\n"
+      "  version: \"%s\"\n"
+      "  weights: \"%s\"\n"
+      "  trained: %s\n"
+      "  device: %s\n"
+      "  map_radius_m: %g\n"
+      "  on_missing_map: %s\n"
+      "  model:\n"
+      "    embed_dim: %d\n"
+      "    historical_steps: %d\n"
+      "    future_steps: %d\n"
+      "    num_modes: %d\n"
+      "    num_heads: %d\n"
+      "    num_temporal_layers: %d\n"
+      "    num_global_layers: %d\n"
+      "    local_radius: %g\n"
+      "    parallel: %s\n"
+      "    class_input: %s\n",
+      hivt.name, hivt.version, hivt.weights_path, hivt.trained ? "true" : "false", m.device,
+      hivt.map_radius_m, hivt.on_missing_map == MissingMapPolicy::kFallback ? "fallback" : "fail",
+      m.embed_dim, m.historical_steps, m.future_steps, m.num_modes, m.num_heads,
+      m.num_temporal_layers, m.num_global_layers, m.local_radius, m.parallel ? "true" : "false",
+      m.class_input ? "true" : "false");
+}
+
+}  // namespace
+
 std::string ToYaml(const ServerConfig& config) {
   return absl::StrFormat(
       "server:\n"
@@ -95,15 +211,32 @@ std::string ToYaml(const ServerConfig& config) {
       "limits:\n"
       "  max_scenes_per_request: %d\n"
       "  max_agents_per_scene: %d\n"
-      "executor:\n"
-      "  worker_threads: %d\n"
-      "  max_queued_requests: %d\n"
+      "batching:\n"
+      "  max_batch_scenes: %d\n"
+      "  max_batch_agents: %d\n"
+      "  max_batch_lane_segments: %d\n"
+      "  max_batch_delay_ms: %g\n"
+      "  max_queued_scenes: %d\n"
+      "  max_queued_agents: %d\n"
+      "  workers: %d\n"
+      "  prepare_threads: %d\n"
+      "  intra_op_threads: %d\n"
       "predictor:\n"
-      "  kind: %s\n",
+      "  kind: %s\n"
+      "%s"
+      "maps:\n"
+      "  hd_map_dir: \"%s\"\n"
+      "  hd_memory_budget_mb: %d\n",
       config.listen_address, config.metrics_listen_address,
       absl::ToDoubleSeconds(config.drain_timeout), config.max_message_bytes, config.log_level,
       config.limits.max_scenes_per_request, config.limits.max_agents_per_scene,
-      config.executor.worker_threads, config.executor.max_queued_requests, config.predictor.kind);
+      config.batching.max_batch_scenes, config.batching.max_batch_agents,
+      config.batching.max_batch_lane_segments,
+      absl::ToDoubleMilliseconds(config.batching.max_batch_delay),
+      config.batching.max_queued_scenes, config.batching.max_queued_agents, config.batching.workers,
+      config.batching.prepare_threads, config.batching.intra_op_threads, config.predictor.kind,
+      config.predictor.kind == "hivt" ? HivtYaml(config.predictor.hivt) : std::string(),
+      config.maps.hd_map_dir, config.maps.hd_memory_budget_mb);
 }
 
 }  // namespace hivt::serving

@@ -9,12 +9,18 @@
 #include <absl/time/time.h>
 
 #include "scene/validation.h"
-#include "serving/request_executor.h"
+#include "serving/batch_policy.h"
 
 namespace hivt::serving {
 
 struct PredictorConfig {
-  std::string kind = "constant_velocity";  // the only kind until HiVT serving lands
+  std::string kind = "constant_velocity";  // or "hivt"
+  HivtPredictorOptions hivt;               // kind hivt: weights, architecture, map radius
+};
+
+struct MapsConfig {
+  std::string hd_map_dir;  // every log_map_archive_*.json here is preloaded at start (pinned)
+  int hd_memory_budget_mb = 256;  // parsed HD maps, pinned and inline; inline ones LRU-evicted
 };
 
 struct ServerConfig {
@@ -24,8 +30,9 @@ struct ServerConfig {
   int max_message_bytes = 16 << 20;                       // an inline HD map is a few MB
   std::string log_level = "info";
   scene::ValidationLimits limits;
-  ExecutorOptions executor;
+  BatcherOptions batching;
   PredictorConfig predictor;
+  MapsConfig maps;
 
   absl::Status Validate() const;
 };

@@ -32,8 +32,7 @@ TEST(ConfigReaderTest, NamesTheKeyPathOfAValueOfTheWrongType) {
   int port = 0;
   absl::Status status = (*server)->Read("port", &port);
   EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
-  EXPECT_NE(status.message().find("server.port: expected an integer"), std::string::npos)
-      << status;
+  EXPECT_NE(status.message().find("server.port: expected an integer"), std::string::npos) << status;
 }
 
 TEST(ConfigReaderTest, RejectsUnknownKeysByPath) {

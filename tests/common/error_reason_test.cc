@@ -14,8 +14,8 @@ TEST(ErrorReasonTest, MakeErrorPrefixesTheMessageAndCarriesTheReason) {
 }
 
 TEST(ErrorReasonTest, InvalidArgumentNamesTheField) {
-  absl::Status status =
-      InvalidArgument(ErrorReason::kInvalidHistory, "scenes[0].agents[1].states[2].x", "not finite");
+  absl::Status status = InvalidArgument(ErrorReason::kInvalidHistory,
+                                        "scenes[0].agents[1].states[2].x", "not finite");
   EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(status.message(), "invalid_history: scenes[0].agents[1].states[2].x: not finite");
 }

@@ -1,6 +1,4 @@
 // The real hivt-server binary on 127.0.0.1:0, called through real stubs.
-#include <signal.h>
-
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -11,6 +9,7 @@
 
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
+#include <signal.h>
 
 #include "common/paths.h"
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -141,8 +140,7 @@ TEST_F(ServerTest, InvalidInputIsInvalidArgumentNamingTheField) {
   SetDeadline(&context);
   const grpc::Status status = stub->Predict(&context, request, &response);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-  EXPECT_NE(status.error_message().find(field + ": not finite"),
-            std::string::npos)
+  EXPECT_NE(status.error_message().find(field + ": not finite"), std::string::npos)
       << status.error_message();
 }
 

@@ -69,7 +69,8 @@ TEST(ForecastMetricsTest, ScoresMatchTheMetricFixturesPerAgentAndPerGroup) {
       const int k = std::stoi(row.at("k"));
       const size_t agent = agent_of_track.at(row.at("track_id"));
       std::vector<std::array<double, 2>> truth;
-      for (const AgentState& state : scenario->futures[agent]) truth.push_back({state.x_m, state.y_m});
+      for (const AgentState& state : scenario->futures[agent])
+        truth.push_back({state.x_m, state.y_m});
       const AgentScore score = ScoreAgent(forecasts.at(node), truth, k);
       const std::string where = set + " node " + row.at("node") + " k" + row.at("k");
       EXPECT_EQ(score.best_rank, std::stoi(row.at("best_rank"))) << where;
@@ -93,8 +94,7 @@ TEST(ForecastMetricsTest, ScoresMatchTheMetricFixturesPerAgentAndPerGroup) {
         EXPECT_NEAR(got.min_ade_m, want["min_ade"].get<double>(), kToleranceM) << where;
         EXPECT_NEAR(got.min_fde_m, want["min_fde"].get<double>(), kToleranceM) << where;
         EXPECT_NEAR(got.miss_rate, want["miss_rate"].get<double>(), 1e-12) << where;
-        EXPECT_NEAR(got.brier_min_fde_m, want["brier_min_fde"].get<double>(), kToleranceM)
-            << where;
+        EXPECT_NEAR(got.brier_min_fde_m, want["brier_min_fde"].get<double>(), kToleranceM) << where;
       }
     }
   }

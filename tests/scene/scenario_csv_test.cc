@@ -44,9 +44,9 @@ TEST(ScenarioCsvTest, ReadsTheBundledScenarioWithHistoriesFuturesAndRoles) {
 }
 
 TEST(ScenarioCsvTest, NamesLineAndColumnOfANonNumericValue) {
-  const auto path = WriteCsv("hivt_bad_value.csv",
-                             std::string(kHeader) +
-                                 "True,7,vehicle,2,0,1.0,abc,0,0,0,s,7,austin,0,0,110\n");
+  const auto path =
+      WriteCsv("hivt_bad_value.csv",
+               std::string(kHeader) + "True,7,vehicle,2,0,1.0,abc,0,0,0,s,7,austin,0,0,110\n");
   absl::StatusOr<ScenarioFile> file = ReadScenarioCsv(path);
   ASSERT_EQ(file.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(file.status().message().find(path.string() + ":2: column position_y"),
@@ -62,9 +62,9 @@ TEST(ScenarioCsvTest, NamesAMissingColumn) {
 }
 
 TEST(ScenarioCsvTest, RejectsAnUnknownObjectType) {
-  const auto path = WriteCsv("hivt_bad_type.csv",
-                             std::string(kHeader) +
-                                 "True,7,hovercraft,2,0,1.0,2.0,0,0,0,s,7,austin,0,0,110\n");
+  const auto path =
+      WriteCsv("hivt_bad_type.csv",
+               std::string(kHeader) + "True,7,hovercraft,2,0,1.0,2.0,0,0,0,s,7,austin,0,0,110\n");
   absl::StatusOr<ScenarioFile> file = ReadScenarioCsv(path);
   EXPECT_NE(file.status().message().find("column object_type: unknown type 'hovercraft'"),
             std::string::npos)
@@ -72,17 +72,17 @@ TEST(ScenarioCsvTest, RejectsAnUnknownObjectType) {
 }
 
 TEST(ScenarioCsvTest, RejectsATimeStepOutsideTheScenario) {
-  const auto path = WriteCsv("hivt_bad_step.csv",
-                             std::string(kHeader) +
-                                 "True,7,vehicle,2,110,1.0,2.0,0,0,0,s,7,austin,0,0,110\n");
+  const auto path =
+      WriteCsv("hivt_bad_step.csv",
+               std::string(kHeader) + "True,7,vehicle,2,110,1.0,2.0,0,0,0,s,7,austin,0,0,110\n");
   EXPECT_NE(ReadScenarioCsv(path).status().message().find("column timestep"), std::string::npos);
 }
 
 TEST(ScenarioCsvTest, RejectsARepeatedTrackAndTimeStep) {
-  const auto path = WriteCsv("hivt_repeated.csv",
-                             std::string(kHeader) +
-                                 "True,7,vehicle,2,3,1.0,2.0,0,0,0,s,7,austin,0,0,110\n"
-                                 "True,7,vehicle,2,3,1.5,2.0,0,0,0,s,7,austin,0,0,110\n");
+  const auto path =
+      WriteCsv("hivt_repeated.csv", std::string(kHeader) +
+                                        "True,7,vehicle,2,3,1.0,2.0,0,0,0,s,7,austin,0,0,110\n"
+                                        "True,7,vehicle,2,3,1.5,2.0,0,0,0,s,7,austin,0,0,110\n");
   EXPECT_NE(ReadScenarioCsv(path).status().message().find("second row for track 7"),
             std::string::npos);
 }

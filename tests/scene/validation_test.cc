@@ -108,8 +108,7 @@ TEST(ValidationTest, RejectsAHorizonOutOfRange) {
 TEST(ValidationTest, RejectsModesOutOfRange) {
   SceneInput scene = ValidScene();
   scene.num_modes = 7;
-  ExpectInvalid(ValidateScenes({scene}, ValidationLimits()), "scenes[0].num_modes",
-                "outside 1-6");
+  ExpectInvalid(ValidateScenes({scene}, ValidationLimits()), "scenes[0].num_modes", "outside 1-6");
 }
 
 TEST(ValidationTest, RejectsAFocalAgentNotValidNow) {

@@ -10,38 +10,93 @@ TEST(ServerConfigTest, DefaultsAreValid) { EXPECT_TRUE(ServerConfig().Validate()
 TEST(ServerConfigTest, ReadsEverySectionAndKeepsDefaultsForTheRest) {
   absl::StatusOr<ServerConfig> config = ParseServerConfig(
       "server:\n  listen: 0.0.0.0:7000\n  drain_timeout_s: 2.5\n"
-      "limits:\n  max_agents_per_scene: 32\nexecutor:\n  worker_threads: 3\n",
+      "limits:\n  max_agents_per_scene: 32\n"
+      "batching:\n  workers: 3\n  max_batch_delay_ms: 1.5\n  max_batch_scenes: 8\n",
       "test.yaml");
   ASSERT_TRUE(config.ok()) << config.status();
   EXPECT_EQ(config->listen_address, "0.0.0.0:7000");
   EXPECT_EQ(config->drain_timeout, absl::Milliseconds(2500));
   EXPECT_EQ(config->limits.max_agents_per_scene, 32);
-  EXPECT_EQ(config->executor.worker_threads, 3);
+  EXPECT_EQ(config->batching.workers, 3);
+  EXPECT_EQ(config->batching.max_batch_delay, absl::Microseconds(1500));
+  EXPECT_EQ(config->batching.max_batch_scenes, 8);
+  EXPECT_EQ(config->batching.max_queued_scenes, BatcherOptions().max_queued_scenes);
   EXPECT_EQ(config->limits.max_scenes_per_request,
             scene::ValidationLimits().max_scenes_per_request);
 }
 
 TEST(ServerConfigTest, RejectsAnUnknownKeyByItsPath) {
-  absl::StatusOr<ServerConfig> config = ParseServerConfig("executor:\n  workers: 3\n", "t.yaml");
+  absl::StatusOr<ServerConfig> config =
+      ParseServerConfig("batching:\n  worker_threads: 3\n", "t.yaml");
   ASSERT_FALSE(config.ok());
-  EXPECT_NE(config.status().message().find("executor.workers: unknown key"), std::string::npos)
+  EXPECT_NE(config.status().message().find("batching.worker_threads: unknown key"),
+            std::string::npos)
       << config.status();
 }
 
 TEST(ServerConfigTest, RejectsAnInvalidValueByItsPath) {
-  absl::StatusOr<ServerConfig> config =
-      ParseServerConfig("executor:\n  worker_threads: 0\n", "t.yaml");
+  absl::StatusOr<ServerConfig> config = ParseServerConfig("batching:\n  workers: 0\n", "t.yaml");
   ASSERT_FALSE(config.ok());
-  EXPECT_NE(config.status().message().find("executor.worker_threads"), std::string::npos);
+  EXPECT_NE(config.status().message().find("batching.workers"), std::string::npos);
 }
 
 TEST(ServerConfigTest, PrintedConfigParsesBackToTheSameValues) {
   ServerConfig original;
   original.metrics_listen_address = "127.0.0.1:9999";
-  original.executor.max_queued_requests = 17;
+  original.batching.max_queued_scenes = 170;
+  original.batching.max_batch_delay = absl::Microseconds(2500);
   absl::StatusOr<ServerConfig> round_trip = ParseServerConfig(ToYaml(original), "printed");
   ASSERT_TRUE(round_trip.ok()) << round_trip.status();
   EXPECT_EQ(ToYaml(*round_trip), ToYaml(original));
+}
+
+TEST(ServerConfigTest, RejectsAQueueTooSmallForTheLargestRequest) {
+  absl::StatusOr<ServerConfig> config = ParseServerConfig(
+      "limits:\n  max_scenes_per_request: 64\nbatching:\n  max_queued_scenes: 32\n", "t.yaml");
+  ASSERT_FALSE(config.ok());
+  EXPECT_NE(config.status().message().find("batching.max_queued_scenes"), std::string::npos)
+      << config.status();
+}
+
+TEST(ServerConfigTest, IntraOpThreadsDefaultToCoresPerWorker) {
+  BatcherOptions options;
+  options.workers = 2;
+  EXPECT_EQ(options.IntraOpThreads(/*cores=*/8), 4);
+  EXPECT_EQ(options.IntraOpThreads(/*cores=*/1), 1) << "never below one thread";
+  options.intra_op_threads = 3;
+  EXPECT_EQ(options.IntraOpThreads(/*cores=*/8), 3) << "an explicit value wins";
+}
+
+TEST(ServerConfigTest, ReadsAHivtPredictorAndResolvesTheWeightsPath) {
+  absl::StatusOr<ServerConfig> config = ParseServerConfig(
+      "predictor:\n  kind: hivt\n  name: h\n  weights: /models/w.pt\n  map_radius_m: 125\n"
+      "  on_missing_map: fail\n  model:\n    embed_dim: 64\n    class_input: true\n"
+      "maps:\n  hd_map_dir: /maps\n",
+      "t.yaml");
+  ASSERT_TRUE(config.ok()) << config.status();
+  EXPECT_EQ(config->predictor.kind, "hivt");
+  EXPECT_EQ(config->predictor.hivt.weights_path, "/models/w.pt");
+  EXPECT_EQ(config->predictor.hivt.model.embed_dim, 64);
+  EXPECT_TRUE(config->predictor.hivt.model.class_input);
+  EXPECT_EQ(config->predictor.hivt.model.map_radius, 125.0) << "one radius for lanes and pairs";
+  EXPECT_EQ(config->predictor.hivt.on_missing_map, MissingMapPolicy::kFailedPrecondition);
+  EXPECT_EQ(config->maps.hd_map_dir, "/maps");
+  absl::StatusOr<ServerConfig> round_trip = ParseServerConfig(ToYaml(*config), "printed");
+  ASSERT_TRUE(round_trip.ok()) << round_trip.status();
+  EXPECT_EQ(ToYaml(*round_trip), ToYaml(*config));
+}
+
+TEST(ServerConfigTest, AHivtPredictorNeedsWeights) {
+  absl::StatusOr<ServerConfig> config = ParseServerConfig("predictor:\n  kind: hivt\n", "t.yaml");
+  EXPECT_NE(config.status().message().find("predictor.weights"), std::string::npos)
+      << config.status();
+}
+
+TEST(ServerConfigTest, RejectsAnUnknownMissingMapPolicy) {
+  absl::StatusOr<ServerConfig> config =
+      ParseServerConfig("predictor:\n  on_missing_map: maybe\n", "t.yaml");
+  EXPECT_NE(config.status().message().find("predictor.on_missing_map"), std::string::npos)
+      << config.status();
 }
 
 }  // namespace

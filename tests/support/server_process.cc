@@ -1,16 +1,15 @@
 #include "support/server_process.h"
 
-#include <curl/curl.h>
-#include <poll.h>
-#include <signal.h>
-#include <sys/wait.h>
-#include <unistd.h>
-
 #include <chrono>
 #include <cstdio>
 #include <regex>
 
 #include <absl/strings/str_cat.h>
+#include <curl/curl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 namespace hivt::testing {
 
@@ -87,17 +86,18 @@ absl::StatusOr<std::string> HttpGet(const std::string& address, const std::strin
   const std::string url = absl::StrCat("http://", address, path);
   curl_easy_setopt(curl, CURLOPT_URL, url.c_str());
   curl_easy_setopt(curl, CURLOPT_TIMEOUT, 30L);
-  curl_easy_setopt(curl, CURLOPT_WRITEFUNCTION,
-                   +[](char* data, size_t size, size_t count, void* out) {
-                     static_cast<std::string*>(out)->append(data, size * count);
-                     return size * count;
-                   });
+  curl_easy_setopt(
+      curl, CURLOPT_WRITEFUNCTION, +[](char* data, size_t size, size_t count, void* out) {
+        static_cast<std::string*>(out)->append(data, size * count);
+        return size * count;
+      });
   curl_easy_setopt(curl, CURLOPT_WRITEDATA, &body);
   const CURLcode code = curl_easy_perform(curl);
   long http_status = 0;
   curl_easy_getinfo(curl, CURLINFO_RESPONSE_CODE, &http_status);
   curl_easy_cleanup(curl);
-  if (code != CURLE_OK) return absl::UnavailableError(absl::StrCat(url, ": ", curl_easy_strerror(code)));
+  if (code != CURLE_OK)
+    return absl::UnavailableError(absl::StrCat(url, ": ", curl_easy_strerror(code)));
   if (http_status != 200) return absl::UnavailableError(absl::StrCat(url, ": HTTP ", http_status));
   return body;
 }

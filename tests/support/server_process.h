@@ -2,14 +2,13 @@
 // ports it bound are read from its startup log line.
 #pragma once
 
-#include <sys/types.h>
-
 #include <memory>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include <absl/status/statusor.h>
+#include <sys/types.h>
 
 namespace hivt::testing {
 

@@ -1,0 +1,280 @@
+#include "map/region_cache.h"
+
+#include <algorithm>
+#include <system_error>
+
+#include <absl/strings/str_cat.h>
+#include <absl/time/clock.h>
+
+#include "common/error_reason.h"
+#include "common/sha256.h"
+#include "common/status_macros.h"
+#include "geo/city_frame.h"
+
+namespace hivt::map {
+namespace {
+
+// The loaded region, or why not. Runs on the loader thread, outside the lock.
+absl::StatusOr<std::shared_ptr<const OsmRegion>> LoadRegion(const RegionConfig& config,
+                                                            const std::string& city_code,
+                                                            int64_t version,
+                                                            const RegionCacheOptions& options) {
+  const absl::Time start = absl::Now();
+  HIVT_ASSIGN_OR_RETURN(std::unique_ptr<geo::CityFrame> frame, geo::CityFrame::Create(city_code));
+  auto region = std::make_shared<OsmRegion>();
+  region->city_code = city_code;
+  region->source_path = config.osm_path;
+  region->version = version;
+  HIVT_ASSIGN_OR_RETURN(region->source_sha256, FileSha256Hex(config.osm_path));
+  HIVT_ASSIGN_OR_RETURN(region->lanes, LoadOsmLanes(config.osm_path, *frame, options.lanes));
+  HIVT_ASSIGN_OR_RETURN(region->index, LaneIndex::Build(region->lanes.polylines, options.index));
+  region->resident_bytes =
+      static_cast<int64_t>(region->lanes.report.resident_bytes + region->index.ApproximateBytes());
+  region->load_seconds = absl::ToDoubleSeconds(absl::Now() - start);
+  return std::shared_ptr<const OsmRegion>(std::move(region));
+}
+
+}  // namespace
+
+absl::string_view RegionStateName(RegionState state) {
+  switch (state) {
+    case RegionState::kAbsent:
+      return "absent";
+    case RegionState::kLoading:
+      return "loading";
+    case RegionState::kReady:
+      return "ready";
+    case RegionState::kFailed:
+      return "failed";
+  }
+  return "absent";
+}
+
+absl::Status RegionCacheOptions::Validate() const {
+  if (memory_budget_bytes <= 0) {
+    return absl::InvalidArgumentError("regions.memory_budget_mb: must be positive");
+  }
+  HIVT_RETURN_IF_ERROR(lanes.Validate());
+  return index.Validate();
+}
+
+RegionCache::RegionCache(const RegionCacheOptions& options, RegionCacheObserver* observer)
+    : options_(options), observer_(observer) {}
+
+absl::StatusOr<std::unique_ptr<RegionCache>> RegionCache::Create(const RegionCacheOptions& options,
+                                                                 RegionCacheObserver* observer) {
+  HIVT_RETURN_IF_ERROR(options.Validate());
+  std::unique_ptr<RegionCache> cache(new RegionCache(options, observer));
+  {
+    absl::MutexLock lock(&cache->mu_);
+    for (size_t i = 0; i < options.regions.size(); ++i) {
+      const RegionConfig& config = options.regions[i];
+      absl::StatusOr<geo::CityFrameParams> frame = geo::FindAv2CityFrame(config.city_code);
+      if (!frame.ok()) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("regions[", i, "].city: ", frame.status().message()));
+      }
+      const std::string code(frame->code);
+      if (cache->slots_.count(code) > 0) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("regions[", i, "].city: a second region for ", code));
+      }
+      cache->slots_[code].config = config;
+    }
+    if (options.preload) {
+      for (auto& [code, slot] : cache->slots_) cache->EnqueueLocked(code, slot);
+    }
+  }
+  cache->loader_ = std::thread([raw = cache.get()] { raw->LoaderLoop(); });
+  return cache;
+}
+
+RegionCache::~RegionCache() {
+  {
+    absl::MutexLock lock(&mu_);
+    stopping_ = true;
+  }
+  loader_.join();
+}
+
+void RegionCache::EnqueueLocked(const std::string& code, Slot& slot) {
+  if (slot.queued) return;
+  slot.queued = true;
+  if (slot.state != RegionState::kReady) slot.state = RegionState::kLoading;
+  queue_.push_back(code);
+}
+
+bool RegionCache::FileChangedLocked(const Slot& slot) const {
+  std::error_code error;
+  const auto mtime = std::filesystem::last_write_time(slot.config.osm_path, error);
+  if (error) return false;  // a vanished file keeps serving the loaded version
+  const uintmax_t size = std::filesystem::file_size(slot.config.osm_path, error);
+  return !error && (mtime != slot.loaded_mtime || size != slot.loaded_size);
+}
+
+void RegionCache::LoaderLoop() {
+  for (;;) {
+    std::string code;
+    RegionConfig config;
+    int64_t version = 0;
+    std::filesystem::file_time_type mtime;
+    uintmax_t size = 0;
+    {
+      absl::MutexLock lock(&mu_);
+      mu_.Await(absl::Condition(
+          +[](RegionCache* self) ABSL_EXCLUSIVE_LOCKS_REQUIRED(self->mu_) {
+            return self->stopping_ || !self->queue_.empty();
+          },
+          this));
+      if (stopping_) return;
+      code = queue_.front();
+      queue_.erase(queue_.begin());
+      const Slot& slot = slots_.at(code);
+      config = slot.config;
+      version = slot.next_version;
+      std::error_code error;
+      mtime = std::filesystem::last_write_time(config.osm_path, error);
+      size = std::filesystem::file_size(config.osm_path, error);
+    }
+    absl::StatusOr<std::shared_ptr<const OsmRegion>> loaded =
+        LoadRegion(config, code, version, options_);
+    std::vector<std::string> evicted;
+    int64_t resident = 0;
+    {
+      absl::MutexLock lock(&mu_);
+      Slot& slot = slots_[code];
+      slot.queued = false;
+      slot.loaded_mtime = mtime;
+      slot.loaded_size = size;
+      if (loaded.ok()) {
+        slot.region = *loaded;
+        slot.state = RegionState::kReady;
+        slot.reason.clear();
+        ++slot.next_version;
+        slot.last_used = ++tick_;
+        evicted = EvictOverBudgetLocked(code);
+      } else if (slot.region == nullptr) {
+        slot.state = RegionState::kFailed;
+        slot.reason = std::string(loaded.status().message());
+      } else {
+        slot.reason = absl::StrCat("reload failed, serving version ", slot.region->version, ": ",
+                                   loaded.status().message());
+      }
+      resident = ResidentBytesLocked();
+    }
+    if (observer_ != nullptr) {
+      observer_->OnLoaded(code, loaded.status(), loaded.ok() ? (*loaded)->load_seconds : 0.0);
+      for (const std::string& city : evicted) observer_->OnEvicted(city);
+      observer_->OnResidentBytes(resident);
+    }
+  }
+}
+
+std::vector<std::string> RegionCache::EvictOverBudgetLocked(const std::string& keep) {
+  std::vector<std::string> evicted;
+  while (ResidentBytesLocked() > options_.memory_budget_bytes) {
+    Slot* oldest = nullptr;
+    std::string oldest_code;
+    for (auto& [code, slot] : slots_) {
+      if (code == keep || slot.region == nullptr) continue;
+      if (oldest == nullptr || slot.last_used < oldest->last_used) {
+        oldest = &slot;
+        oldest_code = code;
+      }
+    }
+    if (oldest == nullptr) break;  // only the newest region is left: keep it over budget
+    oldest->region.reset();
+    oldest->state = RegionState::kAbsent;
+    evicted.push_back(oldest_code);
+  }
+  return evicted;
+}
+
+int64_t RegionCache::ResidentBytesLocked() const {
+  int64_t total = 0;
+  for (const auto& [code, slot] : slots_) {
+    if (slot.region != nullptr) total += slot.region->resident_bytes;
+  }
+  return total;
+}
+
+absl::StatusOr<std::shared_ptr<const OsmRegion>> RegionCache::Get(const std::string& city_code,
+                                                                  absl::Time deadline) {
+  absl::StatusOr<geo::CityFrameParams> frame = geo::FindAv2CityFrame(city_code);
+  const std::string code = frame.ok() ? std::string(frame->code) : city_code;
+  std::shared_ptr<const OsmRegion> region;
+  absl::Status status;
+  bool hit = false;
+  {
+    absl::MutexLock lock(&mu_);
+    auto it = slots_.find(code);
+    if (it == slots_.end()) {
+      return MakeError(absl::StatusCode::kNotFound, ErrorReason::kMapUnavailable,
+                       absl::StrCat("no OSM region is configured for ", city_code));
+    }
+    Slot& slot = it->second;
+    const bool changed = options_.reload_on_change && slot.state != RegionState::kAbsent &&
+                         !slot.queued && FileChangedLocked(slot);
+    if (slot.region == nullptr && slot.state != RegionState::kFailed) EnqueueLocked(code, slot);
+    if (changed) EnqueueLocked(code, slot);
+    hit = slot.region != nullptr;
+    if (!hit && slot.state == RegionState::kLoading) {
+      mu_.AwaitWithDeadline(absl::Condition(
+                                +[](Slot* s) { return s->state != RegionState::kLoading; }, &slot),
+                            deadline);
+    }
+    if (slot.region != nullptr) {
+      slot.last_used = ++tick_;
+      region = slot.region;
+    } else if (slot.state == RegionState::kFailed) {
+      status =
+          MakeError(absl::StatusCode::kFailedPrecondition, ErrorReason::kMapUnavailable,
+                    absl::StrCat("the OSM region of ", code, " failed to load: ", slot.reason));
+    } else {
+      status = MakeError(absl::StatusCode::kUnavailable, ErrorReason::kMapUnavailable,
+                         absl::StrCat("the OSM region of ", code, " is still loading"));
+    }
+  }
+  if (observer_ != nullptr) observer_->OnLookup(code, hit);
+  if (!status.ok()) return status;
+  return region;
+}
+
+absl::Status RegionCache::Load(const std::string& city_code) {
+  absl::StatusOr<geo::CityFrameParams> frame = geo::FindAv2CityFrame(city_code);
+  const std::string code = frame.ok() ? std::string(frame->code) : city_code;
+  absl::MutexLock lock(&mu_);
+  auto it = slots_.find(code);
+  if (it == slots_.end()) {
+    return absl::NotFoundError(absl::StrCat("no OSM region is configured for ", city_code));
+  }
+  Slot& slot = it->second;
+  const int64_t version = slot.next_version;
+  EnqueueLocked(code, slot);
+  mu_.Await(absl::Condition(
+      +[](Slot* s) { return !s->queued; }, &slot));
+  if (slot.next_version > version) return absl::OkStatus();
+  return absl::FailedPreconditionError(slot.reason);
+}
+
+std::vector<RegionStatus> RegionCache::List() {
+  absl::MutexLock lock(&mu_);
+  std::vector<RegionStatus> list;
+  for (const auto& [code, slot] : slots_) {
+    RegionStatus status;
+    status.city_code = code;
+    status.state = slot.state;
+    status.reason = slot.reason;
+    status.source_path = slot.config.osm_path;
+    if (slot.region != nullptr) {
+      status.source_sha256 = slot.region->source_sha256;
+      status.version = slot.region->version;
+      status.lane_segments = static_cast<int64_t>(slot.region->index.segments().size());
+      status.resident_bytes = slot.region->resident_bytes;
+    }
+    list.push_back(std::move(status));
+  }
+  return list;
+}
+
+}  // namespace hivt::map

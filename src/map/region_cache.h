@@ -1,0 +1,129 @@
+// RegionCache: city -> immutable OSM region (lane polylines + lane index), loaded off the request
+// path on first use or at start, held within a memory budget (least recently used evicted), and
+// reloaded when its file changes. A reload swaps the pointer: requests keep the version they got.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <absl/status/statusor.h>
+#include <absl/synchronization/mutex.h>
+#include <absl/time/time.h>
+
+#include "map/lane_index.h"
+#include "map/osm_lanes.h"
+
+namespace hivt::map {
+
+struct RegionConfig {
+  std::string city_code;           // AV2 city code ("PIT") or name ("pittsburgh")
+  std::filesystem::path osm_path;  // .osm, .osm.bz2, .osm.gz or .osm.pbf
+};
+
+struct RegionCacheOptions {
+  std::vector<RegionConfig> regions;
+  int64_t memory_budget_bytes = int64_t{1} << 30;  // resident regions; LRU evicted beyond
+  bool preload = false;                            // load every region at start (in the background)
+  bool reload_on_change = true;                    // watch each file's size and mtime
+  OsmLaneOptions lanes;
+  LaneIndexOptions index;
+  absl::Status Validate() const;
+};
+
+struct OsmRegion {
+  std::string city_code;
+  std::filesystem::path source_path;
+  std::string source_sha256;
+  int64_t version = 0;  // 1 for the first load of a city, +1 per reload
+  OsmLanes lanes;
+  LaneIndex index;
+  double load_seconds = 0.0;
+  int64_t resident_bytes = 0;
+};
+
+enum class RegionState { kAbsent, kLoading, kReady, kFailed };
+
+struct RegionStatus {
+  std::string city_code;
+  RegionState state = RegionState::kAbsent;
+  std::string reason;  // why the last load failed
+  std::filesystem::path source_path;
+  std::string source_sha256;
+  int64_t version = 0;
+  int64_t lane_segments = 0;
+  int64_t resident_bytes = 0;
+};
+
+// What the cache reports, for metrics (called outside its lock, on the calling or loader thread).
+class RegionCacheObserver {
+ public:
+  virtual ~RegionCacheObserver() = default;
+  virtual void OnLookup(const std::string& city_code, bool hit) = 0;
+  virtual void OnLoaded(const std::string& city_code, const absl::Status& status,
+                        double seconds) = 0;
+  virtual void OnEvicted(const std::string& city_code) = 0;
+  virtual void OnResidentBytes(int64_t bytes) = 0;
+};
+
+// Thread-safe. One loader thread loads regions one at a time; Get never parses a file itself.
+class RegionCache {
+ public:
+  // Fails on invalid options or an unknown city code. `observer` may be null; it must outlive
+  // the cache.
+  static absl::StatusOr<std::unique_ptr<RegionCache>> Create(const RegionCacheOptions& options,
+                                                             RegionCacheObserver* observer);
+  ~RegionCache();  // stops the loader after the load in progress
+
+  // The ready region of `city_code`. A city that is absent, evicted or whose file changed is
+  // queued for loading; the call waits until `deadline` for a first version (a reload keeps
+  // answering with the old version). NOT_FOUND for a city without a configured region,
+  // UNAVAILABLE while still loading at the deadline, FAILED_PRECONDITION when the load failed
+  // (with the reason; the next Get retries once the file changes).
+  absl::StatusOr<std::shared_ptr<const OsmRegion>> Get(const std::string& city_code,
+                                                       absl::Time deadline);
+
+  // Loads (or reloads) now and waits for it; the status of that load.
+  absl::Status Load(const std::string& city_code);
+
+  // Every configured region, by city code.
+  std::vector<RegionStatus> List();
+
+ private:
+  struct Slot {
+    RegionConfig config;
+    RegionState state = RegionState::kAbsent;
+    std::string reason;
+    std::shared_ptr<const OsmRegion> region;
+    int64_t next_version = 1;
+    std::filesystem::file_time_type loaded_mtime;
+    uintmax_t loaded_size = 0;
+    bool queued = false;
+    int64_t last_used = 0;  // LRU clock tick
+  };
+
+  RegionCache(const RegionCacheOptions& options, RegionCacheObserver* observer);
+  void LoaderLoop();
+  void EnqueueLocked(const std::string& code, Slot& slot) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  bool FileChangedLocked(const Slot& slot) const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  std::vector<std::string> EvictOverBudgetLocked(const std::string& keep)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  int64_t ResidentBytesLocked() const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+
+  const RegionCacheOptions options_;
+  RegionCacheObserver* const observer_;
+  absl::Mutex mu_;  // Guards the slots and the queue; never held while a file is read.
+  std::map<std::string, Slot> slots_ ABSL_GUARDED_BY(mu_);  // by canonical city code
+  std::vector<std::string> queue_ ABSL_GUARDED_BY(mu_);
+  int64_t tick_ ABSL_GUARDED_BY(mu_) = 0;
+  bool stopping_ ABSL_GUARDED_BY(mu_) = false;
+  std::thread loader_;
+};
+
+absl::string_view RegionStateName(RegionState state);
+
+}  // namespace hivt::map

@@ -1,0 +1,43 @@
+// HivtOptions: the hyper-parameters of one HiVT model (official hparams.yaml names) and how it
+// runs.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include <absl/status/status.h>
+
+namespace hivt::model {
+
+struct HivtOptions {
+  // Architecture, named as in the official hparams.yaml; defaults are our Argoverse 2 HiVT-128.
+  int64_t historical_steps = 50;  // history slots T; slot T-1 is now
+  int64_t future_steps = 60;      // forecast horizon H, in steps
+  int64_t num_modes = 6;          // forecast modes F per agent
+  bool rotate = true;             // every input rotated into the frame of the agent it serves
+  int64_t node_dim = 2;           // per-step displacement features (planar)
+  int64_t edge_dim = 2;           // relative-position features (planar)
+  int64_t embed_dim = 128;        // D
+  int64_t num_heads = 8;          // attention heads; must divide embed_dim
+  int64_t num_temporal_layers = 4;
+  int64_t num_global_layers = 3;
+  double local_radius = 50.0;  // metres: agent-agent edges kept per step when strictly closer
+  double map_radius = 50.0;    // metres: lane-actor pairs kept when strictly closer (spec 7.5);
+                               // the official model uses local_radius here, so both default to 50
+  // true: the agent-agent encoder runs many history steps per pass (up to max_edges_per_pass
+  // edges); false: one step per pass, as the official per-step loop. Results are identical.
+  bool parallel = true;
+  bool class_input = false;  // AV2 class embedding added to the centre embedding (spec 5)
+  int64_t num_classes = 10;  // AV2 object types: rows of local_encoder.aa_encoder.type_embed
+
+  // Execution.
+  std::string device = "cpu";  // "cpu", "cuda" or "cuda:<index>"
+  int intra_op_threads = 0;    // at::set_num_threads() at load (process-wide); 0 keeps the default
+  // Edges whose messages one attention pass holds at once. Bounds the working set (about
+  // 2*D floats per edge) so that large batches stay in cache and memory stays flat.
+  int64_t max_edges_per_pass = 8192;
+
+  absl::Status Validate() const;
+};
+
+}  // namespace hivt::model

@@ -1,0 +1,361 @@
+#include "model/local_encoder.h"
+
+#include <cmath>
+#include <utility>
+
+#include <ATen/ATen.h>
+#include <torch/nn/modules/activation.h>
+#include <torch/nn/modules/dropout.h>
+
+#include "model/graph_ops.h"
+
+namespace hivt::model {
+namespace {
+
+using torch::nn::LayerNorm;
+using torch::nn::LayerNormOptions;
+using torch::nn::Linear;
+
+LayerNorm Norm(int64_t dim) { return LayerNorm(LayerNormOptions({dim})); }
+
+// Every agent pair at every history step, kept when both agents are observed at that step and
+// strictly closer than `radius` (the official subgraph + DistanceDropEdge per step).
+StepGraph BuildStepGraph(const HivtInput& input, int64_t steps, double radius) {
+  const int64_t num_nodes = input.x.size(0);
+  const int64_t num_pairs = input.edge_index.size(1);
+  StepGraph graph;
+  const at::TensorOptions index_options = input.edge_index.options();
+  if (num_pairs == 0) {
+    graph.edge_index = at::empty({2, 0}, index_options);
+    graph.source = at::empty({0}, index_options);
+    graph.target = at::empty({0}, index_options);
+    graph.edge_attr = at::empty({0, 2}, input.positions.options());
+    graph.step_ends.assign(steps, 0);
+    return graph;
+  }
+  const at::Tensor source = input.edge_index.select(0, 0);
+  const at::Tensor target = input.edge_index.select(0, 1);
+  const at::Tensor positions = input.positions.narrow(1, 0, steps);
+  const at::Tensor valid = input.padding_mask.narrow(1, 0, steps).logical_not();
+  // [T, E, 2], time-major so that the kept (step, pair) entries come out in the official order.
+  const at::Tensor offsets =
+      at::sub(positions.index_select(0, source), positions.index_select(0, target))
+          .transpose(0, 1)
+          .contiguous();
+  const at::Tensor both_valid =
+      at::logical_and(valid.index_select(0, source), valid.index_select(0, target)).t();
+  const at::Tensor keep =
+      at::logical_and(both_valid, at::linalg_vector_norm(offsets, 2, {-1}).lt(radius));
+  const at::Tensor kept = keep.reshape({-1}).nonzero().squeeze(1);  // t * E + e, ascending
+  const at::Tensor step = at::div(kept, num_pairs, "trunc");
+  const at::Tensor pair = kept - step * num_pairs;
+  graph.edge_index = input.edge_index.index_select(1, pair);
+  graph.source = step * num_nodes + graph.edge_index.select(0, 0);
+  graph.target = step * num_nodes + graph.edge_index.select(0, 1);
+  graph.edge_attr = offsets.view({steps * num_pairs, 2}).index_select(0, kept);
+  const at::Tensor ends = keep.sum(1).cumsum(0).cpu();
+  const int64_t* data = ends.data_ptr<int64_t>();
+  graph.step_ends.assign(data, data + steps);
+  return graph;
+}
+
+}  // namespace
+
+torch::nn::Sequential FeedForward(int64_t embed_dim) {
+  return torch::nn::Sequential(Linear(embed_dim, embed_dim * 4), torch::nn::ReLU(),
+                               torch::nn::Dropout(), Linear(embed_dim * 4, embed_dim),
+                               torch::nn::Dropout());
+}
+
+AAEncoderImpl::AAEncoderImpl(const HivtOptions& options)
+    : options_(options),
+      center_embed_(register_module("center_embed",
+                                    SingleInputEmbedding(options.node_dim, options.embed_dim))),
+      nbr_embed_(register_module(
+          "nbr_embed",
+          MultipleInputEmbedding(std::vector<int64_t>{options.node_dim, options.edge_dim},
+                                 options.embed_dim))),
+      lin_q_(register_module("lin_q", Linear(options.embed_dim, options.embed_dim))),
+      lin_k_(register_module("lin_k", Linear(options.embed_dim, options.embed_dim))),
+      lin_v_(register_module("lin_v", Linear(options.embed_dim, options.embed_dim))),
+      lin_self_(register_module("lin_self", Linear(options.embed_dim, options.embed_dim))),
+      lin_ih_(register_module("lin_ih", Linear(options.embed_dim, options.embed_dim))),
+      lin_hh_(register_module("lin_hh", Linear(options.embed_dim, options.embed_dim))),
+      out_proj_(register_module("out_proj", Linear(options.embed_dim, options.embed_dim))),
+      norm1_(register_module("norm1", Norm(options.embed_dim))),
+      norm2_(register_module("norm2", Norm(options.embed_dim))),
+      mlp_(register_module("mlp", FeedForward(options.embed_dim))),
+      bos_token_(register_parameter("bos_token",
+                                    at::empty({options.historical_steps, options.embed_dim}))) {
+  if (options.class_input) {
+    type_embed_ =
+        register_module("type_embed", torch::nn::Embedding(options.num_classes, options.embed_dim));
+  }
+}
+
+void AAEncoderImpl::Pack() {
+  nbr_embed_->Pack();
+  node_weight_ = at::cat({lin_q_->weight, lin_hh_->weight, lin_self_->weight});
+  node_bias_ = at::cat({lin_q_->bias, lin_hh_->bias, lin_self_->bias});
+  edge_weight_ = at::cat({lin_k_->weight, lin_v_->weight});
+  edge_bias_ = at::cat({lin_k_->bias, lin_v_->bias});
+}
+
+at::Tensor AAEncoderImpl::forward(const at::Tensor& x, const StepGraph& graph,
+                                  const at::Tensor& bos_mask, const at::Tensor& rotate_mat,
+                                  const at::Tensor& agent_type) {
+  const int64_t num_agents = x.size(0);
+  const int64_t steps = options_.historical_steps;
+  const int64_t dim = options_.embed_dim;
+  const at::Tensor x_steps = x.transpose(0, 1).contiguous();  // [T, N, 2]
+  at::Tensor center_in = x_steps;
+  if (rotate_mat.defined()) center_in = at::matmul(x_steps.unsqueeze(-2), rotate_mat).squeeze(-2);
+  at::Tensor center =
+      at::where(bos_mask.t().unsqueeze(-1), bos_token_.unsqueeze(1), center_embed_(center_in));
+  // Class input (spec 5): after the BOS substitution, so every step carries the class.
+  if (options_.class_input) center = center + type_embed_(agent_type);
+  center = center.reshape({steps * num_agents, dim});
+
+  const at::Tensor node = at::linear(norm1_(center), node_weight_, node_bias_);  // q | hh | self
+  const at::Tensor query = node.narrow(1, 0, dim);
+  at::Tensor aggregate = at::zeros({steps * num_agents, dim}, center.options());
+  const at::Tensor x_nodes = x_steps.view({steps * num_agents, 2});
+  const at::Tensor target_agents = graph.edge_index.select(0, 1);
+  const int64_t max_edges = options_.parallel ? options_.max_edges_per_pass : 1;
+  for (const EdgePass& pass : PlanEdgePasses(graph.step_ends, max_edges)) {
+    const int64_t num_edges = pass.end_edge - pass.first_edge;
+    if (num_edges == 0) continue;
+    const at::Tensor source = graph.source.narrow(0, pass.first_edge, num_edges);
+    const at::Tensor target = graph.target.narrow(0, pass.first_edge, num_edges);
+    // The neighbour's displacement and the offset, both in the target agent's frame.
+    const at::Tensor vectors = at::stack(
+        {x_nodes.index_select(0, source), graph.edge_attr.narrow(0, pass.first_edge, num_edges)},
+        1);
+    const at::Tensor frames =
+        rotate_mat.defined()
+            ? rotate_mat.index_select(0, target_agents.narrow(0, pass.first_edge, num_edges))
+            : at::Tensor();
+    const at::Tensor key_value =
+        at::linear(nbr_embed_(RotateRows(vectors, frames)), edge_weight_, edge_bias_);
+    const int64_t first_node = pass.first_group * num_agents;
+    at::Tensor pass_aggregate =
+        aggregate.narrow(0, first_node, (pass.end_group - pass.first_group) * num_agents);
+    AttendOverEdges(query.index_select(0, target), key_value.narrow(1, 0, dim),
+                    key_value.narrow(1, dim, dim), target - first_node, options_.num_heads,
+                    pass_aggregate);
+  }
+  const at::Tensor update = GatedUpdate(aggregate, lin_ih_->weight, lin_ih_->bias,
+                                        node.narrow(1, dim, dim), node.narrow(1, 2 * dim, dim));
+  center = center + out_proj_(update);
+  center = center + mlp_->forward(norm2_(center));
+  return center.view({steps, num_agents, dim});
+}
+
+SelfAttentionImpl::SelfAttentionImpl(int64_t embed_dim, int64_t num_heads)
+    : embed_dim_(embed_dim),
+      num_heads_(num_heads),
+      in_proj_weight_(register_parameter("in_proj_weight", at::empty({3 * embed_dim, embed_dim}))),
+      in_proj_bias_(register_parameter("in_proj_bias", at::empty({3 * embed_dim}))),
+      out_proj_(register_module("out_proj", Linear(embed_dim, embed_dim))) {}
+
+at::Tensor SelfAttentionImpl::forward(const at::Tensor& x, const at::Tensor& mask,
+                                      bool last_row_only) {
+  const int64_t length = x.size(0);
+  const int64_t batch = x.size(1);
+  const int64_t head_dim = embed_dim_ / num_heads_;
+  // Keys and values for every row: [2, N*heads, L, head_dim].
+  const at::Tensor key_value = at::linear(x, in_proj_weight_.narrow(0, embed_dim_, 2 * embed_dim_),
+                                          in_proj_bias_.narrow(0, embed_dim_, 2 * embed_dim_))
+                                   .view({length, batch, 2, num_heads_, head_dim})
+                                   .permute({2, 1, 3, 0, 4})
+                                   .reshape({2, batch * num_heads_, length, head_dim});
+  const at::Tensor rows = last_row_only ? x.narrow(0, length - 1, 1) : x;
+  const int64_t num_rows = rows.size(0);
+  const at::Tensor query = at::linear(rows, in_proj_weight_.narrow(0, 0, embed_dim_),
+                                      in_proj_bias_.narrow(0, 0, embed_dim_))
+                               .view({num_rows, batch * num_heads_, head_dim})
+                               .transpose(0, 1)
+                               .div(std::sqrt(static_cast<double>(head_dim)));
+  const at::Tensor scores = at::baddbmm(mask.narrow(0, length - num_rows, num_rows), query,
+                                        key_value.select(0, 0).transpose(1, 2));
+  const at::Tensor out = at::bmm(at::softmax(scores, -1), key_value.select(0, 1));
+  return out_proj_(out.transpose(0, 1).reshape({num_rows, batch, embed_dim_}));
+}
+
+TemporalEncoderLayerImpl::TemporalEncoderLayerImpl(int64_t embed_dim, int64_t num_heads)
+    : self_attn_(register_module("self_attn", SelfAttention(embed_dim, num_heads))),
+      linear1_(register_module("linear1", Linear(embed_dim, embed_dim * 4))),
+      linear2_(register_module("linear2", Linear(embed_dim * 4, embed_dim))),
+      norm1_(register_module("norm1", Norm(embed_dim))),
+      norm2_(register_module("norm2", Norm(embed_dim))) {}
+
+at::Tensor TemporalEncoderLayerImpl::forward(const at::Tensor& x, const at::Tensor& mask,
+                                             bool last_row_only) {
+  const at::Tensor residual = last_row_only ? x.narrow(0, x.size(0) - 1, 1) : x;
+  const at::Tensor out = residual + self_attn_(norm1_(x), mask, last_row_only);
+  return out + linear2_(linear1_(norm2_(out)).relu_());
+}
+
+TemporalEncoderImpl::TemporalEncoderImpl(const HivtOptions& options)
+    : norm_(Norm(options.embed_dim)) {
+  // nn.TransformerEncoder's layout: "transformer_encoder.layers.<l>", "transformer_encoder.norm".
+  auto transformer_encoder =
+      register_module("transformer_encoder", std::make_shared<torch::nn::Module>());
+  layers_ = transformer_encoder->register_module("layers", torch::nn::ModuleList());
+  for (int64_t l = 0; l < options.num_temporal_layers; ++l) {
+    layer_list_.push_back(TemporalEncoderLayer(options.embed_dim, options.num_heads));
+    layers_->push_back(layer_list_.back());
+  }
+  transformer_encoder->register_module("norm", norm_);
+  padding_token_ = register_parameter("padding_token",
+                                      at::empty({options.historical_steps, 1, options.embed_dim}));
+  cls_token_ = register_parameter("cls_token", at::empty({1, 1, options.embed_dim}));
+  pos_embed_ = register_parameter("pos_embed",
+                                  at::empty({options.historical_steps + 1, 1, options.embed_dim}));
+  const int64_t length = options.historical_steps + 1;
+  attn_mask_ = register_buffer("attn_mask", at::full({length, length}, -INFINITY).triu(1));
+}
+
+at::Tensor TemporalEncoderImpl::forward(const at::Tensor& x, const at::Tensor& padding_mask,
+                                        TensorDict* intermediates) {
+  const int64_t batch = x.size(1);
+  at::Tensor h = at::where(padding_mask.t().unsqueeze(-1), padding_token_, x);
+  h = at::cat({h, cls_token_.expand({1, batch, x.size(2)})}, 0) + pos_embed_;
+  if (intermediates != nullptr) intermediates->emplace_back("temporal_in", h);
+  std::vector<at::Tensor> layer_outputs;
+  for (size_t l = 0; l < layer_list_.size(); ++l) {
+    // Only the summary row of the last layer is read, unless every layer output is recorded.
+    const bool last_row_only = l + 1 == layer_list_.size() && intermediates == nullptr;
+    h = layer_list_[l](h, attn_mask_, last_row_only);
+    if (intermediates != nullptr) layer_outputs.push_back(h);
+  }
+  at::Tensor out = norm_(h.select(0, h.size(0) - 1));
+  if (intermediates != nullptr) {
+    intermediates->emplace_back("temporal_layers", at::stack(layer_outputs));
+    intermediates->emplace_back("temporal_embed", out);
+  }
+  return out;
+}
+
+ALEncoderImpl::ALEncoderImpl(const HivtOptions& options)
+    : options_(options),
+      lane_embed_(register_module(
+          "lane_embed",
+          MultipleInputEmbedding(std::vector<int64_t>{options.node_dim, options.edge_dim},
+                                 options.embed_dim))),
+      lin_q_(register_module("lin_q", Linear(options.embed_dim, options.embed_dim))),
+      lin_k_(register_module("lin_k", Linear(options.embed_dim, options.embed_dim))),
+      lin_v_(register_module("lin_v", Linear(options.embed_dim, options.embed_dim))),
+      lin_self_(register_module("lin_self", Linear(options.embed_dim, options.embed_dim))),
+      lin_ih_(register_module("lin_ih", Linear(options.embed_dim, options.embed_dim))),
+      lin_hh_(register_module("lin_hh", Linear(options.embed_dim, options.embed_dim))),
+      out_proj_(register_module("out_proj", Linear(options.embed_dim, options.embed_dim))),
+      norm1_(register_module("norm1", Norm(options.embed_dim))),
+      norm2_(register_module("norm2", Norm(options.embed_dim))),
+      mlp_(register_module("mlp", FeedForward(options.embed_dim))),
+      is_intersection_embed_(
+          register_parameter("is_intersection_embed", at::empty({2, options.embed_dim}))),
+      turn_direction_embed_(
+          register_parameter("turn_direction_embed", at::empty({3, options.embed_dim}))),
+      traffic_control_embed_(
+          register_parameter("traffic_control_embed", at::empty({2, options.embed_dim}))) {}
+
+void ALEncoderImpl::Pack() {
+  lane_embed_->Pack();
+  node_weight_ = at::cat({lin_q_->weight, lin_hh_->weight, lin_self_->weight});
+  node_bias_ = at::cat({lin_q_->bias, lin_hh_->bias, lin_self_->bias});
+  edge_weight_ = at::cat({lin_k_->weight, lin_v_->weight});
+  edge_bias_ = at::cat({lin_k_->bias, lin_v_->bias});
+  // Row is_intersection * 6 + turn_direction * 2 + traffic_control.
+  category_table_ =
+      (is_intersection_embed_.view({2, 1, 1, -1}) + turn_direction_embed_.view({1, 3, 1, -1}) +
+       traffic_control_embed_.view({1, 1, 2, -1}))
+          .reshape({12, -1});
+}
+
+at::Tensor ALEncoderImpl::forward(const at::Tensor& x_actor, const HivtInput& input,
+                                  const at::Tensor& edge_index, const at::Tensor& edge_attr,
+                                  const at::Tensor& rotate_mat) {
+  const int64_t num_agents = x_actor.size(0);
+  const int64_t dim = options_.embed_dim;
+  const at::Tensor node = at::linear(norm1_(x_actor), node_weight_, node_bias_);  // q | hh | self
+  const at::Tensor query = node.narrow(1, 0, dim);
+  at::Tensor aggregate = at::zeros({num_agents, dim}, x_actor.options());
+  const at::Tensor category = input.is_intersections.to(at::kLong) * 6 +
+                              input.turn_directions.to(at::kLong) * 2 +
+                              input.traffic_controls.to(at::kLong);
+  at::Tensor lanes = edge_index.select(0, 0);
+  at::Tensor actors = edge_index.select(0, 1);
+  at::Tensor offsets = edge_attr;
+  const TargetPlan plan = PlanByTarget(actors, num_agents, options_.max_edges_per_pass);
+  if (plan.order.defined()) {
+    lanes = lanes.index_select(0, plan.order);
+    actors = actors.index_select(0, plan.order);
+    offsets = offsets.index_select(0, plan.order);
+  }
+  for (const EdgePass& pass : plan.passes) {
+    const int64_t num_edges = pass.end_edge - pass.first_edge;
+    if (num_edges == 0) continue;
+    const at::Tensor lane = lanes.narrow(0, pass.first_edge, num_edges);
+    const at::Tensor actor = actors.narrow(0, pass.first_edge, num_edges);
+    const at::Tensor vectors = at::stack(
+        {input.lane_vectors.index_select(0, lane), offsets.narrow(0, pass.first_edge, num_edges)},
+        1);
+    const at::Tensor frames =
+        rotate_mat.defined() ? rotate_mat.index_select(0, actor) : at::Tensor();
+    const at::Tensor categorical = category_table_.index_select(0, category.index_select(0, lane));
+    const at::Tensor key_value =
+        at::linear(lane_embed_(RotateRows(vectors, frames), categorical), edge_weight_, edge_bias_);
+    at::Tensor pass_aggregate =
+        aggregate.narrow(0, pass.first_group, pass.end_group - pass.first_group);
+    AttendOverEdges(query.index_select(0, actor), key_value.narrow(1, 0, dim),
+                    key_value.narrow(1, dim, dim), actor - pass.first_group, options_.num_heads,
+                    pass_aggregate);
+  }
+  const at::Tensor update = GatedUpdate(aggregate, lin_ih_->weight, lin_ih_->bias,
+                                        node.narrow(1, dim, dim), node.narrow(1, 2 * dim, dim));
+  const at::Tensor out = x_actor + out_proj_(update);
+  return out + mlp_->forward(norm2_(out));
+}
+
+LocalEncoderImpl::LocalEncoderImpl(const HivtOptions& options)
+    : options_(options),
+      aa_encoder_(register_module("aa_encoder", AAEncoder(options))),
+      temporal_encoder_(register_module("temporal_encoder", TemporalEncoder(options))),
+      al_encoder_(register_module("al_encoder", ALEncoder(options))) {}
+
+void LocalEncoderImpl::Pack() {
+  aa_encoder_->Pack();
+  al_encoder_->Pack();
+}
+
+at::Tensor LocalEncoderImpl::forward(const HivtInput& input, const at::Tensor& rotate_mat,
+                                     TensorDict* intermediates) {
+  const int64_t steps = options_.historical_steps;
+  const StepGraph graph = BuildStepGraph(input, steps, options_.local_radius);
+  const at::Tensor aa_embed =
+      aa_encoder_(input.x, graph, input.bos_mask, rotate_mat, input.agent_type);
+  if (intermediates != nullptr) {
+    intermediates->emplace_back("aa_embed", aa_embed);
+    intermediates->emplace_back("aa_edge_index", graph.edge_index);
+    std::vector<int64_t> ptr{0};
+    ptr.insert(ptr.end(), graph.step_ends.begin(), graph.step_ends.end());
+    intermediates->emplace_back("aa_edge_ptr", at::tensor(ptr));
+  }
+  const at::Tensor temporal_embed =
+      temporal_encoder_(aa_embed, input.padding_mask.narrow(1, 0, steps), intermediates);
+  // The lane encoder's own radius filter, with map_radius (spec 7.5).
+  const at::Tensor kept = at::linalg_vector_norm(input.lane_actor_vectors, 2, {-1})
+                              .lt(options_.map_radius)
+                              .nonzero()
+                              .squeeze(1);
+  const at::Tensor al_edge_index = input.lane_actor_index.index_select(1, kept);
+  if (intermediates != nullptr) intermediates->emplace_back("al_edge_index", al_edge_index);
+  const at::Tensor local_embed =
+      al_encoder_(temporal_embed, input, al_edge_index,
+                  input.lane_actor_vectors.index_select(0, kept), rotate_mat);
+  if (intermediates != nullptr) intermediates->emplace_back("local_embed", local_embed);
+  return local_embed;
+}
+
+}  // namespace hivt::model

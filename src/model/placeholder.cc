@@ -1,1 +1,0 @@
-// placeholder: the model work in progress replaces this file

@@ -1,0 +1,24 @@
+// TensorDict: named tensors in file order, the form of torch.save(dict of str -> Tensor).
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <ATen/core/Tensor.h>
+#include <absl/status/statusor.h>
+#include <absl/strings/string_view.h>
+
+namespace hivt::model {
+
+using TensorDict = std::vector<std::pair<std::string, at::Tensor>>;
+
+// Reads a torch.save'd dict of str -> Tensor (zip format) with torch::pickle_load. NOT_FOUND if
+// the file is missing; INVALID_ARGUMENT naming the file if it is not such a dict.
+absl::StatusOr<TensorDict> LoadTensorDict(const std::filesystem::path& path);
+
+// The tensor named `name`, or nullptr.
+const at::Tensor* FindTensor(const TensorDict& dict, absl::string_view name);
+
+}  // namespace hivt::model

@@ -1,0 +1,319 @@
+#include "serving/dynamic_batcher.h"
+
+#include <algorithm>
+#include <set>
+#include <utility>
+
+#include <absl/strings/cord.h>
+#include <absl/strings/numbers.h>
+#include <absl/strings/str_cat.h>
+
+#include "common/error_reason.h"
+
+namespace hivt::serving {
+namespace {
+
+constexpr absl::string_view kRetryAfterUrl = "type.hivt/retry_after_ms";
+
+int AgentsOf(const scene::SceneInput& input) { return static_cast<int>(input.agents.size()); }
+
+// The distinct requests of some scenes, in first-seen order.
+std::vector<uint64_t> RequestsOf(const std::vector<QueuedScene>& scenes) {
+  std::vector<uint64_t> ids;
+  std::set<uint64_t> seen;
+  for (const QueuedScene& scene : scenes) {
+    if (seen.insert(scene.request_id).second) ids.push_back(scene.request_id);
+  }
+  return ids;
+}
+
+}  // namespace
+
+std::optional<absl::Duration> RetryAfterOf(const absl::Status& status) {
+  const auto payload = status.GetPayload(kRetryAfterUrl);  // absl::optional on Debian
+  int64_t ms = 0;
+  if (!payload || !absl::SimpleAtoi(std::string(*payload), &ms)) return std::nullopt;
+  return absl::Milliseconds(ms);
+}
+
+DynamicBatcher::DynamicBatcher(Predictor& predictor, const BatcherOptions& options, Scheduler& cpu,
+                               Scheduler& device, Clock& clock, BatchObserver& observer)
+    : predictor_(predictor),
+      options_(options),
+      cpu_(cpu),
+      device_(device),
+      clock_(clock),
+      observer_(observer),
+      policy_(options) {}
+
+DynamicBatcher::~DynamicBatcher() { RejectOutstanding(); }
+
+void DynamicBatcher::RunDeferred(Deferred& deferred) {
+  for (std::function<void()>& action : deferred) action();
+  deferred.clear();
+}
+
+DynamicBatcher::Ticket DynamicBatcher::Submit(std::vector<scene::SceneInput> scenes,
+                                              absl::Time deadline, Done done) {
+  if (scenes.empty()) {
+    done(std::vector<scene::SceneForecast>());
+    return kNoTicket;
+  }
+  int agents = 0;
+  for (const scene::SceneInput& input : scenes) agents += AgentsOf(input);
+  absl::Status rejected;
+  Rejection reason = Rejection::kQueueFull;
+  {
+    absl::MutexLock lock(&mu_);
+    const absl::Time now = clock_.Now();
+    if (!accepting_) {
+      reason = Rejection::kShuttingDown;
+      rejected = MakeError(absl::StatusCode::kUnavailable, ErrorReason::kShuttingDown,
+                           "the server is draining; retry on another replica");
+    } else if (deadline <= now + policy_.BatchTimeEstimate()) {
+      reason = Rejection::kDeadlineExceeded;
+      rejected = MakeError(absl::StatusCode::kDeadlineExceeded, ErrorReason::kDeadlineExceeded,
+                           absl::StrCat("the deadline cannot be met (a batch takes about ",
+                                        absl::FormatDuration(policy_.BatchTimeEstimate()), ")"));
+    } else if (!policy_.Reserve(static_cast<int>(scenes.size()), agents)) {
+      const absl::Duration retry_after = policy_.RetryAfter();
+      rejected =
+          MakeError(absl::StatusCode::kResourceExhausted, ErrorReason::kQueueFull,
+                    absl::StrCat("the queue holds ", policy_.ReservedScenes(), " scenes and ",
+                                 policy_.ReservedAgents(), " agents (batching.max_queued_scenes ",
+                                 options_.max_queued_scenes, ", batching.max_queued_agents ",
+                                 options_.max_queued_agents, "); retry after ",
+                                 absl::ToInt64Milliseconds(retry_after), " ms"));
+      rejected.SetPayload(kRetryAfterUrl,
+                          absl::Cord(absl::StrCat(absl::ToInt64Milliseconds(retry_after))));
+    } else {
+      const Ticket ticket = next_ticket_++;
+      auto inputs = std::make_shared<const std::vector<scene::SceneInput>>(std::move(scenes));
+      Request& request = requests_[ticket];
+      request.inputs = inputs;
+      request.forecasts.resize(inputs->size());
+      request.remaining = static_cast<int>(inputs->size());
+      request.deadline = deadline;
+      request.done = std::move(done);
+      for (int i = 0; i < static_cast<int>(inputs->size()); ++i) {
+        cpu_.Schedule([this, ticket, i, inputs] { PrepareScene(ticket, i, inputs); });
+      }
+      return ticket;
+    }
+  }
+  observer_.OnRejected(reason);
+  done(std::move(rejected));
+  return kNoTicket;
+}
+
+void DynamicBatcher::PrepareScene(
+    Ticket ticket, int index, const std::shared_ptr<const std::vector<scene::SceneInput>>& inputs) {
+  const scene::SceneInput& input = (*inputs)[index];
+  {
+    absl::MutexLock lock(&mu_);
+    if (requests_.count(ticket) == 0) {  // answered already: skip the work
+      policy_.Unreserve(1, AgentsOf(input));
+      return;
+    }
+  }
+  absl::StatusOr<std::unique_ptr<PreparedScene>> prepared = predictor_.Prepare(input);
+  Deferred deferred;
+  {
+    absl::MutexLock lock(&mu_);
+    const absl::Time now = clock_.Now();
+    auto found = requests_.find(ticket);
+    if (found == requests_.end() || !prepared.ok()) {
+      policy_.Unreserve(1, AgentsOf(input));
+      if (found != requests_.end()) {
+        Fail(ticket, prepared.status(), Rejection::kFailed, &deferred);
+      }
+    } else {
+      QueuedScene queued;
+      queued.request_id = ticket;
+      queued.index = index;
+      queued.cost = (*prepared)->Cost();
+      queued.queued_agents = AgentsOf(input);
+      queued.deadline = found->second.deadline;
+      queued.enqueued_at = now;
+      queued.prepared = *std::move(prepared);
+      policy_.Add(std::move(queued));
+    }
+    Pump(now, &deferred);
+  }
+  RunDeferred(deferred);
+}
+
+void DynamicBatcher::RunBatch(std::vector<QueuedScene> batch) {
+  const absl::Time started = clock_.Now();
+  std::vector<std::unique_ptr<PreparedScene>> prepared;
+  prepared.reserve(batch.size());
+  int agents = 0;
+  for (QueuedScene& scene : batch) {
+    const absl::Duration wait = started - scene.enqueued_at;
+    observer_.OnQueueWait(wait);
+    scene.prepared->timings.queue_s = absl::ToDoubleSeconds(wait);
+    agents += scene.cost.agents;
+    prepared.push_back(std::move(scene.prepared));
+  }
+  absl::StatusOr<std::vector<scene::SceneForecast>> result =
+      predictor_.RunBatch(std::move(prepared));
+  const absl::Time finished = clock_.Now();
+  observer_.OnBatch(static_cast<int>(batch.size()), agents, finished - started);
+  if (result.ok() && result->size() != batch.size()) {
+    result = MakeError(absl::StatusCode::kInternal, ErrorReason::kInternal,
+                       absl::StrCat("RunBatch returned ", result->size(), " forecasts for ",
+                                    batch.size(), " scenes"));
+  }
+  Deferred deferred;
+  {
+    absl::MutexLock lock(&mu_);
+    --running_batches_;
+    policy_.ObserveBatchTime(finished - started);
+    if (!result.ok()) {
+      for (uint64_t id : RequestsOf(batch))
+        Fail(id, result.status(), Rejection::kFailed, &deferred);
+    } else {
+      for (size_t k = 0; k < batch.size(); ++k) {
+        auto found = requests_.find(batch[k].request_id);
+        if (found == requests_.end()) continue;  // cancelled or failed meanwhile
+        Request& request = found->second;
+        scene::SceneForecast& forecast = request.forecasts[batch[k].index];
+        forecast = std::move((*result)[k]);
+        forecast.timings.queue_s = absl::ToDoubleSeconds(started - batch[k].enqueued_at);
+        // A predictor that does not time its stages reports the whole batch as model time.
+        if (forecast.timings.model_s == 0.0 && forecast.timings.postprocess_s == 0.0) {
+          forecast.timings.model_s = absl::ToDoubleSeconds(finished - started);
+        }
+        if (--request.remaining == 0) {
+          deferred.push_back(
+              [done = std::move(request.done), forecasts = std::move(request.forecasts)]() mutable {
+                done(std::move(forecasts));
+              });
+          requests_.erase(found);
+        }
+      }
+    }
+    Pump(finished, &deferred);
+  }
+  RunDeferred(deferred);
+}
+
+void DynamicBatcher::OnTimer(const std::shared_ptr<Scheduler::TaskId>& id) {
+  Deferred deferred;
+  {
+    absl::MutexLock lock(&mu_);
+    if (timer_id_ == *id) timer_id_.reset();
+    Pump(clock_.Now(), &deferred);
+  }
+  RunDeferred(deferred);
+}
+
+void DynamicBatcher::Pump(absl::Time now, Deferred* deferred) {
+  std::vector<QueuedScene> expired = policy_.TakeExpired(now);
+  for (uint64_t id : RequestsOf(expired)) {
+    Fail(id,
+         MakeError(absl::StatusCode::kDeadlineExceeded, ErrorReason::kDeadlineExceeded,
+                   absl::StrCat("the deadline would pass before the model ran (a batch takes "
+                                "about ",
+                                absl::FormatDuration(policy_.BatchTimeEstimate()), ")")),
+         Rejection::kDeadlineExceeded, deferred);
+  }
+  while (running_batches_ < options_.workers) {
+    std::optional<std::vector<QueuedScene>> batch = policy_.TakeBatch(now);
+    if (!batch) break;
+    ++running_batches_;
+    // std::function needs a copyable closure; the batch moves through a shared_ptr.
+    auto shared = std::make_shared<std::vector<QueuedScene>>(*std::move(batch));
+    device_.Schedule([this, shared] { RunBatch(std::move(*shared)); });
+  }
+  observer_.OnQueueDepth(policy_.QueuedScenes(), policy_.QueuedAgents());
+  const std::optional<absl::Time> next = policy_.NextDecisionTime(now);
+  if (!next || (timer_id_ && timer_at_ <= *next)) return;
+  CancelTimer();
+  timer_at_ = *next;
+  // The id is only known once ScheduleAt returns; OnTimer reads it under mu_, held here.
+  auto id_holder = std::make_shared<Scheduler::TaskId>(0);
+  const Scheduler::TaskId id = cpu_.ScheduleAt(*next, [this, id_holder] { OnTimer(id_holder); });
+  *id_holder = id;
+  timer_id_ = id;
+}
+
+void DynamicBatcher::CancelTimer() {
+  if (!timer_id_) return;
+  cpu_.Cancel(*timer_id_);  // when it already started, OnTimer just pumps once more
+  timer_id_.reset();
+}
+
+void DynamicBatcher::Fail(Ticket ticket, const absl::Status& status, Rejection reason,
+                          Deferred* deferred) {
+  auto found = requests_.find(ticket);
+  if (found == requests_.end()) return;
+  policy_.TakeRequest(ticket);  // returns their room; the scenes are dropped
+  observer_.OnRejected(reason);
+  deferred->push_back([done = std::move(found->second.done), status] { done(status); });
+  requests_.erase(found);
+}
+
+void DynamicBatcher::Cancel(Ticket ticket) {
+  if (ticket == kNoTicket) return;
+  Deferred deferred;
+  {
+    absl::MutexLock lock(&mu_);
+    Fail(ticket, absl::CancelledError("the client cancelled the request"), Rejection::kCancelled,
+         &deferred);
+    Pump(clock_.Now(), &deferred);
+  }
+  RunDeferred(deferred);
+}
+
+void DynamicBatcher::BeginDrain() {
+  Deferred deferred;
+  {
+    absl::MutexLock lock(&mu_);
+    accepting_ = false;
+    policy_.SetFlushing(true);
+    Pump(clock_.Now(), &deferred);
+  }
+  RunDeferred(deferred);
+}
+
+void DynamicBatcher::RejectOutstanding() {
+  Deferred deferred;
+  {
+    absl::MutexLock lock(&mu_);
+    accepting_ = false;
+    std::vector<Ticket> tickets;
+    tickets.reserve(requests_.size());
+    for (const auto& [ticket, request] : requests_) tickets.push_back(ticket);
+    std::sort(tickets.begin(), tickets.end());
+    for (Ticket ticket : tickets) {
+      Fail(ticket,
+           MakeError(absl::StatusCode::kUnavailable, ErrorReason::kShuttingDown,
+                     "the server stopped before this request was answered; retry on another "
+                     "replica"),
+           Rejection::kShuttingDown, &deferred);
+    }
+    CancelTimer();
+  }
+  RunDeferred(deferred);
+}
+
+void DynamicBatcher::Drain(absl::Time deadline) {
+  BeginDrain();
+  {
+    absl::MutexLock lock(&mu_);
+    mu_.AwaitWithDeadline(
+        absl::Condition(
+            +[](std::unordered_map<Ticket, Request>* requests) { return requests->empty(); },
+            &requests_),
+        deadline);
+  }
+  RejectOutstanding();
+}
+
+int DynamicBatcher::OutstandingRequests() const {
+  absl::MutexLock lock(&mu_);
+  return static_cast<int>(requests_.size());
+}
+
+}  // namespace hivt::serving

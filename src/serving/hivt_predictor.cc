@@ -1,0 +1,220 @@
+#include "serving/hivt_predictor.h"
+
+#include <utility>
+
+#include <absl/strings/str_cat.h>
+#include <absl/time/clock.h>
+
+#include "common/error_reason.h"
+#include "common/sha256.h"
+#include "common/status_macros.h"
+#include "map/hd_map_store.h"
+#include "model/hivt_model.h"
+#include "scene/batching.h"
+#include "scene/decode.h"
+#include "scene/preprocess.h"
+
+namespace hivt::serving {
+namespace {
+
+double SecondsSince(absl::Time start) { return absl::ToDoubleSeconds(absl::Now() - start); }
+
+// A scene after map lookup and preprocessing; holds the map it used alive until the forward.
+class PreparedHivtScene final : public PreparedScene {
+ public:
+  SceneCost Cost() const override {
+    return {static_cast<int>(encoded.num_nodes), static_cast<int>(encoded.lane_segments.size())};
+  }
+  scene::EncodedScene encoded;
+  scene::MapSource map_source_used = scene::MapSource::kNone;
+  std::string fallback_reason;  // empty: the requested map was used
+  std::shared_ptr<const void> map_keep_alive;
+};
+
+// The lanes a scene gets: the map source used, its index, and why a requested one was skipped.
+struct ResolvedMap {
+  scene::MapSource source = scene::MapSource::kNone;
+  const map::LaneIndex* lanes = nullptr;
+  std::shared_ptr<const void> keep_alive;
+  std::string fallback_reason;
+};
+
+// The scene's inline map (parsed once, then cached by content) or the one the store holds.
+absl::StatusOr<std::shared_ptr<const map::HdMap>> LookupHdMap(const scene::SceneInput& scene,
+                                                              map::HdMapStore& store) {
+  if (!scene.hd_map_json.empty()) {
+    HIVT_ASSIGN_OR_RETURN(map::HdMapStore::Inserted inserted,
+                          store.Insert(scene.hd_map_json, scene.hd_map_id));
+    return inserted.map;
+  }
+  if (!scene.hd_map_id.empty()) return store.Get(scene.hd_map_id);
+  return absl::NotFoundError("the scene carries no HD map");
+}
+
+std::string Join(const std::string& a, const std::string& b) {
+  return a.empty() ? b : absl::StrCat(a, "; ", b);
+}
+
+}  // namespace
+
+absl::Status HivtPredictorOptions::Validate() const {
+  HIVT_RETURN_IF_ERROR(model.Validate());
+  if (weights_path.empty()) return absl::InvalidArgumentError("weights: a path is required");
+  if (!(map_radius_m > 0.0)) return absl::InvalidArgumentError("map_radius_m: must be positive");
+  if (model.map_radius != map_radius_m) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "config.map_radius (", model.map_radius, ") must equal the preprocessing map radius (",
+        map_radius_m, "): the lane-actor pairs are cut at one radius (preprocessing.md 7.5)"));
+  }
+  return absl::OkStatus();
+}
+
+HivtPredictor::HivtPredictor(const HivtPredictorOptions& options, map::HdMapStore& hd_maps,
+                             OsmRegionLookup osm_regions, std::unique_ptr<model::HivtModel> model,
+                             PredictorInfo info)
+    : options_(options),
+      hd_maps_(hd_maps),
+      osm_regions_(std::move(osm_regions)),
+      model_(std::move(model)),
+      info_(std::move(info)) {}
+
+HivtPredictor::~HivtPredictor() = default;
+
+absl::StatusOr<std::unique_ptr<HivtPredictor>> HivtPredictor::Create(
+    const HivtPredictorOptions& options, map::HdMapStore& hd_maps, OsmRegionLookup osm_regions) {
+  HIVT_RETURN_IF_ERROR(options.Validate());
+  HIVT_ASSIGN_OR_RETURN(std::string weights_sha256, FileSha256Hex(options.weights_path));
+  HIVT_ASSIGN_OR_RETURN(std::unique_ptr<model::HivtModel> model,
+                        model::HivtModel::Create(options.model, options.weights_path));
+  PredictorInfo info;
+  info.name = options.name;
+  info.version = options.version;
+  info.kind = "hivt";
+  info.device = options.model.device;
+  info.trained = options.trained;
+  info.weights_path = options.weights_path;
+  info.weights_sha256 = std::move(weights_sha256);
+  const model::HivtOptions& m = options.model;
+  info.config = {{"embed_dim", absl::StrCat(m.embed_dim)},
+                 {"historical_steps", absl::StrCat(m.historical_steps)},
+                 {"future_steps", absl::StrCat(m.future_steps)},
+                 {"num_modes", absl::StrCat(m.num_modes)},
+                 {"num_heads", absl::StrCat(m.num_heads)},
+                 {"num_temporal_layers", absl::StrCat(m.num_temporal_layers)},
+                 {"num_global_layers", absl::StrCat(m.num_global_layers)},
+                 {"local_radius", absl::StrCat(m.local_radius)},
+                 {"map_radius", absl::StrCat(m.map_radius)},
+                 {"parallel", m.parallel ? "true" : "false"},
+                 {"class_input", m.class_input ? "true" : "false"},
+                 {"intra_op_threads", absl::StrCat(m.intra_op_threads)}};
+  info.preprocessing = {
+      {"spec", "preprocessing.md 1.0"},
+      {"origin_agent", "focal, else AV, else first agent observed now"},
+      {"heading_source", "last distinct displacement, else input heading, else 0"},
+      {"map_radius_m", absl::StrCat(options.map_radius_m)},
+      {"class_input", m.class_input ? "true" : "false"},
+      {"missing_map", options.on_missing_map == MissingMapPolicy::kFallback
+                          ? "fallback HD -> OSM -> none"
+                          : "FAILED_PRECONDITION"}};
+  return std::unique_ptr<HivtPredictor>(new HivtPredictor(options, hd_maps, std::move(osm_regions),
+                                                          std::move(model), std::move(info)));
+}
+
+absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
+    const scene::SceneInput& scene) {
+  const absl::Time start = absl::Now();
+  ResolvedMap resolved;
+  const bool wants_hd =
+      scene.map_source == scene::MapSource::kHd || scene.map_source == scene::MapSource::kAuto;
+  const bool wants_osm = scene.map_source != scene::MapSource::kNone;
+  std::string missing;  // why the better rungs were not taken
+  bool found = false;
+  if (wants_hd) {
+    absl::StatusOr<std::shared_ptr<const map::HdMap>> hd = LookupHdMap(scene, hd_maps_);
+    if (hd.ok()) {
+      resolved.source = scene::MapSource::kHd;
+      resolved.lanes = &(*hd)->index;
+      resolved.keep_alive = *hd;
+      found = true;
+    } else if (hd.status().code() == absl::StatusCode::kInvalidArgument ||
+               hd.status().code() == absl::StatusCode::kResourceExhausted) {
+      return MakeError(
+          hd.status().code(), ErrorReason::kInvalidMap,
+          absl::StrCat("scene ", scene.scene_id, ": hd_map.av2_map_json: ", hd.status().message()));
+    } else if (scene.map_source == scene::MapSource::kHd) {
+      missing = absl::StrCat("HD map unavailable: ", hd.status().message());
+    }
+  }
+  if (!found && wants_osm &&
+      (scene.map_source != scene::MapSource::kHd ||
+       options_.on_missing_map == MissingMapPolicy::kFallback)) {
+    absl::StatusOr<std::shared_ptr<const map::LaneIndex>> osm =
+        osm_regions_ ? osm_regions_(scene.city)
+                     : absl::NotFoundError("no OSM regions are configured");
+    if (osm.ok()) {
+      resolved.source = scene::MapSource::kOsm;
+      resolved.lanes = osm->get();
+      resolved.keep_alive = *osm;
+      found = true;
+    } else if (scene.map_source == scene::MapSource::kOsm) {
+      missing = Join(missing, absl::StrCat("OSM region unavailable: ", osm.status().message()));
+    }
+  }
+  const bool requested_missing = !found && (scene.map_source == scene::MapSource::kHd ||
+                                            scene.map_source == scene::MapSource::kOsm);
+  if (requested_missing && options_.on_missing_map == MissingMapPolicy::kFailedPrecondition) {
+    return MakeError(absl::StatusCode::kFailedPrecondition, ErrorReason::kMapUnavailable,
+                     absl::StrCat("scene ", scene.scene_id, ": ", missing));
+  }
+  if (requested_missing || (found && resolved.source != scene.map_source &&
+                            scene.map_source != scene::MapSource::kAuto)) {
+    resolved.fallback_reason =
+        absl::StrCat(missing, "; used ", std::string(scene::MapSourceName(resolved.source)));
+  }
+  const double map_lookup_s = SecondsSince(start);
+
+  const absl::Time features_start = absl::Now();
+  scene::PreprocessOptions preprocess;
+  preprocess.map_radius_m = options_.map_radius_m;
+  HIVT_ASSIGN_OR_RETURN(scene::EncodedScene encoded,
+                        scene::PreprocessScene(scene, resolved.lanes, preprocess));
+  auto prepared = std::make_unique<PreparedHivtScene>();
+  prepared->encoded = std::move(encoded);
+  prepared->map_source_used = resolved.source;
+  prepared->fallback_reason = std::move(resolved.fallback_reason);
+  prepared->map_keep_alive = std::move(resolved.keep_alive);
+  prepared->timings.map_lookup_s = map_lookup_s;
+  prepared->timings.preprocess_s = SecondsSince(features_start);
+  return prepared;
+}
+
+absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunBatch(
+    std::vector<std::unique_ptr<PreparedScene>> scenes) {
+  std::vector<scene::EncodedScene> encoded;
+  encoded.reserve(scenes.size());
+  for (std::unique_ptr<PreparedScene>& prepared : scenes) {
+    // Only scenes from this predictor's Prepare reach here.
+    encoded.push_back(std::move(static_cast<PreparedHivtScene&>(*prepared).encoded));
+  }
+  const absl::Time model_start = absl::Now();
+  HIVT_ASSIGN_OR_RETURN(scene::SceneBatch batch, scene::CollateScenes(encoded));
+  HIVT_ASSIGN_OR_RETURN(model::HivtOutput output, model_->Forward(batch.input));
+  const double model_s = SecondsSince(model_start);
+  const absl::Time decode_start = absl::Now();
+  HIVT_ASSIGN_OR_RETURN(std::vector<scene::SceneForecast> forecasts,
+                        scene::DecodeBatch(batch, output.y_hat, output.pi));
+  const double postprocess_s = SecondsSince(decode_start);
+  for (size_t i = 0; i < forecasts.size(); ++i) {
+    const auto& prepared = static_cast<const PreparedHivtScene&>(*scenes[i]);
+    scene::SceneForecast& forecast = forecasts[i];
+    forecast.map_source_used = prepared.map_source_used;
+    forecast.fallback = !prepared.fallback_reason.empty();
+    forecast.fallback_reason = prepared.fallback_reason;
+    forecast.timings = prepared.timings;
+    forecast.timings.model_s = model_s;
+    forecast.timings.postprocess_s = postprocess_s;
+  }
+  return forecasts;
+}
+
+}  // namespace hivt::serving

@@ -1,0 +1,76 @@
+// HivtPredictor: HiVT behind the Predictor interface. Prepare resolves the scene's map (HD store,
+// OSM region or none; the fallback ladder when the requested one is missing) and builds the
+// scene's tensors; RunBatch collates prepared scenes into one forward and decodes the forecasts
+// back to the city frame.
+#pragma once
+
+#include <functional>
+#include <memory>
+#include <string>
+
+#include <absl/status/statusor.h>
+
+#include "model/hivt_options.h"
+#include "serving/predictor.h"
+
+namespace hivt::map {
+class HdMapStore;
+class LaneIndex;
+}  // namespace hivt::map
+namespace hivt::model {
+class HivtModel;
+}  // namespace hivt::model
+
+namespace hivt::serving {
+
+// What happens when the scene's requested map cannot be had.
+enum class MissingMapPolicy {
+  kFallback,            // next rung: HD -> OSM -> no map; flagged in the forecast
+  kFailedPrecondition,  // answer FAILED_PRECONDITION naming the missing map
+};
+
+struct HivtPredictorOptions {
+  std::string name = "hivt";
+  std::string version = "0";
+  std::string weights_path;     // official-format state_dict (torch.save of a dict)
+  bool trained = false;         // false: fixture or random weights, forecasts are noise
+  model::HivtOptions model;     // architecture, radii, class input, device, threads
+  double map_radius_m = 100.0;  // lane selection radius; the model's map_radius must match
+  MissingMapPolicy on_missing_map = MissingMapPolicy::kFallback;
+  absl::Status Validate() const;
+};
+
+// An OSM lane index for a city, or an error when the city has no ready region. The shared
+// pointer keeps the region alive for the request even if the cache evicts or reloads it.
+using OsmRegionLookup =
+    std::function<absl::StatusOr<std::shared_ptr<const map::LaneIndex>>(scene::City city)>;
+
+// Thread-safe: Prepare runs on any thread, RunBatch may run concurrently (the model only reads
+// its weights).
+class HivtPredictor final : public Predictor {
+ public:
+  // Loads the weights; fails naming every missing, unexpected or mis-shaped parameter.
+  // `hd_maps` must outlive the predictor; `osm_regions` may be empty (no OSM regions).
+  static absl::StatusOr<std::unique_ptr<HivtPredictor>> Create(const HivtPredictorOptions& options,
+                                                               map::HdMapStore& hd_maps,
+                                                               OsmRegionLookup osm_regions);
+  ~HivtPredictor() override;
+
+  const PredictorInfo& Info() const override { return info_; }
+  absl::StatusOr<std::unique_ptr<PreparedScene>> Prepare(const scene::SceneInput& scene) override;
+  absl::StatusOr<std::vector<scene::SceneForecast>> RunBatch(
+      std::vector<std::unique_ptr<PreparedScene>> scenes) override;
+
+ private:
+  HivtPredictor(const HivtPredictorOptions& options, map::HdMapStore& hd_maps,
+                OsmRegionLookup osm_regions, std::unique_ptr<model::HivtModel> model,
+                PredictorInfo info);
+
+  const HivtPredictorOptions options_;
+  map::HdMapStore& hd_maps_;
+  const OsmRegionLookup osm_regions_;
+  const std::unique_ptr<model::HivtModel> model_;
+  const PredictorInfo info_;
+};
+
+}  // namespace hivt::serving

@@ -1,0 +1,199 @@
+// Dynamic batching through the real hivt-server: concurrent calls share forwards, a full queue
+// answers RESOURCE_EXHAUSTED with a retry hint, a cancelled call leaves the queue, and SIGTERM
+// sends queued work before exiting.
+#include <atomic>
+#include <chrono>
+#include <fstream>
+#include <regex>
+#include <thread>
+
+#include <absl/synchronization/notification.h>
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+#include <signal.h>
+
+#include "common/paths.h"
+#include "hivt/v1/prediction_service.grpc.pb.h"
+#include "scene/scenario_csv.h"
+#include "scene_request.h"
+#include "support/server_process.h"
+
+namespace hivt {
+namespace {
+
+using testing::ServerProcess;
+
+v1::Scene RealScene() {
+  const std::filesystem::path dir =
+      SourceDir() / "data/scenes/0a1e6f0a-1817-4a98-b02e-db8c9327d151";
+  absl::StatusOr<scene::ScenarioFile> scenario = scene::ReadScenarioCsv(dir / "scenario.csv");
+  EXPECT_TRUE(scenario.ok()) << scenario.status();
+  client::SceneRequestOptions options;
+  options.map_source = v1::MAP_SOURCE_NONE;
+  absl::StatusOr<v1::Scene> scene = client::SceneFromScenario(*scenario, options);
+  EXPECT_TRUE(scene.ok()) << scene.status();
+  return *scene;
+}
+
+v1::PredictRequest RequestOf(int scenes) {
+  v1::PredictRequest request;
+  const v1::Scene scene = RealScene();
+  for (int i = 0; i < scenes; ++i) *request.add_scenes() = scene;
+  return request;
+}
+
+// The value of one series in Prometheus text, or -1 when absent.
+double ValueOf(const std::string& metrics, const std::string& series) {
+  std::smatch match;
+  const std::regex pattern(std::regex_replace(series, std::regex(R"([{}])"), R"(\$&)") +
+                           R"( (\S+))");
+  return std::regex_search(metrics, match, pattern) ? std::stod(match[1]) : -1.0;
+}
+
+class BatchingTest : public ::testing::Test {
+ protected:
+  // Starts the server with `batching_yaml` as the body of its batching: section.
+  void StartWith(const std::string& yaml) {
+    const std::string path = ::testing::TempDir() + "/batching_" +
+                             ::testing::UnitTest::GetInstance()->current_test_info()->name() +
+                             ".yaml";
+    std::ofstream(path) << yaml;
+    absl::StatusOr<std::unique_ptr<ServerProcess>> server =
+        ServerProcess::Start({"--config", path});
+    ASSERT_TRUE(server.ok()) << server.status();
+    server_ = *std::move(server);
+    grpc::ChannelArguments args;
+    args.SetMaxReceiveMessageSize(64 << 20);
+    channel_ = grpc::CreateCustomChannel(server_->grpc_address(),
+                                         grpc::InsecureChannelCredentials(), args);
+    stub_ = v1::PredictionService::NewStub(channel_);
+  }
+  std::string Metrics() {
+    absl::StatusOr<std::string> metrics = testing::HttpGet(server_->metrics_address(), "/metrics");
+    EXPECT_TRUE(metrics.ok()) << metrics.status();
+    return metrics.ok() ? *metrics : "";
+  }
+  static void SetDeadline(grpc::ClientContext* context, std::chrono::milliseconds in) {
+    context->set_deadline(std::chrono::system_clock::now() + in);
+  }
+
+  // One asynchronous Predict; `done` is notified with its status.
+  struct Call {
+    grpc::ClientContext context;
+    v1::PredictResponse response;
+    grpc::Status status;
+    absl::Notification done;
+  };
+  void StartCall(const v1::PredictRequest& request, Call* call) {
+    SetDeadline(&call->context, std::chrono::seconds(30));
+    stub_->async()->Predict(&call->context, &request, &call->response, [call](grpc::Status status) {
+      call->status = std::move(status);
+      call->done.Notify();
+    });
+  }
+
+  std::unique_ptr<ServerProcess> server_;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<v1::PredictionService::Stub> stub_;
+};
+
+const absl::Duration kSafetyNet = absl::Seconds(60);
+
+TEST_F(BatchingTest, ConcurrentCallsShareForwardPasses) {
+  // A long batch delay and a batch of exactly the calls in flight: one forward serves all.
+  StartWith("batching:\n  max_batch_scenes: 6\n  max_batch_delay_ms: 5000\n");
+  const v1::PredictRequest request = RequestOf(1);
+  std::vector<std::unique_ptr<Call>> calls;
+  for (int i = 0; i < 6; ++i) {
+    calls.push_back(std::make_unique<Call>());
+    StartCall(request, calls.back().get());
+  }
+  for (auto& call : calls) {
+    ASSERT_TRUE(call->done.WaitForNotificationWithTimeout(kSafetyNet));
+    ASSERT_TRUE(call->status.ok()) << call->status.error_message();
+    EXPECT_EQ(call->response.scenes_size(), 1);
+  }
+  const std::string metrics = Metrics();
+  EXPECT_EQ(ValueOf(metrics, R"(hivt_batch_scenes_count{device="cpu",model="constant-velocity"})"),
+            1.0)
+      << metrics;
+  EXPECT_EQ(ValueOf(metrics, R"(hivt_batch_scenes_sum{device="cpu",model="constant-velocity"})"),
+            6.0);
+  EXPECT_EQ(ValueOf(metrics, R"(hivt_predict_duration_seconds_count{map_source="none"})"), 6.0);
+}
+
+TEST_F(BatchingTest, AFullQueueAnswersResourceExhaustedWithARetryHint) {
+  StartWith(
+      "limits:\n  max_scenes_per_request: 4\n"
+      "batching:\n  max_batch_scenes: 64\n  max_batch_delay_ms: 3000\n  max_queued_scenes: 4\n");
+  Call filling;
+  const v1::PredictRequest four = RequestOf(4);
+  StartCall(four, &filling);
+  // The queue holds the first call's four scenes for up to 3 s; keep asking until refused
+  // (the first call may not have arrived yet).
+  grpc::Status refused;
+  std::string retry_after;
+  const v1::PredictRequest one = RequestOf(1);
+  for (int attempt = 0; attempt < 1000 && !filling.done.HasBeenNotified(); ++attempt) {
+    grpc::ClientContext context;
+    SetDeadline(&context, std::chrono::seconds(30));
+    v1::PredictResponse response;
+    const grpc::Status status = stub_->Predict(&context, one, &response);
+    if (status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED) {
+      refused = status;
+      const auto& trailers = context.GetServerTrailingMetadata();
+      auto found = trailers.find("retry-after-ms");
+      if (found != trailers.end()) retry_after.assign(found->second.data(), found->second.size());
+      break;
+    }
+  }
+  ASSERT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(refused.error_message().find("queue_full"), std::string::npos);
+  ASSERT_FALSE(retry_after.empty()) << "no retry-after-ms trailer";
+  EXPECT_GE(std::stoi(retry_after), 1);
+  ASSERT_TRUE(filling.done.WaitForNotificationWithTimeout(kSafetyNet));
+  EXPECT_TRUE(filling.status.ok()) << filling.status.error_message();
+  EXPECT_GE(
+      ValueOf(Metrics(), R"(hivt_batcher_rejections_total{device="cpu",model="constant-velocity",)"
+                         R"(reason="queue_full"})"),
+      1.0);
+}
+
+TEST_F(BatchingTest, ACancelledCallLeavesTheQueue) {
+  StartWith("batching:\n  max_batch_scenes: 64\n  max_batch_delay_ms: 20000\n");
+  Call call;
+  const v1::PredictRequest request = RequestOf(1);
+  StartCall(request, &call);
+  // Wait until the scene is queued, then cancel; the batch delay is far longer than the test.
+  const std::string queued = R"(hivt_queued_scenes{device="cpu",model="constant-velocity"})";
+  for (int i = 0; i < 100000 && ValueOf(Metrics(), queued) != 1.0; ++i) std::this_thread::yield();
+  ASSERT_EQ(ValueOf(Metrics(), queued), 1.0);
+  call.context.TryCancel();
+  ASSERT_TRUE(call.done.WaitForNotificationWithTimeout(kSafetyNet));
+  EXPECT_EQ(call.status.error_code(), grpc::StatusCode::CANCELLED);
+  const std::string cancelled =
+      R"(hivt_batcher_rejections_total{device="cpu",model="constant-velocity",reason="cancelled"})";
+  for (int i = 0; i < 100000 && ValueOf(Metrics(), cancelled) != 1.0; ++i) {
+    std::this_thread::yield();
+  }
+  EXPECT_EQ(ValueOf(Metrics(), cancelled), 1.0);
+  EXPECT_EQ(ValueOf(Metrics(), queued), 0.0);
+}
+
+TEST_F(BatchingTest, SigtermSendsQueuedWorkAndExitsZero) {
+  StartWith("batching:\n  max_batch_scenes: 64\n  max_batch_delay_ms: 20000\n");
+  Call call;
+  const v1::PredictRequest request = RequestOf(2);
+  StartCall(request, &call);
+  const std::string queued = R"(hivt_queued_scenes{device="cpu",model="constant-velocity"})";
+  for (int i = 0; i < 100000 && ValueOf(Metrics(), queued) != 2.0; ++i) std::this_thread::yield();
+  ASSERT_EQ(ValueOf(Metrics(), queued), 2.0);
+  EXPECT_EQ(server_->SignalAndWait(SIGTERM), 0);
+  ASSERT_TRUE(call.done.WaitForNotificationWithTimeout(kSafetyNet));
+  EXPECT_TRUE(call.status.ok()) << "queued work is sent at once on drain: "
+                                << call.status.error_message();
+  EXPECT_EQ(call.response.scenes_size(), 2);
+}
+
+}  // namespace
+}  // namespace hivt

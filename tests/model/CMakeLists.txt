@@ -1,0 +1,9 @@
+hivt_add_test(hivt_model_test
+  SOURCES
+    batching_test.cc
+    graph_ops_test.cc
+    hivt_model_test.cc
+    hivt_options_test.cc
+    parity_test.cc
+    weights_test.cc
+  DEPS hivt::model)

@@ -1,0 +1,99 @@
+// Parity of hivt::model with the official PyTorch HiVT on every reference fixture case.
+#include "model/parity.h"
+
+#include <string>
+
+#include <ATen/ATen.h>
+#include <gtest/gtest.h>
+
+#include "model/fixture_cases.h"
+#include "model/hivt_model.h"
+
+namespace hivt::model {
+namespace {
+
+using testing::FixtureCase;
+using testing::FixtureCaseNames;
+using testing::FixtureRoot;
+
+// The bound. float32 vs float64 of the reference differ by at most 2.6e-6 (config.json
+// "checks"), so this leaves room for summation order only, not for a wrong term.
+constexpr double kTolerance = 1e-4;
+
+class ParityTest : public ::testing::TestWithParam<std::string> {};
+
+TEST(ParityFixturesTest, FixtureDirectoryIsPresent) {
+  if (FixtureCaseNames().empty()) {
+    GTEST_SKIP() << "no reference fixtures under " << FixtureRoot() << " (set HIVT_SHARED_DIR)";
+  }
+}
+
+TEST_P(ParityTest, EveryOutputAndIntermediateMatchesTheReference) {
+  absl::StatusOr<ParityCase> parity_case = LoadParityCase(FixtureCase(GetParam()));
+  ASSERT_TRUE(parity_case.ok()) << GetParam() << ": " << parity_case.status();
+  absl::StatusOr<std::unique_ptr<HivtModel>> model =
+      HivtModel::Create(parity_case->options, parity_case->weights_path);
+  ASSERT_TRUE(model.ok()) << GetParam() << ": " << model.status();
+  absl::StatusOr<HivtOutput> output = (*model)->ForwardWithIntermediates(parity_case->input);
+  ASSERT_TRUE(output.ok()) << GetParam() << ": " << output.status();
+  for (const TensorComparison& comparison :
+       CompareWithReference(*output, parity_case->expected, kTolerance)) {
+    EXPECT_TRUE(comparison.Passes(kTolerance))
+        << GetParam() << " " << comparison.name << ": " << comparison.problem
+        << " max_abs=" << comparison.max_abs_error;
+  }
+}
+
+// Without intermediates the last temporal layer computes only the summary row; same outputs.
+TEST_P(ParityTest, PlainForwardMatchesTheReference) {
+  absl::StatusOr<ParityCase> parity_case = LoadParityCase(FixtureCase(GetParam()));
+  ASSERT_TRUE(parity_case.ok()) << GetParam() << ": " << parity_case.status();
+  absl::StatusOr<std::unique_ptr<HivtModel>> model =
+      HivtModel::Create(parity_case->options, parity_case->weights_path);
+  ASSERT_TRUE(model.ok()) << GetParam() << ": " << model.status();
+  absl::StatusOr<HivtOutput> output = (*model)->Forward(parity_case->input);
+  ASSERT_TRUE(output.ok()) << GetParam() << ": " << output.status();
+  TensorDict finals;
+  for (const auto& [name, tensor] : parity_case->expected) {
+    if (name == "y_hat" || name == "pi") finals.emplace_back(name, tensor);
+  }
+  ASSERT_EQ(finals.size(), 2u) << GetParam();
+  for (const TensorComparison& comparison : CompareWithReference(*output, finals, kTolerance)) {
+    EXPECT_TRUE(comparison.Passes(kTolerance))
+        << GetParam() << " " << comparison.name << ": " << comparison.problem
+        << " max_abs=" << comparison.max_abs_error;
+  }
+}
+
+// parallel only changes how many steps one agent-agent pass holds: one step per pass, and a tiny
+// edge budget (many passes in every encoder), must give the reference outputs too.
+TEST_P(ParityTest, PerStepAndSmallPassesMatchTheReference) {
+  absl::StatusOr<ParityCase> parity_case = LoadParityCase(FixtureCase(GetParam()));
+  ASSERT_TRUE(parity_case.ok()) << GetParam() << ": " << parity_case.status();
+  for (const bool parallel : {false, true}) {
+    HivtOptions options = parity_case->options;
+    options.parallel = parallel;
+    if (parallel) options.max_edges_per_pass = 97;
+    absl::StatusOr<std::unique_ptr<HivtModel>> model =
+        HivtModel::Create(options, parity_case->weights_path);
+    ASSERT_TRUE(model.ok()) << GetParam() << ": " << model.status();
+    absl::StatusOr<HivtOutput> output = (*model)->Forward(parity_case->input);
+    ASSERT_TRUE(output.ok()) << GetParam() << ": " << output.status();
+    EXPECT_LE(
+        (output->y_hat - *FindTensor(parity_case->expected, "y_hat")).abs().max().item<double>(),
+        kTolerance)
+        << GetParam() << " parallel=" << parallel;
+    EXPECT_LE((output->pi - *FindTensor(parity_case->expected, "pi")).abs().max().item<double>(),
+              kTolerance)
+        << GetParam() << " parallel=" << parallel;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Fixtures, ParityTest, ::testing::ValuesIn(FixtureCaseNames()),
+                         [](const ::testing::TestParamInfo<std::string>& param_info) {
+                           return param_info.param;
+                         });
+GTEST_ALLOW_UNINSTANTIATED_PARAMETERIZED_TEST(ParityTest);
+
+}  // namespace
+}  // namespace hivt::model

@@ -1,0 +1,160 @@
+// HivtPredictor end to end on a real scene: map lookup, preprocessing, one forward, decoding. Uses
+// the official-format HiVT-128 fixture weights (untrained, so only the output's form is checked).
+#include "serving/hivt_predictor.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include <gtest/gtest.h>
+
+#include "common/paths.h"
+#include "map/hd_map_store.h"
+#include "scene/scenario_csv.h"
+
+namespace hivt::serving {
+namespace {
+
+const std::filesystem::path kSceneDir =
+    SourceDir() / "data/scenes/0a1e6f0a-1817-4a98-b02e-db8c9327d151";
+
+class HivtPredictorTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const std::filesystem::path weights =
+        SharedPath("fixtures/hivt/c_hivt128_av2_single/weights.pt");
+    if (!std::filesystem::exists(weights)) {
+      GTEST_SKIP() << "HiVT fixture weights not found at " << weights << " (set HIVT_SHARED_DIR)";
+    }
+    absl::StatusOr<std::unique_ptr<map::HdMapStore>> store = map::HdMapStore::Create({});
+    ASSERT_TRUE(store.ok()) << store.status();
+    store_ = *std::move(store);
+    ASSERT_TRUE(store_->PreloadDirectory(kSceneDir).ok());
+    options_.name = "hivt-128-fixture";
+    options_.weights_path = weights.string();
+    options_.model.embed_dim = 128;
+    options_.model.map_radius = 100.0;
+    options_.map_radius_m = 100.0;
+    absl::StatusOr<scene::ScenarioFile> scenario =
+        scene::ReadScenarioCsv(kSceneDir / "scenario.csv");
+    ASSERT_TRUE(scenario.ok()) << scenario.status();
+    scene_ = scenario->scene;
+    scene_.map_source = scene::MapSource::kHd;
+    scene_.hd_map_id = "0a1e6f0a-1817-4a98-b02e-db8c9327d151";
+    // Agents without a valid state are not sendable (validation rejects them).
+    auto unsendable = [](const scene::AgentInput& agent) {
+      return std::none_of(agent.history.begin(), agent.history.end(),
+                          [](const scene::AgentState& state) { return state.valid; });
+    };
+    scene_.agents.erase(std::remove_if(scene_.agents.begin(), scene_.agents.end(), unsendable),
+                        scene_.agents.end());
+  }
+
+  std::unique_ptr<HivtPredictor> MakePredictor() {
+    absl::StatusOr<std::unique_ptr<HivtPredictor>> predictor =
+        HivtPredictor::Create(options_, *store_, nullptr);
+    EXPECT_TRUE(predictor.ok()) << predictor.status();
+    return predictor.ok() ? *std::move(predictor) : nullptr;
+  }
+
+  std::unique_ptr<map::HdMapStore> store_;
+  HivtPredictorOptions options_;
+  scene::SceneInput scene_;
+};
+
+TEST_F(HivtPredictorTest, ForecastsARealSceneWithItsHdMapInTheCityFrame) {
+  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  EXPECT_FALSE(predictor->Info().trained);
+  EXPECT_EQ(predictor->Info().weights_sha256.size(), 64u);
+  absl::StatusOr<std::vector<scene::SceneForecast>> result = predictor->Predict({scene_});
+  ASSERT_TRUE(result.ok()) << result.status();
+  const scene::SceneForecast& forecast = (*result)[0];
+  EXPECT_EQ(forecast.map_source_used, scene::MapSource::kHd);
+  EXPECT_FALSE(forecast.fallback);
+  ASSERT_GT(forecast.agents.size(), 10u);
+  std::map<std::string, const scene::AgentInput*> inputs;
+  for (const scene::AgentInput& agent : scene_.agents) inputs[agent.track_id] = &agent;
+  for (const scene::AgentForecast& agent : forecast.agents) {
+    ASSERT_EQ(agent.modes.size(), 6u);
+    double total = 0.0;
+    for (size_t r = 0; r < agent.modes.size(); ++r) {
+      total += agent.modes[r].probability;
+      if (r > 0) {
+        EXPECT_LE(agent.modes[r].probability, agent.modes[r - 1].probability) << agent.track_id;
+      }
+      ASSERT_EQ(agent.modes[r].points_m.size(), 60u);
+      for (const auto& point : agent.modes[r].points_m) {
+        ASSERT_TRUE(std::isfinite(point[0]) && std::isfinite(point[1]));
+      }
+    }
+    EXPECT_NEAR(total, 1.0, 1e-6) << agent.track_id;
+    // Untrained weights wander, but the forecast starts at the agent, in the city frame.
+    const scene::AgentState& now = inputs.at(agent.track_id)->history.back();
+    const auto& first = agent.modes[0].points_m[0];
+    EXPECT_LT(std::hypot(first[0] - now.x_m, first[1] - now.y_m), 50.0) << agent.track_id;
+  }
+  EXPECT_GT(forecast.timings.model_s, 0.0);
+  EXPECT_GT(forecast.timings.preprocess_s, 0.0);
+}
+
+TEST_F(HivtPredictorTest, FallsBackToNoMapAndSaysWhyWhenTheHdMapIsMissing) {
+  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  scene_.hd_map_id = "no-such-map";
+  absl::StatusOr<std::vector<scene::SceneForecast>> result = predictor->Predict({scene_});
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ((*result)[0].map_source_used, scene::MapSource::kNone);
+  EXPECT_TRUE((*result)[0].fallback);
+  EXPECT_NE((*result)[0].fallback_reason.find("HD map unavailable"), std::string::npos)
+      << (*result)[0].fallback_reason;
+}
+
+TEST_F(HivtPredictorTest, AnswersFailedPreconditionForAMissingMapWhenConfiguredTo) {
+  options_.on_missing_map = MissingMapPolicy::kFailedPrecondition;
+  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  scene_.hd_map_id = "no-such-map";
+  EXPECT_EQ(predictor->Predict({scene_}).status().code(), absl::StatusCode::kFailedPrecondition);
+}
+
+TEST_F(HivtPredictorTest, AutoWithoutAnyMapUsesNoMapWithoutAFallbackFlag) {
+  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  scene_.map_source = scene::MapSource::kAuto;
+  scene_.hd_map_id.clear();
+  absl::StatusOr<std::vector<scene::SceneForecast>> result = predictor->Predict({scene_});
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ((*result)[0].map_source_used, scene::MapSource::kNone);
+  EXPECT_FALSE((*result)[0].fallback);
+}
+
+TEST_F(HivtPredictorTest, BatchOfScenesEqualsEachSceneAlone) {
+  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  scene::SceneInput no_map = scene_;
+  no_map.map_source = scene::MapSource::kNone;
+  no_map.scene_id = "no-map";
+  absl::StatusOr<std::vector<scene::SceneForecast>> batched = predictor->Predict({scene_, no_map});
+  absl::StatusOr<std::vector<scene::SceneForecast>> alone = predictor->Predict({no_map});
+  ASSERT_TRUE(batched.ok() && alone.ok());
+  const scene::SceneForecast& a = (*batched)[1];
+  const scene::SceneForecast& b = (*alone)[0];
+  ASSERT_EQ(a.agents.size(), b.agents.size());
+  for (size_t i = 0; i < a.agents.size(); ++i) {
+    for (size_t r = 0; r < 6; ++r) {
+      // float32 model: batching may move results by float summation order only.
+      EXPECT_NEAR(a.agents[i].modes[r].probability, b.agents[i].modes[r].probability, 1e-5);
+      EXPECT_NEAR(a.agents[i].modes[r].points_m[59][0], b.agents[i].modes[r].points_m[59][0], 1e-3);
+    }
+  }
+}
+
+TEST_F(HivtPredictorTest, RejectsAMapRadiusThatDiffersFromTheModels) {
+  options_.model.map_radius = 50.0;
+  EXPECT_EQ(HivtPredictor::Create(options_, *store_, nullptr).status().code(),
+            absl::StatusCode::kInvalidArgument);
+}
+
+}  // namespace
+}  // namespace hivt::serving

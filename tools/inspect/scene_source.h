@@ -1,0 +1,71 @@
+// SceneSource: a scene directory (scenario.csv + log_map_archive_*.json, as in shared/data) with a
+// map source, read and preprocessed by the same library calls the server makes: ReadScenarioCsv,
+// LoadHdMapFile / LoadOsmLanes + LaneIndex, PreprocessScene.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <absl/status/status.h>
+#include <absl/status/statusor.h>
+#include <absl/types/span.h>
+
+#include "map/hd_map_loader.h"
+#include "map/lane_index.h"
+#include "map/lane_polyline.h"
+#include "map/osm_lanes.h"
+#include "scene/preprocess.h"
+#include "scene/scenario_csv.h"
+#include "scene/scene_input.h"
+
+namespace hivt::inspect {
+
+struct SceneSourceOptions {
+  std::filesystem::path scene_dir;      // holds scenario.csv and (for HD) one log map archive
+  std::filesystem::path scenario_file;  // empty: scene_dir / "scenario.csv"
+  std::filesystem::path hd_map_file;    // empty: the one log_map_archive_*.json in scene_dir
+  scene::MapSource map_source = scene::MapSource::kHd;  // kHd, kOsm or kNone
+  std::filesystem::path osm_file;  // required for kOsm
+  double map_radius_m = 100.0;     // preprocessing.md 7.4 / 7.5
+  absl::Status Validate() const;
+};
+
+// A scene as the model sees it. Not movable: `lanes` points into the map it owns.
+struct LoadedScene {
+  SceneSourceOptions options;  // with the default paths filled in
+  scene::ScenarioFile scenario;
+  std::optional<map::HdMap> hd_map;  // map source HD
+  std::optional<map::OsmLanes> osm;  // map source OSM
+  map::LaneIndex osm_index;          // over osm->polylines
+  const map::LaneIndex* lanes = nullptr;  // the map's segments, nullptr for NONE
+  int num_map_polylines = 0;
+  scene::EncodedScene encoded;
+
+  LoadedScene() = default;
+  LoadedScene(const LoadedScene&) = delete;
+  LoadedScene& operator=(const LoadedScene&) = delete;
+};
+
+// Reads, loads and preprocesses. Errors name the file (and for CSVs the line and column). With
+// map source OSM, a file that gives no road segment within map_radius_m of the scene's agents is
+// an error (it does not cover the scene, or belongs to another city).
+absl::StatusOr<std::unique_ptr<LoadedScene>> LoadScene(const SceneSourceOptions& options);
+
+// The single log_map_archive_*.json of a scene directory.
+absl::StatusOr<std::filesystem::path> FindHdMapFile(const std::filesystem::path& scene_dir);
+
+// Reads an OSM file into the scene city's frame (spec/osm_map.md).
+absl::StatusOr<map::OsmLanes> LoadOsmForCity(const std::filesystem::path& osm_file,
+                                             scene::City city);
+
+// City-frame positions now (slot 49) of the agents observed now, in file order: the agents the
+// OSM selection of spec/osm_map.md 9 measures against.
+std::vector<map::Point2> AgentsNow(const scene::ScenarioFile& scenario);
+
+// "hd", "osm", "none" -> MapSource; nullopt otherwise.
+std::optional<scene::MapSource> ParseMapSource(const std::string& name);
+
+}  // namespace hivt::inspect
