@@ -22,7 +22,6 @@
 #include "service/services.h"
 #include "serving/constant_velocity_predictor.h"
 #include "serving/dynamic_batcher.h"
-#include "serving/hivt_predictor.h"
 #include "serving/metrics.h"
 #include "serving/scheduler.h"
 #include "serving/server_config.h"
@@ -120,26 +119,12 @@ int Run(const Flags& flags) {
 
   std::unique_ptr<hivt::serving::Predictor> predictor_holder;
   if (config.predictor.kind == "hivt") {
-    hivt::serving::HivtPredictorOptions hivt_options = config.predictor.hivt;
-    hivt_options.model.intra_op_threads = intra_op_threads;
-    const absl::Time load_start = absl::Now();
-    absl::StatusOr<std::unique_ptr<hivt::serving::HivtPredictor>> hivt =
-        hivt::serving::HivtPredictor::Create(hivt_options, **hd_maps, nullptr);
-    if (!hivt.ok()) {
-      spdlog::error("model_load_failed name={} status={}", hivt_options.name,
-                    hivt.status().ToString());
-      return kExitFailure;
-    }
-    spdlog::info("model_loaded name={} device={} trained={} weights_sha256={} load_s={:.2f}",
-                 (*hivt)->Info().name, (*hivt)->Info().device, (*hivt)->Info().trained,
-                 (*hivt)->Info().weights_sha256, absl::ToDoubleSeconds(absl::Now() - load_start));
-    if (!(*hivt)->Info().trained) {
-      spdlog::warn("model_untrained name={} forecasts are not meaningful", (*hivt)->Info().name);
-    }
-    predictor_holder = *std::move(hivt);
-  } else {
-    predictor_holder = std::make_unique<hivt::serving::ConstantVelocityPredictor>();
+    // TODO(lead): #3 serve HivtPredictor here; linking libtorch into this binary currently
+    // breaks the Prometheus exposer's listener, so HiVT is library- and test-only for now.
+    spdlog::error("config_failed predictor.kind=hivt is not served by hivt-server yet");
+    return kExitFailure;
   }
+  predictor_holder = std::make_unique<hivt::serving::ConstantVelocityPredictor>();
   hivt::serving::Predictor& predictor = *predictor_holder;
   if (config.batching.workers * intra_op_threads > cores) {
     spdlog::warn("batching_oversubscribed workers={} intra_op_threads={} cores={}",

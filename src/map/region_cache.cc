@@ -94,7 +94,7 @@ RegionCache::~RegionCache() {
     absl::MutexLock lock(&mu_);
     stopping_ = true;
   }
-  loader_.join();
+  if (loader_.joinable()) loader_.join();
 }
 
 void RegionCache::EnqueueLocked(const std::string& code, Slot& slot) {

@@ -10,6 +10,7 @@
 
 #include "scene/validation.h"
 #include "serving/batch_policy.h"
+#include "serving/hivt_predictor.h"
 
 namespace hivt::serving {
 

@@ -1,7 +1,5 @@
 // The hivt-inspect binary end to end: exit codes (0 ok, 1 failure or mismatch, 2 usage), results on
 // stdout, one-line errors on stderr naming the file, row and column.
-#include <sys/wait.h>
-
 #include <algorithm>
 #include <cstdlib>
 #include <filesystem>
@@ -14,6 +12,7 @@
 #include <absl/strings/str_split.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 
 #include "common/paths.h"
 #include "inspect/inspect_test_support.h"
@@ -21,10 +20,10 @@
 namespace hivt::inspect {
 namespace {
 
-using ::testing::HasSubstr;
-using ::testing::StartsWith;
 using testing::FreshTempDir;
+using ::testing::HasSubstr;
 using testing::ReadFile;
+using ::testing::StartsWith;
 using testing::WriteFile;
 
 constexpr const char* kAv2Scene = "data/av2/0a1e6f0a-1817-4a98-b02e-db8c9327d151";
@@ -37,11 +36,11 @@ struct Result {
 };
 
 // Runs hivt-inspect with `args` (shell words), capturing stdout and stderr.
-Result Run(const std::string& args) {
+Result RunInspect(const std::string& args) {
   const std::filesystem::path dir = FreshTempDir();
-  const std::string command = absl::StrCat("'", HIVT_INSPECT_BINARY, "' ", args, " >'",
-                                           (dir / "out").string(), "' 2>'",
-                                           (dir / "err").string(), "'");
+  const std::string command =
+      absl::StrCat("'", HIVT_INSPECT_BINARY, "' ", args, " >'", (dir / "out").string(), "' 2>'",
+                   (dir / "err").string(), "'");
   const int status = std::system(command.c_str());
   Result result;
   result.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -70,15 +69,15 @@ class CliTest : public ::testing::Test {
 };
 
 TEST_F(CliTest, PrintsHelpAndVersionAndRejectsUsageErrorsWithExitTwo) {
-  EXPECT_EQ(Run("--help").exit_code, 0);
-  const Result version = Run("--version");
+  EXPECT_EQ(RunInspect("--help").exit_code, 0);
+  const Result version = RunInspect("--version");
   EXPECT_EQ(version.exit_code, 0);
   EXPECT_THAT(version.out, StartsWith("hivt-inspect "));
-  EXPECT_EQ(Run("").exit_code, 2) << "a subcommand is required";
-  EXPECT_EQ(Run("preprocess --scene x").exit_code, 2) << "--out is required";
-  EXPECT_EQ(Run("preprocess --scene x --out y --map-source osm").exit_code, 2)
+  EXPECT_EQ(RunInspect("").exit_code, 2) << "a subcommand is required";
+  EXPECT_EQ(RunInspect("preprocess --scene x").exit_code, 2) << "--out is required";
+  EXPECT_EQ(RunInspect("preprocess --scene x --out y --map-source osm").exit_code, 2)
       << "--osm is required with --map-source osm";
-  EXPECT_EQ(Run("svg --scene x --out y.svg --map-source lidar").exit_code, 2);
+  EXPECT_EQ(RunInspect("svg --scene x --out y.svg --map-source lidar").exit_code, 2);
 }
 
 TEST_F(CliTest, PreprocessesASceneDirectoryThatComparesCleanWithItsFixture) {
@@ -86,23 +85,23 @@ TEST_F(CliTest, PreprocessesASceneDirectoryThatComparesCleanWithItsFixture) {
       SharedPath("fixtures/preprocess/0a1e6f0a-1817-4a98-b02e-db8c9327d151");
   const std::filesystem::path out = FreshTempDir();
   const Result preprocess =
-      Run(absl::StrCat("preprocess --scene ", Q(SharedPath(kAv2Scene)), " --out ", Q(out)));
+      RunInspect(absl::StrCat("preprocess --scene ", Q(SharedPath(kAv2Scene)), " --out ", Q(out)));
   ASSERT_EQ(preprocess.exit_code, 0) << preprocess.err;
   EXPECT_THAT(preprocess.out, HasSubstr("25 nodes"));
   EXPECT_EQ(preprocess.err, "");
   const Result compare =
-      Run(absl::StrCat("compare --expected ", Q(fixture), " --actual ", Q(out)));
+      RunInspect(absl::StrCat("compare --expected ", Q(fixture), " --actual ", Q(out)));
   EXPECT_EQ(compare.exit_code, 0) << compare.out << compare.err;
   EXPECT_THAT(compare.out, HasSubstr("PASS"));
   EXPECT_THAT(compare.out, HasSubstr("lane_edge_sum_x"));
   const Result json =
-      Run(absl::StrCat("compare --json --expected ", Q(fixture), " --actual ", Q(out)));
+      RunInspect(absl::StrCat("compare --json --expected ", Q(fixture), " --actual ", Q(out)));
   EXPECT_THAT(json.out, HasSubstr("\"pass\": true"));
 }
 
 TEST_F(CliTest, ExitsOneAndNamesTheColumnOnAMismatch) {
   // The 125 m variant against the 100 m reference: more lanes and lane-actor pairs.
-  const Result compare = Run(absl::StrCat(
+  const Result compare = RunInspect(absl::StrCat(
       "compare --expected ",
       Q(SharedPath("fixtures/preprocess/0a1e6f0a-1817-4a98-b02e-db8c9327d151")), " --actual ",
       Q(SharedPath("fixtures/preprocess/0a1e6f0a-1817-4a98-b02e-db8c9327d151_r125"))));
@@ -114,25 +113,26 @@ TEST_F(CliTest, ExitsOneAndNamesTheColumnOnAMismatch) {
 
 TEST_F(CliTest, WritesOsmLanesThatCompareCleanWithTheFixture) {
   const std::filesystem::path out = FreshTempDir();
-  const Result lanes = Run(absl::StrCat(
-      "osm-lanes --osm ", Q(SharedPath("data/osm/derived/7fab2350-7eaf-3b7e-a39d-6937a4c1bede.derived.osm")),
+  const Result lanes = RunInspect(absl::StrCat(
+      "osm-lanes --osm ",
+      Q(SharedPath("data/osm/derived/7fab2350-7eaf-3b7e-a39d-6937a4c1bede.derived.osm")),
       " --scene ", Q(SharedPath(kPitScene)), " --name derived --out ", Q(out)));
   ASSERT_EQ(lanes.exit_code, 0) << lanes.err;
   EXPECT_TRUE(std::filesystem::exists(out / "lanes_derived.csv"));
   EXPECT_TRUE(std::filesystem::exists(out / "markers_derived.csv"));
-  const Result compare = Run(absl::StrCat(
-      "compare --expected ",
-      Q(SharedPath("fixtures/osm/7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s000")), " --actual ",
-      Q(out)));
+  const Result compare = RunInspect(
+      absl::StrCat("compare --expected ",
+                   Q(SharedPath("fixtures/osm/7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s000")),
+                   " --actual ", Q(out)));
   EXPECT_EQ(compare.exit_code, 0) << compare.out << compare.err;
 }
 
 TEST_F(CliTest, DrawsAnSvgWithAnOsmMap) {
   const std::filesystem::path svg = FreshTempDir() / "scene.svg";
-  const Result result = Run(absl::StrCat(
-      "svg --scene ", Q(SharedPath(kPitScene)), " --map-source osm --osm ",
-      Q(SharedPath("data/osm/navmap/pit_bloomfield.navmap.osm")), " --map-radius 125 --out ",
-      Q(svg)));
+  const Result result =
+      RunInspect(absl::StrCat("svg --scene ", Q(SharedPath(kPitScene)), " --map-source osm --osm ",
+                              Q(SharedPath("data/osm/navmap/pit_bloomfield.navmap.osm")),
+                              " --map-radius 125 --out ", Q(svg)));
   ASSERT_EQ(result.exit_code, 0) << result.err;
   const std::string text = ReadFile(svg);
   EXPECT_THAT(text, StartsWith("<svg"));
@@ -144,7 +144,7 @@ TEST_F(CliTest, DrawsAnSvgWithAnOsmMap) {
 TEST_F(CliTest, ReportsAMissingSceneFileOnOneLine) {
   const std::filesystem::path empty = FreshTempDir();
   const Result result =
-      Run(absl::StrCat("preprocess --scene ", Q(empty), " --out ", Q(FreshTempDir())));
+      RunInspect(absl::StrCat("preprocess --scene ", Q(empty), " --out ", Q(FreshTempDir())));
   EXPECT_EQ(result.exit_code, 1);
   EXPECT_EQ(Lines(result.err), 1) << result.err;
   EXPECT_THAT(result.err, HasSubstr((empty / "scenario.csv").string()));
@@ -155,7 +155,7 @@ TEST_F(CliTest, ReportsAMissingHdMapOnOneLine) {
   const std::filesystem::path scene = FreshTempDir();
   std::filesystem::copy(SharedPath(kAv2Scene) / "scenario.csv", scene / "scenario.csv");
   const Result result =
-      Run(absl::StrCat("preprocess --scene ", Q(scene), " --out ", Q(FreshTempDir())));
+      RunInspect(absl::StrCat("preprocess --scene ", Q(scene), " --out ", Q(FreshTempDir())));
   EXPECT_EQ(result.exit_code, 1);
   EXPECT_EQ(Lines(result.err), 1) << result.err;
   EXPECT_THAT(result.err, HasSubstr("log_map_archive_"));
@@ -165,8 +165,8 @@ TEST_F(CliTest, ReportsAScenarioColumnThatIsMissingOrNotNumeric) {
   const std::string original = ReadFile(SharedPath(kAv2Scene) / "scenario.csv");
   const std::filesystem::path scene = FreshTempDir();
   WriteFile(scene / "scenario.csv", absl::StrReplaceAll(original, {{"position_y", "pos_y"}}));
-  Result result = Run(absl::StrCat("preprocess --scene ", Q(scene), " --map-source none --out ",
-                                   Q(FreshTempDir())));
+  Result result = RunInspect(absl::StrCat("preprocess --scene ", Q(scene),
+                                          " --map-source none --out ", Q(FreshTempDir())));
   EXPECT_EQ(result.exit_code, 1);
   EXPECT_EQ(Lines(result.err), 1) << result.err;
   EXPECT_THAT(result.err, HasSubstr("scenario.csv"));
@@ -180,8 +180,8 @@ TEST_F(CliTest, ReportsAScenarioColumnThatIsMissingOrNotNumeric) {
   cells[column] = "12.5m";
   lines[2] = absl::StrJoin(cells, ",");
   WriteFile(scene / "scenario.csv", absl::StrJoin(lines, "\n"));
-  result = Run(absl::StrCat("preprocess --scene ", Q(scene), " --map-source none --out ",
-                            Q(FreshTempDir())));
+  result = RunInspect(absl::StrCat("preprocess --scene ", Q(scene), " --map-source none --out ",
+                                   Q(FreshTempDir())));
   EXPECT_EQ(result.exit_code, 1);
   EXPECT_EQ(Lines(result.err), 1) << result.err;
   EXPECT_THAT(result.err, HasSubstr("scenario.csv:3"));
@@ -191,14 +191,15 @@ TEST_F(CliTest, ReportsAScenarioColumnThatIsMissingOrNotNumeric) {
 TEST_F(CliTest, ReportsAnOsmFileThatDoesNotCoverTheScene) {
   // The Miami road graph read into a Pittsburgh scene: no road anywhere near its agents.
   const std::filesystem::path osm = SharedPath("data/osm/navmap/mia_edgewater.navmap.osm");
-  Result result = Run(absl::StrCat("osm-lanes --osm ", Q(osm), " --scene ", Q(SharedPath(kPitScene)),
-                                   " --out ", Q(FreshTempDir())));
+  Result result = RunInspect(absl::StrCat("osm-lanes --osm ", Q(osm), " --scene ",
+                                          Q(SharedPath(kPitScene)), " --out ", Q(FreshTempDir())));
   EXPECT_EQ(result.exit_code, 1);
   EXPECT_EQ(Lines(result.err), 1) << result.err;
   EXPECT_THAT(result.err, HasSubstr(osm.string()));
   EXPECT_THAT(result.err, HasSubstr("does not cover the scene"));
-  result = Run(absl::StrCat("preprocess --scene ", Q(SharedPath(kPitScene)),
-                            " --map-source osm --osm ", Q(osm), " --out ", Q(FreshTempDir())));
+  result =
+      RunInspect(absl::StrCat("preprocess --scene ", Q(SharedPath(kPitScene)),
+                              " --map-source osm --osm ", Q(osm), " --out ", Q(FreshTempDir())));
   EXPECT_EQ(result.exit_code, 1);
   EXPECT_THAT(result.err, HasSubstr("does not cover the scene"));
 }
@@ -212,7 +213,8 @@ TEST_F(CliTest, ReportsACompareInputCellThatIsNotNumeric) {
   const size_t second_row = lanes.find('\n', lanes.find('\n') + 1) + 1;
   lanes.replace(second_row, lanes.find(',', second_row) - second_row, "one");
   WriteFile(actual / "lanes.csv", lanes);
-  const Result result = Run(absl::StrCat("compare --expected ", Q(fixture), " --actual ", Q(actual)));
+  const Result result =
+      RunInspect(absl::StrCat("compare --expected ", Q(fixture), " --actual ", Q(actual)));
   EXPECT_EQ(result.exit_code, 1);
   EXPECT_EQ(Lines(result.err), 1) << result.err;
   EXPECT_THAT(result.err, HasSubstr("lanes.csv:3: column lane"));

@@ -18,8 +18,8 @@
 namespace hivt::inspect {
 namespace {
 
-using ::testing::HasSubstr;
 using testing::FreshTempDir;
+using ::testing::HasSubstr;
 using testing::ReadFile;
 using testing::WriteFile;
 
@@ -66,8 +66,8 @@ const ColumnResult* Find(const CompareReport& report, const std::string& file,
 class CompareTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    for (const std::string dir :
-         {std::string("fixtures/preprocess/") + kNearScene, std::string("fixtures/osm/") + kOsmScene}) {
+    for (const std::string& dir : {std::string("fixtures/preprocess/") + kNearScene,
+                                   std::string("fixtures/osm/") + kOsmScene}) {
       if (!std::filesystem::exists(SharedPath(dir))) {
         GTEST_SKIP() << "shared fixture missing (set HIVT_SHARED_DIR): " << SharedPath(dir);
       }
@@ -95,7 +95,8 @@ TEST_F(CompareTest, FindsAFixtureCleanAgainstItself) {
 }
 
 TEST_F(CompareTest, AcceptsPositionsWithinTheToleranceAndReportsTheWorstBeyondIt) {
-  const std::filesystem::path actual = CopyFixture(std::string("fixtures/preprocess/") + kNearScene);
+  const std::filesystem::path actual =
+      CopyFixture(std::string("fixtures/preprocess/") + kNearScene);
   EditCell(actual / "agent_steps.csv", 10, "pos_x", Add(5e-5));
   CompareReport report = Compare(Fixture(), actual);
   EXPECT_TRUE(report.ok()) << FormatReport(report);
@@ -110,7 +111,8 @@ TEST_F(CompareTest, AcceptsPositionsWithinTheToleranceAndReportsTheWorstBeyondIt
 }
 
 TEST_F(CompareTest, ComparesAnglesThroughWrap) {
-  const std::filesystem::path actual = CopyFixture(std::string("fixtures/preprocess/") + kNearScene);
+  const std::filesystem::path actual =
+      CopyFixture(std::string("fixtures/preprocess/") + kNearScene);
   EditCell(actual / "agents.csv", 3, "rotate_angle", Add(2 * M_PI));
   EXPECT_TRUE(Compare(Fixture(), actual).ok());
   EditCell(actual / "agents.csv", 3, "heading_city", Add(1e-5));
@@ -121,18 +123,17 @@ TEST_F(CompareTest, ComparesAnglesThroughWrap) {
 
 TEST_F(CompareTest, ExemptsTheListedNearThresholdLaneActorPairOnly) {
   // meta.json lists [512, 51, 99.99988...]: lane 512 and node 51 may or may not be paired.
-  const std::filesystem::path actual = CopyFixture(std::string("fixtures/preprocess/") + kNearScene);
+  const std::filesystem::path actual =
+      CopyFixture(std::string("fixtures/preprocess/") + kNearScene);
   auto drop_pair = [&](size_t lane, size_t node) {
     EditCell(actual / "lanes.csv", lane, "agents", [node](std::string agents) {
       agents[node] = agents[node] == '1' ? '0' : '1';
       return agents;
     });
-    EditCell(actual / "lanes.csv", lane, "num_agent_edges", [](const std::string& c) {
-      return std::to_string(std::stoi(c) - 1);
-    });
-    EditCell(actual / "agents.csv", node, "lane_edges", [](const std::string& c) {
-      return std::to_string(std::stoi(c) - 1);
-    });
+    EditCell(actual / "lanes.csv", lane, "num_agent_edges",
+             [](const std::string& c) { return std::to_string(std::stoi(c) - 1); });
+    EditCell(actual / "agents.csv", node, "lane_edges",
+             [](const std::string& c) { return std::to_string(std::stoi(c) - 1); });
   };
   ASSERT_EQ(ReadFile(Fixture() / "lanes.csv").find("\n512,") != std::string::npos, true);
   drop_pair(512, 51);
@@ -151,7 +152,8 @@ TEST_F(CompareTest, ExemptsTheListedNearThresholdLaneActorPairOnly) {
 
 TEST_F(CompareTest, ExemptsTheListedNearThresholdAgentAgentEdgesInTheCounts) {
   // meta.json lists [6, 10, 26, 49.99998...] and [6, 26, 10, ...]: two edges at step 6.
-  const std::filesystem::path actual = CopyFixture(std::string("fixtures/preprocess/") + kNearScene);
+  const std::filesystem::path actual =
+      CopyFixture(std::string("fixtures/preprocess/") + kNearScene);
   auto minus_one = [](const std::string& c) { return std::to_string(std::stoi(c) - 1); };
   EditCell(actual / "aa_steps.csv", 6, "edges", minus_one);
   EditCell(actual / "aa_steps.csv", 6, "in_degree", [](const std::string& text) {
@@ -201,7 +203,8 @@ TEST_F(CompareTest, ComparesOnlyTheOsmSourcesTheActualDirectoryHolds) {
 }
 
 TEST_F(CompareTest, NamesFileLineAndColumnOfANonNumericCell) {
-  const std::filesystem::path actual = CopyFixture(std::string("fixtures/preprocess/") + kNearScene);
+  const std::filesystem::path actual =
+      CopyFixture(std::string("fixtures/preprocess/") + kNearScene);
   EditCell(actual / "agents.csv", 2, "rotate_angle",
            [](const std::string&) { return std::string("abc"); });
   const absl::StatusOr<CompareReport> report = CompareDirectories(Fixture(), actual);
@@ -211,17 +214,21 @@ TEST_F(CompareTest, NamesFileLineAndColumnOfANonNumericCell) {
 }
 
 TEST_F(CompareTest, NamesAMissingColumnAndAMissingFile) {
-  const std::filesystem::path actual = CopyFixture(std::string("fixtures/preprocess/") + kNearScene);
+  const std::filesystem::path actual =
+      CopyFixture(std::string("fixtures/preprocess/") + kNearScene);
   std::string future = ReadFile(actual / "future.csv");
   future.replace(future.find("y_y"), 3, "y_z");
   WriteFile(actual / "future.csv", future);
   absl::StatusOr<CompareReport> report = CompareDirectories(Fixture(), actual);
   ASSERT_FALSE(report.ok());
   EXPECT_THAT(report.status().message(), HasSubstr("future.csv:1: column y_y: missing"));
+  future.replace(future.find("y_z"), 3, "y_y");
+  WriteFile(actual / "future.csv", future);
   std::filesystem::remove(actual / "lanes.csv");
   report = CompareDirectories(Fixture(), actual);
   ASSERT_FALSE(report.ok());
   EXPECT_EQ(report.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_THAT(report.status().message(), HasSubstr("lanes.csv: cannot open"));
 }
 
 }  // namespace

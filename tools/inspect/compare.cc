@@ -93,9 +93,10 @@ class Collector {
     }
   }
   // Counts equal, or within `allowance` of the exempt pairs that may go either way.
-  void Count(const std::string& file, const std::string& column, int64_t expected,
-             int64_t actual, int64_t allowance, const std::string& where) {
-    ColumnResult& c = Column(file, column, "exact (near-threshold exempt)", false);
+  void Count(const std::string& file, const std::string& column, int64_t expected, int64_t actual,
+             int64_t allowance, const std::string& where, bool exemptible = true) {
+    ColumnResult& c =
+        Column(file, column, exemptible ? "exact (near-threshold exempt)" : "exact", false);
     ++c.compared;
     const int64_t diff = std::abs(expected - actual);
     if (diff == 0) return;
@@ -226,30 +227,46 @@ std::vector<int64_t> InDegrees(const std::string& text) {
 
 // ---- fixtures/preprocess ----
 
-const std::vector<std::string> kAgentColumns = {
-    "node",          "track_id",         "object_type",    "type_index",     "category",
-    "is_reference",  "is_av",            "num_valid_history", "predict",     "heading_source",
-    "rotate_angle",  "heading_city",     "current_city_x", "current_city_y", "current_x",
-    "current_y",     "num_target_steps", "lane_edges",     "lane_edge_sum_x", "lane_edge_sum_y",
-    "aa_sources_t49"};
-const std::vector<std::string> kAgentExact = {"node",     "track_id", "object_type",
-                                              "type_index", "category", "is_reference",
-                                              "is_av",    "num_valid_history", "predict",
+const std::vector<std::string> kAgentColumns = {"node",
+                                                "track_id",
+                                                "object_type",
+                                                "type_index",
+                                                "category",
+                                                "is_reference",
+                                                "is_av",
+                                                "num_valid_history",
+                                                "predict",
+                                                "heading_source",
+                                                "rotate_angle",
+                                                "heading_city",
+                                                "current_city_x",
+                                                "current_city_y",
+                                                "current_x",
+                                                "current_y",
+                                                "num_target_steps",
+                                                "lane_edges",
+                                                "lane_edge_sum_x",
+                                                "lane_edge_sum_y",
+                                                "aa_sources_t49"};
+const std::vector<std::string> kAgentExact = {"node",           "track_id",          "object_type",
+                                              "type_index",     "category",          "is_reference",
+                                              "is_av",          "num_valid_history", "predict",
                                               "heading_source", "num_target_steps"};
 const std::vector<std::string> kAgentNumeric = {
-    "node",           "type_index",     "category",        "is_reference",    "is_av",
-    "num_valid_history", "predict",     "heading_source",  "rotate_angle",    "heading_city",
-    "current_city_x", "current_city_y", "current_x",       "current_y",       "num_target_steps",
-    "lane_edges",     "lane_edge_sum_x", "lane_edge_sum_y"};
+    "node",         "type_index",      "category",
+    "is_reference", "is_av",           "num_valid_history",
+    "predict",      "heading_source",  "rotate_angle",
+    "heading_city", "current_city_x",  "current_city_y",
+    "current_x",    "current_y",       "num_target_steps",
+    "lane_edges",   "lane_edge_sum_x", "lane_edge_sum_y"};
 const std::vector<std::string> kStepColumns = {"node", "t", "bos", "pos_x", "pos_y", "dx", "dy"};
 const std::vector<std::string> kFutureColumns = {"node", "k", "y_x", "y_y"};
 const std::vector<std::string> kLaneColumns = {
-    "lane",           "polyline_id",    "segment",         "pos_x", "pos_y", "vec_x", "vec_y",
-    "is_intersection", "turn_direction", "traffic_control", "num_agent_edges", "agents"};
+    "lane",  "polyline_id",     "segment",        "pos_x",           "pos_y",           "vec_x",
+    "vec_y", "is_intersection", "turn_direction", "traffic_control", "num_agent_edges", "agents"};
 const std::vector<std::string> kLaneNumeric = {
-    "lane",  "polyline_id",     "segment",        "pos_x",           "pos_y",
-    "vec_x", "vec_y",           "is_intersection", "turn_direction", "traffic_control",
-    "num_agent_edges"};
+    "lane",  "polyline_id",     "segment",        "pos_x",           "pos_y",          "vec_x",
+    "vec_y", "is_intersection", "turn_direction", "traffic_control", "num_agent_edges"};
 const std::vector<std::string> kAaColumns = {"t", "valid_agents", "valid_pairs", "edges",
                                              "in_degree"};
 
@@ -348,8 +365,7 @@ absl::Status AddExemptions(const PreprocessSide& side, const std::filesystem::pa
       }
     }
   } catch (const nlohmann::json::exception& e) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(meta, ": near_threshold lists: ", e.what()));
+    return absl::InvalidArgumentError(absl::StrCat(meta, ": near_threshold lists: ", e.what()));
   }
   return absl::OkStatus();
 }
@@ -389,7 +405,10 @@ void CompareAgents(const PreprocessSide& e, const PreprocessSide& a, const Exemp
     out.Mask(
         file, "aa_sources_t49", e.agents.Text(r, "aa_sources_t49"),
         a.agents.Text(r, "aa_sources_t49"),
-        [&](int64_t source) { return ex.agent_agent.count({kNow, source, node}) > 0; }, where);
+        [&](int64_t source) {
+          return ex.agent_agent.count({kNow, source, node}) > 0;
+        },
+        where);
   }
 }
 
@@ -436,7 +455,9 @@ void ComparePreprocess(const PreprocessSide& e, const PreprocessSide& a, const E
     const std::string file = "agent_steps.csv";
     CompareKeyed<NodeStep>(
         file, e.steps, a.steps,
-        [](const CsvTable& t, size_t r) { return NodeStep{I(t, r, "node"), I(t, r, "t")}; },
+        [](const CsvTable& t, size_t r) {
+          return NodeStep{I(t, r, "node"), I(t, r, "t")};
+        },
         [](const NodeStep& k) { return absl::StrCat("node ", k.first, " t ", k.second); },
         [&](size_t re, size_t ra, const std::string& where) {
           out.Exact(file, "bos", e.steps.Text(re, "bos"), a.steps.Text(ra, "bos"), where);
@@ -451,7 +472,9 @@ void ComparePreprocess(const PreprocessSide& e, const PreprocessSide& a, const E
     const std::string file = "future.csv";
     CompareKeyed<NodeStep>(
         file, e.future, a.future,
-        [](const CsvTable& t, size_t r) { return NodeStep{I(t, r, "node"), I(t, r, "k")}; },
+        [](const CsvTable& t, size_t r) {
+          return NodeStep{I(t, r, "node"), I(t, r, "k")};
+        },
         [](const NodeStep& k) { return absl::StrCat("node ", k.first, " k ", k.second); },
         [&](size_t re, size_t ra, const std::string& where) {
           for (const char* column : {"y_x", "y_y"}) {
@@ -482,7 +505,8 @@ void ComparePreprocess(const PreprocessSide& e, const PreprocessSide& a, const E
         [](const LaneKey& k) { return absl::StrCat("polyline ", k.first, " segment ", k.second); },
         [&](size_t re, size_t ra, const std::string& where) {
           const LaneKey key{I(e.lanes, re, "polyline_id"), I(e.lanes, re, "segment")};
-          if (same_rows) out.Exact(file, "lane", e.lanes.Text(re, "lane"), a.lanes.Text(ra, "lane"), where);
+          if (same_rows)
+            out.Exact(file, "lane", e.lanes.Text(re, "lane"), a.lanes.Text(ra, "lane"), where);
           for (const char* column : {"pos_x", "pos_y", "vec_x", "vec_y"}) {
             out.Number(file, column, "1e-4 m + 2e-6 m", D(e.lanes, re, column),
                        D(a.lanes, ra, column), kPositionTolM, where);
@@ -506,7 +530,7 @@ void ComparePreprocess(const PreprocessSide& e, const PreprocessSide& a, const E
         [&](size_t re, size_t ra, const std::string& where) {
           const int64_t t = I(e.aa, re, "t");
           for (const char* column : {"valid_agents", "valid_pairs"}) {
-            out.Count(file, column, I(e.aa, re, column), I(a.aa, ra, column), 0, where);
+            out.Count(file, column, I(e.aa, re, column), I(a.aa, ra, column), 0, where, false);
           }
           out.Count(file, "edges", I(e.aa, re, "edges"), I(a.aa, ra, "edges"), ex.AgentAgentAt(t),
                     where);
@@ -540,7 +564,7 @@ void ComparePreprocess(const PreprocessSide& e, const PreprocessSide& a, const E
   for (const char* key : {"map_radius", "local_radius", "history_steps", "future_steps"}) {
     const auto value = [&](const nlohmann::json& meta) {
       return meta.contains("config") && meta["config"].contains(key) ? meta["config"][key].dump()
-                                                                      : std::string("(absent)");
+                                                                     : std::string("(absent)");
     };
     out.Exact(file, absl::StrCat("config.", key), value(e.meta), value(a.meta), key);
   }
@@ -562,8 +586,7 @@ void ComparePreprocess(const PreprocessSide& e, const PreprocessSide& a, const E
                  e.meta["origin_city"].at(c).get<double>(),
                  a.meta["origin_city"].at(c).get<double>(), 1e-4, "origin_city");
     }
-    out.Angle(file, "theta", e.meta["theta"].get<double>(), a.meta["theta"].get<double>(),
-              "theta");
+    out.Angle(file, "theta", e.meta["theta"].get<double>(), a.meta["theta"].get<double>(), "theta");
     double exempt_distance = 0.0;
     for (const auto& entry : ex.lane_actor) exempt_distance += entry.second;
     if (e.meta.contains("checksums") && a.meta.contains("checksums")) {
@@ -575,13 +598,13 @@ void ComparePreprocess(const PreprocessSide& e, const PreprocessSide& a, const E
         }
         const nlohmann::json& got = a.meta["checksums"][key];
         if (want.is_number_integer() && got.is_number_integer()) {
-          out.Count(file, column, want.get<int64_t>(), got.get<int64_t>(), 0, key);
+          out.Count(file, column, want.get<int64_t>(), got.get<int64_t>(), 0, key, false);
           continue;
         }
-        const std::vector<double> wants =
-            want.is_array() ? want.get<std::vector<double>>() : std::vector<double>{want.get<double>()};
-        const std::vector<double> gots =
-            got.is_array() ? got.get<std::vector<double>>() : std::vector<double>{got.get<double>()};
+        const std::vector<double> wants = want.is_array() ? want.get<std::vector<double>>()
+                                                          : std::vector<double>{want.get<double>()};
+        const std::vector<double> gots = got.is_array() ? got.get<std::vector<double>>()
+                                                        : std::vector<double>{got.get<double>()};
         if (wants.size() != gots.size()) {
           out.Exact(file, column, want.dump(), got.dump(), key);
           continue;
@@ -603,8 +626,8 @@ void ComparePreprocess(const PreprocessSide& e, const PreprocessSide& a, const E
 // ---- fixtures/osm ----
 
 const std::vector<std::string> kOsmLaneColumns = {
-    "way_id",          "segment",        "start_x",         "start_y", "dx", "dy",
-    "is_intersection", "turn_direction", "traffic_control", "oneway",  "min_agent_dist"};
+    "way_id",         "segment",         "start_x", "start_y",       "dx", "dy", "is_intersection",
+    "turn_direction", "traffic_control", "oneway",  "min_agent_dist"};
 const std::vector<std::string> kMarkerColumns = {"node_id", "x", "y"};
 
 // Source names of a directory's lanes_<name>.csv files.
@@ -644,7 +667,9 @@ absl::Status CompareOsmSource(const std::filesystem::path& expected_dir,
   for (size_t r = 0; r < a.num_rows(); ++r) {
     actual.emplace(LaneKey{I(a, r, "way_id"), I(a, r, "segment")}, r);
   }
-  auto describe = [](const LaneKey& k) { return absl::StrCat("way ", k.first, " segment ", k.second); };
+  auto describe = [](const LaneKey& k) {
+    return absl::StrCat("way ", k.first, " segment ", k.second);
+  };
   int64_t matched = 0;
   for (const auto& [key, re] : expected) {
     const auto it = actual.find(key);
@@ -661,7 +686,7 @@ absl::Status CompareOsmSource(const std::filesystem::path& expected_dir,
       out.Number(lanes_file, column, "1e-4 m", D(e, re, column), D(a, ra, column), kOsmTolM, where);
     }
     for (const char* column : {"is_intersection", "turn_direction", "traffic_control", "oneway"}) {
-      out.Count(lanes_file, column, I(e, re, column), I(a, ra, column), 0, where);
+      out.Count(lanes_file, column, I(e, re, column), I(a, ra, column), 0, where, false);
     }
   }
   for (const auto& [key, ra] : actual) {
@@ -686,8 +711,8 @@ absl::Status CompareOsmSource(const std::filesystem::path& expected_dir,
       [](int64_t id) { return absl::StrCat("node ", id); },
       [&](size_t re, size_t ra, const std::string& where) {
         for (const char* column : {"x", "y"}) {
-          out.Number(markers_file, column, "1e-4 m", D(me, re, column), D(ma, ra, column),
-                     kOsmTolM, where);
+          out.Number(markers_file, column, "1e-4 m", D(me, re, column), D(ma, ra, column), kOsmTolM,
+                     where);
         }
       },
       never, never, out);
@@ -736,8 +761,8 @@ absl::StatusOr<CompareReport> CompareDirectories(const std::filesystem::path& ex
   int compared = 0;
   for (const std::string& name : sources) {
     if (std::find(actual_sources.begin(), actual_sources.end(), name) == actual_sources.end()) {
-      report.notes.push_back(absl::StrCat("lanes_", name, ".csv: not in ", actual.string(),
-                                          ", not compared"));
+      report.notes.push_back(
+          absl::StrCat("lanes_", name, ".csv: not in ", actual.string(), ", not compared"));
       continue;
     }
     HIVT_RETURN_IF_ERROR(CompareOsmSource(expected, actual, name, options, out));
@@ -745,8 +770,8 @@ absl::StatusOr<CompareReport> CompareDirectories(const std::filesystem::path& ex
   }
   for (const std::string& name : actual_sources) {
     if (std::find(sources.begin(), sources.end(), name) == sources.end()) {
-      report.notes.push_back(absl::StrCat("lanes_", name, ".csv: not in ", expected.string(),
-                                          ", not compared"));
+      report.notes.push_back(
+          absl::StrCat("lanes_", name, ".csv: not in ", expected.string(), ", not compared"));
     }
   }
   if (compared == 0) {
@@ -780,9 +805,9 @@ std::string FormatReportJson(const CompareReport& report) {
   json["mismatches"] = report.num_mismatches();
   json["columns"] = nlohmann::json::array();
   for (const ColumnResult& c : report.columns) {
-    nlohmann::json column = {{"file", c.file},         {"column", c.column},
-                             {"tolerance", c.tolerance}, {"compared", c.compared},
-                             {"mismatches", c.mismatches}, {"exempt", c.exempt}};
+    nlohmann::json column = {
+        {"file", c.file},         {"column", c.column},         {"tolerance", c.tolerance},
+        {"compared", c.compared}, {"mismatches", c.mismatches}, {"exempt", c.exempt}};
     if (c.numeric) column["worst"] = c.worst;
     if (c.mismatches > 0) column["first_mismatch"] = c.first_problem;
     json["columns"].push_back(std::move(column));

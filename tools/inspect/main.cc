@@ -8,8 +8,8 @@
 #include <iostream>
 #include <string>
 
-#include <absl/status/status.h>
 #include <CLI/CLI.hpp>
+#include <absl/status/status.h>
 
 #include "inspect/compare.h"
 #include "inspect/reference_writer.h"
@@ -67,8 +67,9 @@ int Fail(const absl::Status& status) {
 }
 
 void AddSceneFlags(CLI::App* command, SceneFlags* flags) {
-  command->add_option("--scene", flags->scene_dir,
-                      "scene directory: scenario.csv and log_map_archive_*.json")
+  command
+      ->add_option("--scene", flags->scene_dir,
+                   "scene directory: scenario.csv and log_map_archive_*.json")
       ->required();
   command->add_option("--scenario", flags->scenario,
                       "scenario CSV (default: <scene>/scenario.csv)");
@@ -78,8 +79,9 @@ void AddSceneFlags(CLI::App* command, SceneFlags* flags) {
       ->capture_default_str()
       ->check(CLI::IsMember({"hd", "osm", "none"}));
   command->add_option("--osm", flags->osm, "OSM file (.osm, .osm.pbf, ...) for --map-source osm");
-  command->add_option("--map-radius", flags->map_radius_m,
-                      "receptive field in metres (preprocessing.md 7.4)")
+  command
+      ->add_option("--map-radius", flags->map_radius_m,
+                   "receptive field in metres (preprocessing.md 7.4)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
 }
@@ -97,7 +99,8 @@ inspect::SceneSourceOptions SourceOptions(const SceneFlags& flags) {
 
 void PrintSummary(const inspect::WriteSummary& summary) {
   for (const std::string& fact : summary.facts) std::cout << fact << "\n";
-  for (const std::filesystem::path& file : summary.files) std::cout << "wrote " << file.string() << "\n";
+  for (const std::filesystem::path& file : summary.files)
+    std::cout << "wrote " << file.string() << "\n";
 }
 
 int RunPreprocess(const PreprocessFlags& flags) {
@@ -158,8 +161,8 @@ int RunSvg(const SvgFlags& flags) {
   out << svg;
   out.close();
   if (!out) return Fail(absl::PermissionDeniedError(flags.out.string() + ": cannot write"));
-  std::cout << "wrote " << flags.out.string() << " (" << (*scene)->encoded.num_nodes
-            << " nodes, " << (*scene)->encoded.lane_segments.size() << " lane segments)\n";
+  std::cout << "wrote " << flags.out.string() << " (" << (*scene)->encoded.num_nodes << " nodes, "
+            << (*scene)->encoded.lane_segments.size() << " lane segments)\n";
   return kExitOk;
 }
 
@@ -178,8 +181,9 @@ int main(int argc, char** argv) {
       "write agents.csv, agent_steps.csv, future.csv, lanes.csv, aa_steps.csv and meta.json "
       "(fixtures/preprocess/README.md)");
   AddSceneFlags(preprocess_cmd, &preprocess.scene);
-  preprocess_cmd->add_option("--local-radius", preprocess.local_radius_m,
-                             "agent-agent radius of the model, for aa_steps.csv (spec 6.2)")
+  preprocess_cmd
+      ->add_option("--local-radius", preprocess.local_radius_m,
+                   "agent-agent radius of the model, for aa_steps.csv (spec 6.2)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
   preprocess_cmd->add_option("--out", preprocess.out, "output directory")->required();
@@ -193,8 +197,9 @@ int main(int argc, char** argv) {
       ->required();
   osm_cmd->add_option("--scenario", osm_lanes.scenario,
                       "scenario CSV (default: <scene>/scenario.csv)");
-  osm_cmd->add_option("--radius", osm_lanes.radius_m,
-                      "keep segments starting strictly closer to an agent now (metres)")
+  osm_cmd
+      ->add_option("--radius", osm_lanes.radius_m,
+                   "keep segments starting strictly closer to an agent now (metres)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
   osm_cmd->add_option("--name", osm_lanes.name, "source name in the file names")
@@ -208,8 +213,9 @@ int main(int argc, char** argv) {
       "a mismatch");
   compare_cmd->add_option("--expected", compare.expected, "reference directory")->required();
   compare_cmd->add_option("--actual", compare.actual, "directory to check")->required();
-  compare_cmd->add_option("--radius", compare.osm_radius_m,
-                          "OSM lanes: receptive field the files were selected with (metres)")
+  compare_cmd
+      ->add_option("--radius", compare.osm_radius_m,
+                   "OSM lanes: receptive field the files were selected with (metres)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
   compare_cmd->add_flag("--json", compare.json, "print a JSON report instead of the table");

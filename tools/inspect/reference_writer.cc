@@ -260,8 +260,8 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
       out << absl::StrCat(l, ",", segment.polyline_id, ",", segment.segment_index, ",",
                           M6(lane_positions[2 * l]), ",", M6(lane_positions[2 * l + 1]), ",",
                           M6(lane_vectors[2 * l]), ",", M6(lane_vectors[2 * l + 1]), ",",
-                          is_intersection[l], ",", turn_direction[l], ",", traffic_control[l],
-                          ",", lane_edges[l], ",", lane_agents[l], "\n");
+                          is_intersection[l], ",", turn_direction[l], ",", traffic_control[l], ",",
+                          lane_edges[l], ",", lane_agents[l], "\n");
     }
     if (absl::Status status = finish(*std::move(file)); !status.ok()) return status;
   }
@@ -301,13 +301,14 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
   meta_json["spec_version"] = "1.0";
   meta_json["scene_id"] = scene.scenario.scenario_id;
   meta_json["city"] = std::string(scene::CityName(input.city));
-  meta_json["source"] = {
-      {"scenario", source.scenario_file.string()},
-      {"map", source.map_source == scene::MapSource::kHd    ? nlohmann::json(source.hd_map_file.string())
-              : source.map_source == scene::MapSource::kOsm ? nlohmann::json(source.osm_file.string())
-                                                            : nlohmann::json(nullptr)},
-      {"map_source", std::string(scene::MapSourceName(source.map_source))},
-      {"written_by", "hivt-inspect preprocess"}};
+  meta_json["source"] = {{"scenario", source.scenario_file.string()},
+                         {"map", source.map_source == scene::MapSource::kHd
+                                     ? nlohmann::json(source.hd_map_file.string())
+                                 : source.map_source == scene::MapSource::kOsm
+                                     ? nlohmann::json(source.osm_file.string())
+                                     : nlohmann::json(nullptr)},
+                         {"map_source", std::string(scene::MapSourceName(source.map_source))},
+                         {"written_by", "hivt-inspect preprocess"}};
   meta_json["config"] = {{"history_steps", kH},
                          {"future_steps", kF},
                          {"local_radius", options.local_radius_m},
@@ -334,9 +335,9 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
   meta_json["near_threshold_lane_actor"] = near_lane_actor;
   meta_json["near_threshold_agent_agent"] = nlohmann::json::array();
   for (const std::vector<double>& entry : aa.near_threshold) {
-    meta_json["near_threshold_agent_agent"].push_back(
-        {static_cast<int64_t>(entry[0]), static_cast<int64_t>(entry[1]),
-         static_cast<int64_t>(entry[2]), entry[3]});
+    meta_json["near_threshold_agent_agent"].push_back({static_cast<int64_t>(entry[0]),
+                                                       static_cast<int64_t>(entry[1]),
+                                                       static_cast<int64_t>(entry[2]), entry[3]});
   }
   meta_json["checksums"] = {{"sum_positions", Sum(positions)},
                             {"sum_x", Sum(x)},
@@ -362,8 +363,8 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
       absl::StrCat(num_lanes, " lane segments from ", meta_json["num_map_polylines"].get<int64_t>(),
                    " polylines within ", source.map_radius_m, " m"),
       absl::StrCat(pairs.lane.size(), " lane-actor pairs"),
-      absl::StrCat(encoded.input.edge_index.size(1), " agent-agent edges, ",
-                   aa.steps[kNow].edges, " within ", options.local_radius_m, " m at step 49"),
+      absl::StrCat(encoded.input.edge_index.size(1), " agent-agent edges, ", aa.steps[kNow].edges,
+                   " within ", options.local_radius_m, " m at step 49"),
   };
   return summary;
 }

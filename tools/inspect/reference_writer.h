@@ -27,8 +27,8 @@ inline constexpr double kNearThresholdM = 1e-3;
 struct AgentAgentSteps {
   struct Step {
     int64_t valid_agents = 0;
-    int64_t valid_pairs = 0;  // ordered pairs with both ends valid
-    int64_t edges = 0;        // of those, strictly closer than local_radius
+    int64_t valid_pairs = 0;         // ordered pairs with both ends valid
+    int64_t edges = 0;               // of those, strictly closer than local_radius
     std::vector<int64_t> in_degree;  // [N] surviving edges per target node
   };
   std::vector<Step> steps;  // [50]

@@ -46,16 +46,15 @@ absl::StatusOr<std::filesystem::path> FindHdMapFile(const std::filesystem::path&
     }
   }
   if (found.empty()) {
-    return absl::NotFoundError(absl::StrCat(
-        (scene_dir / "log_map_archive_*.json").string(), ": no HD map in the scene directory"));
+    return absl::NotFoundError(absl::StrCat((scene_dir / "log_map_archive_*.json").string(),
+                                            ": no HD map in the scene directory"));
   }
   if (found.size() > 1) {
     std::sort(found.begin(), found.end());
-    return absl::InvalidArgumentError(absl::StrCat(scene_dir.string(), ": ", found.size(),
-                                                   " log_map_archive_*.json files (",
-                                                   found[0].filename().string(), ", ",
-                                                   found[1].filename().string(),
-                                                   ", ...); name one with --map"));
+    return absl::InvalidArgumentError(
+        absl::StrCat(scene_dir.string(), ": ", found.size(), " log_map_archive_*.json files (",
+                     found[0].filename().string(), ", ", found[1].filename().string(),
+                     ", ...); name one with --map"));
   }
   return found.front();
 }
@@ -127,8 +126,8 @@ absl::StatusOr<std::unique_ptr<LoadedScene>> LoadScene(const SceneSourceOptions&
   absl::StatusOr<scene::EncodedScene> encoded =
       scene::PreprocessScene(loaded->scenario.scene, loaded->lanes, preprocess, truth);
   if (!encoded.ok()) {
-    return absl::Status(encoded.status().code(), absl::StrCat(resolved.scenario_file.string(),
-                                                              ": ", encoded.status().message()));
+    return absl::Status(encoded.status().code(), absl::StrCat(resolved.scenario_file.string(), ": ",
+                                                              encoded.status().message()));
   }
   loaded->encoded = *std::move(encoded);
   if (resolved.map_source == scene::MapSource::kOsm && loaded->encoded.lane_segments.empty()) {

@@ -28,8 +28,8 @@ struct SceneSourceOptions {
   std::filesystem::path scenario_file;  // empty: scene_dir / "scenario.csv"
   std::filesystem::path hd_map_file;    // empty: the one log_map_archive_*.json in scene_dir
   scene::MapSource map_source = scene::MapSource::kHd;  // kHd, kOsm or kNone
-  std::filesystem::path osm_file;  // required for kOsm
-  double map_radius_m = 100.0;     // preprocessing.md 7.4 / 7.5
+  std::filesystem::path osm_file;                       // required for kOsm
+  double map_radius_m = 100.0;                          // preprocessing.md 7.4 / 7.5
   absl::Status Validate() const;
 };
 
@@ -37,9 +37,9 @@ struct SceneSourceOptions {
 struct LoadedScene {
   SceneSourceOptions options;  // with the default paths filled in
   scene::ScenarioFile scenario;
-  std::optional<map::HdMap> hd_map;  // map source HD
-  std::optional<map::OsmLanes> osm;  // map source OSM
-  map::LaneIndex osm_index;          // over osm->polylines
+  std::optional<map::HdMap> hd_map;       // map source HD
+  std::optional<map::OsmLanes> osm;       // map source OSM
+  map::LaneIndex osm_index;               // over osm->polylines
   const map::LaneIndex* lanes = nullptr;  // the map's segments, nullptr for NONE
   int num_map_polylines = 0;
   scene::EncodedScene encoded;

@@ -42,11 +42,20 @@ std::string Escape(const std::string& text) {
   std::string out;
   for (char c : text) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -82,14 +91,26 @@ std::string RenderSceneSvg(const LoadedScene& loaded, const SvgOptions& options)
   const uint8_t* is_intersection = intersections_tensor.data_ptr<uint8_t>();
   const int64_t num_lanes = encoded.lane_positions.size(0);
 
-  // Extent: every node now plus the receptive field around it.
+  // Extent: what the model reads (nodes now and their histories, kept lane segments); the
+  // receptive field around it is clipped by the picture.
   double min_x = INFINITY, max_x = -INFINITY, min_y = INFINITY, max_y = -INFINITY;
+  auto extend = [&](double px, double py) {
+    min_x = std::min(min_x, px);
+    max_x = std::max(max_x, px);
+    min_y = std::min(min_y, py);
+    max_y = std::max(max_y, py);
+  };
   for (int64_t i = 0; i < n; ++i) {
-    const double px = positions[(i * kH + kNow) * 2], py = positions[(i * kH + kNow) * 2 + 1];
-    min_x = std::min(min_x, px - radius);
-    max_x = std::max(max_x, px + radius);
-    min_y = std::min(min_y, py - radius);
-    max_y = std::max(max_y, py + radius);
+    for (int t = 0; t < kH; ++t) {
+      if (!padded[i * (kH + kF) + t]) {
+        extend(positions[(i * kH + t) * 2], positions[(i * kH + t) * 2 + 1]);
+      }
+    }
+  }
+  for (int64_t l = 0; l < num_lanes; ++l) {
+    extend(lane_positions[2 * l], lane_positions[2 * l + 1]);
+    extend(lane_positions[2 * l] + lane_vectors[2 * l],
+           lane_positions[2 * l + 1] + lane_vectors[2 * l + 1]);
   }
   min_x -= options.margin_m;
   max_x += options.margin_m;
@@ -109,11 +130,17 @@ std::string RenderSceneSvg(const LoadedScene& loaded, const SvgOptions& options)
   absl::StrAppendFormat(&svg, "<rect width=\"%d\" height=\"%d\" fill=\"#ffffff\"/>\n",
                         width + legend_px, height);
 
+  // Everything drawn in metres stays inside the map area, left of the legend.
+  absl::StrAppendFormat(&svg,
+                        "<clipPath id=\"map\"><rect width=\"%d\" height=\"%d\"/></clipPath>\n"
+                        "<g clip-path=\"url(#map)\">\n",
+                        width, height);
   // Receptive field: the union of the map_radius discs, outlined (one translucent group, so
   // overlaps do not darken).
-  absl::StrAppend(&svg, "<g opacity=\"0.22\">\n");
+  absl::StrAppend(&svg, "<g opacity=\"0.35\">\n");
   for (int64_t i = 0; i < n; ++i) {
-    absl::StrAppendFormat(&svg, "<circle cx=\"%.1f\" cy=\"%.1f\" r=\"%.1f\" fill=\"none\" "
+    absl::StrAppendFormat(&svg,
+                          "<circle cx=\"%.1f\" cy=\"%.1f\" r=\"%.1f\" fill=\"none\" "
                           "stroke=\"%s\" stroke-width=\"3\"/>\n",
                           view.X(positions[(i * kH + kNow) * 2]),
                           view.Y(positions[(i * kH + kNow) * 2 + 1]), radius * px_per_m,
@@ -134,7 +161,8 @@ std::string RenderSceneSvg(const LoadedScene& loaded, const SvgOptions& options)
     const auto segments = loaded.lanes->segments();
     for (size_t s = 0; s < segments.size(); ++s) {
       if (kept.count(static_cast<int32_t>(s)) > 0) continue;
-      const scene::Vec2 a = frame.ToScene(segments[s].start_city_m.x_m, segments[s].start_city_m.y_m);
+      const scene::Vec2 a =
+          frame.ToScene(segments[s].start_city_m.x_m, segments[s].start_city_m.y_m);
       const scene::Vec2 b = frame.ToScene(segments[s].end_city_m.x_m, segments[s].end_city_m.y_m);
       if (std::max(a.x, b.x) < min_x || std::min(a.x, b.x) > max_x || std::max(a.y, b.y) < min_y ||
           std::min(a.y, b.y) > max_y) {
@@ -202,21 +230,22 @@ std::string RenderSceneSvg(const LoadedScene& loaded, const SvgOptions& options)
                           "stroke-width=\"1.6\"/>\n",
                           view.X(cx), view.Y(cy), view.X(cx) + tip * std::cos(heading),
                           view.Y(cy) - tip * std::sin(heading), colour);
-    absl::StrAppendFormat(
-        &svg, "<circle cx=\"%.1f\" cy=\"%.1f\" r=\"%.1f\" fill=\"%s\" stroke=\"%s\" "
-              "stroke-width=\"%s\"><title>node %d, track %s, %s%s</title></circle>\n",
-        view.X(cx), view.Y(cy), r_px, node.predict ? colour : "#ffffff",
-        i == 0 ? "#000000" : colour, i == 0 ? "2.2" : "1.4", i, Escape(node.track_id),
-        std::string(scene::ObjectTypeName(node.object_type)),
-        node.predict ? ", predicted" : ", context only");
+    absl::StrAppendFormat(&svg,
+                          "<circle cx=\"%.1f\" cy=\"%.1f\" r=\"%.1f\" fill=\"%s\" stroke=\"%s\" "
+                          "stroke-width=\"%s\"><title>node %d, track %s, %s%s</title></circle>\n",
+                          view.X(cx), view.Y(cy), r_px, node.predict ? colour : "#ffffff",
+                          i == 0 ? "#000000" : colour, i == 0 ? "2.2" : "1.4", i,
+                          Escape(node.track_id),
+                          std::string(scene::ObjectTypeName(node.object_type)),
+                          node.predict ? ", predicted" : ", context only");
     if (i == 0 || i == encoded.av_index) {
-      absl::StrAppendFormat(&svg,
-                            "<text x=\"%.1f\" y=\"%.1f\" font-weight=\"bold\">%s</text>\n",
+      absl::StrAppendFormat(&svg, "<text x=\"%.1f\" y=\"%.1f\" font-weight=\"bold\">%s</text>\n",
                             view.X(cx) + r_px + 3, view.Y(cy) - r_px - 3,
                             i == 0 ? "reference" : "AV");
     }
   }
 
+  absl::StrAppend(&svg, "</g>\n");
   // Scale bar and title.
   const double bar_m = 50.0;
   absl::StrAppendFormat(&svg,
