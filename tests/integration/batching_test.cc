@@ -8,6 +8,7 @@
 #include <thread>
 
 #include <absl/synchronization/notification.h>
+#include <absl/time/clock.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -73,6 +74,13 @@ class BatchingTest : public ::testing::Test {
     EXPECT_TRUE(metrics.ok()) << metrics.status();
     return metrics.ok() ? *metrics : "";
   }
+  // Polls /metrics until `series` reads `value`, for at most the safety net.
+  void WaitForMetric(const std::string& series, double value) {
+    const absl::Time give_up = absl::Now() + absl::Seconds(60);
+    while (ValueOf(Metrics(), series) != value && absl::Now() < give_up) {
+      std::this_thread::yield();
+    }
+  }
   static void SetDeadline(grpc::ClientContext* context, std::chrono::milliseconds in) {
     context->set_deadline(std::chrono::system_clock::now() + in);
   }
@@ -125,28 +133,23 @@ TEST_F(BatchingTest, ConcurrentCallsShareForwardPasses) {
 TEST_F(BatchingTest, AFullQueueAnswersResourceExhaustedWithARetryHint) {
   StartWith(
       "limits:\n  max_scenes_per_request: 4\n"
-      "batching:\n  max_batch_scenes: 64\n  max_batch_delay_ms: 3000\n  max_queued_scenes: 4\n");
+      "batching:\n  max_batch_scenes: 64\n  max_batch_delay_ms: 5000\n  max_queued_scenes: 4\n");
   Call filling;
   const v1::PredictRequest four = RequestOf(4);
   StartCall(four, &filling);
-  // The queue holds the first call's four scenes for up to 3 s; keep asking until refused
-  // (the first call may not have arrived yet).
-  grpc::Status refused;
+  // Wait until the first call's four scenes fill the queue (it holds them for up to 5 s), so
+  // the next call cannot be queued ahead of it.
+  const std::string queued = R"(hivt_queued_scenes{device="cpu",model="constant-velocity"})";
+  WaitForMetric(queued, 4.0);
+  ASSERT_EQ(ValueOf(Metrics(), queued), 4.0);
+  grpc::ClientContext context;
+  SetDeadline(&context, std::chrono::seconds(30));
+  v1::PredictResponse response;
+  const grpc::Status refused = stub_->Predict(&context, RequestOf(1), &response);
   std::string retry_after;
-  const v1::PredictRequest one = RequestOf(1);
-  for (int attempt = 0; attempt < 1000 && !filling.done.HasBeenNotified(); ++attempt) {
-    grpc::ClientContext context;
-    SetDeadline(&context, std::chrono::seconds(30));
-    v1::PredictResponse response;
-    const grpc::Status status = stub_->Predict(&context, one, &response);
-    if (status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED) {
-      refused = status;
-      const auto& trailers = context.GetServerTrailingMetadata();
-      auto found = trailers.find("retry-after-ms");
-      if (found != trailers.end()) retry_after.assign(found->second.data(), found->second.size());
-      break;
-    }
-  }
+  const auto& trailers = context.GetServerTrailingMetadata();
+  auto found = trailers.find("retry-after-ms");
+  if (found != trailers.end()) retry_after.assign(found->second.data(), found->second.size());
   ASSERT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
   EXPECT_NE(refused.error_message().find("queue_full"), std::string::npos);
   ASSERT_FALSE(retry_after.empty()) << "no retry-after-ms trailer";
@@ -166,16 +169,14 @@ TEST_F(BatchingTest, ACancelledCallLeavesTheQueue) {
   StartCall(request, &call);
   // Wait until the scene is queued, then cancel; the batch delay is far longer than the test.
   const std::string queued = R"(hivt_queued_scenes{device="cpu",model="constant-velocity"})";
-  for (int i = 0; i < 100000 && ValueOf(Metrics(), queued) != 1.0; ++i) std::this_thread::yield();
+  WaitForMetric(queued, 1.0);
   ASSERT_EQ(ValueOf(Metrics(), queued), 1.0);
   call.context.TryCancel();
   ASSERT_TRUE(call.done.WaitForNotificationWithTimeout(kSafetyNet));
   EXPECT_EQ(call.status.error_code(), grpc::StatusCode::CANCELLED);
   const std::string cancelled =
       R"(hivt_batcher_rejections_total{device="cpu",model="constant-velocity",reason="cancelled"})";
-  for (int i = 0; i < 100000 && ValueOf(Metrics(), cancelled) != 1.0; ++i) {
-    std::this_thread::yield();
-  }
+  WaitForMetric(cancelled, 1.0);
   EXPECT_EQ(ValueOf(Metrics(), cancelled), 1.0);
   EXPECT_EQ(ValueOf(Metrics(), queued), 0.0);
 }
@@ -186,7 +187,7 @@ TEST_F(BatchingTest, SigtermSendsQueuedWorkAndExitsZero) {
   const v1::PredictRequest request = RequestOf(2);
   StartCall(request, &call);
   const std::string queued = R"(hivt_queued_scenes{device="cpu",model="constant-velocity"})";
-  for (int i = 0; i < 100000 && ValueOf(Metrics(), queued) != 2.0; ++i) std::this_thread::yield();
+  WaitForMetric(queued, 2.0);
   ASSERT_EQ(ValueOf(Metrics(), queued), 2.0);
   EXPECT_EQ(server_->SignalAndWait(SIGTERM), 0);
   ASSERT_TRUE(call.done.WaitForNotificationWithTimeout(kSafetyNet));
