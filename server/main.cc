@@ -22,6 +22,7 @@
 #include "service/services.h"
 #include "serving/constant_velocity_predictor.h"
 #include "serving/dynamic_batcher.h"
+#include "serving/hivt_predictor.h"
 #include "serving/metrics.h"
 #include "serving/scheduler.h"
 #include "serving/server_config.h"
@@ -119,12 +120,25 @@ int Run(const Flags& flags) {
 
   std::unique_ptr<hivt::serving::Predictor> predictor_holder;
   if (config.predictor.kind == "hivt") {
-    // TODO(lead): #3 serve HivtPredictor here; linking libtorch into this binary currently
-    // breaks the Prometheus exposer's listener, so HiVT is library- and test-only for now.
-    spdlog::error("config_failed predictor.kind=hivt is not served by hivt-server yet");
-    return kExitFailure;
+    hivt::serving::HivtPredictorOptions options = config.predictor.hivt;
+    options.model.intra_op_threads = intra_op_threads;
+    absl::StatusOr<std::unique_ptr<hivt::serving::HivtPredictor>> hivt =
+        hivt::serving::HivtPredictor::Create(options, **hd_maps, /*osm_regions=*/nullptr);
+    if (!hivt.ok()) {
+      spdlog::error("model_load_failed name={} weights={} status={}", options.name,
+                    options.weights_path, hivt.status().ToString());
+      return kExitFailure;
+    }
+    spdlog::info("model_loaded name={} weights={} sha256={} device={} trained={}", options.name,
+                 options.weights_path, (*hivt)->Info().weights_sha256, (*hivt)->Info().device,
+                 (*hivt)->Info().trained);
+    if (!(*hivt)->Info().trained) {
+      spdlog::warn("model_untrained name={}: forecasts come from untrained weights", options.name);
+    }
+    predictor_holder = *std::move(hivt);
+  } else {
+    predictor_holder = std::make_unique<hivt::serving::ConstantVelocityPredictor>();
   }
-  predictor_holder = std::make_unique<hivt::serving::ConstantVelocityPredictor>();
   hivt::serving::Predictor& predictor = *predictor_holder;
   if (config.batching.workers * intra_op_threads > cores) {
     spdlog::warn("batching_oversubscribed workers={} intra_op_threads={} cores={}",

@@ -1,0 +1,156 @@
+// The real hivt-server serving HiVT (official-format fixture weights, untrained) with a real
+// Argoverse 2 scene and its HD map, through a real stub.
+#include <cmath>
+#include <fstream>
+#include <map>
+
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+
+#include "common/paths.h"
+#include "hivt/v1/prediction_service.grpc.pb.h"
+#include "scene/scenario_csv.h"
+#include "scene_request.h"
+#include "support/server_process.h"
+
+namespace hivt {
+namespace {
+
+const std::filesystem::path kSceneDir =
+    SourceDir() / "data/scenes/0a1e6f0a-1817-4a98-b02e-db8c9327d151";
+
+class HivtServerTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const std::filesystem::path weights =
+        SharedPath("fixtures/hivt/c_hivt128_av2_single/weights.pt");
+    if (!std::filesystem::exists(weights)) {
+      GTEST_SKIP() << "HiVT fixture weights not found at " << weights << " (set HIVT_SHARED_DIR)";
+    }
+    const std::filesystem::path config =
+        std::filesystem::path(::testing::TempDir()) /
+        (std::string("hivt_server_") +
+         ::testing::UnitTest::GetInstance()->current_test_info()->name() + ".yaml");
+    std::ofstream(config) << "predictor:\n"
+                             "  kind: hivt\n"
+                             "  name: hivt-128-fixture\n"
+                             "  weights: \""
+                          << weights.string()
+                          << "\"\n"
+                             "  trained: false\n"
+                             "  map_radius_m: 100\n"
+                             "  model:\n"
+                             "    embed_dim: 128\n"
+                             "maps:\n"
+                             "  hd_map_dir: \""
+                          << kSceneDir.string() << "\"\n";
+    absl::StatusOr<std::unique_ptr<testing::ServerProcess>> server =
+        testing::ServerProcess::Start({"--config", config.string()});
+    ASSERT_TRUE(server.ok()) << server.status();
+    server_ = *std::move(server);
+    grpc::ChannelArguments args;
+    args.SetMaxReceiveMessageSize(64 << 20);
+    stub_ = v1::PredictionService::NewStub(grpc::CreateCustomChannel(
+        server_->grpc_address(), grpc::InsecureChannelCredentials(), args));
+  }
+
+  v1::PredictRequest Request(v1::MapSource source, bool inline_map) {
+    absl::StatusOr<scene::ScenarioFile> scenario =
+        scene::ReadScenarioCsv(kSceneDir / "scenario.csv");
+    EXPECT_TRUE(scenario.ok()) << scenario.status();
+    client::SceneRequestOptions options;
+    options.map_source = source;
+    if (inline_map) options.map_json = client::FindMapJson(kSceneDir);
+    absl::StatusOr<v1::Scene> scene = client::SceneFromScenario(*scenario, options);
+    EXPECT_TRUE(scene.ok()) << scene.status();
+    v1::PredictRequest request;
+    *request.add_scenes() = *scene;
+    return request;
+  }
+
+  grpc::Status Call(const v1::PredictRequest& request, v1::PredictResponse* response) {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(120));
+    return stub_->Predict(&context, request, response);
+  }
+
+  std::unique_ptr<testing::ServerProcess> server_;
+  std::unique_ptr<v1::PredictionService::Stub> stub_;
+};
+
+TEST_F(HivtServerTest, ForecastsARealSceneWithItsInlineHdMap) {
+  const v1::PredictRequest request = Request(v1::MAP_SOURCE_HD, /*inline_map=*/true);
+  v1::PredictResponse response;
+  const grpc::Status status = Call(request, &response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  EXPECT_EQ(response.model_name(), "hivt-128-fixture");
+  EXPECT_FALSE(response.model_trained()) << "fixture weights must be reported as untrained";
+  const v1::SceneForecast& forecast = response.scenes(0);
+  EXPECT_EQ(forecast.map_source_used(), v1::MAP_SOURCE_HD);
+  EXPECT_FALSE(forecast.fallback());
+  ASSERT_GT(forecast.agents_size(), 10);
+  std::map<std::string, const v1::Agent*> inputs;
+  for (const v1::Agent& agent : request.scenes(0).agents()) inputs[agent.track_id()] = &agent;
+  for (const v1::AgentForecast& agent : forecast.agents()) {
+    ASSERT_EQ(agent.trajectories_size(), 6);
+    double total = 0.0;
+    for (int r = 0; r < 6; ++r) {
+      const v1::Trajectory& trajectory = agent.trajectories(r);
+      total += trajectory.probability();
+      if (r > 0) {
+        EXPECT_LE(trajectory.probability(), agent.trajectories(r - 1).probability());
+      }
+      ASSERT_EQ(trajectory.points_size(), 60);
+      for (const v1::TrajectoryPoint& point : trajectory.points()) {
+        ASSERT_TRUE(std::isfinite(point.x()) && std::isfinite(point.y()));
+        ASSERT_GT(point.scale_longitudinal_m(), 0.0);
+      }
+    }
+    EXPECT_NEAR(total, 1.0, 1e-6) << agent.track_id();
+    const v1::AgentState& now = inputs.at(agent.track_id())->states().rbegin()[0];
+    const v1::TrajectoryPoint& first = agent.trajectories(0).points(0);
+    EXPECT_LT(std::hypot(first.x() - now.x(), first.y() - now.y()), 50.0)
+        << "forecasts are in the city frame near the agent: " << agent.track_id();
+  }
+  EXPECT_GT(forecast.timings().model_seconds(), 0.0);
+  // The Prometheus exposer serves beside libtorch (its threads need room for static TLS).
+  absl::StatusOr<std::string> metrics = testing::HttpGet(server_->metrics_address(), "/metrics");
+  ASSERT_TRUE(metrics.ok()) << metrics.status();
+  EXPECT_NE(metrics->find(R"(hivt_stage_duration_seconds_count{stage="forward"} 1)"),
+            std::string::npos)
+      << *metrics;
+}
+
+TEST_F(HivtServerTest, UsesThePreloadedMapByLogIdAndRunsWithoutMap) {
+  v1::PredictRequest request = Request(v1::MAP_SOURCE_HD, /*inline_map=*/false);
+  request.mutable_scenes(0)->mutable_hd_map()->set_log_map_id(
+      "0a1e6f0a-1817-4a98-b02e-db8c9327d151");
+  v1::PredictResponse by_id;
+  ASSERT_TRUE(Call(request, &by_id).ok());
+  EXPECT_EQ(by_id.scenes(0).map_source_used(), v1::MAP_SOURCE_HD);
+
+  v1::PredictResponse no_map;
+  ASSERT_TRUE(Call(Request(v1::MAP_SOURCE_NONE, false), &no_map).ok());
+  EXPECT_EQ(no_map.scenes(0).map_source_used(), v1::MAP_SOURCE_NONE);
+  EXPECT_FALSE(no_map.scenes(0).fallback());
+}
+
+TEST_F(HivtServerTest, FlagsTheFallbackWhenTheRequestedHdMapIsMissing) {
+  v1::PredictRequest request = Request(v1::MAP_SOURCE_HD, /*inline_map=*/false);
+  request.mutable_scenes(0)->mutable_hd_map()->set_log_map_id("unknown-log");
+  v1::PredictResponse response;
+  ASSERT_TRUE(Call(request, &response).ok());
+  EXPECT_EQ(response.scenes(0).map_source_used(), v1::MAP_SOURCE_NONE);
+  EXPECT_TRUE(response.scenes(0).fallback());
+  EXPECT_FALSE(response.scenes(0).fallback_reason().empty());
+}
+
+TEST_F(HivtServerTest, AnInlineMapThatDoesNotParseIsInvalidArgument) {
+  v1::PredictRequest request = Request(v1::MAP_SOURCE_HD, /*inline_map=*/false);
+  request.mutable_scenes(0)->mutable_hd_map()->set_av2_map_json("{\"lane_segments\": [");
+  v1::PredictResponse response;
+  EXPECT_EQ(Call(request, &response).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+}
+
+}  // namespace
+}  // namespace hivt
