@@ -19,6 +19,7 @@
 
 #include "common/clock.h"
 #include "map/hd_map_store.h"
+#include "map/region_cache.h"
 #include "service/services.h"
 #include "serving/constant_velocity_predictor.h"
 #include "serving/dynamic_batcher.h"
@@ -118,12 +119,35 @@ int Run(const Flags& flags) {
   spdlog::info("hd_maps_ready dir={} maps={} resident_bytes={}", config.maps.hd_map_dir,
                (*hd_maps)->GetStats().num_maps, (*hd_maps)->GetStats().resident_bytes);
 
+  // OSM regions load on their own thread; health and metrics follow every load.
+  hivt::service::RegionHealth region_health(metrics.ForRegions());
+  std::unique_ptr<hivt::map::RegionCache> osm_regions;
+  hivt::serving::OsmRegionLookup osm_lookup;
+  std::vector<std::string> osm_cities;
+  if (!config.maps.osm.regions.empty()) {
+    absl::StatusOr<std::unique_ptr<hivt::map::RegionCache>> cache =
+        hivt::map::RegionCache::Create(config.maps.osm, &region_health);
+    if (!cache.ok()) {
+      spdlog::error("osm_regions_failed status={}", cache.status().ToString());
+      return kExitFailure;
+    }
+    osm_regions = *std::move(cache);
+    for (const hivt::map::RegionStatus& region : osm_regions->List()) {
+      osm_cities.push_back(region.city_code);
+      spdlog::info("osm_region city={} file={} preload={}", region.city_code,
+                   region.source_path.string(), config.maps.osm.preload);
+    }
+    osm_lookup = [cache = osm_regions.get()](hivt::scene::City city, absl::Time deadline) {
+      return cache->Get(std::string(hivt::scene::CityCode(city)), deadline);
+    };
+  }
+
   std::unique_ptr<hivt::serving::Predictor> predictor_holder;
   if (config.predictor.kind == "hivt") {
     hivt::serving::HivtPredictorOptions options = config.predictor.hivt;
     options.model.intra_op_threads = intra_op_threads;
     absl::StatusOr<std::unique_ptr<hivt::serving::HivtPredictor>> hivt =
-        hivt::serving::HivtPredictor::Create(options, **hd_maps, /*osm_regions=*/nullptr);
+        hivt::serving::HivtPredictor::Create(options, **hd_maps, osm_lookup);
     if (!hivt.ok()) {
       spdlog::error("model_load_failed name={} weights={} status={}", options.name,
                     options.weights_path, hivt.status().ToString());
@@ -153,7 +177,8 @@ int Run(const Flags& flags) {
   hivt::service::PredictionServiceImpl prediction_service(batcher, predictor.Info(), config.limits,
                                                           metrics);
   hivt::service::ModelServiceImpl model_service({&predictor.Info()}, metrics);
-  hivt::service::MapServiceImpl map_service(metrics);
+  hivt::serving::ThreadPoolScheduler region_loads("region-load", 1);
+  hivt::service::MapServiceImpl map_service(osm_regions.get(), region_loads, metrics);
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
@@ -172,6 +197,7 @@ int Run(const Flags& flags) {
   }
   grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
   health->SetServingStatus(true);
+  region_health.Attach(health, osm_cities);
   spdlog::info(
       "server_started listen={}:{} metrics={} predictor={} workers={} intra_op_threads={} "
       "max_batch_scenes={} max_batch_delay_ms={}",
@@ -195,6 +221,8 @@ int Run(const Flags& flags) {
   // batcher they call into.
   batch_pool.Stop();
   prepare_pool.Stop();
+  region_loads.Stop();
+  osm_regions.reset();  // its loader reports to the health service, which goes with the server
   spdlog::info("shutdown_done");
   return kExitOk;
 }

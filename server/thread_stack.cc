@@ -6,11 +6,11 @@
 // worker threads: pthread_create fails with EINVAL and /metrics cannot start. Every caller of
 // pthread_attr_setstacksize in this process gets the static TLS on top of what it asked for, the
 // same correction other runtimes apply to their own thread stacks.
+#include <cstddef>
+
 #include <dlfcn.h>
 #include <link.h>
 #include <pthread.h>
-
-#include <cstddef>
 
 namespace {
 

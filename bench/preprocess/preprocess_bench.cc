@@ -1,6 +1,8 @@
 // preprocess_bench: per real scene of data/av2 and data/av2_sensor, the per-request CPU work of
-// the features stage (a parsed, indexed HD map + SceneInput -> EncodedScene), and for scale the
-// parse of an inline map seen for the first time and the decoding of one model output.
+// the features stage (a parsed, indexed HD map + SceneInput -> EncodedScene), the HiVT forward of
+// the same scene (HiVT-64 and HiVT-128, fixture weights) that the features stage must stay within
+// 10% of, and for scale the parse of an inline map seen for the first time and the decoding of one
+// model output.
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -16,6 +18,8 @@
 
 #include "common/paths.h"
 #include "map/hd_map_loader.h"
+#include "model/hivt_model.h"
+#include "model/parity.h"
 #include "scene/decode.h"
 #include "scene/preprocess.h"
 #include "scene/scenario_csv.h"
@@ -86,6 +90,47 @@ void BM_Preprocess(benchmark::State& state, const RealScene* scene, double map_r
   state.counters["lane_actor_pairs"] = static_cast<double>(pairs);
 }
 
+// The fixture model `fixture` (a directory of ../shared/fixtures/hivt), with the serving map
+// radius.
+std::shared_ptr<const model::HivtModel> LoadFixtureModel(const std::string& fixture) {
+  const fs::path dir = SharedPath("fixtures/hivt") / fixture;
+  absl::StatusOr<model::HivtOptions> options = model::OptionsFromFixtureConfig(dir / "config.json");
+  if (!options.ok()) {
+    fprintf(stderr, "skipping forward %s: %s\n", fixture.c_str(),
+            options.status().ToString().c_str());
+    return nullptr;
+  }
+  options->map_radius = PreprocessOptions{}.map_radius_m;
+  options->class_input = false;  // the AV1 fixtures have no class embedding; AV2 scenes need none
+  absl::StatusOr<std::unique_ptr<model::HivtModel>> model =
+      model::HivtModel::Create(*options, dir / "weights.pt");
+  if (!model.ok()) {
+    fprintf(stderr, "skipping forward %s: %s\n", fixture.c_str(),
+            model.status().ToString().c_str());
+    return nullptr;
+  }
+  return *std::move(model);
+}
+
+void BM_Forward(benchmark::State& state, const RealScene* scene,
+                std::shared_ptr<const model::HivtModel> model) {
+  absl::StatusOr<EncodedScene> encoded =
+      PreprocessScene(scene->scenario.scene, &scene->map->index, PreprocessOptions{});
+  if (!encoded.ok()) {
+    state.SkipWithError(encoded.status().ToString().c_str());
+    return;
+  }
+  for (auto _ : state) {
+    absl::StatusOr<model::HivtOutput> output = model->Forward(encoded->input);
+    if (!output.ok()) {
+      state.SkipWithError(output.status().ToString().c_str());
+      return;
+    }
+    benchmark::DoNotOptimize(output);
+  }
+  state.counters["nodes"] = static_cast<double>(encoded->num_nodes);
+}
+
 void BM_ParseHdMap(benchmark::State& state, const RealScene* scene) {
   for (auto _ : state) {
     absl::StatusOr<map::HdMap> map = map::ParseHdMapJson(scene->map_json);
@@ -129,6 +174,17 @@ int main(int argc, char** argv) {
     benchmark::RegisterBenchmark(("Preprocess/r125/" + scene->name).c_str(),
                                  hivt::scene::BM_Preprocess, scene.get(), 125.0)
         ->Unit(benchmark::kMicrosecond);
+  }
+  for (const char* fixture : {"a_hivt64_av1_single", "c_hivt128_av2_single"}) {
+    const std::shared_ptr<const hivt::model::HivtModel> model =
+        hivt::scene::LoadFixtureModel(fixture);
+    if (model == nullptr) continue;
+    const std::string name = model->Options().embed_dim == 64 ? "HiVT-64" : "HiVT-128";
+    for (const auto& scene : scenes) {
+      benchmark::RegisterBenchmark(("Forward/" + name + "/" + scene->name).c_str(),
+                                   hivt::scene::BM_Forward, scene.get(), model)
+          ->Unit(benchmark::kMicrosecond);
+    }
   }
   for (const auto& scene : scenes) {
     benchmark::RegisterBenchmark(("ParseHdMap/" + scene->name).c_str(), hivt::scene::BM_ParseHdMap,

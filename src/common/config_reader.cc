@@ -85,6 +85,12 @@ absl::Status ConfigNode::CheckKeys(std::initializer_list<absl::string_view> allo
   return absl::OkStatus();
 }
 
+std::vector<std::string> ConfigNode::Keys() const {
+  std::vector<std::string> keys;
+  for (const auto& entry : impl_->node) keys.push_back(entry.first.as<std::string>());
+  return keys;
+}
+
 absl::Status ConfigNode::Read(absl::string_view key, int* out) const {
   return ReadScalar(impl_->node, key, KeyPath(key), "an integer", out);
 }

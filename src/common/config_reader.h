@@ -7,6 +7,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <absl/status/status.h>
 #include <absl/status/statusor.h>
@@ -26,6 +27,9 @@ class ConfigNode {
 
   // Fails on any key of this mapping that is not in `allowed`.
   absl::Status CheckKeys(std::initializer_list<absl::string_view> allowed) const;
+
+  // The keys of this mapping, in file order (for mappings keyed by name, such as regions).
+  std::vector<std::string> Keys() const;
 
   // Each Read leaves *out unchanged when the key is absent (the field's default stays).
   absl::Status Read(absl::string_view key, int* out) const;

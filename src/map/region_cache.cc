@@ -138,34 +138,32 @@ void RegionCache::LoaderLoop() {
     }
     absl::StatusOr<std::shared_ptr<const OsmRegion>> loaded =
         LoadRegion(config, code, version, options_);
+    absl::MutexLock lock(&mu_);
+    Slot& slot = slots_[code];
+    slot.queued = false;
+    slot.loaded_mtime = mtime;
+    slot.loaded_size = size;
     std::vector<std::string> evicted;
-    int64_t resident = 0;
-    {
-      absl::MutexLock lock(&mu_);
-      Slot& slot = slots_[code];
-      slot.queued = false;
-      slot.loaded_mtime = mtime;
-      slot.loaded_size = size;
-      if (loaded.ok()) {
-        slot.region = *loaded;
-        slot.state = RegionState::kReady;
-        slot.reason.clear();
-        ++slot.next_version;
-        slot.last_used = ++tick_;
-        evicted = EvictOverBudgetLocked(code);
-      } else if (slot.region == nullptr) {
-        slot.state = RegionState::kFailed;
-        slot.reason = std::string(loaded.status().message());
-      } else {
-        slot.reason = absl::StrCat("reload failed, serving version ", slot.region->version, ": ",
-                                   loaded.status().message());
-      }
-      resident = ResidentBytesLocked();
+    if (loaded.ok()) {
+      slot.region = *loaded;
+      slot.state = RegionState::kReady;
+      slot.reason.clear();
+      ++slot.next_version;
+      slot.last_used = ++tick_;
+      evicted = EvictOverBudgetLocked(code);
+    } else if (slot.region == nullptr) {
+      slot.state = RegionState::kFailed;
+      slot.reason = std::string(loaded.status().message());
+    } else {
+      slot.reason = absl::StrCat("reload failed, serving version ", slot.region->version, ": ",
+                                 loaded.status().message());
     }
+    // Reported before the lock is released, so that whoever waited for this load (Get, Load)
+    // sees metrics and health that already include it.
     if (observer_ != nullptr) {
       observer_->OnLoaded(code, loaded.status(), loaded.ok() ? (*loaded)->load_seconds : 0.0);
       for (const std::string& city : evicted) observer_->OnEvicted(city);
-      observer_->OnResidentBytes(resident);
+      observer_->OnResidentBytes(ResidentBytesLocked());
     }
   }
 }

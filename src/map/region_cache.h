@@ -59,7 +59,9 @@ struct RegionStatus {
   int64_t resident_bytes = 0;
 };
 
-// What the cache reports, for metrics (called outside its lock, on the calling or loader thread).
+// What the cache reports, for metrics and health. OnLookup runs on the calling thread outside
+// the cache's lock; the others run on the loader thread under it, before any waiter wakes, so
+// they must not call back into the cache.
 class RegionCacheObserver {
  public:
   virtual ~RegionCacheObserver() = default;

@@ -12,6 +12,7 @@ hivt_add_library(model
     hivt_options.cc
     local_encoder.cc
     parity.cc
+    step_graph.cc
     tensor_dict.cc
     weights.cc
   PUBLIC_DEPS ${TORCH_LIBRARIES} hivt::common

@@ -18,19 +18,10 @@
 #include "model/embedding.h"
 #include "model/hivt_input.h"
 #include "model/hivt_options.h"
+#include "model/step_graph.h"
 #include "model/tensor_dict.h"
 
 namespace hivt::model {
-
-// The agent-agent edges of all history steps in one graph. Node t*N + i is agent i at step t;
-// edges are ordered by step, then as in edge_index (the official per-step order).
-struct StepGraph {
-  at::Tensor edge_index;           // [2, E'] int64 agent indices (source j, target i)
-  at::Tensor source;               // [E'] int64 node t*N + j
-  at::Tensor target;               // [E'] int64 node t*N + i
-  at::Tensor edge_attr;            // [E', 2] positions[j, t] - positions[i, t], scene frame
-  std::vector<int64_t> step_ends;  // cumulative edge count after each step, [T]
-};
 
 // Linear, ReLU, Dropout, Linear, Dropout as in the reference, so the weights are "mlp.0", "mlp.3";
 // Dropout is the identity in eval mode.

@@ -99,6 +99,8 @@ struct SceneForecast {
   MapSource map_source_used = MapSource::kNone;
   bool fallback = false;
   std::string fallback_reason;
+  std::string map_version;  // "hd:<log id>", "osm:<city>@<version> sha256:<12 hex>", or empty
+  int lane_segments = 0;    // lane segments within the receptive field that the model saw
   std::vector<AgentForecast> agents;
   std::vector<std::string> not_forecast_track_ids;  // context-only or not observed now
   StageTimings timings;

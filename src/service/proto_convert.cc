@@ -7,27 +7,6 @@
 namespace hivt::service {
 namespace {
 
-absl::StatusOr<scene::City> CityFromProto(v1::City city, const std::string& field) {
-  switch (city) {
-    case v1::CITY_AUSTIN:
-      return scene::City::kAustin;
-    case v1::CITY_DEARBORN:
-      return scene::City::kDearborn;
-    case v1::CITY_MIAMI:
-      return scene::City::kMiami;
-    case v1::CITY_PALO_ALTO:
-      return scene::City::kPaloAlto;
-    case v1::CITY_PITTSBURGH:
-      return scene::City::kPittsburgh;
-    case v1::CITY_WASHINGTON_DC:
-      return scene::City::kWashingtonDc;
-    default:
-      return InvalidArgument(ErrorReason::kInvalidScene, field,
-                             absl::StrCat("unknown city ", static_cast<int>(city),
-                                          " (one of the six AV2 cities is required)"));
-  }
-}
-
 absl::StatusOr<scene::ObjectType> ObjectTypeFromProto(v1::ObjectType type,
                                                       const std::string& field) {
   const int value = static_cast<int>(type);
@@ -185,6 +164,7 @@ void ToProto(const scene::SceneForecast& forecast, v1::SceneForecast* out) {
   out->set_map_source_used(ToProto(forecast.map_source_used));
   out->set_fallback(forecast.fallback);
   out->set_fallback_reason(forecast.fallback_reason);
+  out->set_map_version(forecast.map_version);
   for (const scene::AgentForecast& agent : forecast.agents) {
     v1::AgentForecast* agent_out = out->add_agents();
     agent_out->set_track_id(agent.track_id);
@@ -225,6 +205,59 @@ void ToProto(const serving::PredictorInfo& info, bool is_default, v1::ModelInfo*
   out->set_weights_path(info.weights_path);
   out->set_weights_sha256(info.weights_sha256);
   out->set_is_default(is_default);
+}
+
+absl::StatusOr<scene::City> CityFromProto(v1::City city, const std::string& field) {
+  switch (city) {
+    case v1::CITY_AUSTIN:
+      return scene::City::kAustin;
+    case v1::CITY_DEARBORN:
+      return scene::City::kDearborn;
+    case v1::CITY_MIAMI:
+      return scene::City::kMiami;
+    case v1::CITY_PALO_ALTO:
+      return scene::City::kPaloAlto;
+    case v1::CITY_PITTSBURGH:
+      return scene::City::kPittsburgh;
+    case v1::CITY_WASHINGTON_DC:
+      return scene::City::kWashingtonDc;
+    default:
+      return InvalidArgument(ErrorReason::kInvalidScene, field,
+                             absl::StrCat("unknown city ", static_cast<int>(city),
+                                          " (one of the six AV2 cities is required)"));
+  }
+}
+
+v1::City ToProto(scene::City city) {
+  // The wire enum is the core's, shifted by UNSPECIFIED = 0 (both in AV2 order).
+  return static_cast<v1::City>(static_cast<int>(city) + 1);
+}
+
+void ToProto(const map::RegionStatus& status, v1::Region* out) {
+  if (std::optional<scene::City> city = scene::CityFromCodeOrName(status.city_code)) {
+    out->set_city(ToProto(*city));
+  }
+  out->set_source(v1::MAP_SOURCE_OSM);
+  switch (status.state) {
+    case map::RegionState::kAbsent:
+      out->set_state(v1::REGION_STATE_ABSENT);
+      break;
+    case map::RegionState::kLoading:
+      out->set_state(v1::REGION_STATE_LOADING);
+      break;
+    case map::RegionState::kReady:
+      out->set_state(v1::REGION_STATE_READY);
+      break;
+    case map::RegionState::kFailed:
+      out->set_state(v1::REGION_STATE_FAILED);
+      break;
+  }
+  out->set_reason(status.reason);
+  out->set_lane_segments(status.lane_segments);
+  out->set_resident_bytes(status.resident_bytes);
+  out->set_source_path(status.source_path.string());
+  out->set_source_sha256(status.source_sha256);
+  out->set_version(status.version);
 }
 
 }  // namespace hivt::service

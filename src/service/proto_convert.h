@@ -2,11 +2,13 @@
 // only the wire can violate (UNSPECIFIED values, unknown numbers) happen here, named by field.
 #pragma once
 
+#include <string>
 #include <vector>
 
 #include <absl/status/statusor.h>
 
 #include "hivt/v1/prediction_service.pb.h"
+#include "map/region_cache.h"
 #include "scene/scene_input.h"
 #include "serving/predictor.h"
 
@@ -19,5 +21,11 @@ void ToProto(const scene::SceneForecast& forecast, v1::SceneForecast* out);
 void ToProto(const serving::PredictorInfo& info, bool is_default, v1::ModelInfo* out);
 
 v1::MapSource ToProto(scene::MapSource source);
+
+// INVALID_ARGUMENT naming `field` for UNSPECIFIED or an unknown number.
+absl::StatusOr<scene::City> CityFromProto(v1::City city, const std::string& field);
+v1::City ToProto(scene::City city);
+
+void ToProto(const map::RegionStatus& status, v1::Region* out);
 
 }  // namespace hivt::service

@@ -6,6 +6,7 @@
 #include <absl/time/clock.h>
 #include <spdlog/spdlog.h>
 
+#include "common/error_reason.h"
 #include "service/grpc_status.h"
 #include "service/proto_convert.h"
 
@@ -80,6 +81,7 @@ class PredictionServiceImpl::PredictReactor final : public grpc::ServerUnaryReac
         forecast.timings.validate_s = validate_s;
         forecast.timings.total_s = total_s;
         metrics.RecordStages(forecast.timings);
+        metrics.RecordSceneLanes(forecast.map_source_used, forecast.lane_segments);
         ToProto(forecast, response_->add_scenes());
       }
     } else if (std::optional<absl::Duration> retry = serving::RetryAfterOf(result.status())) {
@@ -123,13 +125,88 @@ grpc::ServerUnaryReactor* ModelServiceImpl::GetModelInfo(grpc::CallbackServerCon
                     absl::OkStatus());
 }
 
-MapServiceImpl::MapServiceImpl(serving::Metrics& metrics) : metrics_(metrics) {}
+MapServiceImpl::MapServiceImpl(map::RegionCache* regions, serving::Scheduler& loads,
+                               serving::Metrics& metrics)
+    : regions_(regions), loads_(loads), metrics_(metrics) {}
 
 grpc::ServerUnaryReactor* MapServiceImpl::ListRegions(grpc::CallbackServerContext* context,
                                                       const v1::ListRegionsRequest*,
-                                                      v1::ListRegionsResponse*) {
-  return FinishWith(context->DefaultReactor(), metrics_, serving::Method::kListRegions, absl::Now(),
+                                                      v1::ListRegionsResponse* response) {
+  const absl::Time started = absl::Now();
+  if (regions_ != nullptr) {
+    for (const map::RegionStatus& status : regions_->List()) {
+      ToProto(status, response->add_regions());
+    }
+  }
+  return FinishWith(context->DefaultReactor(), metrics_, serving::Method::kListRegions, started,
                     absl::OkStatus());
 }
+
+grpc::ServerUnaryReactor* MapServiceImpl::LoadRegion(grpc::CallbackServerContext* context,
+                                                     const v1::LoadRegionRequest* request,
+                                                     v1::Region* response) {
+  const absl::Time started = absl::Now();
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  absl::StatusOr<scene::City> city = CityFromProto(request->city(), "city");
+  if (!city.ok()) {
+    return FinishWith(reactor, metrics_, serving::Method::kLoadRegion, started, city.status());
+  }
+  const std::string code(scene::CityCode(*city));
+  if (regions_ == nullptr) {
+    return FinishWith(reactor, metrics_, serving::Method::kLoadRegion, started,
+                      MakeError(absl::StatusCode::kNotFound, ErrorReason::kMapUnavailable,
+                                absl::StrCat("city: no OSM region is configured for ", code)));
+  }
+  // A load reads and indexes a whole OSM file: seconds, off the gRPC threads.
+  loads_.Schedule([this, reactor, response, started, code] {
+    const absl::Status loaded = regions_->Load(code);
+    absl::Status status = loaded;
+    if (loaded.code() != absl::StatusCode::kNotFound) {
+      // The region's state answers, READY or FAILED with the reason.
+      status = absl::OkStatus();
+      for (const map::RegionStatus& region : regions_->List()) {
+        if (region.city_code == code) ToProto(region, response);
+      }
+    }
+    FinishWith(reactor, metrics_, serving::Method::kLoadRegion, started, status);
+  });
+  return reactor;
+}
+
+std::string RegionHealth::ServiceName(const std::string& city_code) {
+  return absl::StrCat("hivt.v1.map/", city_code);
+}
+
+void RegionHealth::Attach(grpc::HealthCheckServiceInterface* health,
+                          const std::vector<std::string>& configured) {
+  absl::MutexLock lock(&mu_);
+  health_ = health;
+  for (const std::string& code : configured) SetLocked(code, ready_[code]);
+}
+
+void RegionHealth::SetLocked(const std::string& city_code, bool ready) {
+  ready_[city_code] = ready;
+  if (health_ != nullptr) health_->SetServingStatus(ServiceName(city_code), ready);
+}
+
+void RegionHealth::OnLookup(const std::string& city_code, bool hit) {
+  metrics_.OnLookup(city_code, hit);
+}
+
+void RegionHealth::OnLoaded(const std::string& city_code, const absl::Status& status,
+                            double seconds) {
+  metrics_.OnLoaded(city_code, status, seconds);
+  absl::MutexLock lock(&mu_);
+  // A failed reload keeps serving the version already loaded.
+  SetLocked(city_code, status.ok() || ready_[city_code]);
+}
+
+void RegionHealth::OnEvicted(const std::string& city_code) {
+  metrics_.OnEvicted(city_code);
+  absl::MutexLock lock(&mu_);
+  SetLocked(city_code, false);
+}
+
+void RegionHealth::OnResidentBytes(int64_t bytes) { metrics_.OnResidentBytes(bytes); }
 
 }  // namespace hivt::service

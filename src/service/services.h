@@ -2,13 +2,20 @@
 // no callback thread ever blocks on a model.
 #pragma once
 
+#include <map>
+#include <string>
 #include <vector>
 
+#include <absl/synchronization/mutex.h>
+#include <grpcpp/health_check_service_interface.h>
+
 #include "hivt/v1/prediction_service.grpc.pb.h"
+#include "map/region_cache.h"
 #include "scene/validation.h"
 #include "serving/dynamic_batcher.h"
 #include "serving/metrics.h"
 #include "serving/predictor.h"
+#include "serving/scheduler.h"
 
 namespace hivt::service {
 
@@ -45,17 +52,52 @@ class ModelServiceImpl final : public v1::ModelService::CallbackService {
   serving::Metrics& metrics_;
 };
 
-// Reports the configured map regions (none are configured in this build). Thread-safe.
+// Reports and loads the OSM regions of the server's region cache. LoadRegion waits for the
+// load on `loads` (never on a gRPC thread). `regions` may be null (no regions configured).
+// Thread-safe.
 class MapServiceImpl final : public v1::MapService::CallbackService {
  public:
-  explicit MapServiceImpl(serving::Metrics& metrics);
+  MapServiceImpl(map::RegionCache* regions, serving::Scheduler& loads, serving::Metrics& metrics);
 
   grpc::ServerUnaryReactor* ListRegions(grpc::CallbackServerContext* context,
                                         const v1::ListRegionsRequest* request,
                                         v1::ListRegionsResponse* response) override;
+  grpc::ServerUnaryReactor* LoadRegion(grpc::CallbackServerContext* context,
+                                       const v1::LoadRegionRequest* request,
+                                       v1::Region* response) override;
 
  private:
+  map::RegionCache* const regions_;
+  serving::Scheduler& loads_;
   serving::Metrics& metrics_;
+};
+
+// Forwards the region cache's reports to its metrics and keeps one grpc.health.v1 service per
+// configured city, "hivt.v1.map/<city code>": SERVING while a version of the region is ready.
+// Thread-safe.
+class RegionHealth final : public map::RegionCacheObserver {
+ public:
+  explicit RegionHealth(map::RegionCacheObserver& metrics) : metrics_(metrics) {}
+
+  // Publishes to `health` from now on, starting with the current state of every city in
+  // `configured` (by code; NOT_SERVING until a load succeeds).
+  void Attach(grpc::HealthCheckServiceInterface* health,
+              const std::vector<std::string>& configured);
+
+  void OnLookup(const std::string& city_code, bool hit) override;
+  void OnLoaded(const std::string& city_code, const absl::Status& status, double seconds) override;
+  void OnEvicted(const std::string& city_code) override;
+  void OnResidentBytes(int64_t bytes) override;
+
+  static std::string ServiceName(const std::string& city_code);
+
+ private:
+  void SetLocked(const std::string& city_code, bool ready) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+
+  map::RegionCacheObserver& metrics_;
+  absl::Mutex mu_;
+  grpc::HealthCheckServiceInterface* health_ ABSL_GUARDED_BY(mu_) = nullptr;
+  std::map<std::string, bool> ready_ ABSL_GUARDED_BY(mu_);
 };
 
 }  // namespace hivt::service

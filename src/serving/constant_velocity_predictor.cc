@@ -120,7 +120,7 @@ ConstantVelocityPredictor::ConstantVelocityPredictor() {
 }
 
 absl::StatusOr<std::unique_ptr<PreparedScene>> ConstantVelocityPredictor::Prepare(
-    const scene::SceneInput& scene) {
+    const scene::SceneInput& scene, absl::Time /*deadline*/) {
   return std::make_unique<PreparedInput>(scene);
 }
 

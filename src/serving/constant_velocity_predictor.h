@@ -16,7 +16,8 @@ class ConstantVelocityPredictor final : public Predictor {
  public:
   ConstantVelocityPredictor();
   const PredictorInfo& Info() const override { return info_; }
-  absl::StatusOr<std::unique_ptr<PreparedScene>> Prepare(const scene::SceneInput& scene) override;
+  absl::StatusOr<std::unique_ptr<PreparedScene>> Prepare(const scene::SceneInput& scene,
+                                                         absl::Time deadline) override;
   absl::StatusOr<std::vector<scene::SceneForecast>> RunBatch(
       std::vector<std::unique_ptr<PreparedScene>> scenes) override;
 

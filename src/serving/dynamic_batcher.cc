@@ -109,14 +109,19 @@ DynamicBatcher::Ticket DynamicBatcher::Submit(std::vector<scene::SceneInput> sce
 void DynamicBatcher::PrepareScene(
     Ticket ticket, int index, const std::shared_ptr<const std::vector<scene::SceneInput>>& inputs) {
   const scene::SceneInput& input = (*inputs)[index];
+  absl::Time wall_deadline;
   {
     absl::MutexLock lock(&mu_);
-    if (requests_.count(ticket) == 0) {  // answered already: skip the work
+    auto found = requests_.find(ticket);
+    if (found == requests_.end()) {  // answered already: skip the work
       policy_.Unreserve(1, AgentsOf(input));
       return;
     }
+    // The predictor waits on the wall clock; the request's deadline is on the batcher's.
+    wall_deadline = absl::Now() + (found->second.deadline - clock_.Now());
   }
-  absl::StatusOr<std::unique_ptr<PreparedScene>> prepared = predictor_.Prepare(input);
+  absl::StatusOr<std::unique_ptr<PreparedScene>> prepared =
+      predictor_.Prepare(input, wall_deadline);
   Deferred deferred;
   {
     absl::MutexLock lock(&mu_);

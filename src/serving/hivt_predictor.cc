@@ -9,6 +9,7 @@
 #include "common/sha256.h"
 #include "common/status_macros.h"
 #include "map/hd_map_store.h"
+#include "map/region_cache.h"
 #include "model/hivt_model.h"
 #include "scene/batching.h"
 #include "scene/decode.h"
@@ -27,6 +28,7 @@ class PreparedHivtScene final : public PreparedScene {
   }
   scene::EncodedScene encoded;
   scene::MapSource map_source_used = scene::MapSource::kNone;
+  std::string map_version;
   std::string fallback_reason;  // empty: the requested map was used
   std::shared_ptr<const void> map_keep_alive;
 };
@@ -36,19 +38,24 @@ struct ResolvedMap {
   scene::MapSource source = scene::MapSource::kNone;
   const map::LaneIndex* lanes = nullptr;
   std::shared_ptr<const void> keep_alive;
+  std::string version;
   std::string fallback_reason;
 };
 
 // The scene's inline map (parsed once, then cached by content) or the one the store holds.
-absl::StatusOr<std::shared_ptr<const map::HdMap>> LookupHdMap(const scene::SceneInput& scene,
-                                                              map::HdMapStore& store) {
-  if (!scene.hd_map_json.empty()) {
-    HIVT_ASSIGN_OR_RETURN(map::HdMapStore::Inserted inserted,
-                          store.Insert(scene.hd_map_json, scene.hd_map_id));
-    return inserted.map;
+absl::StatusOr<map::HdMapStore::Inserted> LookupHdMap(const scene::SceneInput& scene,
+                                                      map::HdMapStore& store) {
+  if (!scene.hd_map_json.empty()) return store.Insert(scene.hd_map_json, scene.hd_map_id);
+  if (!scene.hd_map_id.empty()) {
+    HIVT_ASSIGN_OR_RETURN(std::shared_ptr<const map::HdMap> map, store.Get(scene.hd_map_id));
+    return map::HdMapStore::Inserted{scene.hd_map_id, std::move(map)};
   }
-  if (!scene.hd_map_id.empty()) return store.Get(scene.hd_map_id);
   return absl::NotFoundError("the scene carries no HD map");
+}
+
+std::string OsmVersion(const map::OsmRegion& region) {
+  return absl::StrCat("osm:", region.city_code, "@", region.version,
+                      " sha256:", region.source_sha256.substr(0, 12));
 }
 
 std::string Join(const std::string& a, const std::string& b) {
@@ -121,7 +128,7 @@ absl::StatusOr<std::unique_ptr<HivtPredictor>> HivtPredictor::Create(
 }
 
 absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
-    const scene::SceneInput& scene) {
+    const scene::SceneInput& scene, absl::Time deadline) {
   const absl::Time start = absl::Now();
   ResolvedMap resolved;
   const bool wants_hd =
@@ -130,11 +137,12 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
   std::string missing;  // why the better rungs were not taken
   bool found = false;
   if (wants_hd) {
-    absl::StatusOr<std::shared_ptr<const map::HdMap>> hd = LookupHdMap(scene, hd_maps_);
+    absl::StatusOr<map::HdMapStore::Inserted> hd = LookupHdMap(scene, hd_maps_);
     if (hd.ok()) {
       resolved.source = scene::MapSource::kHd;
-      resolved.lanes = &(*hd)->index;
-      resolved.keep_alive = *hd;
+      resolved.lanes = &hd->map->index;
+      resolved.keep_alive = hd->map;
+      resolved.version = absl::StrCat("hd:", hd->map_id);
       found = true;
     } else if (hd.status().code() == absl::StatusCode::kInvalidArgument ||
                hd.status().code() == absl::StatusCode::kResourceExhausted) {
@@ -148,14 +156,21 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
   if (!found && wants_osm &&
       (scene.map_source != scene::MapSource::kHd ||
        options_.on_missing_map == MissingMapPolicy::kFallback)) {
-    absl::StatusOr<std::shared_ptr<const map::LaneIndex>> osm =
-        osm_regions_ ? osm_regions_(scene.city)
+    const absl::Time wait_until =
+        options_.while_osm_loading == WhileOsmLoading::kWait ? deadline : absl::InfinitePast();
+    absl::StatusOr<std::shared_ptr<const map::OsmRegion>> osm =
+        osm_regions_ ? osm_regions_(scene.city, wait_until)
                      : absl::NotFoundError("no OSM regions are configured");
     if (osm.ok()) {
       resolved.source = scene::MapSource::kOsm;
-      resolved.lanes = osm->get();
+      resolved.lanes = &(*osm)->index;
+      resolved.version = OsmVersion(**osm);
       resolved.keep_alive = *osm;
       found = true;
+    } else if (osm.status().code() == absl::StatusCode::kUnavailable &&
+               options_.while_osm_loading != WhileOsmLoading::kFallback) {
+      return MakeError(absl::StatusCode::kUnavailable, ErrorReason::kMapUnavailable,
+                       absl::StrCat("scene ", scene.scene_id, ": ", osm.status().message()));
     } else if (scene.map_source == scene::MapSource::kOsm) {
       missing = Join(missing, absl::StrCat("OSM region unavailable: ", osm.status().message()));
     }
@@ -181,6 +196,7 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
   auto prepared = std::make_unique<PreparedHivtScene>();
   prepared->encoded = std::move(encoded);
   prepared->map_source_used = resolved.source;
+  prepared->map_version = std::move(resolved.version);
   prepared->fallback_reason = std::move(resolved.fallback_reason);
   prepared->map_keep_alive = std::move(resolved.keep_alive);
   prepared->timings.map_lookup_s = map_lookup_s;
@@ -192,7 +208,10 @@ absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunBatch(
     std::vector<std::unique_ptr<PreparedScene>> scenes) {
   std::vector<scene::EncodedScene> encoded;
   encoded.reserve(scenes.size());
+  std::vector<int> lane_segments;
+  lane_segments.reserve(scenes.size());
   for (std::unique_ptr<PreparedScene>& prepared : scenes) {
+    lane_segments.push_back(prepared->Cost().lane_segments);
     // Only scenes from this predictor's Prepare reach here.
     encoded.push_back(std::move(static_cast<PreparedHivtScene&>(*prepared).encoded));
   }
@@ -208,6 +227,8 @@ absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunBatch(
     const auto& prepared = static_cast<const PreparedHivtScene&>(*scenes[i]);
     scene::SceneForecast& forecast = forecasts[i];
     forecast.map_source_used = prepared.map_source_used;
+    forecast.map_version = prepared.map_version;
+    forecast.lane_segments = lane_segments[i];
     forecast.fallback = !prepared.fallback_reason.empty();
     forecast.fallback_reason = prepared.fallback_reason;
     forecast.timings = prepared.timings;

@@ -9,13 +9,14 @@
 #include <string>
 
 #include <absl/status/statusor.h>
+#include <absl/time/time.h>
 
 #include "model/hivt_options.h"
 #include "serving/predictor.h"
 
 namespace hivt::map {
 class HdMapStore;
-class LaneIndex;
+struct OsmRegion;
 }  // namespace hivt::map
 namespace hivt::model {
 class HivtModel;
@@ -29,6 +30,13 @@ enum class MissingMapPolicy {
   kFailedPrecondition,  // answer FAILED_PRECONDITION naming the missing map
 };
 
+// What a scene asking for OSM gets while its city's region is still loading.
+enum class WhileOsmLoading {
+  kWait,         // wait for the load until the request's deadline, then UNAVAILABLE
+  kUnavailable,  // UNAVAILABLE at once (retriable)
+  kFallback,     // the next rung at once (no map), flagged
+};
+
 struct HivtPredictorOptions {
   std::string name = "hivt";
   std::string version = "0";
@@ -37,13 +45,16 @@ struct HivtPredictorOptions {
   model::HivtOptions model;     // architecture, radii, class input, device, threads
   double map_radius_m = 100.0;  // lane selection radius; the model's map_radius must match
   MissingMapPolicy on_missing_map = MissingMapPolicy::kFallback;
+  WhileOsmLoading while_osm_loading = WhileOsmLoading::kWait;
   absl::Status Validate() const;
 };
 
-// An OSM lane index for a city, or an error when the city has no ready region. The shared
-// pointer keeps the region alive for the request even if the cache evicts or reloads it.
-using OsmRegionLookup =
-    std::function<absl::StatusOr<std::shared_ptr<const map::LaneIndex>>(scene::City city)>;
+// The ready OSM region of a city, waiting for a load in progress until `deadline`: NOT_FOUND
+// without a configured region, FAILED_PRECONDITION when it failed to load, UNAVAILABLE while it
+// is still loading (map::RegionCache::Get). The shared pointer keeps the region alive for the
+// request even if the cache evicts or reloads it.
+using OsmRegionLookup = std::function<absl::StatusOr<std::shared_ptr<const map::OsmRegion>>(
+    scene::City city, absl::Time deadline)>;
 
 // Thread-safe: Prepare runs on any thread, RunBatch may run concurrently (the model only reads
 // its weights).
@@ -57,7 +68,8 @@ class HivtPredictor final : public Predictor {
   ~HivtPredictor() override;
 
   const PredictorInfo& Info() const override { return info_; }
-  absl::StatusOr<std::unique_ptr<PreparedScene>> Prepare(const scene::SceneInput& scene) override;
+  absl::StatusOr<std::unique_ptr<PreparedScene>> Prepare(const scene::SceneInput& scene,
+                                                         absl::Time deadline) override;
   absl::StatusOr<std::vector<scene::SceneForecast>> RunBatch(
       std::vector<std::unique_ptr<PreparedScene>> scenes) override;
 

@@ -22,6 +22,13 @@ const prometheus::Histogram::BucketBoundaries kShortLatencyBuckets = {
     0.00001, 0.00002, 0.00005, 0.0001, 0.0002, 0.0005, 0.001, 0.002, 0.005,
     0.01,    0.02,    0.05,    0.1,    0.2,    0.5,    1.0,   2.0,   5.0};
 
+// Lane segments per scene: a 100-125 m receptive field holds tens to thousands.
+const prometheus::Histogram::BucketBoundaries kLaneBuckets = {0,   16,  32,   64,   128,
+                                                              256, 512, 1024, 2048, 4096};
+// An OSM region loads in milliseconds (a neighbourhood) to minutes (a metro area).
+const prometheus::Histogram::BucketBoundaries kLoadBuckets = {0.01, 0.05, 0.1, 0.5, 1,
+                                                              5,    10,   30,  60,  300};
+
 constexpr const char* kMapSourceNames[kNumMapSourceLabels] = {"hd", "osm", "none", "mixed",
                                                               "unknown"};
 constexpr const char* kRejectionNames[kNumRejections] = {"queue_full", "deadline_exceeded",
@@ -46,6 +53,8 @@ absl::string_view MethodName(Method method) {
       return "GetModelInfo";
     case Method::kListRegions:
       return "ListRegions";
+    case Method::kLoadRegion:
+      return "LoadRegion";
   }
   return "unknown";
 }
@@ -86,6 +95,31 @@ void BatcherMetrics::OnBatch(int scenes, int agents, absl::Duration model_time) 
 
 void BatcherMetrics::OnRejected(Rejection reason) {
   rejections_[static_cast<int>(reason)]->Increment();
+}
+
+RegionMetrics::City* RegionMetrics::Find(const std::string& city_code) {
+  auto found = cities_.find(city_code);
+  return found == cities_.end() ? nullptr : &found->second;
+}
+
+void RegionMetrics::OnLookup(const std::string& city_code, bool hit) {
+  if (City* city = Find(city_code)) (hit ? city->hits : city->misses)->Increment();
+}
+
+void RegionMetrics::OnLoaded(const std::string& city_code, const absl::Status& status,
+                             double seconds) {
+  City* city = Find(city_code);
+  if (city == nullptr) return;
+  (status.ok() ? city->loads_ok : city->loads_failed)->Increment();
+  if (status.ok()) city->load_seconds->Observe(seconds);
+}
+
+void RegionMetrics::OnEvicted(const std::string& city_code) {
+  if (City* city = Find(city_code)) city->evictions->Increment();
+}
+
+void RegionMetrics::OnResidentBytes(int64_t bytes) {
+  resident_bytes_->Set(static_cast<double>(bytes));
 }
 
 Metrics::~Metrics() = default;
@@ -185,6 +219,49 @@ Metrics::Metrics(prometheus::Registry& registry) {
                      .Name("hivt_batcher_rejections_total")
                      .Help("Requests the batcher answered without forecasts, by reason")
                      .Register(registry);
+  auto& lanes = prometheus::BuildHistogram()
+                    .Name("hivt_scene_lane_segments")
+                    .Help("Lane segments within the receptive field per scene, by map used")
+                    .Register(registry);
+  for (int s = 0; s < kNumMapSourceLabels; ++s) {
+    lanes_per_scene_[s] = &lanes.Add({{"map_source", kMapSourceNames[s]}}, kLaneBuckets);
+  }
+  BuildRegionMetrics(registry);
+}
+
+void Metrics::BuildRegionMetrics(prometheus::Registry& registry) {
+  auto& lookups = prometheus::BuildCounter()
+                      .Name("hivt_osm_region_lookups_total")
+                      .Help("OSM region lookups by city and result (hit: a version was ready)")
+                      .Register(registry);
+  auto& loads = prometheus::BuildCounter()
+                    .Name("hivt_osm_region_loads_total")
+                    .Help("OSM region loads and reloads by city and result")
+                    .Register(registry);
+  auto& evictions = prometheus::BuildCounter()
+                        .Name("hivt_osm_region_evictions_total")
+                        .Help("OSM regions evicted to stay within the memory budget, by city")
+                        .Register(registry);
+  auto& load_seconds = prometheus::BuildHistogram()
+                           .Name("hivt_osm_region_load_seconds")
+                           .Help("Time to read an OSM file and build its lanes and index")
+                           .Register(registry);
+  regions_ = std::unique_ptr<RegionMetrics>(new RegionMetrics());
+  for (int c = 0; c < scene::kNumCities; ++c) {
+    const std::string code(scene::CityCode(static_cast<scene::City>(c)));
+    RegionMetrics::City& city = regions_->cities_[code];
+    city.hits = &lookups.Add({{"city", code}, {"result", "hit"}});
+    city.misses = &lookups.Add({{"city", code}, {"result", "miss"}});
+    city.loads_ok = &loads.Add({{"city", code}, {"result", "ok"}});
+    city.loads_failed = &loads.Add({{"city", code}, {"result", "failed"}});
+    city.evictions = &evictions.Add({{"city", code}});
+    city.load_seconds = &load_seconds.Add({{"city", code}}, kLoadBuckets);
+  }
+  regions_->resident_bytes_ = &prometheus::BuildGauge()
+                                   .Name("hivt_osm_region_resident_bytes")
+                                   .Help("Memory held by the loaded OSM regions")
+                                   .Register(registry)
+                                   .Add({});
 }
 
 void Metrics::RecordRequest(Method method, const absl::Status& status, double duration_s,
@@ -202,6 +279,13 @@ void Metrics::RecordRequest(Method method, const absl::Status& status, double du
 void Metrics::RecordPredictScenes(int scenes) { scenes_per_request_->Observe(scenes); }
 
 void Metrics::RecordSceneAgents(int agents) { agents_per_scene_->Observe(agents); }
+
+void Metrics::RecordSceneLanes(scene::MapSource map_source, int lane_segments) {
+  const MapSourceLabel label = map_source == scene::MapSource::kHd    ? MapSourceLabel::kHd
+                               : map_source == scene::MapSource::kOsm ? MapSourceLabel::kOsm
+                                                                      : MapSourceLabel::kNone;
+  lanes_per_scene_[static_cast<int>(label)]->Observe(lane_segments);
+}
 
 void Metrics::RecordStages(const scene::StageTimings& timings) {
   const double seconds[kNumStages] = {timings.validate_s,   timings.map_lookup_s,

@@ -12,6 +12,7 @@
 #include <absl/strings/string_view.h>
 
 #include "common/error_reason.h"
+#include "map/region_cache.h"
 #include "scene/scene_input.h"
 #include "serving/dynamic_batcher.h"
 
@@ -27,8 +28,8 @@ class Family;
 namespace hivt::serving {
 
 // The RPC methods we count, a fixed label set.
-enum class Method { kPredict, kGetModelInfo, kListRegions };
-inline constexpr int kNumMethods = 3;
+enum class Method { kPredict, kGetModelInfo, kListRegions, kLoadRegion };
+inline constexpr int kNumMethods = 4;
 
 enum class Stage { kValidate, kMapLookup, kPreprocess, kQueue, kModel, kPostprocess };
 inline constexpr int kNumStages = 6;
@@ -59,6 +60,30 @@ class BatcherMetrics final : public BatchObserver {
   std::array<prometheus::Counter*, kNumRejections> rejections_{};
 };
 
+// The OSM region cache's metrics, per city (AV2 codes), children resolved once. Thread-safe.
+class RegionMetrics final : public map::RegionCacheObserver {
+ public:
+  void OnLookup(const std::string& city_code, bool hit) override;
+  void OnLoaded(const std::string& city_code, const absl::Status& status, double seconds) override;
+  void OnEvicted(const std::string& city_code) override;
+  void OnResidentBytes(int64_t bytes) override;
+
+ private:
+  friend class Metrics;
+  struct City {
+    prometheus::Counter* hits = nullptr;
+    prometheus::Counter* misses = nullptr;
+    prometheus::Counter* loads_ok = nullptr;
+    prometheus::Counter* loads_failed = nullptr;
+    prometheus::Counter* evictions = nullptr;
+    prometheus::Histogram* load_seconds = nullptr;
+  };
+  RegionMetrics() = default;
+  City* Find(const std::string& city_code);
+  std::map<std::string, City> cities_;  // filled at construction, read-only after
+  prometheus::Gauge* resident_bytes_ = nullptr;
+};
+
 // Thread-safe (prometheus-cpp metrics are atomic).
 class Metrics {
  public:
@@ -74,8 +99,15 @@ class Metrics {
   void RecordPredictScenes(int scenes);
   void RecordSceneAgents(int agents);
   void RecordStages(const scene::StageTimings& timings);
+  // Lane segments the model saw for one scene, by the map it used.
+  void RecordSceneLanes(scene::MapSource map_source, int lane_segments);
+
+  // The OSM region cache's observer; lives as long as this Metrics.
+  RegionMetrics& ForRegions() { return *regions_; }
 
  private:
+  void BuildRegionMetrics(prometheus::Registry& registry);
+
   static constexpr int kNumCodes = 17;  // grpc::StatusCode 0-16
   static constexpr int kNumReasons = 12;
   std::array<std::array<prometheus::Counter*, kNumCodes>, kNumMethods> requests_{};
@@ -85,6 +117,8 @@ class Metrics {
   std::array<prometheus::Histogram*, kNumStages> stage_duration_{};
   prometheus::Histogram* scenes_per_request_ = nullptr;
   prometheus::Histogram* agents_per_scene_ = nullptr;
+  std::array<prometheus::Histogram*, kNumMapSourceLabels> lanes_per_scene_{};
+  std::unique_ptr<RegionMetrics> regions_;
   prometheus::Family<prometheus::Gauge>* queued_scenes_ = nullptr;
   prometheus::Family<prometheus::Gauge>* queued_agents_ = nullptr;
   prometheus::Family<prometheus::Histogram>* queue_wait_ = nullptr;

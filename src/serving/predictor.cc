@@ -7,7 +7,7 @@ absl::StatusOr<std::vector<scene::SceneForecast>> Predictor::Predict(
   std::vector<std::unique_ptr<PreparedScene>> prepared;
   prepared.reserve(scenes.size());
   for (const scene::SceneInput& input : scenes) {
-    absl::StatusOr<std::unique_ptr<PreparedScene>> one = Prepare(input);
+    absl::StatusOr<std::unique_ptr<PreparedScene>> one = Prepare(input, absl::InfiniteFuture());
     if (!one.ok()) return one.status();
     prepared.push_back(*std::move(one));
   }

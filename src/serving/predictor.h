@@ -10,6 +10,7 @@
 #include <vector>
 
 #include <absl/status/statusor.h>
+#include <absl/time/time.h>
 
 #include "scene/scene_input.h"
 
@@ -47,16 +48,17 @@ class Predictor {
   virtual ~Predictor() = default;
   virtual const PredictorInfo& Info() const = 0;
 
-  // Map lookup and features for one validated scene (scene::ValidateScene passed).
-  virtual absl::StatusOr<std::unique_ptr<PreparedScene>> Prepare(
-      const scene::SceneInput& scene) = 0;
+  // Map lookup and features for one validated scene (scene::ValidateScene passed). `deadline`
+  // is the request's (wall clock): how long a map that is still loading may be waited for.
+  virtual absl::StatusOr<std::unique_ptr<PreparedScene>> Prepare(const scene::SceneInput& scene,
+                                                                 absl::Time deadline) = 0;
 
   // Forecasts scenes prepared by this predictor; one forecast per scene, in order. Fills the
   // model and postprocess timings; keeps those of Prepare.
   virtual absl::StatusOr<std::vector<scene::SceneForecast>> RunBatch(
       std::vector<std::unique_ptr<PreparedScene>> scenes) = 0;
 
-  // Prepare every scene, then one RunBatch.
+  // Prepare every scene (no deadline), then one RunBatch.
   absl::StatusOr<std::vector<scene::SceneForecast>> Predict(
       const std::vector<scene::SceneInput>& scenes);
 };

@@ -60,6 +60,45 @@ absl::Status ReadPredictor(const ConfigNode& node, PredictorConfig* config) {
   return absl::OkStatus();
 }
 
+constexpr const char* kWhileLoadingNames[] = {"wait", "unavailable", "fallback"};
+
+absl::Status ReadOsm(const ConfigNode& node, MapsConfig* maps, HivtPredictorOptions* hivt) {
+  HIVT_RETURN_IF_ERROR(node.CheckKeys(
+      {"regions", "memory_budget_mb", "preload", "reload_on_change", "while_loading"}));
+  map::RegionCacheOptions& osm = maps->osm;
+  HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> regions, node.Child("regions"));
+  if (regions) {
+    for (const std::string& city : regions->Keys()) {
+      map::RegionConfig region;
+      region.city_code = city;
+      std::string path;
+      HIVT_RETURN_IF_ERROR(regions->ReadPath(city, &path));
+      region.osm_path = path;
+      osm.regions.push_back(std::move(region));
+    }
+  }
+  int budget_mb = static_cast<int>(osm.memory_budget_bytes >> 20);
+  HIVT_RETURN_IF_ERROR(node.Read("memory_budget_mb", &budget_mb));
+  if (budget_mb < 1) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(node.path(), ".memory_budget_mb: must be at least 1"));
+  }
+  osm.memory_budget_bytes = int64_t{budget_mb} << 20;
+  HIVT_RETURN_IF_ERROR(node.Read("preload", &osm.preload));
+  HIVT_RETURN_IF_ERROR(node.Read("reload_on_change", &osm.reload_on_change));
+  std::string while_loading = kWhileLoadingNames[static_cast<int>(hivt->while_osm_loading)];
+  HIVT_RETURN_IF_ERROR(node.Read("while_loading", &while_loading));
+  for (int i = 0; i < 3; ++i) {
+    if (while_loading == kWhileLoadingNames[i]) {
+      hivt->while_osm_loading = static_cast<WhileOsmLoading>(i);
+      return absl::OkStatus();
+    }
+  }
+  return absl::InvalidArgumentError(
+      absl::StrCat(node.path(), ".while_loading: expected wait, unavailable or fallback, got '",
+                   while_loading, "'"));
+}
+
 absl::StatusOr<ServerConfig> FromRoot(const ConfigNode& root) {
   ServerConfig config;
   HIVT_RETURN_IF_ERROR(root.CheckKeys({"server", "limits", "batching", "predictor", "maps"}));
@@ -107,9 +146,11 @@ absl::StatusOr<ServerConfig> FromRoot(const ConfigNode& root) {
   if (predictor) HIVT_RETURN_IF_ERROR(ReadPredictor(*predictor, &config.predictor));
   HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> maps, root.Child("maps"));
   if (maps) {
-    HIVT_RETURN_IF_ERROR(maps->CheckKeys({"hd_map_dir", "hd_memory_budget_mb"}));
+    HIVT_RETURN_IF_ERROR(maps->CheckKeys({"hd_map_dir", "hd_memory_budget_mb", "osm"}));
     HIVT_RETURN_IF_ERROR(maps->ReadPath("hd_map_dir", &config.maps.hd_map_dir));
     HIVT_RETURN_IF_ERROR(maps->Read("hd_memory_budget_mb", &config.maps.hd_memory_budget_mb));
+    HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> osm, maps->Child("osm"));
+    if (osm) HIVT_RETURN_IF_ERROR(ReadOsm(*osm, &config.maps, &config.predictor.hivt));
   }
   HIVT_RETURN_IF_ERROR(config.Validate());
   return config;
@@ -137,6 +178,9 @@ absl::Status ServerConfig::Validate() const {
   }
   if (maps.hd_memory_budget_mb < 1) {
     return absl::InvalidArgumentError("maps.hd_memory_budget_mb: must be at least 1");
+  }
+  if (absl::Status status = maps.osm.Validate(); !status.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("maps.osm: ", status.message()));
   }
   HIVT_RETURN_IF_ERROR(limits.Validate());
   HIVT_RETURN_IF_ERROR(batching.Validate());
@@ -198,6 +242,15 @@ std::string HivtYaml(const HivtPredictorOptions& hivt) {
       m.class_input ? "true" : "false");
 }
 
+std::string OsmRegionsYaml(const map::RegionCacheOptions& osm) {
+  if (osm.regions.empty()) return " {}";
+  std::string yaml;
+  for (const map::RegionConfig& region : osm.regions) {
+    absl::StrAppend(&yaml, "\n      ", region.city_code, ": \"", region.osm_path.string(), "\"");
+  }
+  return yaml;
+}
+
 }  // namespace
 
 std::string ToYaml(const ServerConfig& config) {
@@ -226,7 +279,13 @@ std::string ToYaml(const ServerConfig& config) {
       "%s"
       "maps:\n"
       "  hd_map_dir: \"%s\"\n"
-      "  hd_memory_budget_mb: %d\n",
+      "  hd_memory_budget_mb: %d\n"
+      "  osm:\n"
+      "    regions:%s\n"
+      "    memory_budget_mb: %d\n"
+      "    preload: %s\n"
+      "    reload_on_change: %s\n"
+      "    while_loading: %s\n",
       config.listen_address, config.metrics_listen_address,
       absl::ToDoubleSeconds(config.drain_timeout), config.max_message_bytes, config.log_level,
       config.limits.max_scenes_per_request, config.limits.max_agents_per_scene,
@@ -236,7 +295,11 @@ std::string ToYaml(const ServerConfig& config) {
       config.batching.max_queued_scenes, config.batching.max_queued_agents, config.batching.workers,
       config.batching.prepare_threads, config.batching.intra_op_threads, config.predictor.kind,
       config.predictor.kind == "hivt" ? HivtYaml(config.predictor.hivt) : std::string(),
-      config.maps.hd_map_dir, config.maps.hd_memory_budget_mb);
+      config.maps.hd_map_dir, config.maps.hd_memory_budget_mb, OsmRegionsYaml(config.maps.osm),
+      static_cast<int>(config.maps.osm.memory_budget_bytes >> 20),
+      config.maps.osm.preload ? "true" : "false",
+      config.maps.osm.reload_on_change ? "true" : "false",
+      kWhileLoadingNames[static_cast<int>(config.predictor.hivt.while_osm_loading)]);
 }
 
 }  // namespace hivt::serving

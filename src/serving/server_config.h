@@ -8,6 +8,7 @@
 #include <absl/status/statusor.h>
 #include <absl/time/time.h>
 
+#include "map/region_cache.h"
 #include "scene/validation.h"
 #include "serving/batch_policy.h"
 #include "serving/hivt_predictor.h"
@@ -22,6 +23,7 @@ struct PredictorConfig {
 struct MapsConfig {
   std::string hd_map_dir;  // every log_map_archive_*.json here is preloaded at start (pinned)
   int hd_memory_budget_mb = 256;  // parsed HD maps, pinned and inline; inline ones LRU-evicted
+  map::RegionCacheOptions osm;    // OSM regions per city (maps.osm; while_loading goes to hivt)
 };
 
 struct ServerConfig {

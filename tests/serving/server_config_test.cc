@@ -99,5 +99,31 @@ TEST(ServerConfigTest, RejectsAnUnknownMissingMapPolicy) {
       << config.status();
 }
 
+TEST(ServerConfigTest, ReadsOsmRegionsByCityWithPathsRelativeToTheFile) {
+  absl::StatusOr<ServerConfig> config = ParseServerConfig(
+      "maps:\n  osm:\n    regions:\n      PIT: /osm/pit.osm.pbf\n      MIA: /osm/mia.osm\n"
+      "    memory_budget_mb: 64\n    preload: true\n    while_loading: fallback\n",
+      "t.yaml");
+  ASSERT_TRUE(config.ok()) << config.status();
+  const map::RegionCacheOptions& osm = config->maps.osm;
+  ASSERT_EQ(osm.regions.size(), 2u);
+  EXPECT_EQ(osm.regions[0].city_code, "PIT");
+  EXPECT_EQ(osm.regions[0].osm_path, "/osm/pit.osm.pbf");
+  EXPECT_EQ(osm.regions[1].city_code, "MIA");
+  EXPECT_EQ(osm.memory_budget_bytes, int64_t{64} << 20);
+  EXPECT_TRUE(osm.preload);
+  EXPECT_EQ(config->predictor.hivt.while_osm_loading, WhileOsmLoading::kFallback);
+  absl::StatusOr<ServerConfig> round_trip = ParseServerConfig(ToYaml(*config), "printed");
+  ASSERT_TRUE(round_trip.ok()) << round_trip.status();
+  EXPECT_EQ(ToYaml(*round_trip), ToYaml(*config));
+}
+
+TEST(ServerConfigTest, RejectsAnUnknownWhileLoadingPolicyByItsPath) {
+  absl::StatusOr<ServerConfig> config =
+      ParseServerConfig("maps:\n  osm:\n    while_loading: later\n", "t.yaml");
+  EXPECT_NE(config.status().message().find("maps.osm.while_loading"), std::string::npos)
+      << config.status();
+}
+
 }  // namespace
 }  // namespace hivt::serving

@@ -26,7 +26,7 @@ class RecordingPredictor final : public serving::Predictor {
   const serving::PredictorInfo& Info() const override { return info_; }
 
   absl::StatusOr<std::unique_ptr<serving::PreparedScene>> Prepare(
-      const scene::SceneInput& input) override {
+      const scene::SceneInput& input, absl::Time /*deadline*/) override {
     if (input.scene_id == kFailPrepare) {
       return MakeError(absl::StatusCode::kInvalidArgument, ErrorReason::kInvalidMap,
                        "scenes[0].map: does not parse");

@@ -1,10 +1,10 @@
 # hivt-inspect: shows what the model sees. The work is in hivt::inspect (also linked by
 # tests/inspect), which only calls the server's libraries: scenario reading, HD / OSM maps,
-# preprocessing. main.cc is flags only.
+# preprocessing, and the model's own agent-agent graph. main.cc is flags only.
 hivt_add_library(inspect
   SOURCES csv_table.cc scene_source.cc reference_writer.cc compare.cc scene_svg.cc
   PUBLIC_DEPS hivt::features hivt::map hivt::geo hivt::scene hivt::common
-  PRIVATE_DEPS nlohmann_json::nlohmann_json)
+  PRIVATE_DEPS hivt::model nlohmann_json::nlohmann_json)
 # Includes read "inspect/...", rooted at tools/.
 target_include_directories(hivt_inspect PUBLIC ${PROJECT_SOURCE_DIR}/tools)
 

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "map/lane_index.h"
+#include "model/step_graph.h"
 #include "scene/scene_input.h"
 
 namespace hivt::inspect {
@@ -105,9 +106,22 @@ AgentAgentSteps CountAgentAgentEdges(const scene::EncodedScene& encoded, double 
   AgentAgentSteps result;
   result.steps.resize(kH);
   result.sources_now.assign(static_cast<size_t>(n), std::string(static_cast<size_t>(n), '0'));
+  // The edges are the model's own (spec 6.2); the pair loop only counts candidates and lists the
+  // pairs whose distance is too close to the radius for an exact comparison.
+  const model::StepGraph graph = model::BuildStepGraph(encoded.input, kH, local_radius_m);
+  const std::vector<int64_t> edge_index = Longs(graph.edge_index);  // [2, E']
+  const size_t num_edges = edge_index.size() / 2;
+  int64_t edge = 0;
   for (int t = 0; t < kH; ++t) {
     AgentAgentSteps::Step& step = result.steps[t];
     step.in_degree.assign(static_cast<size_t>(n), 0);
+    for (; edge < graph.step_ends[t]; ++edge) {
+      const int64_t source = edge_index[edge];
+      const int64_t target = edge_index[num_edges + edge];
+      ++step.edges;
+      ++step.in_degree[target];
+      if (t == kNow) result.sources_now[target][source] = '1';
+    }
     for (int64_t j = 0; j < n; ++j) {
       if (!valid(j, t)) continue;
       ++step.valid_agents;
@@ -123,11 +137,6 @@ AgentAgentSteps CountAgentAgentEdges(const scene::EncodedScene& encoded, double 
         if (std::abs(distance - local_radius_m) <= kNearThresholdM) {
           result.near_threshold.push_back(
               {static_cast<double>(t), static_cast<double>(j), static_cast<double>(i), distance});
-        }
-        if (distance < local_radius_m) {
-          ++step.edges;
-          ++step.in_degree[i];
-          if (t == kNow) result.sources_now[i][j] = '1';
         }
       }
     }
