@@ -148,9 +148,57 @@ int RunInfo(const CommonOptions& options) {
   return kExitOk;
 }
 
+void PrintRegion(const v1::Region& region) {
+  std::string state = v1::RegionState_Name(region.state());
+  state = state.substr(std::string("REGION_STATE_").size());
+  std::printf("%-22s %-8s v%-3lld %8lld lanes %10lld bytes  %s%s%s\n",
+              v1::City_Name(region.city()).c_str(), state.c_str(),
+              static_cast<long long>(region.version()),
+              static_cast<long long>(region.lane_segments()),
+              static_cast<long long>(region.resident_bytes()), region.source_path().c_str(),
+              region.reason().empty() ? "" : "  reason: ", region.reason().c_str());
+}
+
+// Lists the server's map regions, or loads one city's (`load_city`: an AV2 code or name).
+int RunRegions(const CommonOptions& options, const std::string& load_city) {
+  auto stub = v1::MapService::NewStub(MakeChannel(options));
+  grpc::ClientContext context;
+  SetDeadline(&context, options);
+  if (!load_city.empty()) {
+    const std::optional<hivt::scene::City> city = hivt::scene::CityFromCodeOrName(load_city);
+    if (!city) {
+      std::fprintf(stderr, "--load: unknown city '%s' (ATX, DTW, MIA, PAO, PIT, WDC)\n",
+                   load_city.c_str());
+      return kExitUsage;
+    }
+    v1::LoadRegionRequest request;
+    request.set_city(static_cast<v1::City>(static_cast<int>(*city) + 1));
+    v1::Region region;
+    const grpc::Status status = stub->LoadRegion(&context, request, &region);
+    if (!status.ok()) return FailRpc("LoadRegion", status);
+    if (options.json) {
+      std::printf("%s\n", ToJson(region).c_str());
+    } else {
+      PrintRegion(region);
+    }
+    return region.state() == v1::REGION_STATE_READY ? kExitOk : kExitFailure;
+  }
+  v1::ListRegionsResponse response;
+  const grpc::Status status = stub->ListRegions(&context, {}, &response);
+  if (!status.ok()) return FailRpc("ListRegions", status);
+  if (options.json) {
+    std::printf("%s\n", ToJson(response).c_str());
+    return kExitOk;
+  }
+  if (response.regions().empty()) std::printf("no map regions configured\n");
+  for (const v1::Region& region : response.regions()) PrintRegion(region);
+  return kExitOk;
+}
+
 void PrintForecastTable(const v1::SceneForecast& forecast) {
-  std::printf("scene %s  map=%s%s%s\n", forecast.scene_id().c_str(),
+  std::printf("scene %s  map=%s %s%s%s\n", forecast.scene_id().c_str(),
               v1::MapSource_Name(forecast.map_source_used()).c_str(),
+              forecast.map_version().c_str(),
               forecast.fallback() ? "  fallback: " : "", forecast.fallback_reason().c_str());
   std::printf("%-40s %4s %8s %12s %12s %12s %12s\n", "track", "rank", "prob", "x_1s", "y_1s",
               "x_end", "y_end");
@@ -377,6 +425,10 @@ int main(int argc, char** argv) {
   add_common(health);
   CLI::App* info = app.add_subcommand("info", "the served models and their provenance");
   add_common(info);
+  CLI::App* regions = app.add_subcommand("regions", "the server's OSM regions and their state");
+  add_common(regions);
+  std::string load_city;
+  regions->add_option("--load", load_city, "load (or reload) this city's region now: PIT, ...");
   CLI::App* predict_cmd = app.add_subcommand("predict", "forecast one AV2 scenario.csv");
   add_common(predict_cmd);
   predict_cmd->add_option("--scene", predict.scene_path, "AV2 scenario.csv")
@@ -410,6 +462,7 @@ int main(int argc, char** argv) {
   }
   if (health->parsed()) return RunHealth(common);
   if (info->parsed()) return RunInfo(common);
+  if (regions->parsed()) return RunRegions(common, load_city);
   if (predict_cmd->parsed()) return RunPredict(common, predict);
   if (bench_cmd->parsed()) return hivt::client::RunBench(bench);
   return RunEval(common, eval);

@@ -44,3 +44,10 @@ predictor:
 maps:
   hd_map_dir: ""                     # preload every log_map_archive_*.json here (by log id)
   hd_memory_budget_mb: 256           # parsed HD maps; inline request maps are LRU-evicted beyond
+  osm:                               # OpenStreetMap regions for map source OSM (and AUTO)
+    regions: {}                      # city code -> file (.osm, .osm.bz2, .osm.pbf), e.g.
+                                     #   PIT: ../data/osm/pit_bloomfield.navmap.osm
+    memory_budget_mb: 1024           # loaded regions; least recently used evicted beyond
+    preload: false                   # true: load every region at start (in the background)
+    reload_on_change: true           # a changed file is reloaded; requests keep their version
+    while_loading: wait              # wait (until the request's deadline), unavailable, fallback

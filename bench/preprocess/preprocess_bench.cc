@@ -1,7 +1,7 @@
 // preprocess_bench: per real scene of data/av2 and data/av2_sensor, the per-request CPU work of
-// the features stage (a parsed, indexed HD map + SceneInput -> EncodedScene), the HiVT forward of
-// the same scene (HiVT-64 and HiVT-128, fixture weights) that the features stage must stay within
-// 10% of, and for scale the parse of an inline map seen for the first time and the decoding of one
+// the features stage (a parsed, indexed HD map + SceneInput -> EncodedScene), the HiVT-128 forward
+// of the same scene (AV2 fixture weights; the HiVT-64 fixtures are AV1-shaped, 20 history steps)
+// that the features stage must stay within 10% of, and for scale the parse of an inline map seen for the first time and the decoding of one
 // model output.
 #include <algorithm>
 #include <cstdio>
@@ -101,7 +101,6 @@ std::shared_ptr<const model::HivtModel> LoadFixtureModel(const std::string& fixt
     return nullptr;
   }
   options->map_radius = PreprocessOptions{}.map_radius_m;
-  options->class_input = false;  // the AV1 fixtures have no class embedding; AV2 scenes need none
   absl::StatusOr<std::unique_ptr<model::HivtModel>> model =
       model::HivtModel::Create(*options, dir / "weights.pt");
   if (!model.ok()) {
@@ -175,13 +174,10 @@ int main(int argc, char** argv) {
                                  hivt::scene::BM_Preprocess, scene.get(), 125.0)
         ->Unit(benchmark::kMicrosecond);
   }
-  for (const char* fixture : {"a_hivt64_av1_single", "c_hivt128_av2_single"}) {
-    const std::shared_ptr<const hivt::model::HivtModel> model =
-        hivt::scene::LoadFixtureModel(fixture);
-    if (model == nullptr) continue;
-    const std::string name = model->Options().embed_dim == 64 ? "HiVT-64" : "HiVT-128";
+  if (const std::shared_ptr<const hivt::model::HivtModel> model =
+          hivt::scene::LoadFixtureModel("c_hivt128_av2_single")) {
     for (const auto& scene : scenes) {
-      benchmark::RegisterBenchmark(("Forward/" + name + "/" + scene->name).c_str(),
+      benchmark::RegisterBenchmark(("Forward/HiVT-128/" + scene->name).c_str(),
                                    hivt::scene::BM_Forward, scene.get(), model)
           ->Unit(benchmark::kMicrosecond);
     }
