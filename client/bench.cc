@@ -40,10 +40,18 @@ constexpr const char* kCodeNames[] = {
 
 double Seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
 
+// When the answers with one non-OK code came, in seconds since the run started: a failover
+// shows as a short span of UNAVAILABLE, an overload as a long one.
+struct ErrorSpan {
+  double first_s = 0.0;
+  double last_s = 0.0;
+};
+
 // What the run measured; thread-safe.
 class Recorder {
  public:
-  Recorder(Clock::time_point measure_from, int64_t expected) : measure_from_(measure_from) {
+  Recorder(Clock::time_point start, Clock::time_point measure_from, int64_t expected)
+      : start_(start), measure_from_(measure_from) {
     latencies_ms_.reserve(static_cast<size_t>(expected));
   }
   void Record(Clock::time_point sent, Clock::time_point answered, const grpc::Status& status,
@@ -54,8 +62,17 @@ class Recorder {
     first_ = std::min(first_, answered);
     last_ = std::max(last_, answered);
     const int code = static_cast<int>(status.error_code());
-    ++by_code_[code >= 0 && code <= 16 ? kCodeNames[code] : "UNKNOWN"];
-    if (!status.ok()) return;
+    const char* code_name = code >= 0 && code <= 16 ? kCodeNames[code] : "UNKNOWN";
+    ++by_code_[code_name];
+    if (!status.ok()) {
+      const double at_s = Seconds(answered - start_);
+      auto [span, fresh] = error_spans_.try_emplace(code_name, ErrorSpan{at_s, at_s});
+      if (!fresh) {
+        span->second.first_s = std::min(span->second.first_s, at_s);
+        span->second.last_s = std::max(span->second.last_s, at_s);
+      }
+      return;
+    }
     latencies_ms_.push_back(std::chrono::duration<double, std::milli>(answered - sent).count());
     ok_scenes_ += response.scenes_size();
     if (response.scenes_size() > 0) {
@@ -80,6 +97,7 @@ class Recorder {
     int64_t ok_scenes = 0;
     double window_s = 0.0;
     std::map<std::string, int64_t> by_code;
+    std::map<std::string, ErrorSpan> error_spans;
     double p50 = 0, p90 = 0, p99 = 0, p999 = 0, max = 0, mean = 0;
     double server_total_ms = 0, server_model_ms = 0, server_queue_ms = 0;
   };
@@ -88,6 +106,7 @@ class Recorder {
     Summary s;
     for (const auto& [code, count] : by_code_) s.counted += count;
     s.by_code = by_code_;
+    s.error_spans = error_spans_;
     s.ok = static_cast<int64_t>(latencies_ms_.size());
     s.ok_scenes = ok_scenes_;
     s.window_s = Seconds(std::max(last_, ended) - measure_from_);
@@ -114,10 +133,12 @@ class Recorder {
   }
 
  private:
+  const Clock::time_point start_;
   const Clock::time_point measure_from_;
   std::mutex mu_;
   std::vector<double> latencies_ms_;
   std::map<std::string, int64_t> by_code_;
+  std::map<std::string, ErrorSpan> error_spans_;
   int64_t answered_total_ = 0;
   int64_t ok_scenes_ = 0;
   double server_total_s_ = 0.0;
@@ -427,13 +448,15 @@ int RunBench(const BenchOptions& options) {
   }
   const BatchStats before = ReadBatchStats(options.metrics_target);
   const Clock::time_point start = Clock::now();
+  const double start_unix_s =
+      std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
   const Clock::time_point measure_from =
       start +
       std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(options.warmup_s));
   const Clock::time_point end =
       start + std::chrono::duration_cast<Clock::duration>(
                   std::chrono::duration<double>(options.warmup_s + options.duration_s));
-  Recorder recorder(measure_from, options.max_requests);
+  Recorder recorder(start, measure_from, options.max_requests);
   std::atomic<bool> stop{false};
   std::thread progress;
   if (options.progress && isatty(STDERR_FILENO)) {
@@ -472,6 +495,14 @@ int RunBench(const BenchOptions& options) {
     out["requests"] = s.counted;
     out["ok"] = s.ok;
     out["by_code"] = s.by_code;
+    // Error times are relative to start_unix_s, so a caller can line them up with what it did
+    // to the servers meanwhile (a replica killed, a rollout).
+    out["start_unix_s"] = start_unix_s;
+    out["errors"] = nlohmann::json::object();
+    for (const auto& [code, span] : s.error_spans) {
+      out["errors"][code] = {
+          {"count", s.by_code.at(code)}, {"first_s", span.first_s}, {"last_s", span.last_s}};
+    }
     out["window_s"] = s.window_s;
     out["throughput_rps"] = throughput_rps;
     out["throughput_scenes_per_s"] = throughput_sps;
@@ -502,6 +533,10 @@ int RunBench(const BenchOptions& options) {
                 static_cast<long long>(s.ok));
     for (const auto& [code, count] : s.by_code) {
       if (code != "OK") std::printf("  %s %lld", code.c_str(), static_cast<long long>(count));
+    }
+    for (const auto& [code, span] : s.error_spans) {
+      std::printf("\nerrors      %s from %.3f s to %.3f s after the start", code.c_str(),
+                  span.first_s, span.last_s);
     }
     std::printf("\nthroughput  %.1f requests/s  %.1f scenes/s\n", throughput_rps, throughput_sps);
     std::printf("latency ms  p50 %.3f  p90 %.3f  p99 %.3f  p99.9 %.3f  max %.3f\n", s.p50, s.p90,

@@ -1,7 +1,8 @@
 // hivt-client bench: load generator over real AV2 scenes. Closed loop (N callers, each waits
 // for its answer) or open loop (a fixed or Poisson arrival rate, latency measured from the
 // scheduled send time); bounded in requests and time. Reports throughput, latency percentiles,
-// errors by status code and the server's batch statistics read from /metrics.
+// errors by status code with when the first and last of each came, and the server's batch
+// statistics read from /metrics.
 #pragma once
 
 #include <cstdint>

@@ -198,8 +198,8 @@ int RunRegions(const CommonOptions& options, const std::string& load_city) {
 void PrintForecastTable(const v1::SceneForecast& forecast) {
   std::printf("scene %s  map=%s %s%s%s\n", forecast.scene_id().c_str(),
               v1::MapSource_Name(forecast.map_source_used()).c_str(),
-              forecast.map_version().c_str(),
-              forecast.fallback() ? "  fallback: " : "", forecast.fallback_reason().c_str());
+              forecast.map_version().c_str(), forecast.fallback() ? "  fallback: " : "",
+              forecast.fallback_reason().c_str());
   std::printf("%-40s %4s %8s %12s %12s %12s %12s\n", "track", "rank", "prob", "x_1s", "y_1s",
               "x_end", "y_end");
   for (const v1::AgentForecast& agent : forecast.agents()) {

@@ -1,8 +1,8 @@
 // preprocess_bench: per real scene of data/av2 and data/av2_sensor, the per-request CPU work of
 // the features stage (a parsed, indexed HD map + SceneInput -> EncodedScene), the HiVT-128 forward
 // of the same scene (AV2 fixture weights; the HiVT-64 fixtures are AV1-shaped, 20 history steps)
-// that the features stage must stay within 10% of, and for scale the parse of an inline map seen for the first time and the decoding of one
-// model output.
+// that the features stage must stay within 10% of, and for scale the parse of an inline map seen
+// for the first time and the decoding of one model output.
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>

@@ -1,6 +1,7 @@
 #include "serving/constant_velocity_predictor.h"
 
 #include <cmath>
+#include <utility>
 
 #include "scene/validation.h"
 
@@ -77,11 +78,15 @@ scene::AgentForecast ForecastAgent(const scene::AgentInput& agent, int horizon_s
 }
 
 // The baseline needs no features: the prepared scene is the input itself.
-class PreparedInput final : public PreparedScene {
+// The forecast itself: extrapolation costs less than keeping a copy of the scene (whose inline
+// map may be megabytes) until the batch runs.
+class PreparedForecast final : public PreparedScene {
  public:
-  explicit PreparedInput(const scene::SceneInput& scene) : input(scene) {}
-  SceneCost Cost() const override { return {static_cast<int>(input.agents.size()), 0}; }
-  scene::SceneInput input;
+  PreparedForecast(scene::SceneForecast answer, int num_agents)
+      : forecast(std::move(answer)), agents(num_agents) {}
+  SceneCost Cost() const override { return {agents, 0}; }
+  scene::SceneForecast forecast;
+  int agents = 0;
 };
 
 scene::SceneForecast ForecastScene(const scene::SceneInput& input) {
@@ -121,7 +126,8 @@ ConstantVelocityPredictor::ConstantVelocityPredictor() {
 
 absl::StatusOr<std::unique_ptr<PreparedScene>> ConstantVelocityPredictor::Prepare(
     const scene::SceneInput& scene, absl::Time /*deadline*/) {
-  return std::make_unique<PreparedInput>(scene);
+  return std::make_unique<PreparedForecast>(ForecastScene(scene),
+                                            static_cast<int>(scene.agents.size()));
 }
 
 absl::StatusOr<std::vector<scene::SceneForecast>> ConstantVelocityPredictor::RunBatch(
@@ -130,8 +136,7 @@ absl::StatusOr<std::vector<scene::SceneForecast>> ConstantVelocityPredictor::Run
   forecasts.reserve(scenes.size());
   for (const std::unique_ptr<PreparedScene>& prepared : scenes) {
     // Only scenes from Prepare above reach here, so the downcast is safe.
-    const auto& input = static_cast<const PreparedInput&>(*prepared).input;
-    forecasts.push_back(ForecastScene(input));
+    forecasts.push_back(std::move(static_cast<PreparedForecast&>(*prepared).forecast));
     forecasts.back().timings = prepared->timings;
   }
   return forecasts;

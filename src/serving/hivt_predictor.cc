@@ -31,6 +31,7 @@ class PreparedHivtScene final : public PreparedScene {
   std::string map_version;
   std::string fallback_reason;  // empty: the requested map was used
   std::shared_ptr<const void> map_keep_alive;
+  std::unique_ptr<PreparedScene> constant_velocity;  // the last rung, should the model fail
 };
 
 // The lanes a scene gets: the map source used, its index, and why a requested one was skipped.
@@ -199,6 +200,7 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
   prepared->map_version = std::move(resolved.version);
   prepared->fallback_reason = std::move(resolved.fallback_reason);
   prepared->map_keep_alive = std::move(resolved.keep_alive);
+  HIVT_ASSIGN_OR_RETURN(prepared->constant_velocity, constant_velocity_.Prepare(scene, deadline));
   prepared->timings.map_lookup_s = map_lookup_s;
   prepared->timings.preprocess_s = SecondsSince(features_start);
   return prepared;
@@ -206,6 +208,17 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
 
 absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunBatch(
     std::vector<std::unique_ptr<PreparedScene>> scenes) {
+  absl::StatusOr<std::vector<scene::SceneForecast>> forecasts = RunModel(scenes);
+  if (forecasts.ok()) return forecasts;
+  if (options_.on_missing_map != MissingMapPolicy::kFallback) {
+    return MakeError(absl::StatusCode::kInternal, ErrorReason::kInternal,
+                     absl::StrCat("HiVT could not forecast: ", forecasts.status().message()));
+  }
+  return RunConstantVelocity(scenes, forecasts.status());
+}
+
+absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunModel(
+    std::vector<std::unique_ptr<PreparedScene>>& scenes) {
   std::vector<scene::EncodedScene> encoded;
   encoded.reserve(scenes.size());
   std::vector<int> lane_segments;
@@ -218,6 +231,9 @@ absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunBatch(
   const absl::Time model_start = absl::Now();
   HIVT_ASSIGN_OR_RETURN(scene::SceneBatch batch, scene::CollateScenes(encoded));
   HIVT_ASSIGN_OR_RETURN(model::HivtOutput output, model_->Forward(batch.input));
+  if (!output.y_hat.isfinite().all().item<bool>() || !output.pi.isfinite().all().item<bool>()) {
+    return absl::InternalError("the forward produced non-finite values");
+  }
   const double model_s = SecondsSince(model_start);
   const absl::Time decode_start = absl::Now();
   HIVT_ASSIGN_OR_RETURN(std::vector<scene::SceneForecast> forecasts,
@@ -234,6 +250,30 @@ absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunBatch(
     forecast.timings = prepared.timings;
     forecast.timings.model_s = model_s;
     forecast.timings.postprocess_s = postprocess_s;
+  }
+  return forecasts;
+}
+
+absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunConstantVelocity(
+    std::vector<std::unique_ptr<PreparedScene>>& scenes, const absl::Status& model_error) {
+  std::vector<std::unique_ptr<PreparedScene>> fallback;
+  fallback.reserve(scenes.size());
+  for (std::unique_ptr<PreparedScene>& prepared : scenes) {
+    fallback.push_back(std::move(static_cast<PreparedHivtScene&>(*prepared).constant_velocity));
+  }
+  HIVT_ASSIGN_OR_RETURN(std::vector<scene::SceneForecast> forecasts,
+                        constant_velocity_.RunBatch(std::move(fallback)));
+  const std::string reason =
+      absl::StrCat("HiVT could not forecast (", model_error.message(), "); used constant velocity");
+  for (size_t i = 0; i < forecasts.size(); ++i) {
+    const PreparedScene& prepared = *scenes[i];
+    scene::SceneForecast& forecast = forecasts[i];
+    forecast.map_source_used = scene::MapSource::kNone;
+    forecast.fallback = true;
+    forecast.fallback_reason = reason;
+    const double model_s = forecast.timings.model_s;
+    forecast.timings = prepared.timings;
+    forecast.timings.model_s = model_s;
   }
   return forecasts;
 }

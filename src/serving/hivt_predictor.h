@@ -1,7 +1,8 @@
 // HivtPredictor: HiVT behind the Predictor interface. Prepare resolves the scene's map (HD store,
 // OSM region or none; the fallback ladder when the requested one is missing) and builds the
 // scene's tensors; RunBatch collates prepared scenes into one forward and decodes the forecasts
-// back to the city frame.
+// back to the city frame. When the forward fails or its output is not finite (corrupt weights, a
+// device error), the ladder's last rung answers with constant velocity.
 #pragma once
 
 #include <functional>
@@ -12,6 +13,7 @@
 #include <absl/time/time.h>
 
 #include "model/hivt_options.h"
+#include "serving/constant_velocity_predictor.h"
 #include "serving/predictor.h"
 
 namespace hivt::map {
@@ -24,10 +26,10 @@ class HivtModel;
 
 namespace hivt::serving {
 
-// What happens when the scene's requested map cannot be had.
+// What happens when the scene's requested map cannot be had, or the model cannot answer.
 enum class MissingMapPolicy {
-  kFallback,            // next rung: HD -> OSM -> no map; flagged in the forecast
-  kFailedPrecondition,  // answer FAILED_PRECONDITION naming the missing map
+  kFallback,            // next rung: HD -> OSM -> no map -> constant velocity; flagged
+  kFailedPrecondition,  // FAILED_PRECONDITION naming the missing map (a failed forward: INTERNAL)
 };
 
 // What a scene asking for OSM gets while its city's region is still loading.
@@ -81,8 +83,14 @@ class HivtPredictor final : public Predictor {
   const HivtPredictorOptions options_;
   map::HdMapStore& hd_maps_;
   const OsmRegionLookup osm_regions_;
+  absl::StatusOr<std::vector<scene::SceneForecast>> RunModel(
+      std::vector<std::unique_ptr<PreparedScene>>& scenes);
+  absl::StatusOr<std::vector<scene::SceneForecast>> RunConstantVelocity(
+      std::vector<std::unique_ptr<PreparedScene>>& scenes, const absl::Status& model_error);
+
   const std::unique_ptr<model::HivtModel> model_;
   const PredictorInfo info_;
+  ConstantVelocityPredictor constant_velocity_;
 };
 
 }  // namespace hivt::serving

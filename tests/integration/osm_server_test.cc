@@ -39,8 +39,8 @@ class OsmServerTest : public ::testing::Test {
     const fs::path config = fs::path(::testing::TempDir()) / ("osm_server_" + TestName() + ".yaml");
     std::ofstream(config) << predictor_yaml << "maps:\n  osm:\n    regions:\n      PIT: \""
                           << kPittsburghOsm.string() << "\"\n      MIA: \""
-                          << WriteBrokenOsm().string() << "\"\n    preload: "
-                          << (preload ? "true" : "false") << "\n";
+                          << WriteBrokenOsm().string()
+                          << "\"\n    preload: " << (preload ? "true" : "false") << "\n";
     absl::StatusOr<std::unique_ptr<testing::ServerProcess>> server =
         testing::ServerProcess::Start({"--config", config.string()});
     ASSERT_TRUE(server.ok()) << server.status();
@@ -132,8 +132,7 @@ TEST_F(OsmServerTest, LoadRegionNamesABadOrUnconfiguredCity) {
   EXPECT_EQ(unspecified.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(unspecified.error_message().find("city"), std::string::npos);
   const grpc::Status unconfigured = LoadRegion(v1::CITY_DEARBORN, &region);
-  EXPECT_EQ(unconfigured.error_code(), grpc::StatusCode::NOT_FOUND)
-      << unconfigured.error_message();
+  EXPECT_EQ(unconfigured.error_code(), grpc::StatusCode::NOT_FOUND) << unconfigured.error_message();
 }
 
 // HiVT (official-format fixture weights, untrained) on a real Pittsburgh scene and the real

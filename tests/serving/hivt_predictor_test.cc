@@ -4,12 +4,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <fstream>
 #include <map>
 
 #include <gtest/gtest.h>
+#include <torch/serialize.h>
 
 #include "common/paths.h"
 #include "map/hd_map_store.h"
+#include "model/tensor_dict.h"
 #include "scene/scenario_csv.h"
 
 namespace hivt::serving {
@@ -116,6 +119,54 @@ TEST_F(HivtPredictorTest, AnswersFailedPreconditionForAMissingMapWhenConfiguredT
   ASSERT_NE(predictor, nullptr);
   scene_.hd_map_id = "no-such-map";
   EXPECT_EQ(predictor->Predict({scene_}).status().code(), absl::StatusCode::kFailedPrecondition);
+}
+
+// Weights that load but make the forward produce NaN (one poisoned bias), as corrupt weights do.
+std::filesystem::path WritePoisonedWeights(const std::filesystem::path& weights) {
+  absl::StatusOr<model::TensorDict> state_dict = model::LoadTensorDict(weights);
+  EXPECT_TRUE(state_dict.ok()) << state_dict.status();
+  c10::Dict<std::string, at::Tensor> poisoned;
+  for (auto& [name, tensor] : *state_dict) {
+    at::Tensor value = tensor.clone();
+    if (name == "decoder.pi.6.bias") value.fill_(std::nan(""));
+    poisoned.insert(name, value);
+  }
+  const std::vector<char> bytes = torch::pickle_save(poisoned);
+  const std::filesystem::path path = std::filesystem::path(::testing::TempDir()) / "poisoned.pt";
+  std::ofstream(path, std::ios::binary)
+      .write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  return path;
+}
+
+TEST_F(HivtPredictorTest, ANonFiniteForwardFallsBackToConstantVelocityAndSaysWhy) {
+  options_.weights_path = WritePoisonedWeights(options_.weights_path).string();
+  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  absl::StatusOr<std::vector<scene::SceneForecast>> result = predictor->Predict({scene_});
+  ASSERT_TRUE(result.ok()) << result.status();
+  const scene::SceneForecast& forecast = (*result)[0];
+  EXPECT_TRUE(forecast.fallback);
+  EXPECT_NE(forecast.fallback_reason.find("constant velocity"), std::string::npos)
+      << forecast.fallback_reason;
+  EXPECT_NE(forecast.fallback_reason.find("non-finite"), std::string::npos);
+  EXPECT_EQ(forecast.map_source_used, scene::MapSource::kNone);
+  ASSERT_FALSE(forecast.agents.empty());
+  for (const scene::AgentForecast& agent : forecast.agents) {
+    for (const scene::ForecastMode& mode : agent.modes) {
+      EXPECT_TRUE(std::isfinite(mode.probability));
+      for (const std::array<double, 2>& point : mode.points_m) {
+        ASSERT_TRUE(std::isfinite(point[0]) && std::isfinite(point[1]));
+      }
+    }
+  }
+}
+
+TEST_F(HivtPredictorTest, ANonFiniteForwardIsInternalWhenFallbackIsOff) {
+  options_.weights_path = WritePoisonedWeights(options_.weights_path).string();
+  options_.on_missing_map = MissingMapPolicy::kFailedPrecondition;
+  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  EXPECT_EQ(predictor->Predict({scene_}).status().code(), absl::StatusCode::kInternal);
 }
 
 TEST_F(HivtPredictorTest, AutoWithoutAnyMapUsesNoMapWithoutAFallbackFlag) {

@@ -1,0 +1,20 @@
+# Deployment checks that need no Docker daemon (docs/deployment.md): the compose setup on
+# loopback with real nginx and Prometheus, and the static checks of docker/ and deploy/.
+# Debian's python3, whose python3-yaml the checks import (scripts/debian-packages.txt), rather
+# than whichever interpreter comes first on PATH.
+find_program(HIVT_DEBIAN_PYTHON python3 PATHS /usr/bin NO_DEFAULT_PATH REQUIRED)
+
+add_test(NAME deploy_load_balancer
+         COMMAND ${HIVT_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/load_balancer_test.py
+                 --server $<TARGET_FILE:hivt-server> --client $<TARGET_FILE:hivt-client>
+                 --source-dir ${PROJECT_SOURCE_DIR})
+# Polls end early; the timeout is for a loaded machine. RUN_SERIAL: its load and timing
+# windows should not share two cores with other tests.
+set_tests_properties(deploy_load_balancer PROPERTIES LABELS integration TIMEOUT 300
+                     RUN_SERIAL TRUE)
+
+add_test(NAME deploy_manifests
+         COMMAND ${HIVT_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/manifests_test.py
+                 --server $<TARGET_FILE:hivt-server> --client $<TARGET_FILE:hivt-client>
+                 --source-dir ${PROJECT_SOURCE_DIR})
+set_tests_properties(deploy_manifests PROPERTIES LABELS unit TIMEOUT 120)
