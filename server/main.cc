@@ -1,5 +1,9 @@
 // hivt-server: flags -> config -> object graph -> serve -> graceful stop on SIGTERM/SIGINT.
 #include <algorithm>
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <csignal>
 #include <cstdio>
 #include <memory>
@@ -42,6 +46,39 @@ struct Flags {
   bool print_config = false;
 };
 
+// The write end of the stop-signal pipe; the handler only writes the signal number to it.
+int stop_pipe[2] = {-1, -1};
+
+void ForwardStopSignal(int signal_number) {
+  const int saved_errno = errno;
+  const unsigned char byte = static_cast<unsigned char>(signal_number);
+  (void)!write(stop_pipe[1], &byte, 1);
+  errno = saved_errno;
+}
+
+absl::Status InstallStopSignalPipe() {
+  if (pipe2(stop_pipe, O_CLOEXEC) != 0) return absl::InternalError("pipe2 failed");
+  struct sigaction action {};
+  action.sa_handler = ForwardStopSignal;
+  sigemptyset(&action.sa_mask);
+  action.sa_flags = SA_RESTART;
+  if (sigaction(SIGTERM, &action, nullptr) != 0 || sigaction(SIGINT, &action, nullptr) != 0) {
+    return absl::InternalError("sigaction failed");
+  }
+  return absl::OkStatus();
+}
+
+// Blocks until SIGTERM or SIGINT arrives; returns which.
+int WaitForStopSignal() {
+  unsigned char byte = 0;
+  for (;;) {
+    const ssize_t got = read(stop_pipe[0], &byte, 1);
+    if (got == 1) return byte;
+    if (got < 0 && errno == EINTR) continue;
+    return SIGTERM;  // the pipe broke: stop rather than serve without a way to stop
+  }
+}
+
 // Host and port parts of "host:port", to log the ports actually bound when 0 was asked for.
 std::string HostOf(const std::string& address) {
   const size_t colon = address.rfind(':');
@@ -74,12 +111,12 @@ int Run(const Flags& flags) {
     return kExitOk;
   }
 
-  // Signals are taken by sigwait in this thread only: block them before any thread starts.
-  sigset_t stop_signals;
-  sigemptyset(&stop_signals);
-  sigaddset(&stop_signals, SIGTERM);
-  sigaddset(&stop_signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+  // Libraries start threads before main (OpenBLAS's pool), so a stop signal may land on any
+  // thread: a handler forwards it through a pipe to this one.
+  if (absl::Status status = InstallStopSignalPipe(); !status.ok()) {
+    spdlog::error("signal_setup_failed status={}", status.ToString());
+    return kExitFailure;
+  }
 
   auto registry = std::make_shared<prometheus::Registry>();
   hivt::serving::Metrics metrics(*registry);
@@ -205,8 +242,7 @@ int Run(const Flags& flags) {
       config.batching.workers, intra_op_threads, config.batching.max_batch_scenes,
       absl::ToDoubleMilliseconds(config.batching.max_batch_delay));
 
-  int signal_number = 0;
-  sigwait(&stop_signals, &signal_number);
+  const int signal_number = WaitForStopSignal();
   spdlog::info("shutdown_started signal={} drain_timeout_s={}", signal_number,
                absl::ToDoubleSeconds(config.drain_timeout));
   health->SetServingStatus(false);
