@@ -16,25 +16,16 @@ bool ValidNow(const AgentInput& agent) {
   return !agent.history.empty() && agent.history.back().valid;
 }
 
-absl::Status CheckFinite(double value, absl::string_view field) {
-  if (std::isfinite(value)) return absl::OkStatus();
-  return InvalidArgument(ErrorReason::kInvalidHistory, field, "not finite");
-}
-
-absl::Status ValidateState(const AgentState& state, const std::string& field) {
-  if (!state.valid) return absl::OkStatus();
-  if (auto s = CheckFinite(state.x_m, field + ".x"); !s.ok()) return s;
-  if (auto s = CheckFinite(state.y_m, field + ".y"); !s.ok()) return s;
-  if (state.heading_rad) {
-    if (auto s = CheckFinite(*state.heading_rad, field + ".heading_rad"); !s.ok()) return s;
-  }
-  if (state.velocity_x_mps) {
-    if (auto s = CheckFinite(*state.velocity_x_mps, field + ".velocity_x_mps"); !s.ok()) return s;
-  }
-  if (state.velocity_y_mps) {
-    if (auto s = CheckFinite(*state.velocity_y_mps, field + ".velocity_y_mps"); !s.ok()) return s;
-  }
-  return absl::OkStatus();
+// The first field of a valid state that is not finite, or null. Field paths are built only on
+// failure: a request holds thousands of states.
+const char* NonFiniteField(const AgentState& state) {
+  if (!state.valid) return nullptr;
+  if (!std::isfinite(state.x_m)) return "x";
+  if (!std::isfinite(state.y_m)) return "y";
+  if (state.heading_rad && !std::isfinite(*state.heading_rad)) return "heading_rad";
+  if (state.velocity_x_mps && !std::isfinite(*state.velocity_x_mps)) return "velocity_x_mps";
+  if (state.velocity_y_mps && !std::isfinite(*state.velocity_y_mps)) return "velocity_y_mps";
+  return nullptr;
 }
 
 absl::Status ValidateAgent(const AgentInput& agent, const std::string& field,
@@ -54,8 +45,10 @@ absl::Status ValidateAgent(const AgentInput& agent, const std::string& field,
   bool any_valid = false;
   for (size_t t = 0; t < agent.history.size(); ++t) {
     any_valid = any_valid || agent.history[t].valid;
-    absl::Status status = ValidateState(agent.history[t], absl::StrCat(field, ".states[", t, "]"));
-    if (!status.ok()) return status;
+    if (const char* bad = NonFiniteField(agent.history[t])) {
+      return InvalidArgument(ErrorReason::kInvalidHistory,
+                             absl::StrCat(field, ".states[", t, "].", bad), "not finite");
+    }
   }
   if (!any_valid) {
     return InvalidArgument(ErrorReason::kInvalidHistory, field + ".states", "no valid state");

@@ -1,0 +1,6 @@
+# request_path_bench: the server's CPU work per Predict outside the model, stage by stage, on
+# real scenes (parse, convert, validate, constant-velocity forecast, response, serialize).
+add_executable(request_path_bench request_path_bench.cc)
+target_link_libraries(request_path_bench PRIVATE hivt::service hivt::serving hivt::client_support
+  hivt::scene benchmark::benchmark)
+hivt_set_warnings(request_path_bench)
