@@ -5,6 +5,7 @@
 #include <charconv>
 #include <cmath>
 #include <utility>
+#include <vector>
 
 #include <absl/strings/str_cat.h>
 #include <proj.h>
@@ -52,6 +53,21 @@ absl::string_view Absl(std::string_view text) {
 }
 
 bool IsFinite(double a, double b) { return std::isfinite(a) && std::isfinite(b); }
+
+constexpr double kRadPerDeg = M_PI / 180.0;
+// The probe's step along the meridian: 1.1 m, long enough that rounding in the projected
+// coordinates (~1e-11 m) stays below 1e-10 of it, short enough that the meridian's curvature in
+// the grid changes its direction by under 1e-8 rad.
+constexpr double kProbeDeg = 1e-5;
+
+// The WGS84 ellipsoid's meridional radius of curvature at latitude `lat_rad` (metres).
+double MeridionalRadiusM(double lat_rad) {
+  constexpr double kA = 6'378'137.0;
+  constexpr double kF = 1.0 / 298.257223563;
+  constexpr double kE2 = kF * (2.0 - kF);
+  const double s = std::sin(lat_rad);
+  return kA * (1.0 - kE2) / std::pow(1.0 - kE2 * s * s, 1.5);
+}
 
 }  // namespace
 
@@ -189,6 +205,47 @@ absl::Status CityFrame::ToWgs84(absl::Span<const CityPoint> city, absl::Span<Lon
       return impl_->Error(absl::StrCat("city -> WGS84: point ", i, " (x ", city[i].x_m, ", y ",
                                        city[i].y_m, ") could not be converted"));
     }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status CityFrame::ToCity(absl::Span<const LonLat> wgs84, absl::Span<CityPoint> out,
+                               absl::Span<GridFactors> factors) {
+  if (out.size() != wgs84.size() || factors.size() != wgs84.size()) {
+    return absl::InvalidArgumentError(absl::StrCat("ToCity: ", wgs84.size(), " inputs but ",
+                                                   out.size(), " outputs and ", factors.size(),
+                                                   " factors"));
+  }
+  // Points and probes interleaved: [point 0, probe 0, point 1, probe 1, ...]. A probe steps
+  // towards the equator, so none crosses a pole.
+  std::vector<CityPoint> both(2 * wgs84.size());
+  for (size_t i = 0; i < wgs84.size(); ++i) {
+    const LonLat point = wgs84[i];
+    if (!IsFinite(point.lon_deg, point.lat_deg)) {
+      return absl::InvalidArgumentError(absl::StrCat("ToCity: point ", i, ": not finite"));
+    }
+    both[2 * i] = CityPoint{point.lon_deg, point.lat_deg};
+    both[2 * i + 1] =
+        CityPoint{point.lon_deg, point.lat_deg + (point.lat_deg > 0.0 ? -kProbeDeg : kProbeDeg)};
+  }
+  if (wgs84.empty()) return absl::OkStatus();
+  impl_->Transform(PJ_INV, &both[0].x_m, &both[0].y_m, sizeof(CityPoint), both.size());
+  for (size_t i = 0; i < wgs84.size(); ++i) {
+    const CityPoint point = both[2 * i];
+    const CityPoint probe = both[2 * i + 1];
+    if (!IsFinite(point.x_m, point.y_m) || !IsFinite(probe.x_m, probe.y_m)) {
+      return impl_->Error(absl::StrCat("WGS84 -> city: point ", i, " (lon ", wgs84[i].lon_deg,
+                                       ", lat ", wgs84[i].lat_deg, ") could not be converted"));
+    }
+    out[i] = point;
+    // True north in the grid, from the point to a probe north of it (or back from one south).
+    const double sign = wgs84[i].lat_deg > 0.0 ? -1.0 : 1.0;
+    const double north_x = sign * (probe.x_m - point.x_m);
+    const double north_y = sign * (probe.y_m - point.y_m);
+    const double mid_lat_rad = (wgs84[i].lat_deg + sign * kProbeDeg / 2.0) * kRadPerDeg;
+    const double ground_m = MeridionalRadiusM(mid_lat_rad) * kProbeDeg * kRadPerDeg;
+    factors[i] =
+        GridFactors{std::atan2(-north_x, north_y), std::hypot(north_x, north_y) / ground_m};
   }
   return absl::OkStatus();
 }

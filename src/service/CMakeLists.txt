@@ -1,5 +1,5 @@
 # hivt::service: gRPC callback services over the core; generated types end here.
 hivt_add_library(service
-  SOURCES grpc_status.cc proto_convert.cc services.cc
-  PUBLIC_DEPS hivt::proto hivt::serving hivt::map hivt::scene gRPC::grpc++
-  PRIVATE_DEPS spdlog::spdlog)
+  SOURCES grpc_status.cc proto_convert.cc services.cc wgs84_frame.cc
+  PUBLIC_DEPS hivt::proto hivt::serving hivt::map hivt::scene hivt::geo gRPC::grpc++
+  PRIVATE_DEPS spdlog::spdlog absl::str_format)

@@ -69,26 +69,26 @@ absl::StatusOr<scene::AgentSelection> SelectionFromProto(v1::AgentSelection sele
   }
 }
 
-absl::Status CheckFrame(v1::CoordinateFrame frame, const std::string& field) {
+// Whether the scene is in WGS84 (else its city's AV2 frame).
+absl::StatusOr<bool> IsWgs84(v1::CoordinateFrame frame, const std::string& field) {
   switch (frame) {
     case v1::COORDINATE_FRAME_UNSPECIFIED:
     case v1::COORDINATE_FRAME_AV2_CITY:
-      return absl::OkStatus();
+      return false;
     case v1::COORDINATE_FRAME_WGS84:
-      return MakeError(absl::StatusCode::kUnimplemented, ErrorReason::kUnimplemented,
-                       absl::StrCat(field,
-                                    ": WGS84 input is not supported yet; send AV2 city "
-                                    "frame coordinates"));
+      return true;
     default:
       return InvalidArgument(ErrorReason::kInvalidScene, field,
                              absl::StrCat("unknown frame ", static_cast<int>(frame)));
   }
 }
 
-absl::StatusOr<scene::SceneInput> SceneFromProto(const v1::Scene& in, const std::string& field) {
+absl::StatusOr<scene::SceneInput> SceneFromProto(const v1::Scene& in, const std::string& field,
+                                                 ResponseFrame* frame) {
   scene::SceneInput out;
   out.scene_id = in.scene_id();
-  if (auto status = CheckFrame(in.frame(), field + ".frame"); !status.ok()) return status;
+  auto wgs84 = IsWgs84(in.frame(), field + ".frame");
+  if (!wgs84.ok()) return wgs84.status();
   auto city = CityFromProto(in.city(), field + ".city");
   if (!city.ok()) return city.status();
   out.city = *city;
@@ -129,19 +129,27 @@ absl::StatusOr<scene::SceneInput> SceneFromProto(const v1::Scene& in, const std:
     }
     out.agents.push_back(std::move(agent));
   }
+  *frame = ResponseFrame{out.city, false, {}};
+  if (*wgs84) {
+    if (auto status = SceneToCityFrame(field, &out, frame); !status.ok()) return status;
+  }
   return out;
 }
 
 }  // namespace
 
-absl::StatusOr<std::vector<scene::SceneInput>> FromProto(const v1::PredictRequest& request) {
+absl::StatusOr<std::vector<scene::SceneInput>> FromProto(const v1::PredictRequest& request,
+                                                         std::vector<ResponseFrame>* frames) {
   std::vector<scene::SceneInput> scenes;
   scenes.reserve(request.scenes_size());
+  std::vector<ResponseFrame> scene_frames(request.scenes_size());
   for (int i = 0; i < request.scenes_size(); ++i) {
-    auto scene = SceneFromProto(request.scenes(i), absl::StrCat("scenes[", i, "]"));
+    auto scene = SceneFromProto(request.scenes(i), absl::StrCat("scenes[", i, "]"),
+                                &scene_frames[static_cast<size_t>(i)]);
     if (!scene.ok()) return scene.status();
     scenes.push_back(*std::move(scene));
   }
+  if (frames != nullptr) *frames = std::move(scene_frames);
   return scenes;
 }
 
@@ -192,6 +200,12 @@ void ToProto(const scene::SceneForecast& forecast, v1::SceneForecast* out) {
   timings->set_model_seconds(forecast.timings.model_s);
   timings->set_postprocess_seconds(forecast.timings.postprocess_s);
   timings->set_total_seconds(forecast.timings.total_s);
+}
+
+absl::Status ToProto(const scene::SceneForecast& forecast, const ResponseFrame& frame,
+                     v1::SceneForecast* out) {
+  ToProto(forecast, out);
+  return frame.wgs84 ? ForecastToWgs84(frame, out) : absl::OkStatus();
 }
 
 void ToProto(const serving::PredictorInfo& info, bool is_default, v1::ModelInfo* out) {

@@ -10,13 +10,21 @@
 #include "hivt/v1/prediction_service.pb.h"
 #include "map/region_cache.h"
 #include "scene/scene_input.h"
+#include "service/wgs84_frame.h"
 #include "serving/predictor.h"
 
 namespace hivt::service {
 
-absl::StatusOr<std::vector<scene::SceneInput>> FromProto(const v1::PredictRequest& request);
+// The core's scenes, in city frames: a WGS84 scene is converted here (service/wgs84_frame.h).
+// `frames`, when given, receives each scene's ResponseFrame, in request order, for its answer.
+absl::StatusOr<std::vector<scene::SceneInput>> FromProto(
+    const v1::PredictRequest& request, std::vector<ResponseFrame>* frames = nullptr);
 
+// In the city frame, as the core answers.
 void ToProto(const scene::SceneForecast& forecast, v1::SceneForecast* out);
+// In the frame its scene came in (`frame`, from FromProto); INTERNAL when PROJ fails.
+absl::Status ToProto(const scene::SceneForecast& forecast, const ResponseFrame& frame,
+                     v1::SceneForecast* out);
 
 void ToProto(const serving::PredictorInfo& info, bool is_default, v1::ModelInfo* out);
 

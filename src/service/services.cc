@@ -4,6 +4,7 @@
 
 #include <absl/strings/str_cat.h>
 #include <absl/time/clock.h>
+#include <google/protobuf/arena.h>
 #include <spdlog/spdlog.h>
 
 #include "common/error_reason.h"
@@ -42,7 +43,7 @@ class PredictionServiceImpl::PredictReactor final : public grpc::ServerUnaryReac
 
   void Start(const v1::PredictRequest& request) {
     const absl::Time started = absl::Now();
-    absl::StatusOr<std::vector<scene::SceneInput>> scenes = FromProto(request);
+    absl::StatusOr<std::vector<scene::SceneInput>> scenes = FromProto(request, &frames_);
     absl::Status valid =
         scenes.ok() ? scene::ValidateScenes(*scenes, service_.limits_) : scenes.status();
     serving::Metrics& metrics = service_.metrics_;
@@ -71,29 +72,39 @@ class PredictionServiceImpl::PredictReactor final : public grpc::ServerUnaryReac
               absl::StatusOr<std::vector<scene::SceneForecast>> result) {
     serving::Metrics& metrics = service_.metrics_;
     serving::MapSourceLabel map_source = serving::MapSourceLabel::kUnknown;
-    if (result.ok()) {
+    absl::Status status = result.status();
+    if (status.ok() && result->size() != frames_.size()) {
+      status =
+          MakeError(absl::StatusCode::kInternal, ErrorReason::kInternal,
+                    absl::StrCat(result->size(), " forecasts for ", frames_.size(), " scenes"));
+    }
+    if (status.ok()) {
       map_source = serving::MapSourceLabelOf(*result);
       response_->set_model_name(service_.model_.name);
       response_->set_model_version(service_.model_.version);
       response_->set_model_trained(service_.model_.trained);
       const double total_s = absl::ToDoubleSeconds(absl::Now() - started);
-      for (scene::SceneForecast& forecast : *result) {
+      for (size_t i = 0; i < result->size() && status.ok(); ++i) {
+        scene::SceneForecast& forecast = (*result)[i];
         forecast.timings.validate_s = validate_s;
         forecast.timings.total_s = total_s;
         metrics.RecordStages(forecast.timings);
         metrics.RecordSceneLanes(forecast.map_source_used, forecast.lane_segments);
-        ToProto(forecast, response_->add_scenes());
+        // In the scene's own frame (a WGS84 scene: through this thread's CityFrame).
+        status = ToProto(forecast, frames_[i], response_->add_scenes());
       }
-    } else if (std::optional<absl::Duration> retry = serving::RetryAfterOf(result.status())) {
+    } else if (std::optional<absl::Duration> retry = serving::RetryAfterOf(status)) {
       context_->AddTrailingMetadata(kRetryAfterKey,
                                     std::to_string(absl::ToInt64Milliseconds(*retry)));
     }
-    FinishWith(this, metrics, serving::Method::kPredict, started, result.status(), map_source);
+    FinishWith(this, metrics, serving::Method::kPredict, started, status, map_source);
   }
 
   PredictionServiceImpl& service_;
   grpc::CallbackServerContext* context_;
   v1::PredictResponse* response_;
+  // Each scene's frame, for its answer; written in Start, read in Answer.
+  std::vector<ResponseFrame> frames_;
   // Set before the reactor is returned to gRPC, read by OnCancel on a gRPC thread.
   std::atomic<serving::DynamicBatcher::Ticket> ticket_{serving::DynamicBatcher::kNoTicket};
 };
@@ -102,7 +113,37 @@ PredictionServiceImpl::PredictionServiceImpl(serving::DynamicBatcher& batcher,
                                              const serving::PredictorInfo& model,
                                              const scene::ValidationLimits& limits,
                                              serving::Metrics& metrics)
-    : batcher_(batcher), model_(model), limits_(limits), metrics_(metrics) {}
+    : batcher_(batcher), model_(model), limits_(limits), metrics_(metrics) {
+  SetMessageAllocatorFor_Predict(&arena_allocator_);
+}
+
+namespace {
+
+class ArenaMessages final : public grpc::MessageHolder<v1::PredictRequest, v1::PredictResponse> {
+ public:
+  ArenaMessages() : arena_(ArenaOptions()) {
+    set_request(google::protobuf::Arena::CreateMessage<v1::PredictRequest>(&arena_));
+    set_response(google::protobuf::Arena::CreateMessage<v1::PredictResponse>(&arena_));
+  }
+  void Release() override { delete this; }
+
+ private:
+  // Blocks of 64 KiB to start with: a real scene's request is tens to hundreds of KiB.
+  static google::protobuf::ArenaOptions ArenaOptions() {
+    google::protobuf::ArenaOptions options;
+    options.start_block_size = 64 << 10;
+    options.max_block_size = 1 << 20;
+    return options;
+  }
+  google::protobuf::Arena arena_;
+};
+
+}  // namespace
+
+grpc::MessageHolder<v1::PredictRequest, v1::PredictResponse>*
+PredictionServiceImpl::ArenaAllocator::AllocateMessages() {
+  return new ArenaMessages();
+}
 
 grpc::ServerUnaryReactor* PredictionServiceImpl::Predict(grpc::CallbackServerContext* context,
                                                          const v1::PredictRequest* request,

@@ -8,6 +8,7 @@
 
 #include <absl/synchronization/mutex.h>
 #include <grpcpp/health_check_service_interface.h>
+#include <grpcpp/support/message_allocator.h>
 
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "map/region_cache.h"
@@ -32,6 +33,14 @@ class PredictionServiceImpl final : public v1::PredictionService::CallbackServic
 
  private:
   class PredictReactor;
+  // Each call's request and response on one protobuf arena: a request is thousands of small
+  // agent-state messages and a response thousands of trajectory points.
+  class ArenaAllocator final
+      : public grpc::MessageAllocator<v1::PredictRequest, v1::PredictResponse> {
+   public:
+    grpc::MessageHolder<v1::PredictRequest, v1::PredictResponse>* AllocateMessages() override;
+  };
+  ArenaAllocator arena_allocator_;
   serving::DynamicBatcher& batcher_;
   const serving::PredictorInfo& model_;
   const scene::ValidationLimits limits_;

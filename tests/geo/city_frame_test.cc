@@ -12,6 +12,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+#include <proj.h>
 
 #include "common/paths.h"
 
@@ -216,6 +217,97 @@ TEST(CityFrameTest, CreatesFramesFromCustomUtmParameters) {
   EXPECT_NEAR(utm->y_m, 0.0, 1e-6);
   EXPECT_EQ(CityFrame::Create(CityFrameParams{"BAD", "bad", 0, 0, 61, 0, 0}).status().code(),
             absl::StatusCode::kInvalidArgument);
+}
+
+// PROJ's own grid factors for a UTM-north zone, the reference for ToCity's probe-based ones.
+GridFactors ProjFactors(int utm_zone, LonLat point) {
+  PJ_CONTEXT* context = proj_context_create();
+  PJ* utm = proj_create(context,
+                        ("+proj=utm +zone=" + std::to_string(utm_zone) + " +ellps=WGS84").c_str());
+  EXPECT_NE(utm, nullptr);
+  const PJ_FACTORS factors = proj_factors(
+      utm, proj_coord(point.lon_deg * M_PI / 180.0, point.lat_deg * M_PI / 180.0, 0.0, 0.0));
+  EXPECT_EQ(proj_errno(utm), 0);
+  proj_destroy(utm);
+  proj_context_destroy(context);
+  return GridFactors{factors.meridian_convergence, factors.parallel_scale};
+}
+
+TEST(CityFrameTest, GridFactorsEqualProjFactors) {
+  for (const CityFrameParams& params : Av2CityFrames()) {
+    std::unique_ptr<CityFrame> frame = MakeFrame(params.code);
+    ASSERT_NE(frame, nullptr);
+    std::vector<LonLat> points;
+    for (const double d_deg : {-0.3, 0.0, 0.2}) {
+      points.push_back(LonLat{params.origin_lon_deg + d_deg, params.origin_lat_deg - d_deg / 2});
+    }
+    std::vector<CityPoint> city(points.size());
+    std::vector<GridFactors> factors(points.size());
+    ASSERT_TRUE(frame->ToCity(points, absl::MakeSpan(city), absl::MakeSpan(factors)).ok());
+    for (size_t i = 0; i < points.size(); ++i) {
+      const GridFactors expected = ProjFactors(params.utm_zone, points[i]);
+      EXPECT_NEAR(factors[i].convergence_rad, expected.convergence_rad, 1e-8) << params.code << i;
+      EXPECT_NEAR(factors[i].scale, expected.scale, 1e-8) << params.code << i;
+      // The positions are those of the plain conversion.
+      const CityPoint single = *frame->ToCity(points[i]);
+      EXPECT_EQ(city[i].x_m, single.x_m) << params.code << i;
+      EXPECT_EQ(city[i].y_m, single.y_m) << params.code << i;
+    }
+  }
+}
+
+TEST(CityFrameTest, GridConvergenceIsZeroOnTheCentralMeridianAndPositiveEastOfIt) {
+  std::unique_ptr<CityFrame> frame = MakeFrame("PIT");  // zone 17: central meridian 81 W
+  ASSERT_NE(frame, nullptr);
+  const std::vector<LonLat> points = {{-81.0, 40.44}, {-80.0, 40.44}, {-82.0, 40.44}};
+  std::vector<CityPoint> city(points.size());
+  std::vector<GridFactors> factors(points.size());
+  ASSERT_TRUE(frame->ToCity(points, absl::MakeSpan(city), absl::MakeSpan(factors)).ok());
+  EXPECT_NEAR(factors[0].convergence_rad, 0.0, 1e-9);
+  EXPECT_NEAR(factors[0].scale, 0.9996, 1e-9) << "UTM's scale on the central meridian";
+  // About (lon - lon0) sin(lat): 0.0113 rad one degree away.
+  EXPECT_NEAR(factors[1].convergence_rad, M_PI / 180.0 * std::sin(40.44 * M_PI / 180.0), 2e-4);
+  EXPECT_NEAR(factors[2].convergence_rad, -factors[1].convergence_rad, 1e-6);
+  EXPECT_GT(factors[1].scale, factors[0].scale);
+}
+
+TEST(CityFrameTest, GridFactorsTurnAnEnuDirectionIntoTheCityFrame) {
+  // A 1 m step towards ENU angle 0.7 rad, laid out on the ellipsoid with the local radii of
+  // curvature, arrives in the city frame at the angle 0.7 + convergence and scale metres long.
+  std::unique_ptr<CityFrame> frame = MakeFrame("WDC");
+  ASSERT_NE(frame, nullptr);
+  const LonLat start{-77.2, 38.95};
+  constexpr double kA = 6'378'137.0, kE2 = 0.0066943799901413165;
+  const double lat_rad = start.lat_deg * M_PI / 180.0;
+  const double w = 1.0 - kE2 * std::sin(lat_rad) * std::sin(lat_rad);
+  const double meridional_m = kA * (1.0 - kE2) / std::pow(w, 1.5);
+  const double prime_vertical_m = kA / std::sqrt(w);
+  const double heading_rad = 0.7;
+  const LonLat end{
+      start.lon_deg + std::cos(heading_rad) / (prime_vertical_m * std::cos(lat_rad)) * 180.0 / M_PI,
+      start.lat_deg + std::sin(heading_rad) / meridional_m * 180.0 / M_PI};
+  std::vector<CityPoint> city(1);
+  std::vector<GridFactors> factors(1);
+  ASSERT_TRUE(frame->ToCity({start}, absl::MakeSpan(city), absl::MakeSpan(factors)).ok());
+  const CityPoint city_end = *frame->ToCity(end);
+  const double dx = city_end.x_m - city[0].x_m, dy = city_end.y_m - city[0].y_m;
+  EXPECT_NEAR(std::atan2(dy, dx), heading_rad + factors[0].convergence_rad, 1e-6);
+  EXPECT_NEAR(std::hypot(dx, dy), factors[0].scale, 1e-6);
+  EXPECT_GT(std::abs(factors[0].convergence_rad), 1e-3) << "the test must see the correction";
+}
+
+TEST(CityFrameTest, GridFactorsRejectMismatchedSizesAndUnconvertiblePoints) {
+  std::unique_ptr<CityFrame> frame = MakeFrame("PIT");
+  ASSERT_NE(frame, nullptr);
+  std::vector<LonLat> two(2, LonLat{-80.0, 40.4});
+  std::vector<CityPoint> city(2);
+  std::vector<GridFactors> one(1);
+  EXPECT_EQ(frame->ToCity(two, absl::MakeSpan(city), absl::MakeSpan(one)).code(),
+            absl::StatusCode::kInvalidArgument);
+  std::vector<GridFactors> factors(2);
+  two[1].lat_deg = 95.0;
+  EXPECT_FALSE(frame->ToCity(two, absl::MakeSpan(city), absl::MakeSpan(factors)).ok());
+  EXPECT_TRUE(frame->ToCity({}, {}, {}).ok());
 }
 
 TEST(CityFrameTest, FramesOnSeparateThreadsConvertIndependently) {

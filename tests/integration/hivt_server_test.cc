@@ -11,6 +11,7 @@
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "scene/scenario_csv.h"
 #include "scene_request.h"
+#include "support/forecast_checks.h"
 #include "support/server_process.h"
 
 namespace hivt {
@@ -89,29 +90,8 @@ TEST_F(HivtServerTest, ForecastsARealSceneWithItsInlineHdMap) {
   EXPECT_EQ(forecast.map_source_used(), v1::MAP_SOURCE_HD);
   EXPECT_FALSE(forecast.fallback());
   ASSERT_GT(forecast.agents_size(), 10);
-  std::map<std::string, const v1::Agent*> inputs;
-  for (const v1::Agent& agent : request.scenes(0).agents()) inputs[agent.track_id()] = &agent;
-  for (const v1::AgentForecast& agent : forecast.agents()) {
-    ASSERT_EQ(agent.trajectories_size(), 6);
-    double total = 0.0;
-    for (int r = 0; r < 6; ++r) {
-      const v1::Trajectory& trajectory = agent.trajectories(r);
-      total += trajectory.probability();
-      if (r > 0) {
-        EXPECT_LE(trajectory.probability(), agent.trajectories(r - 1).probability());
-      }
-      ASSERT_EQ(trajectory.points_size(), 60);
-      for (const v1::TrajectoryPoint& point : trajectory.points()) {
-        ASSERT_TRUE(std::isfinite(point.x()) && std::isfinite(point.y()));
-        ASSERT_GT(point.scale_longitudinal_m(), 0.0);
-      }
-    }
-    EXPECT_NEAR(total, 1.0, 1e-6) << agent.track_id();
-    const v1::AgentState& now = inputs.at(agent.track_id())->states().rbegin()[0];
-    const v1::TrajectoryPoint& first = agent.trajectories(0).points(0);
-    EXPECT_LT(std::hypot(first.x() - now.x(), first.y() - now.y()), 50.0)
-        << "forecasts are in the city frame near the agent: " << agent.track_id();
-  }
+  // Untrained weights: the forecasts are noise, but they start near the agents.
+  testing::ExpectRankedFiniteForecasts(request.scenes(0), forecast, 6, 60, 50.0);
   EXPECT_GT(forecast.timings().model_seconds(), 0.0);
   // The Prometheus exposer serves beside libtorch (its threads need room for static TLS).
   absl::StatusOr<std::string> metrics = testing::HttpGet(server_->metrics_address(), "/metrics");

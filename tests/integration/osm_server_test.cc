@@ -12,6 +12,7 @@
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "scene/scenario_csv.h"
 #include "scene_request.h"
+#include "support/forecast_checks.h"
 #include "support/server_process.h"
 
 namespace hivt {
@@ -166,16 +167,7 @@ TEST_F(OsmServerTest, PredictsWithTheOsmRegionOfTheScenesCity) {
   EXPECT_FALSE(forecast.fallback());
   EXPECT_EQ(forecast.map_version().rfind("osm:PIT@1 sha256:", 0), 0u) << forecast.map_version();
   ASSERT_GT(forecast.agents_size(), 0);
-  for (const v1::AgentForecast& agent : forecast.agents()) {
-    double total = 0.0;
-    for (const v1::Trajectory& trajectory : agent.trajectories()) {
-      total += trajectory.probability();
-      for (const v1::TrajectoryPoint& point : trajectory.points()) {
-        ASSERT_TRUE(std::isfinite(point.x()) && std::isfinite(point.y()));
-      }
-    }
-    EXPECT_NEAR(total, 1.0, 1e-6) << agent.track_id();
-  }
+  testing::ExpectRankedFiniteForecasts(request.scenes(0), forecast, 6, 60, 50.0);
   absl::StatusOr<std::string> metrics = testing::HttpGet(server_->metrics_address(), "/metrics");
   ASSERT_TRUE(metrics.ok()) << metrics.status();
   EXPECT_NE(metrics->find(R"(hivt_scene_lane_segments_count{map_source="osm"} 1)"),

@@ -12,11 +12,13 @@
 #include <signal.h>
 
 #include "common/paths.h"
+#include "geo/city_frame.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpc/reflection/v1alpha/reflection.grpc.pb.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "scene/scenario_csv.h"
 #include "scene_request.h"
+#include "support/forecast_checks.h"
 #include "support/server_process.h"
 
 namespace hivt {
@@ -70,28 +72,8 @@ TEST_F(ServerTest, PredictReturnsRankedFiniteForecastsForARealScene) {
   EXPECT_EQ(forecast.scene_id(), "0a1e6f0a-1817-4a98-b02e-db8c9327d151");
   EXPECT_EQ(response.model_name(), "constant-velocity");
   ASSERT_GT(forecast.agents_size(), 0);
-  std::map<std::string, const v1::Agent*> inputs;
-  for (const v1::Agent& agent : request.scenes(0).agents()) inputs[agent.track_id()] = &agent;
-  for (const v1::AgentForecast& agent : forecast.agents()) {
-    ASSERT_EQ(agent.trajectories_size(), 6) << agent.track_id();
-    double total = 0.0;
-    for (int r = 0; r < agent.trajectories_size(); ++r) {
-      const v1::Trajectory& trajectory = agent.trajectories(r);
-      total += trajectory.probability();
-      if (r > 0) {
-        EXPECT_LE(trajectory.probability(), agent.trajectories(r - 1).probability());
-      }
-      ASSERT_EQ(trajectory.points_size(), 60);
-      for (const v1::TrajectoryPoint& point : trajectory.points()) {
-        ASSERT_TRUE(std::isfinite(point.x()) && std::isfinite(point.y()));
-      }
-    }
-    EXPECT_NEAR(total, 1.0, 1e-9) << agent.track_id();
-    // The first point lies within a few metres of the agent's last position (city frame).
-    const v1::AgentState& now = inputs.at(agent.track_id())->states().rbegin()[0];
-    const v1::TrajectoryPoint& first = agent.trajectories(0).points(0);
-    EXPECT_LT(std::hypot(first.x() - now.x(), first.y() - now.y()), 5.0) << agent.track_id();
-  }
+  // Constant velocity: the first point lies within a few metres of the agent's last position.
+  testing::ExpectRankedFiniteForecasts(request.scenes(0), forecast, 6, 60, 5.0);
   EXPECT_EQ(forecast.agents_size() + forecast.not_forecast_track_ids_size(),
             request.scenes(0).agents_size());
 }
@@ -144,15 +126,112 @@ TEST_F(ServerTest, InvalidInputIsInvalidArgumentNamingTheField) {
       << status.error_message();
 }
 
-TEST_F(ServerTest, WgsFramesAreUnimplementedForNow) {
+// The real scene in WGS84, as a caller converts it: positions through CityFrame, headings and
+// velocities from the city grid to true east/north with the grid factors at each state.
+v1::PredictRequest ToWgs84(v1::PredictRequest request, geo::CityFrame& frame) {
+  v1::Scene& scene = *request.mutable_scenes(0);
+  scene.set_frame(v1::COORDINATE_FRAME_WGS84);
+  for (v1::Agent& agent : *scene.mutable_agents()) {
+    for (v1::AgentState& state : *agent.mutable_states()) {
+      if (!state.valid()) continue;
+      const geo::LonLat wgs84 = *frame.ToWgs84(geo::CityPoint{state.x(), state.y()});
+      std::vector<geo::CityPoint> city(1);
+      std::vector<geo::GridFactors> factors(1);
+      EXPECT_TRUE(frame.ToCity({wgs84}, absl::MakeSpan(city), absl::MakeSpan(factors)).ok());
+      const double turn_rad = -factors[0].convergence_rad;
+      if (state.has_heading_rad()) state.set_heading_rad(state.heading_rad() + turn_rad);
+      const double vx = state.velocity_x_mps(), vy = state.velocity_y_mps();
+      if (state.has_velocity_x_mps()) {
+        state.set_velocity_x_mps((std::cos(turn_rad) * vx - std::sin(turn_rad) * vy) /
+                                 factors[0].scale);
+      }
+      if (state.has_velocity_y_mps()) {
+        state.set_velocity_y_mps((std::sin(turn_rad) * vx + std::cos(turn_rad) * vy) /
+                                 factors[0].scale);
+      }
+      state.set_x(wgs84.lon_deg);
+      state.set_y(wgs84.lat_deg);
+    }
+  }
+  return request;
+}
+
+TEST_F(ServerTest, Wgs84ScenesAreAnsweredInWgs84) {
   auto stub = v1::PredictionService::NewStub(channel_);
-  v1::PredictRequest request = RealSceneRequest();
-  request.mutable_scenes(0)->set_frame(v1::COORDINATE_FRAME_WGS84);
+  absl::StatusOr<std::unique_ptr<geo::CityFrame>> frame = geo::CityFrame::Create("ATX");
+  ASSERT_TRUE(frame.ok()) << frame.status();
+  const v1::PredictRequest city_request = RealSceneRequest();
+  ASSERT_EQ(city_request.scenes(0).city(), v1::CITY_AUSTIN);
+  const v1::PredictRequest wgs84_request = ToWgs84(city_request, **frame);
+  auto predict = [&](const v1::PredictRequest& request, v1::PredictResponse* response) {
+    grpc::ClientContext context;
+    SetDeadline(&context);
+    return stub->Predict(&context, request, response);
+  };
+  v1::PredictResponse city_response;
   v1::PredictResponse response;
-  grpc::ClientContext context;
-  SetDeadline(&context);
-  EXPECT_EQ(stub->Predict(&context, request, &response).error_code(),
-            grpc::StatusCode::UNIMPLEMENTED);
+  const grpc::Status city_status = predict(city_request, &city_response);
+  ASSERT_TRUE(city_status.ok()) << city_status.error_message();
+  const grpc::Status status = predict(wgs84_request, &response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  ASSERT_EQ(response.scenes_size(), 1);
+  const v1::SceneForecast& forecast = response.scenes(0);
+  const v1::SceneForecast& city_forecast = city_response.scenes(0);
+  ASSERT_GT(forecast.agents_size(), 0);
+  ASSERT_EQ(forecast.agents_size(), city_forecast.agents_size());
+  std::map<std::string, const v1::Agent*> inputs;
+  for (const v1::Agent& agent : wgs84_request.scenes(0).agents()) inputs[agent.track_id()] = &agent;
+  for (int a = 0; a < forecast.agents_size(); ++a) {
+    const v1::AgentForecast& agent = forecast.agents(a);
+    const v1::AgentForecast& city_agent = city_forecast.agents(a);
+    ASSERT_EQ(agent.track_id(), city_agent.track_id());
+    // In WGS84 near the agent: the first point within a few metres of its position now.
+    const v1::AgentState& now = inputs.at(agent.track_id())->states().rbegin()[0];
+    const v1::TrajectoryPoint& first = agent.trajectories(0).points(0);
+    const double east_m = (first.x() - now.x()) * 111'320.0 * std::cos(now.y() * M_PI / 180.0);
+    const double north_m = (first.y() - now.y()) * 110'860.0;
+    EXPECT_LT(std::hypot(east_m, north_m), 5.0) << agent.track_id();
+    // The city-frame answer, converted: points, the heading (true east) and scales (ground m).
+    std::vector<geo::CityPoint> now_city(1);
+    std::vector<geo::GridFactors> factors(1);
+    ASSERT_TRUE((*frame)
+                    ->ToCity({geo::LonLat{now.x(), now.y()}}, absl::MakeSpan(now_city),
+                             absl::MakeSpan(factors))
+                    .ok());
+    EXPECT_NEAR(std::remainder(
+                    agent.heading_rad() - (city_agent.heading_rad() - factors[0].convergence_rad),
+                    2 * M_PI),
+                0.0, 1e-6)
+        << agent.track_id();
+    ASSERT_EQ(agent.trajectories_size(), city_agent.trajectories_size());
+    for (int k = 0; k < agent.trajectories_size(); ++k) {
+      const v1::Trajectory& trajectory = agent.trajectories(k);
+      const v1::Trajectory& city_trajectory = city_agent.trajectories(k);
+      EXPECT_NEAR(trajectory.probability(), city_trajectory.probability(), 1e-12);
+      ASSERT_EQ(trajectory.points_size(), city_trajectory.points_size());
+      for (int p = 0; p < trajectory.points_size(); ++p) {
+        const v1::TrajectoryPoint& point = trajectory.points(p);
+        const v1::TrajectoryPoint& city_point = city_trajectory.points(p);
+        const geo::LonLat expected =
+            *(*frame)->ToWgs84(geo::CityPoint{city_point.x(), city_point.y()});
+        ASSERT_NEAR(point.x(), expected.lon_deg, 1e-7) << agent.track_id() << " " << k << " " << p;
+        ASSERT_NEAR(point.y(), expected.lat_deg, 1e-7) << agent.track_id() << " " << k << " " << p;
+        EXPECT_NEAR(point.scale_lateral_m(), city_point.scale_lateral_m() / factors[0].scale, 1e-6);
+      }
+    }
+  }
+  // A latitude out of range is the caller's error, named by field.
+  v1::PredictRequest bad = wgs84_request;
+  int agent = 0;
+  while (!bad.scenes(0).agents(agent).states(49).valid()) ++agent;
+  bad.mutable_scenes(0)->mutable_agents(agent)->mutable_states(49)->set_y(91.0);
+  v1::PredictResponse bad_response;
+  const grpc::Status bad_status = predict(bad, &bad_response);
+  EXPECT_EQ(bad_status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  const std::string field = "scenes[0].agents[" + std::to_string(agent) + "].states[49].y";
+  EXPECT_NE(bad_status.error_message().find(field + ": latitude 91 outside [-90, 90]"),
+            std::string::npos)
+      << bad_status.error_message();
 }
 
 TEST_F(ServerTest, MetricsCountRequestsByMethodAndCode) {

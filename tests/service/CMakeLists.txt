@@ -1,3 +1,3 @@
 hivt_add_test(hivt_service_test
-  SOURCES proto_convert_test.cc grpc_status_test.cc
-  DEPS hivt::service)
+  SOURCES proto_convert_test.cc grpc_status_test.cc wgs84_frame_test.cc
+  DEPS hivt::service hivt::client_support)

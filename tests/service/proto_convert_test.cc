@@ -70,10 +70,53 @@ TEST(ProtoConvertTest, RejectsAnUnknownObjectTypeNumber) {
   ExpectInvalid(FromProto(request).status(), "scenes[0].agents[0].object_type");
 }
 
-TEST(ProtoConvertTest, AnswersUnimplementedForWgs84) {
+TEST(ProtoConvertTest, TranslatesWgs84ScenesIntoTheCityFrame) {
   v1::PredictRequest request = OneAgentRequest();
-  request.mutable_scenes(0)->set_frame(v1::COORDINATE_FRAME_WGS84);
-  EXPECT_EQ(FromProto(request).status().code(), absl::StatusCode::kUnimplemented);
+  v1::Scene* scene = request.mutable_scenes(0);
+  scene->set_frame(v1::COORDINATE_FRAME_WGS84);
+  // The Pittsburgh frame's origin, then 0.001 degrees (111 m) north per step.
+  for (int t = 0; t < 3; ++t) {
+    scene->mutable_agents(0)->mutable_states(t)->set_x(-80.01294377242584);
+    scene->mutable_agents(0)->mutable_states(t)->set_y(40.44177902989321 + 0.001 * t);
+  }
+  std::vector<ResponseFrame> frames;
+  absl::StatusOr<std::vector<scene::SceneInput>> scenes = FromProto(request, &frames);
+  ASSERT_TRUE(scenes.ok()) << scenes.status();
+  const std::vector<scene::AgentState>& history = (*scenes)[0].agents[0].history;
+  EXPECT_NEAR(history[0].x_m, 0.0, 1e-3);
+  EXPECT_NEAR(history[0].y_m, 0.0, 1e-3);
+  EXPECT_NEAR(history[2].y_m, 222.0, 1.0);
+  // True north leans west of grid north here, 1 degree east of zone 17's central meridian: the
+  // heading gains the grid convergence, about 1 degree * sin(40.4 degrees).
+  EXPECT_NEAR(*history[2].heading_rad, 0.5 + 0.0113, 2e-4);
+  ASSERT_EQ(frames.size(), 1u);
+  EXPECT_TRUE(frames[0].wgs84);
+  EXPECT_EQ(frames[0].city, scene::City::kPittsburgh);
+  EXPECT_EQ(frames[0].factors_now.count("a"), 1u);
+}
+
+TEST(ProtoConvertTest, CityFrameScenesPassThroughAndAnswerInTheCityFrame) {
+  std::vector<ResponseFrame> frames;
+  ASSERT_TRUE(FromProto(OneAgentRequest(), &frames).ok());
+  ASSERT_EQ(frames.size(), 1u);
+  EXPECT_FALSE(frames[0].wgs84);
+  scene::SceneForecast forecast;
+  scene::AgentForecast agent;
+  agent.track_id = "a";
+  agent.heading_rad = 0.25;
+  agent.modes.push_back(scene::ForecastMode{1.0, {{1.0, 2.0}}, {{0.3, 0.2}}});
+  forecast.agents.push_back(agent);
+  v1::SceneForecast out;
+  ASSERT_TRUE(ToProto(forecast, frames[0], &out).ok());
+  EXPECT_EQ(out.agents(0).heading_rad(), 0.25);
+  EXPECT_EQ(out.agents(0).trajectories(0).points(0).x(), 1.0);
+  EXPECT_EQ(out.agents(0).trajectories(0).points(0).scale_longitudinal_m(), 0.3);
+}
+
+TEST(ProtoConvertTest, RejectsAnUnknownFrameNumber) {
+  v1::PredictRequest request = OneAgentRequest();
+  request.mutable_scenes(0)->set_frame(static_cast<v1::CoordinateFrame>(7));
+  ExpectInvalid(FromProto(request).status(), "scenes[0].frame");
 }
 
 TEST(ProtoConvertTest, ForecastKeepsRankOrderPointsAndScales) {
