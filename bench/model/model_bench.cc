@@ -26,6 +26,7 @@
 
 #include "model/batching.h"
 #include "model/hivt_model.h"
+#include "model/threads.h"
 #include "model/weights.h"
 
 namespace hivt::model {
@@ -215,6 +216,7 @@ double ForwardFlops(const HivtOptions& o, int64_t agents, int64_t aa_edges, int6
 
 double GemmGflops(int threads) {
   at::set_num_threads(threads);
+  SetBlasThreads(threads);  // the machine's GEMM: the BLAS's own pool at full width
   c10::InferenceMode guard;
   const at::Tensor a = at::randn({1024, 1024});
   const at::Tensor b = at::randn({1024, 1024});
@@ -237,6 +239,7 @@ struct BenchContext {
 
 void BM_Gemm1024(benchmark::State& state) {
   at::set_num_threads(static_cast<int>(state.range(0)));
+  SetBlasThreads(static_cast<int>(state.range(0)));
   c10::InferenceMode guard;
   const at::Tensor a = at::randn({1024, 1024});
   const at::Tensor b = at::randn({1024, 1024});
@@ -253,7 +256,7 @@ void BM_Forward(benchmark::State& state, const BenchContext& context, const Mode
                 const SceneSpec& scene_spec) {
   const int batch = static_cast<int>(state.range(0));
   const int threads = static_cast<int>(state.range(1));
-  at::set_num_threads(threads);
+  SetIntraOpThreads(threads);  // as the server runs it
   const HivtOptions& options = model_spec.options;
   absl::StatusOr<TensorDict> weights = InitialStateDict(options, /*seed=*/1);
   absl::StatusOr<std::unique_ptr<HivtModel>> model = HivtModel::Create(options, *weights);

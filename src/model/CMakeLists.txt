@@ -14,6 +14,7 @@ hivt_add_library(model
     parity.cc
     step_graph.cc
     tensor_dict.cc
+    threads.cc
     weights.cc
   PUBLIC_DEPS ${TORCH_LIBRARIES} hivt::common
   PRIVATE_DEPS nlohmann_json::nlohmann_json)

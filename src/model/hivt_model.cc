@@ -1,3 +1,4 @@
+#include "model/threads.h"
 #include "model/hivt_model.h"
 
 #include <string>
@@ -177,7 +178,7 @@ absl::StatusOr<std::unique_ptr<HivtModel>> HivtModel::Create(const HivtOptions& 
     impl->module->eval();
     impl->module->to(impl->device);
     impl->module->Pack();
-    if (options.intra_op_threads > 0) at::set_num_threads(options.intra_op_threads);
+    if (options.intra_op_threads > 0) SetIntraOpThreads(options.intra_op_threads);
     return std::unique_ptr<HivtModel>(new HivtModel(options, std::move(impl)));
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("model: ", e.what_without_backtrace()));

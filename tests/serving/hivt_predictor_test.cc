@@ -132,7 +132,10 @@ std::filesystem::path WritePoisonedWeights(const std::filesystem::path& weights)
     poisoned.insert(name, value);
   }
   const std::vector<char> bytes = torch::pickle_save(poisoned);
-  const std::filesystem::path path = std::filesystem::path(::testing::TempDir()) / "poisoned.pt";
+  // One file per test: ctest runs the tests of this binary as parallel processes.
+  const std::filesystem::path path =
+      std::filesystem::path(::testing::TempDir()) /
+      (std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + ".pt");
   std::ofstream(path, std::ios::binary)
       .write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
   return path;
