@@ -1,11 +1,9 @@
-#include "model/threads.h"
 #include "model/hivt_model.h"
 
 #include <string>
 #include <utility>
 
 #include <ATen/ATen.h>
-#include <ATen/Parallel.h>
 #include <absl/strings/str_cat.h>
 #include <absl/strings/str_join.h>
 #include <absl/strings/string_view.h>
@@ -15,6 +13,7 @@
 
 #include "common/status_macros.h"
 #include "model/hivt.h"
+#include "model/threads.h"
 #include "model/weights.h"
 
 namespace hivt::model {
