@@ -4,4 +4,4 @@ set(hivt_map_osm_sources osm_loader.cc osm_lanes.cc region_cache.cc)
 hivt_add_library(map
   SOURCES ${hivt_map_hd_sources} ${hivt_map_osm_sources}
   PUBLIC_DEPS hivt::geo hivt::common
-  PRIVATE_DEPS nlohmann_json::nlohmann_json Osmium::Osmium OpenSSL::Crypto absl::synchronization)
+  PRIVATE_DEPS nlohmann_json::nlohmann_json Osmium::Osmium absl::synchronization)

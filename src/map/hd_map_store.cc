@@ -7,12 +7,11 @@
 #include <utility>
 #include <vector>
 
-#include <absl/strings/escaping.h>
 #include <absl/strings/match.h>
 #include <absl/strings/str_cat.h>
-#include <openssl/evp.h>
 
 #include "common/error_reason.h"
+#include "common/sha256.h"
 #include "common/status_macros.h"
 
 namespace hivt::map {
@@ -22,17 +21,11 @@ constexpr absl::string_view kArchivePrefix = "log_map_archive_";
 constexpr absl::string_view kArchiveSuffix = ".json";
 constexpr absl::string_view kCitySeparator = "____";
 
-// A cryptographic digest, because content keys come from callers: one who could make two maps
-// collide could otherwise have another caller's scenes run on a map of their choosing.
-std::string Sha256(absl::string_view bytes) {
-  unsigned char digest[EVP_MAX_MD_SIZE];
-  unsigned int length = 0;
-  EVP_Digest(bytes.data(), bytes.size(), digest, &length, EVP_sha256(), nullptr);
-  return std::string(reinterpret_cast<const char*>(digest), length);
-}
-
-std::string KeyOfDigest(absl::string_view digest) {
-  return absl::StrCat("sha256:", absl::BytesToHexString(digest));
+// Content keys use a cryptographic digest (Sha256Hex), because they come from callers: one who
+// could make two maps collide could otherwise have another caller's scenes run on a map of their
+// choosing.
+std::string KeyOfDigest(absl::string_view hex_digest) {
+  return absl::StrCat("sha256:", hex_digest);
 }
 
 // "log_map_archive_<log id>.json" (motion forecasting) or
@@ -58,7 +51,7 @@ absl::StatusOr<std::unique_ptr<HdMapStore>> HdMapStore::Create(const HdMapStoreO
   return std::unique_ptr<HdMapStore>(new HdMapStore(options));
 }
 
-std::string HdMapStore::ContentKey(absl::string_view json) { return KeyOfDigest(Sha256(json)); }
+std::string HdMapStore::ContentKey(absl::string_view json) { return KeyOfDigest(Sha256Hex(json)); }
 
 absl::Status HdMapStore::PreloadDirectory(const std::filesystem::path& dir) {
   std::error_code error;
@@ -105,7 +98,7 @@ absl::Status HdMapStore::PreloadDirectory(const std::filesystem::path& dir) {
     Entry entry;
     entry.bytes = static_cast<int64_t>(map.ApproximateBytes());
     entry.map = std::make_shared<const HdMap>(std::move(map));
-    entry.content_digest = Sha256(bytes);
+    entry.content_digest = Sha256Hex(bytes);
     entry.pinned = true;
     new_pinned_bytes += entry.bytes;
     loaded.push_back(Loaded{std::move(map_id), std::move(entry)});
@@ -148,7 +141,7 @@ absl::StatusOr<std::shared_ptr<const HdMap>> HdMapStore::Get(absl::string_view m
 
 absl::StatusOr<HdMapStore::Inserted> HdMapStore::Insert(absl::string_view json,
                                                         absl::string_view map_id) {
-  std::string digest = Sha256(json);
+  std::string digest = Sha256Hex(json);
   std::string key = map_id.empty() ? KeyOfDigest(digest) : std::string(map_id);
   auto pinned_conflict = [&key] {
     return MakeError(absl::StatusCode::kFailedPrecondition, ErrorReason::kInvalidMap,

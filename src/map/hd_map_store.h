@@ -67,7 +67,7 @@ class HdMapStore {
  private:
   struct Entry {
     std::shared_ptr<const HdMap> map;
-    std::string content_digest;  // SHA-256 of the JSON it was parsed from (binary)
+    std::string content_digest;  // SHA-256 of the JSON it was parsed from (hex)
     int64_t bytes = 0;
     bool pinned = false;
     std::list<std::string>::iterator lru_position;  // inline maps only; front = most recent
