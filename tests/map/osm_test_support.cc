@@ -8,35 +8,14 @@
 
 #include <gtest/gtest.h>
 
+#include "common/xml_escape.h"
+
 namespace hivt::map::testing {
 namespace {
 
-std::string Escape(std::string_view text) {
-  std::string out;
-  for (char c : text) {
-    switch (c) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      default:
-        out += c;
-    }
-  }
-  return out;
-}
-
 void WriteTags(std::ostream& out, const Tags& tags) {
   for (const auto& [key, value] : tags) {
-    out << "  <tag k=\"" << Escape(key) << "\" v=\"" << Escape(value) << "\"/>\n";
+    out << "  <tag k=\"" << XmlEscape(key) << "\" v=\"" << XmlEscape(value) << "\"/>\n";
   }
 }
 

@@ -10,6 +10,7 @@
 #include <absl/strings/str_cat.h>
 #include <absl/strings/str_format.h>
 
+#include "common/xml_escape.h"
 #include "scene/frame.h"
 #include "scene/scene_input.h"
 
@@ -37,29 +38,6 @@ constexpr const char* kLaneColour = "#555555";
 constexpr const char* kOuterLaneColour = "#cfcfcf";
 constexpr const char* kIntersectionColour = "#ff7f0e";
 constexpr const char* kFieldColour = "#4a90d9";
-
-std::string Escape(const std::string& text) {
-  std::string out;
-  for (char c : text) {
-    switch (c) {
-      case '&':
-        out += "&amp;";
-        break;
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      default:
-        out += c;
-    }
-  }
-  return out;
-}
 
 std::vector<double> Doubles(const at::Tensor& tensor) {
   const at::Tensor t = tensor.to(at::kDouble).contiguous();
@@ -235,7 +213,7 @@ std::string RenderSceneSvg(const LoadedScene& loaded, const SvgOptions& options)
                           "stroke-width=\"%s\"><title>node %d, track %s, %s%s</title></circle>\n",
                           view.X(cx), view.Y(cy), r_px, node.predict ? colour : "#ffffff",
                           i == 0 ? "#000000" : colour, i == 0 ? "2.2" : "1.4", i,
-                          Escape(node.track_id),
+                          XmlEscape(node.track_id),
                           std::string(scene::ObjectTypeName(node.object_type)),
                           node.predict ? ", predicted" : ", context only");
     if (i == 0 || i == encoded.av_index) {
@@ -257,7 +235,7 @@ std::string RenderSceneSvg(const LoadedScene& loaded, const SvgOptions& options)
       "<text x=\"10\" y=\"20\" font-size=\"15\" font-weight=\"bold\">%s</text>\n"
       "<text x=\"10\" y=\"38\">%s map, %d nodes, %d lane segments within %g m, %d lane-actor "
       "pairs; scene frame (reference heading to the right)</text>\n",
-      Escape(meta.scene_id), std::string(scene::MapSourceName(loaded.options.map_source)), n,
+      XmlEscape(meta.scene_id), std::string(scene::MapSourceName(loaded.options.map_source)), n,
       num_lanes, radius, encoded.input.lane_actor_index.size(1));
 
   // Legend.
