@@ -31,8 +31,24 @@ class PreparedHivtScene final : public PreparedScene {
   std::string map_version;
   std::string fallback_reason;  // empty: the requested map was used
   std::shared_ptr<const void> map_keep_alive;
-  std::unique_ptr<PreparedScene> constant_velocity;  // the last rung, should the model fail
+  // The last rung's input, should the model fail: the scene without its inline map (megabytes
+  // the rung does not read). Forecast only on failure: a queued scene's full constant-velocity
+  // answer would be ~1 MB.
+  scene::SceneInput fallback_input;
 };
+
+scene::SceneInput WithoutInlineMap(const scene::SceneInput& scene) {
+  scene::SceneInput copy;
+  copy.scene_id = scene.scene_id;
+  copy.city = scene.city;
+  copy.map_source = scene.map_source;
+  copy.agents = scene.agents;
+  copy.hd_map_id = scene.hd_map_id;
+  copy.horizon_steps = scene.horizon_steps;
+  copy.num_modes = scene.num_modes;
+  copy.predict = scene.predict;
+  return copy;
+}
 
 // The lanes a scene gets: the map source used, its index, and why a requested one was skipped.
 struct ResolvedMap {
@@ -200,7 +216,7 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
   prepared->map_version = std::move(resolved.version);
   prepared->fallback_reason = std::move(resolved.fallback_reason);
   prepared->map_keep_alive = std::move(resolved.keep_alive);
-  HIVT_ASSIGN_OR_RETURN(prepared->constant_velocity, constant_velocity_.Prepare(scene, deadline));
+  prepared->fallback_input = WithoutInlineMap(scene);
   prepared->timings.map_lookup_s = map_lookup_s;
   prepared->timings.preprocess_s = SecondsSince(features_start);
   return prepared;
@@ -259,7 +275,11 @@ absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunConstantVelo
   std::vector<std::unique_ptr<PreparedScene>> fallback;
   fallback.reserve(scenes.size());
   for (std::unique_ptr<PreparedScene>& prepared : scenes) {
-    fallback.push_back(std::move(static_cast<PreparedHivtScene&>(*prepared).constant_velocity));
+    HIVT_ASSIGN_OR_RETURN(
+        std::unique_ptr<PreparedScene> constant_velocity,
+        constant_velocity_.Prepare(static_cast<PreparedHivtScene&>(*prepared).fallback_input,
+                                   absl::InfiniteFuture()));
+    fallback.push_back(std::move(constant_velocity));
   }
   HIVT_ASSIGN_OR_RETURN(std::vector<scene::SceneForecast> forecasts,
                         constant_velocity_.RunBatch(std::move(fallback)));
