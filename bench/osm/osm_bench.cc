@@ -150,6 +150,9 @@ void BM_OsmiumCat(benchmark::State& state, std::string file, std::string format,
   summary->osmium_s[format] = best;
 }
 
+// A region load as the RegionCache does it: read, build the lane features, index them, drop the
+// polylines. Memory is what stays: the index (ApproximateBytes) and, counted on the heap, every
+// byte still allocated after the polylines went.
 void BM_LoadOsmLanes(benchmark::State& state, std::string file, std::string format,
                      Summary* summary) {
   absl::StatusOr<std::unique_ptr<geo::CityFrame>> frame = VaduzFrame();
@@ -161,14 +164,17 @@ void BM_LoadOsmLanes(benchmark::State& state, std::string file, std::string form
   double best = 1e30;
   double read_s = 0.0;
   double build_s = 0.0;
+  double index_s = 0.0;
+  size_t index_bytes = 0;
   int64_t peak_heap_bytes = 0;
   int64_t retained_heap_bytes = 0;
   for (auto _ : state) {
     const int64_t live_before = g_live_heap_bytes.load();
     g_peak_heap_bytes.store(live_before);
     const Clock::time_point start = Clock::now();
-    absl::StatusOr<OsmLanes> lanes = absl::InternalError("not built");
+    absl::StatusOr<LaneIndex> index = absl::InternalError("not built");
     Clock::time_point read;
+    Clock::time_point built;
     {
       absl::StatusOr<OsmRoadNetwork> network = ReadOsmRoadNetwork(file);
       read = Clock::now();
@@ -176,40 +182,51 @@ void BM_LoadOsmLanes(benchmark::State& state, std::string file, std::string form
         state.SkipWithError(network.status().ToString().c_str());
         return;
       }
-      lanes = BuildOsmLanes(*network, **frame);
-    }  // the WGS84 network goes; the region (lanes) is what a RegionCache would keep
-    const Clock::time_point built = Clock::now();
-    if (!lanes.ok()) {
-      state.SkipWithError(lanes.status().ToString().c_str());
+      absl::StatusOr<OsmLanes> lanes = BuildOsmLanes(*network, **frame);
+      built = Clock::now();
+      if (!lanes.ok()) {
+        state.SkipWithError(lanes.status().ToString().c_str());
+        return;
+      }
+      report = lanes->report;
+      index = LaneIndex::Build(lanes->polylines);
+    }  // the WGS84 network and the polylines go; the index is what a region keeps
+    const Clock::time_point indexed = Clock::now();
+    if (!index.ok()) {
+      state.SkipWithError(index.status().ToString().c_str());
       return;
     }
-    state.SetIterationTime(Seconds(built - start));
-    best = std::min(best, Seconds(built - start));
+    state.SetIterationTime(Seconds(indexed - start));
+    best = std::min(best, Seconds(indexed - start));
     read_s += Seconds(read - start);
     build_s += Seconds(built - read);
+    index_s += Seconds(indexed - built);
     peak_heap_bytes = std::max(peak_heap_bytes, g_peak_heap_bytes.load() - live_before);
     retained_heap_bytes = g_live_heap_bytes.load() - live_before;
-    report = lanes->report;
-    benchmark::DoNotOptimize(lanes->polylines.data());
+    index_bytes = index->ApproximateBytes();
+    benchmark::DoNotOptimize(index->num_segments());
   }
   summary->load_s[format] = best;
   const double iterations = static_cast<double>(state.iterations());
   const double kept = static_cast<double>(std::max<int64_t>(1, report.num_kept_nodes));
   state.counters["read_s"] = read_s / iterations;
   state.counters["features_s"] = build_s / iterations;
+  state.counters["index_s"] = index_s / iterations;
   state.counters["nodes"] = static_cast<double>(report.num_nodes);
   state.counters["road_ways"] = static_cast<double>(report.num_road_ways);
   state.counters["kept_nodes"] = static_cast<double>(report.num_kept_nodes);
   state.counters["missing_refs"] = static_cast<double>(report.num_missing_node_refs);
   state.counters["markers"] = static_cast<double>(report.num_markers);
   state.counters["polylines"] = static_cast<double>(report.num_polylines);
-  state.counters["points"] = static_cast<double>(report.num_points);
-  state.counters["resident_MB"] = static_cast<double>(report.resident_bytes) / 1e6;
-  state.counters["B_per_kept_node"] = static_cast<double>(report.resident_bytes) / kept;
-  state.counters["B_per_point"] =
-      static_cast<double>(report.resident_bytes) / static_cast<double>(report.num_points);
+  state.counters["segments"] = static_cast<double>(report.num_segments);
+  state.counters["resident_MB"] = static_cast<double>(index_bytes) / 1e6;
+  state.counters["B_per_kept_node"] = static_cast<double>(index_bytes) / kept;
+  state.counters["B_per_segment"] =
+      static_cast<double>(index_bytes) / static_cast<double>(report.num_segments);
   if (HIVT_OSM_BENCH_COUNTS_HEAP) {
     state.counters["retained_heap_MB"] = static_cast<double>(retained_heap_bytes) / 1e6;
+    state.counters["retained_heap_B_per_kept_node"] =
+        static_cast<double>(retained_heap_bytes) / kept;
     state.counters["peak_heap_MB"] = static_cast<double>(peak_heap_bytes) / 1e6;
     state.counters["peak_heap_B_per_kept_node"] = static_cast<double>(peak_heap_bytes) / kept;
   }
@@ -232,11 +249,12 @@ void BM_RadiusQuery100m(benchmark::State& state, std::string file) {
   }
   // Queries where agents are: on the roads, a few metres off a random segment start.
   std::mt19937_64 random(4);
-  std::uniform_int_distribution<size_t> pick(0, index->segments().size() - 1);
+  const std::vector<LaneSegment> segments = index->AllSegments();
+  std::uniform_int_distribution<size_t> pick(0, segments.size() - 1);
   std::normal_distribution<double> offset_m(0.0, 5.0);
   std::vector<Point2> queries(4096);
   for (Point2& q : queries) {
-    const Point2& s = index->segments()[pick(random)].start_city_m;
+    const Point2& s = segments[pick(random)].start_city_m;
     q = Point2{s.x_m + offset_m(random), s.y_m + offset_m(random)};
   }
   std::vector<double> latencies_us;
@@ -245,7 +263,9 @@ void BM_RadiusQuery100m(benchmark::State& state, std::string file) {
   for (auto _ : state) {
     const Point2 agent = queries[next++ % queries.size()];
     const Clock::time_point start = Clock::now();
-    std::vector<int32_t> near = index->SegmentsNear(absl::MakeConstSpan(&agent, 1), 100.0);
+    // What preprocessing does per scene: find the segments, then read them.
+    const std::vector<LaneSegment> near =
+        index->Segments(index->SegmentsNear(absl::MakeConstSpan(&agent, 1), 100.0));
     latencies_us.push_back(Seconds(Clock::now() - start) * 1e6);
     found += near.size();
     benchmark::DoNotOptimize(near.data());
@@ -260,7 +280,7 @@ void BM_RadiusQuery100m(benchmark::State& state, std::string file) {
   state.counters["p99_us"] = quantile(0.99);
   state.counters["segments_per_query"] =
       static_cast<double>(found) / static_cast<double>(latencies_us.size());
-  state.counters["index_segments"] = static_cast<double>(index->segments().size());
+  state.counters["index_segments"] = static_cast<double>(index->num_segments());
   state.counters["index_MB"] = static_cast<double>(index->ApproximateBytes()) / 1e6;
   state.counters["index_build_s"] = index_build_s;
 }

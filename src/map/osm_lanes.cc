@@ -1,5 +1,5 @@
 // OSM lane features: one batched PROJ call for all way nodes, then per way orientation, splitting
-// at missing nodes, collapsing repeated positions, 1.5 m resampling and marker flags.
+// at missing nodes, collapsing repeated positions, 1.5 m piece counts and marker flags.
 #include "map/osm_lanes.h"
 
 #include <algorithm>
@@ -46,13 +46,13 @@ class MarkerLookup {
 
 // Section 5: n = max(1, ceil(d / spacing)), minus 1e-9 so that an edge whose length is a multiple
 // of the spacing up to floating-point noise is not cut once more.
-size_t PiecesOf(const Point2& a, const Point2& b, double spacing_m) {
+uint32_t PiecesOf(const Point2& a, const Point2& b, double spacing_m) {
   const double d = std::hypot(b.x_m - a.x_m, b.y_m - a.y_m);
   const double n = std::ceil(d / spacing_m - 1e-9);
-  return n < 1.0 ? 1 : static_cast<size_t>(n);
+  return n < 1.0 ? 1 : static_cast<uint32_t>(n);
 }
 
-// Resamples one run of distinct consecutive vertices into a polyline and flags its segments.
+// One run of distinct consecutive vertices as a polyline cut at the spacing, its segments flagged.
 LanePolyline MakePolyline(int64_t way_id, OsmDirection direction, const std::vector<Point2>& run,
                           int first_segment_index, const OsmLaneOptions& options,
                           const MarkerLookup& markers) {
@@ -60,12 +60,15 @@ LanePolyline MakePolyline(int64_t way_id, OsmDirection direction, const std::vec
   line.id = way_id;
   line.first_segment_index = first_segment_index;
   line.oneway = direction != OsmDirection::kTwoWay;
-  line.points_city_m = ResampleToSpacing(run, options.spacing_m);
+  line.points_city_m = run;
+  line.edge_pieces = PiecesPerEdge(run, options.spacing_m);
   // A segment carries the flag of its start point (section 7).
-  const size_t num_segments = line.points_city_m.size() - 1;
-  line.segment_is_intersection.resize(num_segments);
-  for (size_t k = 0; k < num_segments; ++k) {
-    line.segment_is_intersection[k] = markers.AnyWithin(line.points_city_m[k]) ? 1 : 0;
+  line.segment_is_intersection.reserve(line.NumSegments());
+  for (size_t e = 0; e < line.edge_pieces.size(); ++e) {
+    for (uint32_t k = 0; k < line.edge_pieces[e]; ++k) {
+      const Point2 start = PointAlongEdge(run[e], run[e + 1], k, line.edge_pieces[e]);
+      line.segment_is_intersection.push_back(markers.AnyWithin(start) ? 1 : 0);
+    }
   }
   return line;
 }
@@ -75,6 +78,7 @@ int64_t ResidentBytes(const OsmLanes& lanes) {
                  lanes.markers.capacity() * sizeof(OsmMarker) + lanes.report.file.capacity();
   for (const LanePolyline& line : lanes.polylines) {
     bytes += line.points_city_m.capacity() * sizeof(Point2) +
+             line.edge_pieces.capacity() * sizeof(uint32_t) +
              line.segment_is_intersection.capacity() * sizeof(uint8_t);
   }
   return static_cast<int64_t>(bytes);
@@ -82,26 +86,12 @@ int64_t ResidentBytes(const OsmLanes& lanes) {
 
 }  // namespace
 
-std::vector<Point2> ResampleToSpacing(absl::Span<const Point2> vertices, double spacing_m) {
-  if (vertices.size() < 2) return std::vector<Point2>(vertices.begin(), vertices.end());
-  size_t num_points = 1;
+std::vector<uint32_t> PiecesPerEdge(absl::Span<const Point2> vertices, double spacing_m) {
+  std::vector<uint32_t> pieces;
   for (size_t i = 0; i + 1 < vertices.size(); ++i) {
-    num_points += PiecesOf(vertices[i], vertices[i + 1], spacing_m);
+    pieces.push_back(PiecesOf(vertices[i], vertices[i + 1], spacing_m));
   }
-  std::vector<Point2> points;
-  points.reserve(num_points);  // exact: the region's memory is mostly these points
-  for (size_t i = 0; i + 1 < vertices.size(); ++i) {
-    const Point2& a = vertices[i];
-    const Point2& b = vertices[i + 1];
-    const size_t n = PiecesOf(a, b, spacing_m);
-    // k = 0 emits the vertex itself, unchanged: original nodes are kept exactly.
-    for (size_t k = 0; k < n; ++k) {
-      const double t = static_cast<double>(k) / static_cast<double>(n);
-      points.push_back(Point2{a.x_m + t * (b.x_m - a.x_m), a.y_m + t * (b.y_m - a.y_m)});
-    }
-  }
-  points.push_back(vertices.back());
-  return points;
+  return pieces;
 }
 
 absl::Status OsmLaneOptions::Validate() const {
@@ -175,7 +165,7 @@ absl::StatusOr<OsmLanes> BuildOsmLanes(const OsmRoadNetwork& network, geo::CityF
       if (run.size() >= 2) {
         lanes.polylines.push_back(
             MakePolyline(way.id, way.direction, run, next_segment, options, markers));
-        next_segment += static_cast<int>(lanes.polylines.back().points_city_m.size()) - 1;
+        next_segment += static_cast<int>(lanes.polylines.back().NumSegments());
       }
       run.clear();
     };
@@ -192,7 +182,7 @@ absl::StatusOr<OsmLanes> BuildOsmLanes(const OsmRoadNetwork& network, geo::CityF
   lanes.polylines.shrink_to_fit();
   lanes.report.num_polylines = static_cast<int64_t>(lanes.polylines.size());
   for (const LanePolyline& line : lanes.polylines) {
-    lanes.report.num_points += static_cast<int64_t>(line.points_city_m.size());
+    lanes.report.num_points += static_cast<int64_t>(line.NumSegments() + 1);
     lanes.report.num_segments += static_cast<int64_t>(line.segment_is_intersection.size());
     lanes.report.num_intersection_segments +=
         std::count(line.segment_is_intersection.begin(), line.segment_is_intersection.end(), 1);

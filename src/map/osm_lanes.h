@@ -1,5 +1,5 @@
-// OSM lane features (spec/osm_map.md sections 3-8): road ways -> city-frame polylines resampled
-// to at most 1.5 m, with is_intersection per segment from the file's marker nodes.
+// OSM lane features (spec/osm_map.md sections 3-8): road ways -> city-frame polylines cut into
+// segments of at most 1.5 m, with is_intersection per segment from the file's marker nodes.
 #pragma once
 
 #include <cstdint>
@@ -39,10 +39,10 @@ struct OsmLanes {
   OsmLoadReport report;
 };
 
-// Section 5 on one run of distinct consecutive vertices: each edge of length d becomes
-// n = max(1, ceil(d / spacing_m - 1e-9)) equal pieces; every vertex is kept exactly. Fewer than two
-// vertices give them back unchanged.
-std::vector<Point2> ResampleToSpacing(absl::Span<const Point2> vertices, double spacing_m);
+// Section 5 on one run of distinct consecutive vertices: each edge of length d is cut into
+// n = max(1, ceil(d / spacing_m - 1e-9)) equal pieces (LanePolyline::edge_pieces); the vertices
+// stay exactly as they are.
+std::vector<uint32_t> PiecesPerEdge(absl::Span<const Point2> vertices, double spacing_m);
 
 // Converts, orients, splits, collapses, resamples and flags `network`'s ways. Fails on invalid
 // options or a node PROJ cannot put into `frame` (a file far outside the frame's UTM zone).

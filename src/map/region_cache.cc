@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <system_error>
+#include <utility>
 
 #include <absl/strings/str_cat.h>
 #include <absl/time/clock.h>
@@ -26,10 +27,15 @@ absl::StatusOr<std::shared_ptr<const OsmRegion>> LoadRegion(const RegionConfig& 
   region->source_path = config.osm_path;
   region->version = version;
   HIVT_ASSIGN_OR_RETURN(region->source_sha256, FileSha256Hex(config.osm_path));
-  HIVT_ASSIGN_OR_RETURN(region->lanes, LoadOsmLanes(config.osm_path, *frame, options.lanes));
-  HIVT_ASSIGN_OR_RETURN(region->index, LaneIndex::Build(region->lanes.polylines, options.index));
-  region->resident_bytes =
-      static_cast<int64_t>(region->lanes.report.resident_bytes + region->index.ApproximateBytes());
+  {
+    HIVT_ASSIGN_OR_RETURN(OsmLanes lanes, LoadOsmLanes(config.osm_path, *frame, options.lanes));
+    HIVT_ASSIGN_OR_RETURN(region->index, LaneIndex::Build(lanes.polylines, options.index));
+    region->report = std::move(lanes.report);
+  }
+  region->resident_bytes = static_cast<int64_t>(
+      sizeof(OsmRegion) + region->city_code.capacity() + region->source_sha256.capacity() +
+      region->source_path.native().capacity() + region->report.file.capacity() +
+      region->index.ApproximateBytes() - sizeof(LaneIndex));
   region->load_seconds = absl::ToDoubleSeconds(absl::Now() - start);
   return std::shared_ptr<const OsmRegion>(std::move(region));
 }
@@ -267,7 +273,7 @@ std::vector<RegionStatus> RegionCache::List() {
     if (slot.region != nullptr) {
       status.source_sha256 = slot.region->source_sha256;
       status.version = slot.region->version;
-      status.lane_segments = static_cast<int64_t>(slot.region->index.segments().size());
+      status.lane_segments = static_cast<int64_t>(slot.region->index.num_segments());
       status.resident_bytes = slot.region->resident_bytes;
     }
     list.push_back(std::move(status));

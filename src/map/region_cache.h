@@ -40,7 +40,8 @@ struct OsmRegion {
   std::filesystem::path source_path;
   std::string source_sha256;
   int64_t version = 0;  // 1 for the first load of a city, +1 per reload
-  OsmLanes lanes;
+  // What the load found; the polylines themselves are not kept, the index holds their geometry.
+  OsmLoadReport report;
   LaneIndex index;
   double load_seconds = 0.0;
   int64_t resident_bytes = 0;

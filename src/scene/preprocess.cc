@@ -304,19 +304,21 @@ void BuildLaneTensors(const map::LaneIndex* lanes, const SceneFrame& frame,
   const int64_t n = encoded.num_nodes;
   const int64_t words = (n + 63) / 64;
   std::vector<int32_t> candidates;
-  if (lanes != nullptr && !lanes->segments().empty()) {
+  std::vector<map::LaneSegment> candidate_segments;
+  if (lanes != nullptr && lanes->num_segments() > 0) {
     std::vector<map::Point2> now_city;
     now_city.reserve(n);
     for (const SceneNode& node : encoded.meta.nodes) {
       now_city.push_back({node.x_city_m, node.y_city_m});
     }
     candidates = lanes->SegmentsNear(now_city, map_radius_m + kCandidateMarginM);
+    candidate_segments = lanes->Segments(candidates);
   }
   std::vector<Vec2> start(candidates.size());
   std::vector<uint64_t> paired(candidates.size() * words, 0);  // bit i of row c: pair (c, node i)
   int64_t num_pairs = 0;
   for (size_t c = 0; c < candidates.size(); ++c) {
-    const map::LaneSegment& segment = lanes->segments()[candidates[c]];
+    const map::LaneSegment& segment = candidate_segments[c];
     start[c] = frame.ToScene(segment.start_city_m.x_m, segment.start_city_m.y_m);
     bool kept = false;
     for (int64_t i = 0; i < n; ++i) {
@@ -348,7 +350,7 @@ void BuildLaneTensors(const map::LaneIndex* lanes, const SceneFrame& frame,
   int64_t pair = 0;
   for (size_t c = 0; c < candidates.size(); ++c) {
     if (lane == num_lanes || encoded.lane_segments[lane] != candidates[c]) continue;
-    const map::LaneSegment& segment = lanes->segments()[candidates[c]];
+    const map::LaneSegment& segment = candidate_segments[c];
     const Vec2 vector = frame.VectorToScene(segment.end_city_m.x_m - segment.start_city_m.x_m,
                                             segment.end_city_m.y_m - segment.start_city_m.y_m);
     positions[2 * lane] = static_cast<float>(start[c].x);

@@ -84,7 +84,7 @@ struct EncodedScene {
   int64_t num_nodes = 0;
   int64_t agent_index = 0;  // the reference node
   int64_t av_index = -1;    // node of the ego vehicle, -1 when absent or not observed now
-  // Kept lane segments in tensor order, as indices into the LaneIndex's segments().
+  // Kept lane segments in tensor order, by their numbers in the LaneIndex (LaneIndex::Segments).
   std::vector<int32_t> lane_segments;
 };
 

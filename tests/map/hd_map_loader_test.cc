@@ -120,7 +120,7 @@ TEST(ParseHdMapJsonTest, KeepsBoundariesTopologyAndAttributes) {
   EXPECT_EQ(map->centerlines[0].id, 7);
   EXPECT_EQ(map->centerlines[0].points_city_m.size(), 10u);
   EXPECT_THAT(map->centerlines[0].segment_is_intersection, ::testing::Each(1));
-  EXPECT_EQ(map->index.segments().size(), 9u);
+  EXPECT_EQ(map->index.num_segments(), 9);
 }
 
 TEST(ParseHdMapJsonTest, RejectsTextThatIsNotJson) {

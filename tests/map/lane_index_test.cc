@@ -37,7 +37,9 @@ TEST(LaneIndexTest, OrdersSegmentsByPolylineIdThenSegmentIndex) {
   absl::StatusOr<LaneIndex> index = LaneIndex::Build(polylines);
   ASSERT_TRUE(index.ok()) << index.status();
   std::vector<std::pair<int64_t, int>> order;
-  for (const LaneSegment& s : index->segments()) order.emplace_back(s.polyline_id, s.segment_index);
+  for (const LaneSegment& s : index->AllSegments()) {
+    order.emplace_back(s.polyline_id, s.segment_index);
+  }
   EXPECT_THAT(order, ElementsAre(std::pair<int64_t, int>{10, 0}, std::pair<int64_t, int>{30, 0},
                                  std::pair<int64_t, int>{30, 1}, std::pair<int64_t, int>{30, 4}));
   EXPECT_THAT(index->SegmentsNear(std::vector<Point2>{{3, 0}}, 100.0), ElementsAre(0, 1, 2, 3));
@@ -78,6 +80,102 @@ TEST(LaneIndexTest, RejectsTheSameSegmentTwice) {
   EXPECT_EQ(LaneIndex::Build(polylines).status().code(), absl::StatusCode::kInvalidArgument);
 }
 
+TEST(LaneIndexTest, RejectsPieceCountsThatDoNotMatchTheEdges) {
+  LanePolyline polyline = Polyline(1, {{0, 0}, {1, 0}, {2, 0}});
+  polyline.edge_pieces = {3};  // two edges
+  EXPECT_EQ(LaneIndex::Build({polyline}).status().code(), absl::StatusCode::kInvalidArgument);
+  polyline.edge_pieces = {1, 0};
+  EXPECT_EQ(LaneIndex::Build({polyline}).status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(LaneIndexTest, RejectsOverlappingRunsOfOneWay) {
+  // Run 0 covers segments 0..2 of way 1, the second run claims segment 2 again.
+  LanePolyline first = Polyline(1, {{0, 0}, {3, 0}});
+  first.edge_pieces = {3};
+  first.segment_is_intersection.assign(3, 0);
+  const std::vector<LanePolyline> polylines = {first, Polyline(1, {{9, 0}, {10, 0}}, 2)};
+  absl::StatusOr<LaneIndex> index = LaneIndex::Build(polylines);
+  ASSERT_EQ(index.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(index.status().message(), ::testing::HasSubstr("segment 2 appears twice"));
+}
+
+TEST(LaneIndexTest, InterpolatesThePiecesOfEachEdgeWithTheirOwnFlags) {
+  LanePolyline polyline = Polyline(5, {{0, 0}, {4, 0}, {4, 1}}, /*first_segment_index=*/10);
+  polyline.edge_pieces = {4, 1};
+  polyline.segment_is_intersection = {0, 1, 0, 0, 1};
+  absl::StatusOr<LaneIndex> index = LaneIndex::Build({polyline});
+  ASSERT_TRUE(index.ok()) << index.status();
+  ASSERT_EQ(index->num_segments(), 5);
+  const std::vector<LaneSegment> segments = index->AllSegments();
+  const std::vector<Point2> points = SegmentPoints(polyline);
+  ASSERT_EQ(points.size(), 6u);
+  for (size_t k = 0; k < segments.size(); ++k) {
+    EXPECT_EQ(segments[k].polyline_id, 5);
+    EXPECT_EQ(segments[k].segment_index, 10 + static_cast<int>(k));
+    EXPECT_EQ(segments[k].start_city_m.x_m, points[k].x_m) << k;  // bit for bit
+    EXPECT_EQ(segments[k].start_city_m.y_m, points[k].y_m) << k;
+    EXPECT_EQ(segments[k].end_city_m.x_m, points[k + 1].x_m) << k;
+    EXPECT_EQ(segments[k].end_city_m.y_m, points[k + 1].y_m) << k;
+    EXPECT_EQ(segments[k].is_intersection, polyline.segment_is_intersection[k]) << k;
+  }
+  EXPECT_EQ(segments[1].start_city_m.x_m, 1.0);
+  EXPECT_EQ(segments[3].end_city_m.x_m, 4.0);  // the vertex, exactly
+  // Reading a subset gives the same segments as reading all.
+  const std::vector<LaneSegment> some = index->Segments(std::vector<int32_t>{1, 4});
+  ASSERT_EQ(some.size(), 2u);
+  EXPECT_EQ(some[0].segment_index, 11);
+  EXPECT_EQ(some[1].segment_index, 14);
+  EXPECT_EQ(some[1].is_intersection, 1);
+}
+
+// Long edges cut into many pieces: the index narrows the pieces it tests per edge, and must still
+// return exactly what a scan of every interpolated start finds.
+TEST(LaneIndexTest, AgreesWithABruteForceScanOverLongCutEdges) {
+  std::mt19937 random(11);
+  std::uniform_real_distribution<double> coordinate(0.0, 2000.0);
+  std::vector<LanePolyline> polylines;
+  for (int64_t id = 0; id < 40; ++id) {
+    std::vector<Point2> vertices;
+    for (int v = 0; v < 2 + id % 4; ++v)
+      vertices.push_back({coordinate(random), coordinate(random)});
+    LanePolyline line = Polyline(id, vertices);
+    line.edge_pieces.clear();
+    size_t segments = 0;
+    for (size_t e = 0; e + 1 < vertices.size(); ++e) {
+      const double length =
+          std::hypot(vertices[e + 1].x_m - vertices[e].x_m, vertices[e + 1].y_m - vertices[e].y_m);
+      line.edge_pieces.push_back(static_cast<uint32_t>(std::ceil(length / 1.5)));
+      segments += line.edge_pieces.back();
+    }
+    line.segment_is_intersection.assign(segments, 0);
+    polylines.push_back(std::move(line));
+  }
+  absl::StatusOr<LaneIndex> index = LaneIndex::Build(polylines);
+  ASSERT_TRUE(index.ok()) << index.status();
+  const std::vector<LaneSegment> segments = index->AllSegments();
+  size_t total_found = 0;
+  for (int trial = 0; trial < 30; ++trial) {
+    std::vector<Point2> points;
+    for (int p = 0; p < 1 + trial % 4; ++p)
+      points.push_back({coordinate(random), coordinate(random)});
+    const double radius_m = 20.0 + 15.0 * (trial % 8);
+    std::vector<int32_t> expected;
+    for (size_t i = 0; i < segments.size(); ++i) {
+      for (const Point2& p : points) {
+        const double dx = segments[i].start_city_m.x_m - p.x_m;
+        const double dy = segments[i].start_city_m.y_m - p.y_m;
+        if (std::sqrt(dx * dx + dy * dy) < radius_m) {
+          expected.push_back(static_cast<int32_t>(i));
+          break;
+        }
+      }
+    }
+    EXPECT_EQ(index->SegmentsNear(points, radius_m), expected) << "trial " << trial;
+    total_found += expected.size();
+  }
+  EXPECT_GT(total_found, 500u);  // the trials did reach the roads
+}
+
 TEST(LaneIndexTest, RejectsANonPositiveCellSize) {
   EXPECT_EQ(LaneIndex::Build({}, LaneIndexOptions{0.0}).status().code(),
             absl::StatusCode::kInvalidArgument);
@@ -91,7 +189,7 @@ TEST(LaneIndexTest, AgreesWithABruteForceScanOnARealMap) {
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "shared data missing: " << path;
   absl::StatusOr<HdMap> map = LoadHdMapFile(path);
   ASSERT_TRUE(map.ok()) << map.status();
-  const absl::Span<const LaneSegment> segments = map->index.segments();
+  const std::vector<LaneSegment> segments = map->index.AllSegments();
   ASSERT_FALSE(segments.empty());
   std::mt19937 random(7);
   std::uniform_int_distribution<size_t> pick(0, segments.size() - 1);

@@ -42,9 +42,17 @@ class OsmLanesTest : public ::testing::Test {
   std::unique_ptr<geo::CityFrame> frame_ = *geo::CityFrame::Create("PIT");
 };
 
-TEST(ResampleToSpacingTest, KeepsEveryVertexAndCutsEachEdgeIntoEqualPieces) {
+// The segment end points a polyline with these vertices and 1.5 m piece counts stands for.
+std::vector<Point2> Resample(const std::vector<Point2>& vertices, double spacing_m) {
+  LanePolyline line;
+  line.points_city_m = vertices;
+  line.edge_pieces = PiecesPerEdge(vertices, spacing_m);
+  return SegmentPoints(line);
+}
+
+TEST(PiecesPerEdgeTest, KeepsEveryVertexAndCutsEachEdgeIntoEqualPieces) {
   const std::vector<Point2> vertices = {{0, 0}, {10, 0}, {10, 1}};
-  const std::vector<Point2> points = ResampleToSpacing(vertices, 1.5);
+  const std::vector<Point2> points = Resample(vertices, 1.5);
   // 10 m -> ceil(6.67) = 7 pieces of 10/7 m; 1 m stays one piece.
   ASSERT_EQ(points.size(), 7u + 1u + 1u);
   EXPECT_EQ(points[0].x_m, 0.0);
@@ -56,24 +64,25 @@ TEST(ResampleToSpacingTest, KeepsEveryVertexAndCutsEachEdgeIntoEqualPieces) {
   }
 }
 
-TEST(ResampleToSpacingTest, DoesNotCutAnEdgeWhoseLengthIsAMultipleUpToRounding) {
+TEST(PiecesPerEdgeTest, DoesNotCutAnEdgeWhoseLengthIsAMultipleUpToRounding) {
   // 8.8 - 1.3 is 7.500000000000001 in doubles: a plain ceil(d / 1.5) would give 6 pieces.
   const std::vector<Point2> noisy = {{1.3, 0}, {8.8, 0}};
   ASSERT_GT(Distance(noisy[0], noisy[1]) / 1.5, 5.0);
-  EXPECT_EQ(ResampleToSpacing(noisy, 1.5).size(), 5u + 1u);
+  EXPECT_EQ(Resample(noisy, 1.5).size(), 5u + 1u);
   const std::vector<Point2> exact = {{0, 0}, {3, 0}};
-  EXPECT_EQ(ResampleToSpacing(exact, 1.5).size(), 2u + 1u);
+  EXPECT_EQ(Resample(exact, 1.5).size(), 2u + 1u);
   const std::vector<Point2> longer = {{0, 0}, {3.0001, 0}};
-  EXPECT_EQ(ResampleToSpacing(longer, 1.5).size(), 3u + 1u);
+  EXPECT_EQ(Resample(longer, 1.5).size(), 3u + 1u);
 }
 
-TEST(ResampleToSpacingTest, LeavesShortEdgesAndSinglePointsAlone) {
+TEST(PiecesPerEdgeTest, LeavesShortEdgesAndSinglePointsAlone) {
   const std::vector<Point2> short_edges = {{0, 0}, {0.4, 0.3}, {1.0, 0.3}};
-  const std::vector<Point2> points = ResampleToSpacing(short_edges, 1.5);
+  const std::vector<Point2> points = Resample(short_edges, 1.5);
   ASSERT_EQ(points.size(), 3u);
   EXPECT_EQ(points[1].x_m, 0.4);
-  EXPECT_EQ(ResampleToSpacing(std::vector<Point2>{{5, 5}}, 1.5).size(), 1u);
-  EXPECT_TRUE(ResampleToSpacing({}, 1.5).empty());
+  EXPECT_EQ(Resample(std::vector<Point2>{{5, 5}}, 1.5).size(), 1u);
+  EXPECT_TRUE(Resample({}, 1.5).empty());
+  EXPECT_TRUE(PiecesPerEdge(std::vector<Point2>{{5, 5}}, 1.5).empty());
 }
 
 TEST_F(OsmLanesTest, EmitsOnePolylinePerRoadWayWithSpacingAtMostOnePointFiveMetres) {
@@ -95,18 +104,22 @@ A------B
   EXPECT_FALSE(line.oneway);
   // A-B is 35 m -> 24 pieces; B-C is 10 m -> 7 pieces. (Exact multiples of 1.5 m would make
   // the counts hostage to the file's 1 cm rounding.)
-  ASSERT_EQ(line.points_city_m.size(), 24u + 7u + 1u);
-  EXPECT_EQ(line.segment_is_intersection.size(), line.points_city_m.size() - 1);
-  EXPECT_LT(Distance(line.points_city_m[0], ToPoint2(map.Position('A'))), kFileRoundingM);
-  EXPECT_LT(Distance(line.points_city_m[24], ToPoint2(map.Position('B'))), kFileRoundingM);
-  EXPECT_LT(Distance(line.points_city_m.back(), ToPoint2(map.Position('C'))), kFileRoundingM);
-  for (size_t k = 0; k + 1 < line.points_city_m.size(); ++k) {
-    EXPECT_LE(Distance(line.points_city_m[k], line.points_city_m[k + 1]), 1.5) << k;
+  // Only the vertices are stored; the pieces are interpolated on reading.
+  EXPECT_EQ(line.points_city_m.size(), 3u);
+  EXPECT_THAT(line.edge_pieces, ::testing::ElementsAre(24u, 7u));
+  const std::vector<Point2> points = SegmentPoints(line);
+  ASSERT_EQ(points.size(), 24u + 7u + 1u);
+  EXPECT_EQ(line.segment_is_intersection.size(), points.size() - 1);
+  EXPECT_LT(Distance(points[0], ToPoint2(map.Position('A'))), kFileRoundingM);
+  EXPECT_LT(Distance(points[24], ToPoint2(map.Position('B'))), kFileRoundingM);
+  EXPECT_LT(Distance(points.back(), ToPoint2(map.Position('C'))), kFileRoundingM);
+  for (size_t k = 0; k + 1 < points.size(); ++k) {
+    EXPECT_LE(Distance(points[k], points[k + 1]), 1.5) << k;
   }
   EXPECT_EQ(lanes.report.num_polylines, 1);
   EXPECT_EQ(lanes.report.num_segments, 31);
   EXPECT_EQ(lanes.report.num_points, 32);
-  EXPECT_GT(lanes.report.resident_bytes, 32 * static_cast<int64_t>(sizeof(Point2)));
+  EXPECT_GT(lanes.report.resident_bytes, 3 * static_cast<int64_t>(sizeof(Point2)));
 }
 
 TEST_F(OsmLanesTest, SplitsAtMissingNodesAndKeepsCountingSegmentsAcrossTheGap) {
@@ -120,10 +133,10 @@ TEST_F(OsmLanesTest, SplitsAtMissingNodesAndKeepsCountingSegmentsAcrossTheGap) {
   // Edges are 10 m: 7 pieces each. Run A-B: segments 0..6; run D-E-F: 7..20.
   EXPECT_EQ(lanes.polylines[0].id, 7);
   EXPECT_EQ(lanes.polylines[0].first_segment_index, 0);
-  EXPECT_EQ(lanes.polylines[0].points_city_m.size(), 8u);
+  EXPECT_EQ(lanes.polylines[0].NumSegments(), 7u);
   EXPECT_EQ(lanes.polylines[1].id, 7);
   EXPECT_EQ(lanes.polylines[1].first_segment_index, 7);
-  EXPECT_EQ(lanes.polylines[1].points_city_m.size(), 15u);
+  EXPECT_EQ(lanes.polylines[1].NumSegments(), 14u);
   EXPECT_TRUE(lanes.polylines[1].oneway);
   // Runs are never bridged: the second starts at D, not at B.
   EXPECT_LT(Distance(lanes.polylines[1].points_city_m[0], ToPoint2(map.Position('D'))),
@@ -151,6 +164,7 @@ TEST_F(OsmLanesTest, CollapsesRepeatedReferencesAndDuplicatedCoordinates) {
   map.AddWay(AsciiWay{2, "AB", {{"highway", "residential"}}});
   const OsmLanes lanes = Load(map);
   ASSERT_EQ(lanes.polylines.size(), 2u);
+  EXPECT_EQ(lanes.polylines[0].points_city_m.size(), 2u);
   EXPECT_EQ(lanes.polylines[0].points_city_m.size(), lanes.polylines[1].points_city_m.size());
   EXPECT_EQ(lanes.polylines[0].points_city_m.back().x_m,
             lanes.polylines[1].points_city_m.back().x_m);
@@ -171,7 +185,8 @@ TEST_F(OsmLanesTest, ReversesOnewayMinusOneAndEmitsTwoWayRoadsOnce) {
   EXPECT_LT(Distance(reversed.points_city_m.back(), ToPoint2(map.Position('A'))), kFileRoundingM);
   EXPECT_LT(Distance(two_way.points_city_m.front(), ToPoint2(map.Position('A'))), kFileRoundingM);
   // Segment 0 of the reversed way starts at C and points west, along the traffic.
-  EXPECT_LT(reversed.points_city_m[1].x_m, reversed.points_city_m[0].x_m);
+  const std::vector<Point2> reversed_points = SegmentPoints(reversed);
+  EXPECT_LT(reversed_points[1].x_m, reversed_points[0].x_m);
 }
 
 TEST_F(OsmLanesTest, ClosedWaysStayClosed) {
@@ -208,9 +223,10 @@ A-----------------------------B
   EXPECT_EQ(lanes.markers[0].node_id, AsciiOsmMap::NodeId('S'));
   ASSERT_EQ(lanes.polylines.size(), 1u);
   const LanePolyline& line = lanes.polylines[0];
+  const std::vector<Point2> points = SegmentPoints(line);
   int flagged = 0;
   for (size_t k = 0; k < line.segment_is_intersection.size(); ++k) {
-    const double d = Distance(line.points_city_m[k], lanes.markers[0].position_city_m);
+    const double d = Distance(points[k], lanes.markers[0].position_city_m);
     if (std::abs(d - 10.0) < kFileRoundingM) continue;  // too close to the edge to judge here
     EXPECT_EQ(line.segment_is_intersection[k], d <= 10.0 ? 1 : 0) << "segment " << k << " at " << d;
     flagged += line.segment_is_intersection[k];

@@ -139,8 +139,7 @@ std::map<RowKey, LaneRow> SelectRows(const OsmLanes& lanes, const std::vector<Po
   std::map<int64_t, bool> oneway;
   for (const LanePolyline& line : lanes.polylines) oneway[line.id] = line.oneway;
   std::map<RowKey, LaneRow> rows;
-  for (int32_t i : index->SegmentsNear(agents, radius_m)) {
-    const LaneSegment& s = index->segments()[i];
+  for (const LaneSegment& s : index->Segments(index->SegmentsNear(agents, radius_m))) {
     LaneRow row;
     row.way_id = s.polyline_id;
     row.segment = s.segment_index;

@@ -49,7 +49,7 @@ TEST(RegionCacheTest, LoadsARegionOnFirstUseAndServesItFromMemoryAfterwards) {
   absl::StatusOr<std::shared_ptr<const OsmRegion>> first = (*cache)->Get("pittsburgh", Soon());
   ASSERT_TRUE(first.ok()) << first.status();
   EXPECT_EQ((*first)->version, 1);
-  EXPECT_GT((*first)->index.segments().size(), 100u);
+  EXPECT_GT((*first)->index.num_segments(), 100);
   EXPECT_EQ((*first)->source_sha256.size(), 64u);
   absl::StatusOr<std::shared_ptr<const OsmRegion>> second = (*cache)->Get("PIT", Soon());
   ASSERT_TRUE(second.ok());
@@ -112,7 +112,7 @@ TEST(RegionCacheTest, ReloadsAChangedFileWhileEarlierRequestsKeepTheirVersion) {
   EXPECT_EQ((*new_version)->version, 2);
   EXPECT_NE((*new_version)->source_sha256, (*old_version)->source_sha256);
   EXPECT_EQ((*old_version)->version, 1) << "a request's region never changes under it";
-  EXPECT_GT((*old_version)->index.segments().size(), 0u);
+  EXPECT_GT((*old_version)->index.num_segments(), 0);
 }
 
 TEST(RegionCacheTest, EvictsTheLeastRecentlyUsedRegionOverBudget) {

@@ -264,8 +264,9 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
     std::ofstream& out = (*file)->stream();
     out << "lane,polyline_id,segment,pos_x,pos_y,vec_x,vec_y,is_intersection,turn_direction,"
            "traffic_control,num_agent_edges,agents\n";
+    const std::vector<map::LaneSegment> kept = scene.lanes->Segments(encoded.lane_segments);
     for (int64_t l = 0; l < num_lanes; ++l) {
-      const map::LaneSegment& segment = scene.lanes->segments()[encoded.lane_segments[l]];
+      const map::LaneSegment& segment = kept[l];
       out << absl::StrCat(l, ",", segment.polyline_id, ",", segment.segment_index, ",",
                           M6(lane_positions[2 * l]), ",", M6(lane_positions[2 * l + 1]), ",",
                           M6(lane_vectors[2 * l]), ",", M6(lane_vectors[2 * l + 1]), ",",
@@ -337,7 +338,9 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
   meta_json["num_agent_edges_t49_within_local_radius"] = aa.steps[kNow].edges;
   meta_json["num_map_polylines"] = [&] {
     std::map<int64_t, bool> ids;
-    for (int32_t s : encoded.lane_segments) ids[scene.lanes->segments()[s].polyline_id] = true;
+    for (const map::LaneSegment& s : scene.lanes->Segments(encoded.lane_segments)) {
+      ids[s.polyline_id] = true;
+    }
     return static_cast<int64_t>(ids.size());
   }();
   meta_json["near_threshold_m"] = kNearThresholdM;
@@ -409,8 +412,7 @@ absl::StatusOr<WriteSummary> WriteOsmReference(const map::OsmLanes& lanes,
     std::ofstream& out = (*file)->stream();
     out << "way_id,segment,start_x,start_y,dx,dy,is_intersection,turn_direction,traffic_control,"
            "oneway,min_agent_dist\n";
-    for (int32_t s : selected) {
-      const map::LaneSegment& segment = index->segments()[s];
+    for (const map::LaneSegment& segment : index->Segments(selected)) {
       double nearest = INFINITY;
       for (const map::Point2& agent : agents_now) {
         nearest = std::min(nearest, std::hypot(segment.start_city_m.x_m - agent.x_m,

@@ -136,12 +136,12 @@ std::string RenderSceneSvg(const LoadedScene& loaded, const SvgOptions& options)
     const scene::SceneFrame frame(meta.origin_x_city_m, meta.origin_y_city_m, meta.theta_rad);
     const std::set<int32_t> kept(encoded.lane_segments.begin(), encoded.lane_segments.end());
     absl::StrAppendFormat(&svg, "<g stroke=\"%s\" stroke-width=\"1\">\n", kOuterLaneColour);
-    const auto segments = loaded.lanes->segments();
-    for (size_t s = 0; s < segments.size(); ++s) {
-      if (kept.count(static_cast<int32_t>(s)) > 0) continue;
-      const scene::Vec2 a =
-          frame.ToScene(segments[s].start_city_m.x_m, segments[s].start_city_m.y_m);
-      const scene::Vec2 b = frame.ToScene(segments[s].end_city_m.x_m, segments[s].end_city_m.y_m);
+    const std::vector<map::LaneSegment> segments = loaded.lanes->AllSegments();
+    for (int32_t s = 0; s < loaded.lanes->num_segments(); ++s) {
+      if (kept.count(s) > 0) continue;
+      const map::LaneSegment& segment = segments[s];
+      const scene::Vec2 a = frame.ToScene(segment.start_city_m.x_m, segment.start_city_m.y_m);
+      const scene::Vec2 b = frame.ToScene(segment.end_city_m.x_m, segment.end_city_m.y_m);
       if (std::max(a.x, b.x) < min_x || std::min(a.x, b.x) > max_x || std::max(a.y, b.y) < min_y ||
           std::min(a.y, b.y) > max_y) {
         continue;
