@@ -7,6 +7,8 @@
 #   scripts/bench_serving.sh [--build DIR] [--out DIR] [--config BASE.yaml] [--rates "..."]
 #                            [--concurrency "..."] [--duration S] [--label-prefix NAME]
 #                            [--predict all|scored|focal] [--scenes-per-request N]
+#                            [--map-source none|hd|osm] [--batch-scenes N] [--batch-delay-ms MS]
+#                            [--timeout S]
 #
 # --config names a server config without a `batching:` section (e.g. one that selects HiVT);
 # the script appends the batching section of each setting. Defaults: constant velocity.
@@ -25,6 +27,7 @@ batch_on_scenes=32
 batch_delay_ms=2
 timeout_s=1
 predict=all
+map_source=none
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --build) build="$2"; shift 2 ;;
@@ -39,6 +42,7 @@ while [[ $# -gt 0 ]]; do
     --batch-delay-ms) batch_delay_ms="$2"; shift 2 ;;
     --timeout) timeout_s="$2"; shift 2 ;;
     --predict) predict="$2"; shift 2 ;;
+    --map-source) map_source="$2"; shift 2 ;;
     *) echo "unknown argument: $1" >&2; exit 2 ;;
   esac
 done
@@ -52,11 +56,14 @@ mkdir -p "$out"
 csv="$out/serving_${prefix}.csv"
 rm -f "$csv"
 work=$(mktemp -d)
-trap 'kill "${server_pid:-}" 2>/dev/null || true; rm -rf "$work"' EXIT
+# The config is written beside the base config so that its relative paths still resolve.
+config_dir="$work"
+[[ -n "$base_config" ]] && config_dir=$(dirname "$base_config")
+trap 'kill "${server_pid:-}" 2>/dev/null || true; rm -rf "$work" "$config_dir"/.bench_serving_*.yaml' EXIT
 
 # start_server NAME MAX_BATCH_SCENES: writes the config, starts the server, sets grpc/metrics.
 start_server() {
-  local config="$work/$1.yaml"
+  local config="$config_dir/.bench_serving_$1.yaml"
   { [[ -n "$base_config" ]] && cat "$base_config"
     printf 'server:\n  listen: "127.0.0.1:0"\n  metrics_listen: "127.0.0.1:0"\n  log_level: info\n'
     printf 'batching:\n  max_batch_scenes: %s\n  max_batch_delay_ms: %s\n' "$2" "$batch_delay_ms"
@@ -84,7 +91,7 @@ bench() {  # bench LABEL ARGS...
   local label="$1"; shift
   "$client" bench --target "$grpc" --metrics "$metrics" --scenes data/scenes \
     --scenes-per-request "$scenes_per_request" --duration "$duration" --warmup 1 \
-    --timeout "$timeout_s" --predict "$predict" --requests 100000000 --csv "$csv" --label "$label" --no-progress "$@"
+    --timeout "$timeout_s" --predict "$predict" --map-source "$map_source" --requests 100000000 --csv "$csv" --label "$label" --no-progress "$@"
 }
 
 for setting in on off; do
