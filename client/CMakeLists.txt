@@ -1,10 +1,10 @@
-# Request building and pictures, shared by hivt-client and the integration tests.
-add_library(hivt_client_support STATIC scene_request.cc svg_writer.cc)
+# Request building, pictures and channels, shared by hivt-client and the integration tests.
+add_library(hivt_client_support STATIC channel.cc scene_request.cc svg_writer.cc)
 add_library(hivt::client_support ALIAS hivt_client_support)
 target_include_directories(hivt_client_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
                            ${PROJECT_SOURCE_DIR}/src)
 target_link_libraries(hivt_client_support PUBLIC hivt::proto hivt::scene hivt::map
-                      PRIVATE absl::str_format)
+                      hivt::transport gRPC::grpc++ CLI11::CLI11 PRIVATE absl::str_format)
 hivt_set_warnings(hivt_client_support)
 
 # bench reads the server's /metrics over HTTP.

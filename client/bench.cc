@@ -251,15 +251,19 @@ absl::StatusOr<std::vector<v1::PredictRequest>> LoadRequests(const BenchOptions&
   return requests;
 }
 
-std::vector<std::shared_ptr<grpc::Channel>> MakeChannels(const BenchOptions& options, int count) {
+absl::StatusOr<std::vector<std::shared_ptr<grpc::Channel>>> MakeChannels(
+    const BenchOptions& options, int count) {
   std::vector<std::shared_ptr<grpc::Channel>> channels;
+  channels.reserve(count);
   for (int i = 0; i < count; ++i) {
     grpc::ChannelArguments args;
     args.SetMaxReceiveMessageSize(256 << 20);
     args.SetMaxSendMessageSize(256 << 20);
     args.SetInt("hivt.bench_channel", i);  // distinct args: a connection of its own
-    channels.push_back(
-        grpc::CreateCustomChannel(options.target, grpc::InsecureChannelCredentials(), args));
+    absl::StatusOr<std::shared_ptr<grpc::Channel>> channel =
+        MakeChannel(options.target, options.security, args);
+    if (!channel.ok()) return channel.status();
+    channels.push_back(*std::move(channel));
   }
   return channels;
 }
@@ -284,9 +288,10 @@ void ShowProgress(const BenchOptions& options, Recorder& recorder, Clock::time_p
   std::fprintf(stderr, "\r%*s\r", 90, "");
 }
 
+using Channels = std::vector<std::shared_ptr<grpc::Channel>>;
+
 void RunClosedLoop(const BenchOptions& options, const std::vector<v1::PredictRequest>& requests,
-                   Recorder& recorder, Clock::time_point end) {
-  const auto channels = MakeChannels(options, std::min(options.concurrency, 4));
+                   const Channels& channels, Recorder& recorder, Clock::time_point end) {
   std::atomic<int64_t> issued{0};
   std::vector<std::thread> callers;
   for (int c = 0; c < options.concurrency; ++c) {
@@ -311,8 +316,8 @@ void RunClosedLoop(const BenchOptions& options, const std::vector<v1::PredictReq
 }
 
 void RunOpenLoop(const BenchOptions& options, const std::vector<v1::PredictRequest>& requests,
-                 Recorder& recorder, Clock::time_point start, Clock::time_point end) {
-  const auto channels = MakeChannels(options, 4);
+                 const Channels& channels, Recorder& recorder, Clock::time_point start,
+                 Clock::time_point end) {
   std::vector<std::unique_ptr<v1::PredictionService::Stub>> stubs;
   for (const auto& channel : channels) stubs.push_back(v1::PredictionService::NewStub(channel));
   struct Call {
@@ -392,6 +397,7 @@ CLI::App* AddBenchCommand(CLI::App& app, BenchOptions& options) {
   CLI::App* bench = app.add_subcommand(
       "bench", "load generator over real scenes: throughput, latency percentiles, batch stats");
   bench->add_option("--target", options.target, "server address HOST:PORT")->capture_default_str();
+  AddChannelSecurityOptions(bench, options.security);
   bench->add_option("--metrics", options.metrics_target,
                     "the server's /metrics HOST:PORT, for batch statistics");
   bench->add_option("--scenes", options.scenes_dir, "directory of AV2 scene folders")
@@ -446,6 +452,13 @@ int RunBench(const BenchOptions& options) {
     std::fprintf(stderr, "error: %s\n", requests.status().ToString().c_str());
     return kExitFailure;
   }
+  // Closed loop: up to 4 connections shared by the callers; open loop: 4.
+  absl::StatusOr<Channels> channels =
+      MakeChannels(options, options.mode == "closed" ? std::min(options.concurrency, 4) : 4);
+  if (!channels.ok()) {
+    std::fprintf(stderr, "error: %s\n", channels.status().ToString().c_str());
+    return kExitFailure;
+  }
   const BatchStats before = ReadBatchStats(options.metrics_target);
   const Clock::time_point start = Clock::now();
   const double start_unix_s =
@@ -463,9 +476,9 @@ int RunBench(const BenchOptions& options) {
     progress = std::thread([&] { ShowProgress(options, recorder, start, stop); });
   }
   if (options.mode == "closed") {
-    RunClosedLoop(options, *requests, recorder, end);
+    RunClosedLoop(options, *requests, *channels, recorder, end);
   } else {
-    RunOpenLoop(options, *requests, recorder, start, end);
+    RunOpenLoop(options, *requests, *channels, recorder, start, end);
   }
   const Clock::time_point ended = std::min(Clock::now(), end);
   stop = true;

@@ -8,14 +8,13 @@
 #include <cstdint>
 #include <string>
 
-namespace CLI {
-class App;
-}  // namespace CLI
+#include "channel.h"
 
 namespace hivt::client {
 
 struct BenchOptions {
   std::string target = "127.0.0.1:50051";
+  ChannelSecurity security;
   std::string metrics_target;  // HOST:PORT of the server's /metrics; empty: no batch statistics
   std::string scenes_dir = "data/scenes";
   std::string map_source = "none";  // hd inlines each scene's map archive in every request

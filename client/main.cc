@@ -3,9 +3,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <utility>
 
 #include <CLI/CLI.hpp>
 #include <absl/strings/str_format.h>
@@ -14,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "bench.h"
+#include "channel.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "map/hd_map_loader.h"
@@ -33,6 +36,7 @@ constexpr int kExitUsage = 2;
 
 struct CommonOptions {
   std::string target = "127.0.0.1:50051";
+  hivt::client::ChannelSecurity security;
   double timeout_s = 30.0;
   bool json = false;
 };
@@ -58,11 +62,18 @@ v1::MapSource ParseMapSource(const std::string& name) {
   return v1::MAP_SOURCE_AUTO;
 }
 
+// Exits with a usage error when a TLS file cannot be read: nothing can be sent without it.
 std::shared_ptr<grpc::Channel> MakeChannel(const CommonOptions& options) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(64 << 20);
   args.SetMaxSendMessageSize(64 << 20);
-  return grpc::CreateCustomChannel(options.target, grpc::InsecureChannelCredentials(), args);
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel =
+      hivt::client::MakeChannel(options.target, options.security, args);
+  if (!channel.ok()) {
+    std::fprintf(stderr, "error: %s\n", channel.status().ToString().c_str());
+    std::exit(kExitUsage);
+  }
+  return *std::move(channel);
 }
 
 void SetDeadline(grpc::ClientContext* context, const CommonOptions& options) {
@@ -416,6 +427,7 @@ int main(int argc, char** argv) {
   auto add_common = [&](CLI::App* command) {
     command->add_option("--target", common.target, "server address HOST:PORT")
         ->capture_default_str();
+    hivt::client::AddChannelSecurityOptions(command, common.security);
     command->add_option("--timeout", common.timeout_s, "RPC deadline in seconds")
         ->capture_default_str()
         ->check(CLI::PositiveNumber);

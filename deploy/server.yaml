@@ -7,10 +7,19 @@ server:
   metrics_listen: "127.0.0.1:9464"   # Prometheus /metrics HOST:PORT; port 0 picks a free port
   drain_timeout_s: 10                # on SIGTERM/SIGINT: finish in-flight work for this long
   max_message_bytes: 16777216        # request and response size limit (inline maps are MBs)
+  max_concurrent_streams: 256        # HTTP/2 streams per connection; more wait in the client
   log_level: info                    # trace, debug, info, warn, error
+  tls:
+    # plaintext, tls or mtls (clients need a certificate signed by client_ca_file). Left out,
+    # the port is plaintext and must listen on a loopback address: never exposed by omission.
+    mode: plaintext
+    cert_file: ""                    # tls, mtls: PEM certificate chain of the server
+    key_file: ""                     # tls, mtls: its PEM private key
+    client_ca_file: ""               # mtls: PEM CAs the client certificates must chain to
 limits:
   max_scenes_per_request: 64         # more gives INVALID_ARGUMENT naming the limit
   max_agents_per_scene: 256          # more gives INVALID_ARGUMENT naming the limit
+  max_lane_segments_per_scene: 16384 # lane segments in the receptive field (hivt); the same
 batching:                          # one dynamic batcher per model and device
   max_batch_scenes: 16               # scenes per forward pass; 1 turns batching off
   max_batch_agents: 4096             # agents (model nodes) per forward; a larger scene runs alone

@@ -24,6 +24,7 @@
 #include "map/hd_map_store.h"
 #include "map/region_cache.h"
 #include "service/services.h"
+#include "service/transport_security.h"
 #include "serving/constant_velocity_predictor.h"
 #include "serving/dynamic_batcher.h"
 #include "serving/hivt_predictor.h"
@@ -79,6 +80,32 @@ int WaitForStopSignal() {
 }
 
 // Host and port parts of "host:port", to log the ports actually bound when 0 was asked for.
+absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> ListenCredentials(
+    const hivt::serving::TlsConfig& tls) {
+  switch (tls.mode) {
+    case hivt::serving::TransportSecurity::kUnset:
+    case hivt::serving::TransportSecurity::kPlaintext:
+      return grpc::InsecureServerCredentials();
+    case hivt::serving::TransportSecurity::kTls:
+      return hivt::service::MakeServerCredentials({tls.cert_file, tls.key_file, {}});
+    case hivt::serving::TransportSecurity::kMutualTls:
+      return hivt::service::MakeServerCredentials(
+          {tls.cert_file, tls.key_file, tls.client_ca_file});
+  }
+  return absl::InternalError("unknown transport security mode");
+}
+
+const char* TransportSecurityName(hivt::serving::TransportSecurity mode) {
+  switch (mode) {
+    case hivt::serving::TransportSecurity::kTls:
+      return "tls";
+    case hivt::serving::TransportSecurity::kMutualTls:
+      return "mtls";
+    default:
+      return "plaintext";
+  }
+}
+
 std::string HostOf(const std::string& address) {
   const size_t colon = address.rfind(':');
   return colon == std::string::npos ? address : address.substr(0, colon);
@@ -218,9 +245,17 @@ int Run(const Flags& flags) {
 
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> credentials =
+      ListenCredentials(config.tls);
+  if (!credentials.ok()) {
+    spdlog::error("tls_failed error=\"server.tls: {}\"",
+                  std::string(credentials.status().message()));
+    return kExitFailure;
+  }
   grpc::ServerBuilder builder;
   int bound_port = 0;
-  builder.AddListeningPort(config.listen_address, grpc::InsecureServerCredentials(), &bound_port);
+  builder.AddListeningPort(config.listen_address, *credentials, &bound_port);
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS, config.max_concurrent_streams);
   builder.SetMaxReceiveMessageSize(config.max_message_bytes);
   builder.SetMaxSendMessageSize(config.max_message_bytes);
   builder.RegisterService(&prediction_service);
@@ -236,10 +271,11 @@ int Run(const Flags& flags) {
   region_health.Attach(health, osm_cities);
   spdlog::info(
       "server_started listen={}:{} metrics={} predictor={} workers={} intra_op_threads={} "
-      "max_batch_scenes={} max_batch_delay_ms={}",
+      "max_batch_scenes={} max_batch_delay_ms={} tls={}",
       HostOf(config.listen_address), bound_port, metrics_address, predictor.Info().name,
       config.batching.workers, intra_op_threads, config.batching.max_batch_scenes,
-      absl::ToDoubleMilliseconds(config.batching.max_batch_delay));
+      absl::ToDoubleMilliseconds(config.batching.max_batch_delay),
+      TransportSecurityName(config.tls.mode));
 
   const int signal_number = WaitForStopSignal();
   spdlog::info("shutdown_started signal={} drain_timeout_s={}", signal_number,

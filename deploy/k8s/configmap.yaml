@@ -10,6 +10,10 @@ data:
     server:
       # The preStop sleep plus this must stay below terminationGracePeriodSeconds.
       drain_timeout_s: 10
+      # Plaintext inside the cluster, TLS at the ingress; mount a certificate Secret and set
+      # tls or mtls (with cert_file, key_file, client_ca_file) to encrypt pod traffic too.
+      tls:
+        mode: plaintext
     batching:
       # 0 would mean the node's cores: the process cannot see its CPU request. Keep
       # workers x intra_op_threads at the container's CPU request.

@@ -85,6 +85,9 @@ absl::Status HivtPredictorOptions::Validate() const {
   HIVT_RETURN_IF_ERROR(model.Validate());
   if (weights_path.empty()) return absl::InvalidArgumentError("weights: a path is required");
   if (!(map_radius_m > 0.0)) return absl::InvalidArgumentError("map_radius_m: must be positive");
+  if (max_lane_segments_per_scene < 1) {
+    return absl::InvalidArgumentError("limits.max_lane_segments_per_scene: must be at least 1");
+  }
   if (model.map_radius != map_radius_m) {
     return absl::InvalidArgumentError(absl::StrCat(
         "config.map_radius (", model.map_radius, ") must equal the preprocessing map radius (",
@@ -210,6 +213,13 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
   preprocess.map_radius_m = options_.map_radius_m;
   HIVT_ASSIGN_OR_RETURN(scene::EncodedScene encoded,
                         scene::PreprocessScene(scene, resolved.lanes, preprocess));
+  if (encoded.lane_segments.size() > static_cast<size_t>(options_.max_lane_segments_per_scene)) {
+    return MakeError(absl::StatusCode::kInvalidArgument, ErrorReason::kInvalidMap,
+                     absl::StrCat("scene ", scene.scene_id, ": ", encoded.lane_segments.size(),
+                                  " lane segments within ", options_.map_radius_m,
+                                  " m exceed limits.max_lane_segments_per_scene (",
+                                  options_.max_lane_segments_per_scene, ")"));
+  }
   auto prepared = std::make_unique<PreparedHivtScene>();
   prepared->encoded = std::move(encoded);
   prepared->map_source_used = resolved.source;

@@ -46,6 +46,9 @@ struct HivtPredictorOptions {
   bool trained = false;         // false: fixture or random weights, forecasts are noise
   model::HivtOptions model;     // architecture, radii, class input, device, threads
   double map_radius_m = 100.0;  // lane selection radius; the model's map_radius must match
+  // Lane segments one scene may bring into the model (limits.max_lane_segments_per_scene): the
+  // lane-actor pairs grow with segments x agents. OSM at 1.5 m gives ~2 000-6 000 within 100 m.
+  int max_lane_segments_per_scene = 16384;
   MissingMapPolicy on_missing_map = MissingMapPolicy::kFallback;
   WhileOsmLoading while_osm_loading = WhileOsmLoading::kWait;
   absl::Status Validate() const;

@@ -1,7 +1,10 @@
 #include "serving/server_config.h"
 
+#include <algorithm>
 #include <cmath>
+#include <iterator>
 
+#include <absl/strings/match.h>
 #include <absl/strings/str_cat.h>
 #include <absl/strings/str_format.h>
 
@@ -99,25 +102,58 @@ absl::Status ReadOsm(const ConfigNode& node, MapsConfig* maps, HivtPredictorOpti
                    while_loading, "'"));
 }
 
+constexpr const char* kTransportSecurityNames[] = {"", "plaintext", "tls", "mtls"};
+
+absl::Status ReadTls(const ConfigNode& node, TlsConfig& tls) {
+  HIVT_RETURN_IF_ERROR(node.CheckKeys({"mode", "cert_file", "key_file", "client_ca_file"}));
+  std::string mode;
+  HIVT_RETURN_IF_ERROR(node.Read("mode", &mode));
+  if (!mode.empty()) {
+    const auto* name =
+        std::find(std::begin(kTransportSecurityNames) + 1, std::end(kTransportSecurityNames), mode);
+    if (name == std::end(kTransportSecurityNames)) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(node.path(), ".mode: expected plaintext, tls or mtls, got '", mode, "'"));
+    }
+    tls.mode = static_cast<TransportSecurity>(name - std::begin(kTransportSecurityNames));
+  }
+  HIVT_RETURN_IF_ERROR(node.ReadPath("cert_file", &tls.cert_file));
+  HIVT_RETURN_IF_ERROR(node.ReadPath("key_file", &tls.key_file));
+  return node.ReadPath("client_ca_file", &tls.client_ca_file);
+}
+
+// "127.0.0.1:50051", "localhost:0", "[::1]:50051".
+bool IsLoopbackAddress(const std::string& address) {
+  const std::string host = address.substr(0, address.rfind(':'));
+  return host == "localhost" || host == "[::1]" || absl::StartsWith(host, "127.");
+}
+
 absl::StatusOr<ServerConfig> FromRoot(const ConfigNode& root) {
   ServerConfig config;
   HIVT_RETURN_IF_ERROR(root.CheckKeys({"server", "limits", "batching", "predictor", "maps"}));
 
   HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> server, root.Child("server"));
   if (server) {
-    HIVT_RETURN_IF_ERROR(server->CheckKeys(
-        {"listen", "metrics_listen", "drain_timeout_s", "max_message_bytes", "log_level"}));
+    HIVT_RETURN_IF_ERROR(
+        server->CheckKeys({"listen", "metrics_listen", "drain_timeout_s", "max_message_bytes",
+                           "max_concurrent_streams", "log_level", "tls"}));
     HIVT_RETURN_IF_ERROR(server->Read("listen", &config.listen_address));
     HIVT_RETURN_IF_ERROR(server->Read("metrics_listen", &config.metrics_listen_address));
     double drain_s = absl::ToDoubleSeconds(config.drain_timeout);
     HIVT_RETURN_IF_ERROR(server->Read("drain_timeout_s", &drain_s));
     config.drain_timeout = absl::Seconds(drain_s);
     HIVT_RETURN_IF_ERROR(server->Read("max_message_bytes", &config.max_message_bytes));
+    HIVT_RETURN_IF_ERROR(server->Read("max_concurrent_streams", &config.max_concurrent_streams));
     HIVT_RETURN_IF_ERROR(server->Read("log_level", &config.log_level));
+    HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> tls, server->Child("tls"));
+    if (tls) HIVT_RETURN_IF_ERROR(ReadTls(*tls, config.tls));
   }
   HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> limits, root.Child("limits"));
   if (limits) {
-    HIVT_RETURN_IF_ERROR(limits->CheckKeys({"max_scenes_per_request", "max_agents_per_scene"}));
+    HIVT_RETURN_IF_ERROR(limits->CheckKeys(
+        {"max_scenes_per_request", "max_agents_per_scene", "max_lane_segments_per_scene"}));
+    HIVT_RETURN_IF_ERROR(limits->Read("max_lane_segments_per_scene",
+                                      &config.predictor.hivt.max_lane_segments_per_scene));
     HIVT_RETURN_IF_ERROR(
         limits->Read("max_scenes_per_request", &config.limits.max_scenes_per_request));
     HIVT_RETURN_IF_ERROR(limits->Read("max_agents_per_scene", &config.limits.max_agents_per_scene));
@@ -158,6 +194,47 @@ absl::StatusOr<ServerConfig> FromRoot(const ConfigNode& root) {
 
 }  // namespace
 
+namespace {
+
+absl::Status ValidateTls(const TlsConfig& tls, const std::string& listen_address) {
+  switch (tls.mode) {
+    case TransportSecurity::kUnset:
+      if (!IsLoopbackAddress(listen_address)) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            "server.tls.mode: not set, and server.listen (", listen_address,
+            ") is not a loopback address; set tls or mtls, or plaintext to serve unencrypted "
+            "on purpose"));
+      }
+      [[fallthrough]];
+    case TransportSecurity::kPlaintext:
+      if (!tls.cert_file.empty() || !tls.key_file.empty() || !tls.client_ca_file.empty()) {
+        return absl::InvalidArgumentError(
+            "server.tls: certificate files given but mode is not tls or mtls");
+      }
+      return absl::OkStatus();
+    case TransportSecurity::kTls:
+    case TransportSecurity::kMutualTls:
+      break;
+  }
+  if (tls.cert_file.empty()) {
+    return absl::InvalidArgumentError("server.tls.cert_file: required for mode tls and mtls");
+  }
+  if (tls.key_file.empty()) {
+    return absl::InvalidArgumentError("server.tls.key_file: required for mode tls and mtls");
+  }
+  if (tls.mode == TransportSecurity::kMutualTls && tls.client_ca_file.empty()) {
+    return absl::InvalidArgumentError("server.tls.client_ca_file: required for mode mtls");
+  }
+  if (tls.mode == TransportSecurity::kTls && !tls.client_ca_file.empty()) {
+    return absl::InvalidArgumentError(
+        "server.tls.client_ca_file: only used with mode mtls (clients are not asked for "
+        "certificates with tls)");
+  }
+  return absl::OkStatus();
+}
+
+}  // namespace
+
 absl::Status ServerConfig::Validate() const {
   if (listen_address.empty()) return absl::InvalidArgumentError("server.listen: empty");
   if (metrics_listen_address.empty()) {
@@ -169,6 +246,10 @@ absl::Status ServerConfig::Validate() const {
   if (max_message_bytes < 1024) {
     return absl::InvalidArgumentError("server.max_message_bytes: must be at least 1024");
   }
+  if (max_concurrent_streams < 1) {
+    return absl::InvalidArgumentError("server.max_concurrent_streams: must be at least 1");
+  }
+  HIVT_RETURN_IF_ERROR(ValidateTls(tls, listen_address));
   if (predictor.kind != "constant_velocity" && predictor.kind != "hivt") {
     return absl::InvalidArgumentError(absl::StrCat("predictor.kind: unknown kind '", predictor.kind,
                                                    "' (constant_velocity or hivt)"));
@@ -183,6 +264,9 @@ absl::Status ServerConfig::Validate() const {
     return absl::InvalidArgumentError(absl::StrCat("maps.osm: ", status.message()));
   }
   HIVT_RETURN_IF_ERROR(limits.Validate());
+  if (predictor.hivt.max_lane_segments_per_scene < 1) {
+    return absl::InvalidArgumentError("limits.max_lane_segments_per_scene: must be at least 1");
+  }
   HIVT_RETURN_IF_ERROR(batching.Validate());
   if (batching.max_queued_scenes < limits.max_scenes_per_request) {
     return absl::InvalidArgumentError(absl::StrCat(
@@ -260,10 +344,17 @@ std::string ToYaml(const ServerConfig& config) {
       "  metrics_listen: \"%s\"\n"
       "  drain_timeout_s: %g\n"
       "  max_message_bytes: %d\n"
+      "  max_concurrent_streams: %d\n"
       "  log_level: %s\n"
+      "  tls:\n"
+      "    mode: %s\n"
+      "    cert_file: \"%s\"\n"
+      "    key_file: \"%s\"\n"
+      "    client_ca_file: \"%s\"\n"
       "limits:\n"
       "  max_scenes_per_request: %d\n"
       "  max_agents_per_scene: %d\n"
+      "  max_lane_segments_per_scene: %d\n"
       "batching:\n"
       "  max_batch_scenes: %d\n"
       "  max_batch_agents: %d\n"
@@ -287,10 +378,15 @@ std::string ToYaml(const ServerConfig& config) {
       "    reload_on_change: %s\n"
       "    while_loading: %s\n",
       config.listen_address, config.metrics_listen_address,
-      absl::ToDoubleSeconds(config.drain_timeout), config.max_message_bytes, config.log_level,
+      absl::ToDoubleSeconds(config.drain_timeout), config.max_message_bytes,
+      config.max_concurrent_streams, config.log_level,
+      config.tls.mode == TransportSecurity::kUnset
+          ? std::string("plaintext")
+          : std::string(kTransportSecurityNames[static_cast<int>(config.tls.mode)]),
+      config.tls.cert_file, config.tls.key_file, config.tls.client_ca_file,
       config.limits.max_scenes_per_request, config.limits.max_agents_per_scene,
-      config.batching.max_batch_scenes, config.batching.max_batch_agents,
-      config.batching.max_batch_lane_segments,
+      config.predictor.hivt.max_lane_segments_per_scene, config.batching.max_batch_scenes,
+      config.batching.max_batch_agents, config.batching.max_batch_lane_segments,
       absl::ToDoubleMilliseconds(config.batching.max_batch_delay),
       config.batching.max_queued_scenes, config.batching.max_queued_agents, config.batching.workers,
       config.batching.prepare_threads, config.batching.intra_op_threads, config.predictor.kind,

@@ -26,11 +26,29 @@ struct MapsConfig {
   map::RegionCacheOptions osm;    // OSM regions per city (maps.osm; while_loading goes to hivt)
 };
 
+// How the gRPC port is secured (server.tls).
+enum class TransportSecurity {
+  kUnset,      // plaintext, allowed only on a loopback address: never exposed by omission
+  kPlaintext,  // plaintext, deliberately (e.g. behind a TLS-terminating proxy)
+  kTls,
+  kMutualTls,  // clients must present a certificate signed by client_ca_file
+};
+
+struct TlsConfig {
+  TransportSecurity mode = TransportSecurity::kUnset;
+  std::string cert_file;       // PEM certificate chain of the server
+  std::string key_file;        // PEM private key
+  std::string client_ca_file;  // mtls: PEM CAs the client certificates must chain to
+};
+
 struct ServerConfig {
   std::string listen_address = "127.0.0.1:50051";         // host:port; port 0 picks one
   std::string metrics_listen_address = "127.0.0.1:9464";  // Prometheus /metrics; port 0 picks one
   absl::Duration drain_timeout = absl::Seconds(10);       // SIGTERM: finish in-flight work
   int max_message_bytes = 16 << 20;                       // an inline HD map is a few MB
+  // HTTP/2 streams one connection may have open; more wait in the client until one ends.
+  int max_concurrent_streams = 256;
+  TlsConfig tls;
   std::string log_level = "info";
   scene::ValidationLimits limits;
   BatcherOptions batching;

@@ -1,6 +1,7 @@
 // Dynamic batching through the real hivt-server: concurrent calls share forwards, a full queue
 // answers RESOURCE_EXHAUSTED with a retry hint, a cancelled call leaves the queue, and SIGTERM
 // sends queued work before exiting.
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <fstream>
@@ -128,6 +129,57 @@ TEST_F(BatchingTest, ConcurrentCallsShareForwardPasses) {
   EXPECT_EQ(ValueOf(metrics, R"(hivt_batch_scenes_sum{device="cpu",model="constant-velocity"})"),
             6.0);
   EXPECT_EQ(ValueOf(metrics, R"(hivt_predict_duration_seconds_count{map_source="none"})"), 6.0);
+}
+
+TEST_F(BatchingTest, MaxConcurrentStreamsLetsOneConnectionHaveOneCallInFlight) {
+  // Calls that reach the server together would share a forward (the test above); with one stream
+  // per connection the second waits in the client until the first is answered, so each forms a
+  // batch of its own after the batch delay.
+  StartWith(
+      "server:\n  max_concurrent_streams: 1\n"
+      "batching:\n  max_batch_scenes: 3\n  max_batch_delay_ms: 300\n");
+  const v1::PredictRequest request = RequestOf(1);
+  {
+    Call settle;  // the connection's settings, limit included, are known after one call
+    StartCall(request, &settle);
+    ASSERT_TRUE(settle.done.WaitForNotificationWithTimeout(kSafetyNet));
+    ASSERT_TRUE(settle.status.ok()) << settle.status.error_message();
+  }
+  std::vector<std::unique_ptr<Call>> calls;
+  for (int i = 0; i < 3; ++i) {
+    calls.push_back(std::make_unique<Call>());
+    StartCall(request, calls.back().get());
+  }
+  for (auto& call : calls) {
+    ASSERT_TRUE(call->done.WaitForNotificationWithTimeout(kSafetyNet));
+    ASSERT_TRUE(call->status.ok()) << call->status.error_message();
+  }
+  const std::string metrics = Metrics();
+  EXPECT_EQ(ValueOf(metrics, R"(hivt_batch_scenes_count{device="cpu",model="constant-velocity"})"),
+            4.0)
+      << metrics;
+  EXPECT_EQ(ValueOf(metrics, R"(hivt_batch_scenes_sum{device="cpu",model="constant-velocity"})"),
+            4.0);
+}
+
+TEST_F(BatchingTest, ARequestOverMaxMessageBytesIsRefusedWithItsSize) {
+  StartWith("server:\n  max_message_bytes: 1048576\n");
+  const size_t scene_bytes = RequestOf(1).ByteSizeLong();
+  const v1::PredictRequest request =
+      RequestOf(static_cast<int>(std::min<size_t>(64, (1 << 20) / scene_bytes + 1)));
+  ASSERT_GT(request.ByteSizeLong(), 1048576u);
+  grpc::ClientContext context;
+  SetDeadline(&context, std::chrono::seconds(30));
+  v1::PredictResponse response;
+  const grpc::Status status = stub_->Predict(&context, request, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << status.error_message();
+  EXPECT_NE(status.error_message().find("1048576"), std::string::npos) << status.error_message();
+  // A request within the limit is still answered.
+  grpc::ClientContext small_context;
+  SetDeadline(&small_context, std::chrono::seconds(30));
+  const v1::PredictRequest small = RequestOf(1);
+  ASSERT_LT(small.ByteSizeLong(), 1048576u);
+  EXPECT_TRUE(stub_->Predict(&small_context, small, &response).ok());
 }
 
 TEST_F(BatchingTest, AFullQueueAnswersResourceExhaustedWithARetryHint) {

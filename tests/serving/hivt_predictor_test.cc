@@ -101,6 +101,21 @@ TEST_F(HivtPredictorTest, ForecastsARealSceneWithItsHdMapInTheCityFrame) {
   EXPECT_GT(forecast.timings.preprocess_s, 0.0);
 }
 
+TEST_F(HivtPredictorTest, RejectsASceneWithMoreLaneSegmentsThanTheLimitNamingIt) {
+  options_.max_lane_segments_per_scene = 10;
+  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  absl::StatusOr<std::unique_ptr<PreparedScene>> prepared =
+      predictor->Prepare(scene_, absl::InfiniteFuture());
+  ASSERT_EQ(prepared.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(prepared.status().message().find("exceed limits.max_lane_segments_per_scene (10)"),
+            std::string::npos)
+      << prepared.status();
+  // The same scene without its map brings no lanes and passes.
+  scene_.map_source = scene::MapSource::kNone;
+  EXPECT_TRUE(predictor->Prepare(scene_, absl::InfiniteFuture()).ok());
+}
+
 TEST_F(HivtPredictorTest, FallsBackToNoMapAndSaysWhyWhenTheHdMapIsMissing) {
   std::unique_ptr<HivtPredictor> predictor = MakePredictor();
   ASSERT_NE(predictor, nullptr);

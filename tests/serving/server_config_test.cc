@@ -1,5 +1,8 @@
 #include "serving/server_config.h"
 
+#include <utility>
+
+#include <absl/strings/str_cat.h>
 #include <gtest/gtest.h>
 
 namespace hivt::serving {
@@ -9,12 +12,13 @@ TEST(ServerConfigTest, DefaultsAreValid) { EXPECT_TRUE(ServerConfig().Validate()
 
 TEST(ServerConfigTest, ReadsEverySectionAndKeepsDefaultsForTheRest) {
   absl::StatusOr<ServerConfig> config = ParseServerConfig(
-      "server:\n  listen: 0.0.0.0:7000\n  drain_timeout_s: 2.5\n"
+      "server:\n  listen: 0.0.0.0:7000\n  drain_timeout_s: 2.5\n  tls:\n    mode: plaintext\n"
       "limits:\n  max_agents_per_scene: 32\n"
       "batching:\n  workers: 3\n  max_batch_delay_ms: 1.5\n  max_batch_scenes: 8\n",
       "test.yaml");
   ASSERT_TRUE(config.ok()) << config.status();
   EXPECT_EQ(config->listen_address, "0.0.0.0:7000");
+  EXPECT_EQ(config->tls.mode, TransportSecurity::kPlaintext);
   EXPECT_EQ(config->drain_timeout, absl::Milliseconds(2500));
   EXPECT_EQ(config->limits.max_agents_per_scene, 32);
   EXPECT_EQ(config->batching.workers, 3);
@@ -48,6 +52,53 @@ TEST(ServerConfigTest, PrintedConfigParsesBackToTheSameValues) {
   absl::StatusOr<ServerConfig> round_trip = ParseServerConfig(ToYaml(original), "printed");
   ASSERT_TRUE(round_trip.ok()) << round_trip.status();
   EXPECT_EQ(ToYaml(*round_trip), ToYaml(original));
+}
+
+TEST(ServerConfigTest, ServesPlaintextBeyondLoopbackOnlyWhenToldTo) {
+  for (const char* address : {"0.0.0.0:50051", "[::]:50051", "10.1.2.3:50051"}) {
+    absl::StatusOr<ServerConfig> config =
+        ParseServerConfig(absl::StrCat("server:\n  listen: \"", address, "\"\n"), "t.yaml");
+    ASSERT_FALSE(config.ok()) << address;
+    EXPECT_NE(config.status().message().find("server.tls.mode: not set"), std::string::npos)
+        << config.status();
+  }
+  for (const char* address : {"127.0.0.1:0", "localhost:50051", "[::1]:50051"}) {
+    EXPECT_TRUE(
+        ParseServerConfig(absl::StrCat("server:\n  listen: \"", address, "\"\n"), "t.yaml").ok())
+        << address;
+  }
+}
+
+TEST(ServerConfigTest, ReadsTlsFilesAndChecksWhatEachModeNeeds) {
+  absl::StatusOr<ServerConfig> config = ParseServerConfig(
+      "server:\n  listen: 0.0.0.0:443\n  tls:\n    mode: mtls\n    cert_file: /etc/tls/s.pem\n"
+      "    key_file: /etc/tls/s.key\n    client_ca_file: /etc/tls/ca.pem\n",
+      "t.yaml");
+  ASSERT_TRUE(config.ok()) << config.status();
+  EXPECT_EQ(config->tls.mode, TransportSecurity::kMutualTls);
+  EXPECT_EQ(config->tls.cert_file, "/etc/tls/s.pem");
+  EXPECT_EQ(config->tls.client_ca_file, "/etc/tls/ca.pem");
+  absl::StatusOr<ServerConfig> round_trip = ParseServerConfig(ToYaml(*config), "printed");
+  ASSERT_TRUE(round_trip.ok()) << round_trip.status();
+  EXPECT_EQ(ToYaml(*round_trip), ToYaml(*config));
+
+  const std::pair<const char*, const char*> broken[] = {
+      {"server:\n  tls:\n    mode: tls\n    key_file: k\n", "server.tls.cert_file: required"},
+      {"server:\n  tls:\n    mode: tls\n    cert_file: c\n", "server.tls.key_file: required"},
+      {"server:\n  tls:\n    mode: mtls\n    cert_file: c\n    key_file: k\n",
+       "server.tls.client_ca_file: required"},
+      {"server:\n  tls:\n    mode: tls\n    cert_file: c\n    key_file: k\n"
+       "    client_ca_file: a\n",
+       "server.tls.client_ca_file: only used with mode mtls"},
+      {"server:\n  tls:\n    mode: plaintext\n    cert_file: c\n", "mode is not tls or mtls"},
+      {"server:\n  tls:\n    mode: ssl\n", "server.tls.mode: expected plaintext, tls or mtls"},
+      {"server:\n  max_concurrent_streams: 0\n", "server.max_concurrent_streams"},
+  };
+  for (const auto& [yaml, message] : broken) {
+    absl::StatusOr<ServerConfig> bad = ParseServerConfig(yaml, "t.yaml");
+    ASSERT_FALSE(bad.ok()) << yaml;
+    EXPECT_NE(bad.status().message().find(message), std::string::npos) << bad.status();
+  }
 }
 
 TEST(ServerConfigTest, RejectsAQueueTooSmallForTheLargestRequest) {
