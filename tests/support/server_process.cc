@@ -1,5 +1,6 @@
 #include "support/server_process.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <regex>
@@ -15,8 +16,12 @@ namespace hivt::testing {
 
 absl::StatusOr<std::unique_ptr<ServerProcess>> ServerProcess::Start(
     const std::vector<std::string>& extra_args) {
-  std::vector<std::string> args = {HIVT_SERVER_BINARY, "--listen", "127.0.0.1:0",
-                                   "--metrics-listen", "127.0.0.1:0"};
+  std::vector<std::string> args = {HIVT_SERVER_BINARY};
+  for (const char* flag : {"--listen", "--metrics-listen"}) {
+    if (std::find(extra_args.begin(), extra_args.end(), flag) == extra_args.end()) {
+      args.insert(args.end(), {flag, "127.0.0.1:0"});
+    }
+  }
   args.insert(args.end(), extra_args.begin(), extra_args.end());
   int pipe_fds[2];
   if (pipe(pipe_fds) != 0) return absl::InternalError("pipe failed");

@@ -14,14 +14,16 @@ namespace hivt::testing {
 
 class ServerProcess {
  public:
-  // Starts the server with --listen/--metrics-listen on free loopback ports plus `extra_args`,
-  // and returns once it has logged server_started (a 60 s safety net fails the start).
+  // Starts the server with --listen/--metrics-listen on free loopback ports (unless `extra_args`
+  // name their own) plus `extra_args`, and returns once it has logged server_started (a 60 s
+  // safety net fails the start).
   static absl::StatusOr<std::unique_ptr<ServerProcess>> Start(
       const std::vector<std::string>& extra_args = {});
   ~ServerProcess();  // SIGKILL if still running
 
   const std::string& grpc_address() const { return grpc_address_; }
   const std::string& metrics_address() const { return metrics_address_; }
+  pid_t pid() const { return pid_; }
 
   // Sends `signal` and waits for the exit; returns the exit code (or 128 + signal when killed).
   int SignalAndWait(int signal);
