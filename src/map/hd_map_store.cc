@@ -104,7 +104,7 @@ absl::Status HdMapStore::PreloadDirectory(const std::filesystem::path& dir) {
     loaded.push_back(Loaded{std::move(map_id), std::move(entry)});
   }
 
-  absl::MutexLock lock(&mu_);
+  hivt::MutexLock lock(&mu_);
   int64_t replaced_pinned_bytes = 0;
   for (const Loaded& item : loaded) {
     const auto existing = entries_.find(item.map_id);
@@ -129,7 +129,7 @@ absl::Status HdMapStore::PreloadDirectory(const std::filesystem::path& dir) {
 }
 
 absl::StatusOr<std::shared_ptr<const HdMap>> HdMapStore::Get(absl::string_view map_id) {
-  absl::MutexLock lock(&mu_);
+  hivt::MutexLock lock(&mu_);
   const auto it = entries_.find(std::string(map_id));
   if (it == entries_.end()) {
     return MakeError(absl::StatusCode::kNotFound, ErrorReason::kMapUnavailable,
@@ -149,7 +149,7 @@ absl::StatusOr<HdMapStore::Inserted> HdMapStore::Insert(absl::string_view json,
                                   "\" is a preloaded map; an inline map may not replace it"));
   };
   {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     const auto it = entries_.find(key);
     if (it != entries_.end()) {
       if (it->second.content_digest == digest) {
@@ -166,7 +166,7 @@ absl::StatusOr<HdMapStore::Inserted> HdMapStore::Insert(absl::string_view json,
   entry.map = std::make_shared<const HdMap>(std::move(parsed));
   entry.content_digest = std::move(digest);
 
-  absl::MutexLock lock(&mu_);
+  hivt::MutexLock lock(&mu_);
   if (entry.bytes > options_.memory_budget_bytes - pinned_bytes_) {
     return MakeError(
         absl::StatusCode::kResourceExhausted, ErrorReason::kInvalidMap,
@@ -193,7 +193,7 @@ absl::StatusOr<HdMapStore::Inserted> HdMapStore::Insert(absl::string_view json,
 }
 
 HdMapStore::Stats HdMapStore::GetStats() {
-  absl::MutexLock lock(&mu_);
+  hivt::MutexLock lock(&mu_);
   Stats stats;
   stats.num_maps = entries_.size();
   stats.num_pinned = entries_.size() - lru_.size();

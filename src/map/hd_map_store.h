@@ -14,8 +14,8 @@
 #include <absl/status/status.h>
 #include <absl/status/statusor.h>
 #include <absl/strings/string_view.h>
-#include <absl/synchronization/mutex.h>
 
+#include "common/mutex.h"
 #include "map/hd_map_loader.h"
 
 namespace hivt::map {
@@ -80,7 +80,7 @@ class HdMapStore {
   void EvictOverBudgetLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   const HdMapStoreOptions options_;
-  absl::Mutex mu_;  // Guards the entries and counters only: no parse or IO runs under it.
+  hivt::Mutex mu_;  // Guards the entries and counters only: no parse or IO runs under it.
   std::unordered_map<std::string, Entry> entries_ ABSL_GUARDED_BY(mu_);
   std::list<std::string> lru_ ABSL_GUARDED_BY(mu_);  // inline map ids, most recent first
   int64_t resident_bytes_ ABSL_GUARDED_BY(mu_) = 0;

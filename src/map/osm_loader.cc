@@ -3,12 +3,14 @@
 #include "map/osm_loader.h"
 
 #include <algorithm>
+#include <cstdint>
 #include <cstring>
 #include <exception>
 #include <fstream>
 #include <limits>
 #include <new>
 #include <optional>
+#include <string>
 #include <system_error>
 #include <utility>
 
@@ -21,6 +23,8 @@
 #include <osmium/osm/tag.hpp>
 #include <osmium/osm/way.hpp>
 #include <osmium/visitor.hpp>
+#include <protozero/exception.hpp>
+#include <protozero/pbf_reader.hpp>
 
 namespace hivt::map {
 namespace {
@@ -208,6 +212,51 @@ absl::Status CheckReadable(const std::filesystem::path& file) {
   return absl::OkStatus();
 }
 
+// A PBF file is a run of (4-byte big-endian length, BlobHeader, Blob). libosmium compares a
+// BlobHeader's type with strncmp(expected, nullptr, 0) when the type field is missing: undefined
+// behaviour (found by fuzz/osm_pbf_fuzzer), and the blob passes as if it had the right type. Every
+// BlobHeader must therefore carry a non-empty type before libosmium sees the file; the rest of
+// the framing (sizes, blob contents) libosmium checks itself.
+absl::Status CheckPbfBlobTypes(const std::filesystem::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  std::string header;
+  for (int blob = 0;; ++blob) {
+    unsigned char length_bytes[4];
+    in.read(reinterpret_cast<char*>(length_bytes), 4);
+    if (in.gcount() == 0) return absl::OkStatus();  // the end, between blobs
+    if (in.gcount() != 4) break;                    // truncated: libosmium reports it
+    const uint32_t length = uint32_t{length_bytes[0]} << 24 | uint32_t{length_bytes[1]} << 16 |
+                            uint32_t{length_bytes[2]} << 8 | uint32_t{length_bytes[3]};
+    if (length > 64 * 1024) break;  // libosmium's own limit on BlobHeader size
+    header.resize(length);
+    in.read(header.data(), length);
+    if (static_cast<uint32_t>(in.gcount()) != length) break;
+    bool has_type = false;
+    int64_t data_size = 0;
+    try {
+      protozero::pbf_reader fields(header);
+      while (fields.next()) {
+        if (fields.tag() == 1 && fields.wire_type() == protozero::pbf_wire_type::length_delimited) {
+          has_type = fields.get_view().size() > 0;
+        } else if (fields.tag() == 3 && fields.wire_type() == protozero::pbf_wire_type::varint) {
+          data_size = fields.get_int32();
+        } else {
+          fields.skip();
+        }
+      }
+    } catch (const protozero::exception&) {
+      break;  // not a BlobHeader: libosmium reports it
+    }
+    if (!has_type) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          file.string(), ": cannot read as OSM data: PBF blob ", blob, " has no type"));
+    }
+    if (data_size <= 0) break;
+    in.seekg(data_size, std::ios::cur);
+  }
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 absl::StatusOr<OsmRoadNetwork> ReadOsmRoadNetwork(const std::filesystem::path& file) {
@@ -217,6 +266,9 @@ absl::StatusOr<OsmRoadNetwork> ReadOsmRoadNetwork(const std::filesystem::path& f
     if (input.format() == osmium::io::file_format::unknown) {
       return absl::InvalidArgumentError(absl::StrCat(
           file.string(), ": unknown OSM format (expected .osm, .osm.bz2, .osm.gz or .osm.pbf)"));
+    }
+    if (input.format() == osmium::io::file_format::pbf) {
+      if (absl::Status status = CheckPbfBlobTypes(file); !status.ok()) return status;
     }
     LocationIndex locations;
     RoadCollector collector(locations);

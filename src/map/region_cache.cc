@@ -72,7 +72,7 @@ absl::StatusOr<std::unique_ptr<RegionCache>> RegionCache::Create(const RegionCac
   HIVT_RETURN_IF_ERROR(options.Validate());
   std::unique_ptr<RegionCache> cache(new RegionCache(options, observer));
   {
-    absl::MutexLock lock(&cache->mu_);
+    hivt::MutexLock lock(&cache->mu_);
     for (size_t i = 0; i < options.regions.size(); ++i) {
       const RegionConfig& config = options.regions[i];
       absl::StatusOr<geo::CityFrameParams> frame = geo::FindAv2CityFrame(config.city_code);
@@ -97,7 +97,7 @@ absl::StatusOr<std::unique_ptr<RegionCache>> RegionCache::Create(const RegionCac
 
 RegionCache::~RegionCache() {
   {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     stopping_ = true;
   }
   if (loader_.joinable()) loader_.join();
@@ -126,12 +126,8 @@ void RegionCache::LoaderLoop() {
     std::filesystem::file_time_type mtime;
     uintmax_t size = 0;
     {
-      absl::MutexLock lock(&mu_);
-      mu_.Await(absl::Condition(
-          +[](RegionCache* self) ABSL_EXCLUSIVE_LOCKS_REQUIRED(self->mu_) {
-            return self->stopping_ || !self->queue_.empty();
-          },
-          this));
+      hivt::MutexLock lock(&mu_);
+      mu_.Await([this]() ABSL_NO_THREAD_SAFETY_ANALYSIS { return stopping_ || !queue_.empty(); });
       if (stopping_) return;
       code = queue_.front();
       queue_.erase(queue_.begin());
@@ -144,7 +140,7 @@ void RegionCache::LoaderLoop() {
     }
     absl::StatusOr<std::shared_ptr<const OsmRegion>> loaded =
         LoadRegion(config, code, version, options_);
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     Slot& slot = slots_[code];
     slot.queued = false;
     slot.loaded_mtime = mtime;
@@ -210,7 +206,7 @@ absl::StatusOr<std::shared_ptr<const OsmRegion>> RegionCache::Get(const std::str
   absl::Status status;
   bool hit = false;
   {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     auto it = slots_.find(code);
     if (it == slots_.end()) {
       return MakeError(absl::StatusCode::kNotFound, ErrorReason::kMapUnavailable,
@@ -223,9 +219,7 @@ absl::StatusOr<std::shared_ptr<const OsmRegion>> RegionCache::Get(const std::str
     if (changed) EnqueueLocked(code, slot);
     hit = slot.region != nullptr;
     if (!hit && slot.state == RegionState::kLoading) {
-      mu_.AwaitWithDeadline(absl::Condition(
-                                +[](Slot* s) { return s->state != RegionState::kLoading; }, &slot),
-                            deadline);
+      mu_.AwaitWithDeadline([&slot] { return slot.state != RegionState::kLoading; }, deadline);
     }
     if (slot.region != nullptr) {
       slot.last_used = ++tick_;
@@ -247,7 +241,7 @@ absl::StatusOr<std::shared_ptr<const OsmRegion>> RegionCache::Get(const std::str
 absl::Status RegionCache::Load(const std::string& city_code) {
   absl::StatusOr<geo::CityFrameParams> frame = geo::FindAv2CityFrame(city_code);
   const std::string code = frame.ok() ? std::string(frame->code) : city_code;
-  absl::MutexLock lock(&mu_);
+  hivt::MutexLock lock(&mu_);
   auto it = slots_.find(code);
   if (it == slots_.end()) {
     return absl::NotFoundError(absl::StrCat("no OSM region is configured for ", city_code));
@@ -255,14 +249,13 @@ absl::Status RegionCache::Load(const std::string& city_code) {
   Slot& slot = it->second;
   const int64_t version = slot.next_version;
   EnqueueLocked(code, slot);
-  mu_.Await(absl::Condition(
-      +[](Slot* s) { return !s->queued; }, &slot));
+  mu_.Await([&slot] { return !slot.queued; });
   if (slot.next_version > version) return absl::OkStatus();
   return absl::FailedPreconditionError(slot.reason);
 }
 
 std::vector<RegionStatus> RegionCache::List() {
-  absl::MutexLock lock(&mu_);
+  hivt::MutexLock lock(&mu_);
   std::vector<RegionStatus> list;
   for (const auto& [code, slot] : slots_) {
     RegionStatus status;

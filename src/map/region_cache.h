@@ -12,9 +12,9 @@
 #include <vector>
 
 #include <absl/status/statusor.h>
-#include <absl/synchronization/mutex.h>
 #include <absl/time/time.h>
 
+#include "common/mutex.h"
 #include "map/lane_index.h"
 #include "map/osm_lanes.h"
 
@@ -119,7 +119,7 @@ class RegionCache {
 
   const RegionCacheOptions options_;
   RegionCacheObserver* const observer_;
-  absl::Mutex mu_;  // Guards the slots and the queue; never held while a file is read.
+  hivt::Mutex mu_;  // Guards the slots and the queue; never held while a file is read.
   std::map<std::string, Slot> slots_ ABSL_GUARDED_BY(mu_);  // by canonical city code
   std::vector<std::string> queue_ ABSL_GUARDED_BY(mu_);
   int64_t tick_ ABSL_GUARDED_BY(mu_) = 0;

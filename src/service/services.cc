@@ -220,7 +220,7 @@ std::string RegionHealth::ServiceName(const std::string& city_code) {
 
 void RegionHealth::Attach(grpc::HealthCheckServiceInterface* health,
                           const std::vector<std::string>& configured) {
-  absl::MutexLock lock(&mu_);
+  hivt::MutexLock lock(&mu_);
   health_ = health;
   for (const std::string& code : configured) SetLocked(code, ready_[code]);
 }
@@ -237,14 +237,14 @@ void RegionHealth::OnLookup(const std::string& city_code, bool hit) {
 void RegionHealth::OnLoaded(const std::string& city_code, const absl::Status& status,
                             double seconds) {
   metrics_.OnLoaded(city_code, status, seconds);
-  absl::MutexLock lock(&mu_);
+  hivt::MutexLock lock(&mu_);
   // A failed reload keeps serving the version already loaded.
   SetLocked(city_code, status.ok() || ready_[city_code]);
 }
 
 void RegionHealth::OnEvicted(const std::string& city_code) {
   metrics_.OnEvicted(city_code);
-  absl::MutexLock lock(&mu_);
+  hivt::MutexLock lock(&mu_);
   SetLocked(city_code, false);
 }
 

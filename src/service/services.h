@@ -6,10 +6,10 @@
 #include <string>
 #include <vector>
 
-#include <absl/synchronization/mutex.h>
 #include <grpcpp/health_check_service_interface.h>
 #include <grpcpp/support/message_allocator.h>
 
+#include "common/mutex.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "map/region_cache.h"
 #include "scene/validation.h"
@@ -104,7 +104,7 @@ class RegionHealth final : public map::RegionCacheObserver {
   void SetLocked(const std::string& city_code, bool ready) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   map::RegionCacheObserver& metrics_;
-  absl::Mutex mu_;
+  hivt::Mutex mu_;
   grpc::HealthCheckServiceInterface* health_ ABSL_GUARDED_BY(mu_) = nullptr;
   std::map<std::string, bool> ready_ ABSL_GUARDED_BY(mu_);
 };

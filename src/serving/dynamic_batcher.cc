@@ -64,7 +64,7 @@ DynamicBatcher::Ticket DynamicBatcher::Submit(std::vector<scene::SceneInput> sce
   absl::Status rejected;
   Rejection reason = Rejection::kQueueFull;
   {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     const absl::Time now = clock_.Now();
     if (!accepting_) {
       reason = Rejection::kShuttingDown;
@@ -111,7 +111,7 @@ void DynamicBatcher::PrepareScene(
   const scene::SceneInput& input = (*inputs)[index];
   absl::Time wall_deadline;
   {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     auto found = requests_.find(ticket);
     if (found == requests_.end()) {  // answered already: skip the work
       policy_.Unreserve(1, AgentsOf(input));
@@ -124,7 +124,7 @@ void DynamicBatcher::PrepareScene(
       predictor_.Prepare(input, wall_deadline);
   Deferred deferred;
   {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     const absl::Time now = clock_.Now();
     auto found = requests_.find(ticket);
     if (found == requests_.end() || !prepared.ok()) {
@@ -171,7 +171,7 @@ void DynamicBatcher::RunBatch(std::vector<QueuedScene> batch) {
   }
   Deferred deferred;
   {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     --running_batches_;
     policy_.ObserveBatchTime(finished - started);
     if (!result.ok()) {
@@ -206,7 +206,7 @@ void DynamicBatcher::RunBatch(std::vector<QueuedScene> batch) {
 void DynamicBatcher::OnTimer(const std::shared_ptr<Scheduler::TaskId>& id) {
   Deferred deferred;
   {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     if (timer_id_ == *id) timer_id_.reset();
     Pump(clock_.Now(), &deferred);
   }
@@ -263,7 +263,7 @@ void DynamicBatcher::Cancel(Ticket ticket) {
   if (ticket == kNoTicket) return;
   Deferred deferred;
   {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     Fail(ticket, absl::CancelledError("the client cancelled the request"), Rejection::kCancelled,
          &deferred);
     Pump(clock_.Now(), &deferred);
@@ -274,7 +274,7 @@ void DynamicBatcher::Cancel(Ticket ticket) {
 void DynamicBatcher::BeginDrain() {
   Deferred deferred;
   {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     accepting_ = false;
     policy_.SetFlushing(true);
     Pump(clock_.Now(), &deferred);
@@ -285,7 +285,7 @@ void DynamicBatcher::BeginDrain() {
 void DynamicBatcher::RejectOutstanding() {
   Deferred deferred;
   {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     accepting_ = false;
     std::vector<Ticket> tickets;
     tickets.reserve(requests_.size());
@@ -306,18 +306,15 @@ void DynamicBatcher::RejectOutstanding() {
 void DynamicBatcher::Drain(absl::Time deadline) {
   BeginDrain();
   {
-    absl::MutexLock lock(&mu_);
-    mu_.AwaitWithDeadline(
-        absl::Condition(
-            +[](std::unordered_map<Ticket, Request>* requests) { return requests->empty(); },
-            &requests_),
-        deadline);
+    hivt::MutexLock lock(&mu_);
+    mu_.AwaitWithDeadline([this]() ABSL_NO_THREAD_SAFETY_ANALYSIS { return requests_.empty(); },
+                          deadline);
   }
   RejectOutstanding();
 }
 
 int DynamicBatcher::OutstandingRequests() const {
-  absl::MutexLock lock(&mu_);
+  hivt::MutexLock lock(&mu_);
   return static_cast<int>(requests_.size());
 }
 

@@ -14,10 +14,10 @@
 #include <vector>
 
 #include <absl/status/statusor.h>
-#include <absl/synchronization/mutex.h>
 #include <absl/time/time.h>
 
 #include "common/clock.h"
+#include "common/mutex.h"
 #include "scene/scene_input.h"
 #include "serving/batch_policy.h"
 #include "serving/predictor.h"
@@ -108,7 +108,7 @@ class DynamicBatcher {
 
   // Guards everything below. Held for queue decisions and to hand tasks to the schedulers
   // (which only enqueue); never across Prepare, RunBatch or a Done callback.
-  mutable absl::Mutex mu_;
+  mutable hivt::Mutex mu_;
   BatchPolicy policy_ ABSL_GUARDED_BY(mu_);
   std::unordered_map<Ticket, Request> requests_ ABSL_GUARDED_BY(mu_);
   Ticket next_ticket_ ABSL_GUARDED_BY(mu_) = 1;

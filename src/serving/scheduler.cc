@@ -12,13 +12,13 @@ ThreadPoolScheduler::ThreadPoolScheduler(std::string name, int threads) : name_(
 ThreadPoolScheduler::~ThreadPoolScheduler() { Stop(); }
 
 void ThreadPoolScheduler::Schedule(Task task) {
-  absl::MutexLock lock(&mu_);
+  hivt::MutexLock lock(&mu_);
   if (stopping_) return;
   ready_.push_back(std::move(task));
 }
 
 Scheduler::TaskId ThreadPoolScheduler::ScheduleAt(absl::Time when, Task task) {
-  absl::MutexLock lock(&mu_);
+  hivt::MutexLock lock(&mu_);
   const TaskId id = next_id_++;
   if (stopping_) return id;
   timer_index_[id] = timers_.emplace(when, std::make_pair(id, std::move(task)));
@@ -26,7 +26,7 @@ Scheduler::TaskId ThreadPoolScheduler::ScheduleAt(absl::Time when, Task task) {
 }
 
 bool ThreadPoolScheduler::Cancel(TaskId id) {
-  absl::MutexLock lock(&mu_);
+  hivt::MutexLock lock(&mu_);
   auto found = timer_index_.find(id);
   if (found == timer_index_.end()) return false;
   timers_.erase(found->second);
@@ -38,7 +38,7 @@ void ThreadPoolScheduler::WorkerLoop() {
   for (;;) {
     Task task;
     {
-      absl::MutexLock lock(&mu_);
+      hivt::MutexLock lock(&mu_);
       for (;;) {
         if (ready_head_ < ready_.size()) {
           task = std::move(ready_[ready_head_++]);
@@ -59,21 +59,14 @@ void ThreadPoolScheduler::WorkerLoop() {
         if (stopping_) return;
         // Woken by a new task, an earlier timer or Stop (each changes guarded state), or at the
         // first timer's time.
-        struct Wait {
-          ThreadPoolScheduler* self;
-          absl::Time wake;
-        } wait{this, timers_.empty() ? absl::InfiniteFuture() : timers_.begin()->first};
+        const absl::Time wake = timers_.empty() ? absl::InfiniteFuture() : timers_.begin()->first;
         mu_.AwaitWithDeadline(
-            absl::Condition(
-                +[](Wait* w) ABSL_NO_THREAD_SAFETY_ANALYSIS {
-                  // Runs under mu_ (Condition contract); the analysis cannot
-                  // see through the struct.
-                  ThreadPoolScheduler* self = w->self;
-                  return self->ready_head_ < self->ready_.size() || self->stopping_ ||
-                         (!self->timers_.empty() && self->timers_.begin()->first < w->wake);
-                },
-                &wait),
-            wait.wake);
+            [this, wake]() ABSL_NO_THREAD_SAFETY_ANALYSIS {
+              // Runs under mu_ (the Await contract); the analysis cannot see into the lambda.
+              return ready_head_ < ready_.size() || stopping_ ||
+                     (!timers_.empty() && timers_.begin()->first < wake);
+            },
+            wake);
       }
     }
     task();
@@ -83,7 +76,7 @@ void ThreadPoolScheduler::WorkerLoop() {
 void ThreadPoolScheduler::Stop() {
   if (joined_) return;
   {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     stopping_ = true;
     timers_.clear();
     timer_index_.clear();

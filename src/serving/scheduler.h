@@ -12,8 +12,9 @@
 #include <utility>
 #include <vector>
 
-#include <absl/synchronization/mutex.h>
 #include <absl/time/time.h>
+
+#include "common/mutex.h"
 
 namespace hivt::serving {
 
@@ -53,7 +54,7 @@ class ThreadPoolScheduler final : public Scheduler {
   void WorkerLoop();
 
   const std::string name_;
-  absl::Mutex mu_;  // Guards the queues and the flag; never held while a task runs.
+  hivt::Mutex mu_;  // Guards the queues and the flag; never held while a task runs.
   std::vector<Task> ready_ ABSL_GUARDED_BY(mu_);  // FIFO: served from ready_head_
   size_t ready_head_ ABSL_GUARDED_BY(mu_) = 0;
   TimerMap timers_ ABSL_GUARDED_BY(mu_);

@@ -8,11 +8,11 @@
 #include <vector>
 
 #include <absl/strings/str_cat.h>
-#include <absl/synchronization/notification.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include "common/error_reason.h"
+#include "common/mutex.h"
 #include "common/paths.h"
 
 namespace hivt::map {
@@ -174,7 +174,7 @@ TEST(HdMapStoreTest, StaysWithinBudgetUnderConcurrentInsertsAndGets) {
   const int64_t map_bytes = BytesOf(LaneJson(1));
   const int64_t budget = 3 * map_bytes;
   std::unique_ptr<HdMapStore> store = StoreWithBudget(budget);
-  absl::Notification start;
+  hivt::Notification start;
   std::vector<std::thread> threads;
   for (int t = 0; t < 4; ++t) {
     threads.emplace_back([&, t] {

@@ -325,6 +325,14 @@ TEST_F(OsmLoaderBadInputTest, TruncatedPbfIsInvalid) {
   }
 }
 
+// Found by fuzz/osm_pbf_fuzzer: a BlobHeader without its type field, which libosmium would
+// compare through strncmp with a null pointer and then accept.
+TEST_F(OsmLoaderBadInputTest, PbfBlobWithoutATypeIsInvalid) {
+  const std::filesystem::path file =
+      SourceDir() / "fuzz/corpus/osm_pbf_fuzzer/blob_header_without_type.osm.pbf";
+  ExpectError(file, absl::StatusCode::kInvalidArgument, "PBF blob 0 has no type");
+}
+
 TEST_F(OsmLoaderBadInputTest, TruncatedBzip2IsInvalid) {
   const std::string bz2 = testing::ReadFile(TinyFile("tiny.osm.bz2"));
   testing::WriteFile(dir_ / "cut.osm.bz2", std::string_view(bz2).substr(0, bz2.size() / 2));

@@ -4,9 +4,9 @@
 #include <string>
 #include <vector>
 
-#include <absl/synchronization/notification.h>
 #include <gtest/gtest.h>
 
+#include "common/mutex.h"
 #include "support/fake_clock.h"
 #include "support/manual_scheduler.h"
 #include "support/recording_predictor.h"
@@ -48,11 +48,22 @@ struct Answer {
   absl::StatusCode code() const { return state->result.status().code(); }
 };
 
-// Counts what the batcher reports.
+// Counts what the batcher reports. Thread-safe, as BatchObserver requires: the batcher calls it
+// from all its workers. Tests read the fields once the batcher is idle.
 struct CountingObserver final : BatchObserver {
-  void OnBatch(int scenes, int, absl::Duration) override { batch_scenes.push_back(scenes); }
-  void OnRejected(Rejection reason) override { ++rejections[static_cast<int>(reason)]; }
-  void OnQueueDepth(int scenes, int) override { last_queue_depth = scenes; }
+  void OnBatch(int scenes, int, absl::Duration) override {
+    hivt::MutexLock lock(&mu);
+    batch_scenes.push_back(scenes);
+  }
+  void OnRejected(Rejection reason) override {
+    hivt::MutexLock lock(&mu);
+    ++rejections[static_cast<int>(reason)];
+  }
+  void OnQueueDepth(int scenes, int) override {
+    hivt::MutexLock lock(&mu);
+    last_queue_depth = scenes;
+  }
+  hivt::Mutex mu;
   std::vector<int> batch_scenes;
   int rejections[kNumRejections] = {};
   int last_queue_depth = 0;
@@ -349,7 +360,7 @@ TEST(DynamicBatcherThreadsTest, AnswersEveryConcurrentRequestExactlyOnce) {
   constexpr int kPerCaller = 50;
   std::atomic<int> ok{0};
   std::atomic<int> answered{0};
-  absl::Notification all_done;
+  hivt::Notification all_done;
   std::vector<std::thread> callers;
   for (int t = 0; t < kCallers; ++t) {
     callers.emplace_back([&, t] {
@@ -376,7 +387,7 @@ TEST(DynamicBatcherThreadsTest, AnswersEveryConcurrentRequestExactlyOnce) {
 
 TEST(ThreadPoolSchedulerTest, RunsTasksAndTimersAndCancelsTimers) {
   ThreadPoolScheduler scheduler("test", 2);
-  absl::Notification task_ran, timer_ran;
+  hivt::Notification task_ran, timer_ran;
   std::atomic<bool> cancelled_ran{false};
   scheduler.Schedule([&] { task_ran.Notify(); });
   const Scheduler::TaskId never =

@@ -1,10 +1,10 @@
 // FakeClock: a Clock that moves only when a test calls Advance(). Thread-safe.
 #pragma once
 
-#include <absl/synchronization/mutex.h>
 #include <absl/time/time.h>
 
 #include "common/clock.h"
+#include "common/mutex.h"
 
 namespace hivt::testing {
 
@@ -12,16 +12,16 @@ class FakeClock final : public Clock {
  public:
   explicit FakeClock(absl::Time start = absl::FromUnixSeconds(1'700'000'000)) : now_(start) {}
   absl::Time Now() override {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     return now_;
   }
   void Advance(absl::Duration duration) {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     now_ += duration;
   }
 
  private:
-  absl::Mutex mu_;  // Guards now_.
+  hivt::Mutex mu_;  // Guards now_.
   absl::Time now_ ABSL_GUARDED_BY(mu_);
 };
 

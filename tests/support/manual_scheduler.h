@@ -7,8 +7,7 @@
 #include <utility>
 #include <vector>
 
-#include <absl/synchronization/mutex.h>
-
+#include "common/mutex.h"
 #include "serving/scheduler.h"
 #include "support/fake_clock.h"
 
@@ -19,17 +18,17 @@ class ManualScheduler final : public serving::Scheduler {
   explicit ManualScheduler(FakeClock& clock) : clock_(clock) {}
 
   void Schedule(Task task) override {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     ready_.push_back(std::move(task));
   }
   TaskId ScheduleAt(absl::Time when, Task task) override {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     const TaskId id = next_id_++;
     timers_.emplace(id, std::make_pair(when, std::move(task)));
     return id;
   }
   bool Cancel(TaskId id) override {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     return timers_.erase(id) > 0;
   }
 
@@ -45,18 +44,18 @@ class ManualScheduler final : public serving::Scheduler {
   }
 
   int ReadyTasks() {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     return static_cast<int>(ready_.size());
   }
   int PendingTimers() {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     return static_cast<int>(timers_.size());
   }
 
  private:
   std::function<void()> Next() {
     const absl::Time now = clock_.Now();
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     if (!ready_.empty()) {
       std::function<void()> task = std::move(ready_.front());
       ready_.erase(ready_.begin());
@@ -76,7 +75,7 @@ class ManualScheduler final : public serving::Scheduler {
   }
 
   FakeClock& clock_;
-  absl::Mutex mu_;  // Guards the queues; never held while a task runs.
+  hivt::Mutex mu_;  // Guards the queues; never held while a task runs.
   std::vector<Task> ready_ ABSL_GUARDED_BY(mu_);
   std::map<TaskId, std::pair<absl::Time, Task>> timers_ ABSL_GUARDED_BY(mu_);
   TaskId next_id_ ABSL_GUARDED_BY(mu_) = 1;

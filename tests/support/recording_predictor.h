@@ -7,10 +7,8 @@
 #include <string>
 #include <vector>
 
-#include <absl/synchronization/mutex.h>
-#include <absl/synchronization/notification.h>
-
 #include "common/error_reason.h"
+#include "common/mutex.h"
 #include "serving/predictor.h"
 #include "support/fake_clock.h"
 
@@ -31,7 +29,7 @@ class RecordingPredictor final : public serving::Predictor {
       return MakeError(absl::StatusCode::kInvalidArgument, ErrorReason::kInvalidMap,
                        "scenes[0].map: does not parse");
     }
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     return std::make_unique<Prepared>(
         input.scene_id,
         serving::SceneCost{static_cast<int>(input.agents.size()), lanes_per_scene_});
@@ -52,7 +50,7 @@ class RecordingPredictor final : public serving::Predictor {
     absl::Duration model_time;
     absl::Status fail;
     {
-      absl::MutexLock lock(&mu_);
+      hivt::MutexLock lock(&mu_);
       batches_.push_back(ids);
       model_time = model_time_;
       fail = fail_batches_;
@@ -64,23 +62,23 @@ class RecordingPredictor final : public serving::Predictor {
 
   // Each RunBatch advances the clock by this much (needs the FakeClock).
   void SetModelTime(absl::Duration duration) {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     model_time_ = duration;
   }
   void SetLanesPerScene(int lanes) {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     lanes_per_scene_ = lanes;
   }
   void FailBatchesWith(absl::Status status) {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     fail_batches_ = std::move(status);
   }
   // RunBatch waits for this before it runs (threaded tests).
-  void SetGate(absl::Notification* gate) { gate_ = gate; }
+  void SetGate(hivt::Notification* gate) { gate_ = gate; }
 
   // The scene ids of every RunBatch so far, in call order.
   std::vector<std::vector<std::string>> Batches() {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     return batches_;
   }
 
@@ -95,8 +93,8 @@ class RecordingPredictor final : public serving::Predictor {
 
   serving::PredictorInfo info_;
   FakeClock* clock_;
-  absl::Notification* gate_ = nullptr;  // set before use, never changed while running
-  absl::Mutex mu_;                      // Guards the fields below.
+  hivt::Notification* gate_ = nullptr;  // set before use, never changed while running
+  hivt::Mutex mu_;                      // Guards the fields below.
   std::vector<std::vector<std::string>> batches_ ABSL_GUARDED_BY(mu_);
   absl::Duration model_time_ ABSL_GUARDED_BY(mu_) = absl::ZeroDuration();
   int lanes_per_scene_ ABSL_GUARDED_BY(mu_) = 0;
