@@ -1,7 +1,8 @@
 # Fuzz targets, one per input surface (docs/reliability.md). With HIVT_FUZZ=ON (clang,
 # scripts/fuzz.sh) they are libFuzzer binaries; otherwise replay binaries. Either way ctest runs
 # each over its regression corpus (corpus/<target>/, every input that once failed) and its seeds
-# (real files of the repository).
+# (real files of the repository, and the small excerpts of them in seeds/<target>/ that
+# scripts/fuzz.sh starts from).
 option(HIVT_FUZZ "Build the fuzz targets for libFuzzer (clang)" OFF)
 
 function(hivt_add_fuzzer name)
@@ -56,18 +57,18 @@ hivt_add_fuzzer(predict_request_fuzzer
 hivt_add_fuzzer(hd_map_json_fuzzer
   SOURCES hd_map_json_fuzzer.cc
   DEPS hivt::map
-  SEEDS ${hivt_seed_hd_maps})
+  SEEDS ${CMAKE_CURRENT_SOURCE_DIR}/seeds/hd_map_json_fuzzer ${hivt_seed_hd_maps})
 hivt_add_fuzzer(osm_xml_fuzzer
   SOURCES osm_file_fuzzer.cc
   DEPS hivt::map hivt::geo
   DEFINITIONS HIVT_FUZZ_OSM_SUFFIX=".osm"
-  SEEDS ${hivt_seed_osm_xml})
+  SEEDS ${CMAKE_CURRENT_SOURCE_DIR}/seeds/osm_xml_fuzzer ${hivt_seed_osm_xml})
 hivt_add_fuzzer(osm_pbf_fuzzer
   SOURCES osm_file_fuzzer.cc
   DEPS hivt::map hivt::geo
   DEFINITIONS HIVT_FUZZ_OSM_SUFFIX=".osm.pbf"
-  SEEDS ${hivt_seed_osm_pbf})
+  SEEDS ${CMAKE_CURRENT_SOURCE_DIR}/seeds/osm_pbf_fuzzer ${hivt_seed_osm_pbf})
 hivt_add_fuzzer(scenario_csv_fuzzer
   SOURCES scenario_csv_fuzzer.cc
   DEPS hivt::scene
-  SEEDS ${hivt_seed_scenarios})
+  SEEDS ${CMAKE_CURRENT_SOURCE_DIR}/seeds/scenario_csv_fuzzer ${hivt_seed_scenarios})

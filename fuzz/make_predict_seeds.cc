@@ -1,8 +1,11 @@
 // Writes the predict_request_fuzzer seed corpus: one serialized PredictRequest per bundled real
-// scene (no map, all agents asked for), plus the first scene again with its HD map inline.
+// scene (no map, all agents asked for), plus the first scene again with its HD map inline. With
+// MAX_AGENTS each scene keeps only its first agents and no map: small seeds that libFuzzer can
+// mutate fast (scripts/fuzz.sh); ctest replays the whole scenes.
 //
-//   make_predict_seeds SCENES_DIR OUT_DIR
+//   make_predict_seeds SCENES_DIR OUT_DIR [MAX_AGENTS]
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -21,10 +24,11 @@ bool Write(const hivt::v1::PredictRequest& request, const std::filesystem::path&
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc != 3) {
-    std::fprintf(stderr, "usage: %s SCENES_DIR OUT_DIR\n", argv[0]);
+  if (argc != 3 && argc != 4) {
+    std::fprintf(stderr, "usage: %s SCENES_DIR OUT_DIR [MAX_AGENTS]\n", argv[0]);
     return 2;
   }
+  const int max_agents = argc == 4 ? std::atoi(argv[3]) : 0;
   const std::filesystem::path scenes_dir(argv[1]);
   const std::filesystem::path out_dir(argv[2]);
   std::filesystem::create_directories(out_dir);
@@ -44,12 +48,15 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "%s\n", scene.status().ToString().c_str());
       return 1;
     }
+    if (max_agents > 0 && scene->agents_size() > max_agents) {
+      scene->mutable_agents()->DeleteSubrange(max_agents, scene->agents_size() - max_agents);
+    }
     hivt::v1::PredictRequest request;
     *request.add_scenes() = *scene;
     const std::string name = entry.path().filename().string();
     if (!Write(request, out_dir / (name + ".none.pb"))) return 1;
     ++written;
-    if (written == 1) {
+    if (written == 1 && max_agents == 0) {
       options.map_source = hivt::v1::MAP_SOURCE_HD;
       options.map_json = hivt::client::FindMapJson(entry.path());
       absl::StatusOr<hivt::v1::Scene> with_map =

@@ -36,15 +36,14 @@ CC=clang-14 CXX=clang++-14 cmake -S . -B "$build" -G Ninja -DCMAKE_BUILD_TYPE=Re
   -DHIVT_FUZZ=ON -DHIVT_SANITIZE=address,undefined -DHIVT_BUILD_TESTS=OFF -DHIVT_BUILD_BENCH=OFF \
   -DCMAKE_CXX_FLAGS="-fsanitize=fuzzer-no-link" >/dev/null
 cmake --build "$build" -j "$(nproc)" --target make_predict_seeds "${targets[@]}"
-"$build/fuzz/make_predict_seeds" data/scenes "$build/seeds/predict_request" >/dev/null
+# Small real seeds (a few agents, lanes or ways; fuzz/seeds/): mutations of multi-megabyte files
+# would run a few hundred times a second. ctest replays the whole files as well.
+"$build/fuzz/make_predict_seeds" data/scenes "$build/seeds/predict_request" 4 >/dev/null
 
 seeds_of() {
   case "$1" in
     predict_request_fuzzer) echo "$build/seeds/predict_request" ;;
-    hd_map_json_fuzzer) ls data/scenes/*/log_map_archive_*.json ;;
-    osm_xml_fuzzer) ls data/osm/*.osm tests/data/osm/*.osm ;;
-    osm_pbf_fuzzer) ls data/osm/*.osm.pbf tests/data/osm/*.osm.pbf ;;
-    scenario_csv_fuzzer) ls data/scenes/*/scenario.csv ;;
+    *) echo "fuzz/seeds/$1" ;;
   esac
 }
 
@@ -64,8 +63,8 @@ for target in "${targets[@]}"; do
   done
   log="$build/$target.log"
   echo "== $target: ${seconds} s" >&2
-  if "$build/fuzz/$target" -max_total_time="$seconds" -print_final_stats=1 -max_len=262144 \
-      -timeout=30 -rss_limit_mb=4096 -artifact_prefix="fuzz/corpus/$target/crash-" \
+  if "$build/fuzz/$target" -max_total_time="$seconds" -print_final_stats=1 -max_len=16384 \
+      -timeout=30 -rss_limit_mb=4096 -artifact_prefix="fuzz/corpus/$target/" \
       "$work" "fuzz/corpus/$target" "$seed_dir" > "$log" 2>&1; then
     result=ok
   else

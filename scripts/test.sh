@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The README's test command: installs dependencies, builds the ci preset (Debug, ASan+UBSan,
-# warnings as errors), runs the layering, format and no-sleep checks, then every test.
+# warnings as errors), runs the layering, format and no-sleep checks, then every test (the
+# 10-minute soak included), then the concurrent parts again under ThreadSanitizer.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -21,3 +22,11 @@ fi
 cmake --preset ci
 cmake --build --preset ci -j "$(nproc)"
 ctest --preset ci -j "$(nproc)"
+
+# The batcher, scheduler, region cache and HD map store under ThreadSanitizer: torch-free test
+# binaries, synchronised through common/mutex.h (docs/reliability.md, "Sanitizers").
+cmake --preset tsan -DHIVT_BUILD_BENCH=OFF >/dev/null
+cmake --build --preset tsan -j "$(nproc)" --target hivt_serving_test hivt_map_test
+export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:${TSAN_OPTIONS:-}"
+build/tsan/tests/serving/hivt_serving_test
+build/tsan/tests/map/hivt_map_test --gtest_filter='RegionCache*:HdMapStore*:LaneIndex*'

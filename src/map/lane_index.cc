@@ -143,6 +143,16 @@ absl::StatusOr<LaneIndex> LaneIndex::Build(absl::Span<const LanePolyline> polyli
     max_x = std::max(max_x, vertex.x_m);
     max_y = std::max(max_y, vertex.y_m);
   }
+  // Finite but absurd coordinates (found by fuzz/hd_map_json_fuzzer: 2e89 m) would overflow the
+  // cell arithmetic; 2^30 cells per axis is 50 000 km at the default cell size.
+  constexpr double kMaxCellsPerAxis = 1 << 30;
+  const double span_cells =
+      std::max(max_x - index.min_x_m_, max_y - index.min_y_m_) / index.cell_size_m_;
+  if (!(span_cells < kMaxCellsPerAxis)) {
+    return InvalidArgument(
+        ErrorReason::kInvalidMap, "polylines",
+        absl::StrCat("lanes span ", span_cells * index.cell_size_m_, " m, more than any map can"));
+  }
   index.num_cells_x_ =
       static_cast<int64_t>(std::floor((max_x - index.min_x_m_) / index.cell_size_m_)) + 1;
   index.num_cells_y_ =

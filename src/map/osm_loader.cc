@@ -7,6 +7,7 @@
 #include <cstring>
 #include <exception>
 #include <fstream>
+#include <iterator>
 #include <limits>
 #include <new>
 #include <optional>
@@ -15,6 +16,7 @@
 #include <utility>
 
 #include <absl/strings/str_cat.h>
+#include <absl/strings/string_view.h>
 #include <osmium/handler.hpp>
 #include <osmium/index/map/flex_mem.hpp>
 #include <osmium/io/any_input.hpp>
@@ -217,24 +219,17 @@ absl::Status CheckReadable(const std::filesystem::path& file) {
 // behaviour (found by fuzz/osm_pbf_fuzzer), and the blob passes as if it had the right type. Every
 // BlobHeader must therefore carry a non-empty type before libosmium sees the file; the rest of
 // the framing (sizes, blob contents) libosmium checks itself.
-absl::Status CheckPbfBlobTypes(const std::filesystem::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  std::string header;
-  for (int blob = 0;; ++blob) {
-    unsigned char length_bytes[4];
-    in.read(reinterpret_cast<char*>(length_bytes), 4);
-    if (in.gcount() == 0) return absl::OkStatus();  // the end, between blobs
-    if (in.gcount() != 4) break;                    // truncated: libosmium reports it
-    const uint32_t length = uint32_t{length_bytes[0]} << 24 | uint32_t{length_bytes[1]} << 16 |
-                            uint32_t{length_bytes[2]} << 8 | uint32_t{length_bytes[3]};
-    if (length > 64 * 1024) break;  // libosmium's own limit on BlobHeader size
-    header.resize(length);
-    in.read(header.data(), length);
-    if (static_cast<uint32_t>(in.gcount()) != length) break;
+absl::Status CheckPbfBlobTypes(absl::string_view pbf, const std::filesystem::path& file) {
+  size_t at = 0;
+  for (int blob = 0; at + 4 <= pbf.size(); ++blob) {
+    const auto byte = [&](size_t i) { return static_cast<uint32_t>(static_cast<uint8_t>(pbf[i])); };
+    const uint32_t length = byte(at) << 24 | byte(at + 1) << 16 | byte(at + 2) << 8 | byte(at + 3);
+    at += 4;
+    if (length > 64 * 1024 || length > pbf.size() - at) break;  // libosmium reports these
     bool has_type = false;
     int64_t data_size = 0;
     try {
-      protozero::pbf_reader fields(header);
+      protozero::pbf_reader fields(pbf.data() + at, length);
       while (fields.next()) {
         if (fields.tag() == 1 && fields.wire_type() == protozero::pbf_wire_type::length_delimited) {
           has_type = fields.get_view().size() > 0;
@@ -251,8 +246,8 @@ absl::Status CheckPbfBlobTypes(const std::filesystem::path& file) {
       return absl::InvalidArgumentError(absl::StrCat(
           file.string(), ": cannot read as OSM data: PBF blob ", blob, " has no type"));
     }
-    if (data_size <= 0) break;
-    in.seekg(data_size, std::ios::cur);
+    if (data_size <= 0 || static_cast<uint64_t>(data_size) > pbf.size() - at - length) break;
+    at += length + static_cast<size_t>(data_size);
   }
   return absl::OkStatus();
 }
@@ -262,13 +257,21 @@ absl::Status CheckPbfBlobTypes(const std::filesystem::path& file) {
 absl::StatusOr<OsmRoadNetwork> ReadOsmRoadNetwork(const std::filesystem::path& file) {
   if (absl::Status status = CheckReadable(file); !status.ok()) return status;
   try {
-    const osmium::io::File input(file.string());
+    osmium::io::File input(file.string());
     if (input.format() == osmium::io::file_format::unknown) {
       return absl::InvalidArgumentError(absl::StrCat(
           file.string(), ": unknown OSM format (expected .osm, .osm.bz2, .osm.gz or .osm.pbf)"));
     }
+    // PBF is read from memory: libosmium leaves the descriptor of a PBF file it fails to parse
+    // open (found by fuzz/osm_pbf_fuzzer: one per failed load, so a server retrying a broken
+    // region would run out of descriptors), and PBF is compact enough to hold whole while it is
+    // parsed (a tenth of the network it decodes to).
+    std::string pbf;
     if (input.format() == osmium::io::file_format::pbf) {
-      if (absl::Status status = CheckPbfBlobTypes(file); !status.ok()) return status;
+      std::ifstream in(file, std::ios::binary);
+      pbf.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+      if (absl::Status status = CheckPbfBlobTypes(pbf, file); !status.ok()) return status;
+      input = osmium::io::File(pbf.data(), pbf.size(), "pbf");
     }
     LocationIndex locations;
     RoadCollector collector(locations);

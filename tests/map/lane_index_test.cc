@@ -176,6 +176,15 @@ TEST(LaneIndexTest, AgreesWithABruteForceScanOverLongCutEdges) {
   EXPECT_GT(total_found, 500u);  // the trials did reach the roads
 }
 
+// Found by fuzz/hd_map_json_fuzzer: finite coordinates far beyond any map overflowed the grid.
+TEST(LaneIndexTest, RejectsLanesSpanningMoreThanAnyMapCould) {
+  const std::vector<LanePolyline> polylines = {Polyline(1, {{0, 0}, {1, 0}}),
+                                               Polyline(2, {{2e89, 0}, {2e89 + 1e80, 0}})};
+  absl::StatusOr<LaneIndex> index = LaneIndex::Build(polylines);
+  ASSERT_EQ(index.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(index.status().message(), ::testing::HasSubstr("more than any map can"));
+}
+
 TEST(LaneIndexTest, RejectsANonPositiveCellSize) {
   EXPECT_EQ(LaneIndex::Build({}, LaneIndexOptions{0.0}).status().code(),
             absl::StatusCode::kInvalidArgument);

@@ -3,6 +3,7 @@
 #include "map/osm_loader.h"
 
 #include <filesystem>
+#include <iterator>
 #include <string>
 #include <vector>
 
@@ -331,6 +332,21 @@ TEST_F(OsmLoaderBadInputTest, PbfBlobWithoutATypeIsInvalid) {
   const std::filesystem::path file =
       SourceDir() / "fuzz/corpus/osm_pbf_fuzzer/blob_header_without_type.osm.pbf";
   ExpectError(file, absl::StatusCode::kInvalidArgument, "PBF blob 0 has no type");
+}
+
+// Found by fuzz/osm_pbf_fuzzer: libosmium kept the descriptor of every PBF file it failed to
+// parse, so a server retrying a broken region ran out of them.
+TEST_F(OsmLoaderBadInputTest, FailedPbfReadsLeaveNoDescriptorOpen) {
+  const std::string pbf = testing::ReadFile(TinyFile("tiny.osm.pbf"));
+  const std::filesystem::path file = dir_ / "cut.osm.pbf";
+  testing::WriteFile(file, std::string_view(pbf).substr(0, pbf.size() / 2));
+  auto open_descriptors = [] {
+    return std::distance(std::filesystem::directory_iterator("/proc/self/fd"),
+                         std::filesystem::directory_iterator());
+  };
+  const auto before = open_descriptors();
+  for (int i = 0; i < 50; ++i) ASSERT_FALSE(ReadOsmRoadNetwork(file).ok());
+  EXPECT_EQ(open_descriptors(), before);
 }
 
 TEST_F(OsmLoaderBadInputTest, TruncatedBzip2IsInvalid) {
