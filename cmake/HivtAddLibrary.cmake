@@ -10,20 +10,24 @@ function(hivt_add_library name)
   hivt_set_warnings(hivt_${name})
 endfunction()
 
-# hivt_add_test(name SOURCES ... DEPS ... [LABEL unit|integration|soak|gpu] [TIMEOUT s]): one
-# gtest binary.
+# hivt_add_test(name SOURCES ... DEPS ... [LABEL unit|integration|soak|gpu] [TIMEOUT s]
+#               [COST n]): one gtest binary. A high COST makes ctest start its tests first, so a
+# long test runs beside the others instead of after them.
 function(hivt_add_test name)
-  cmake_parse_arguments(ARG "" "LABEL;TIMEOUT" "SOURCES;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "LABEL;TIMEOUT;COST" "SOURCES;DEPS" ${ARGN})
   if(NOT ARG_LABEL)
     set(ARG_LABEL unit)
   endif()
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 600)
   endif()
+  if(NOT ARG_COST)
+    set(ARG_COST 0)
+  endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gmock GTest::gtest_main)
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
   hivt_set_warnings(${name})
   gtest_discover_tests(${name} PROPERTIES LABELS ${ARG_LABEL} TIMEOUT ${ARG_TIMEOUT}
-                       DISCOVERY_TIMEOUT 60)
+                       COST ${ARG_COST} DISCOVERY_TIMEOUT 60)
 endfunction()

@@ -29,6 +29,23 @@ LanePolyline Polyline(int64_t id, std::vector<Point2> points, int first_segment_
   return polyline;
 }
 
+// The brute-force answer SegmentsNear must give: every segment start strictly within the radius.
+std::vector<int32_t> ScanNear(const std::vector<LaneSegment>& segments,
+                              const std::vector<Point2>& points, double radius_m) {
+  std::vector<int32_t> near;
+  for (size_t i = 0; i < segments.size(); ++i) {
+    for (const Point2& p : points) {
+      const double dx = segments[i].start_city_m.x_m - p.x_m;
+      const double dy = segments[i].start_city_m.y_m - p.y_m;
+      if (std::sqrt(dx * dx + dy * dy) < radius_m) {
+        near.push_back(static_cast<int32_t>(i));
+        break;
+      }
+    }
+  }
+  return near;
+}
+
 TEST(LaneIndexTest, OrdersSegmentsByPolylineIdThenSegmentIndex) {
   const std::vector<LanePolyline> polylines = {
       Polyline(30, {{0, 0}, {1, 0}, {2, 0}}), Polyline(10, {{0, 1}, {1, 1}}),
@@ -159,17 +176,7 @@ TEST(LaneIndexTest, AgreesWithABruteForceScanOverLongCutEdges) {
     for (int p = 0; p < 1 + trial % 4; ++p)
       points.push_back({coordinate(random), coordinate(random)});
     const double radius_m = 20.0 + 15.0 * (trial % 8);
-    std::vector<int32_t> expected;
-    for (size_t i = 0; i < segments.size(); ++i) {
-      for (const Point2& p : points) {
-        const double dx = segments[i].start_city_m.x_m - p.x_m;
-        const double dy = segments[i].start_city_m.y_m - p.y_m;
-        if (std::sqrt(dx * dx + dy * dy) < radius_m) {
-          expected.push_back(static_cast<int32_t>(i));
-          break;
-        }
-      }
-    }
+    const std::vector<int32_t> expected = ScanNear(segments, points, radius_m);
     EXPECT_EQ(index->SegmentsNear(points, radius_m), expected) << "trial " << trial;
     total_found += expected.size();
   }
@@ -214,17 +221,7 @@ TEST(LaneIndexTest, AgreesWithABruteForceScanOnARealMap) {
         points.push_back({near.x_m + jitter(random), near.y_m + jitter(random)});
       }
       const double radius_m = 10.0 + 10.0 * (trial % 12);
-      std::vector<int32_t> expected;
-      for (size_t i = 0; i < segments.size(); ++i) {
-        for (const Point2& p : points) {
-          const double dx = segments[i].start_city_m.x_m - p.x_m;
-          const double dy = segments[i].start_city_m.y_m - p.y_m;
-          if (std::sqrt(dx * dx + dy * dy) < radius_m) {
-            expected.push_back(static_cast<int32_t>(i));
-            break;
-          }
-        }
-      }
+      const std::vector<int32_t> expected = ScanNear(segments, points, radius_m);
       EXPECT_EQ(index->SegmentsNear(points, radius_m), expected)
           << "cell " << cell_size_m << " trial " << trial;
     }
