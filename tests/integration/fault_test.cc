@@ -13,11 +13,13 @@
 #include <thread>
 #include <vector>
 
+#include <absl/strings/str_cat.h>
 #include <absl/synchronization/mutex.h>
 #include <absl/time/clock.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <unistd.h>
 
 #include "common/paths.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
@@ -155,7 +157,7 @@ TEST(FaultTest, AnOsmFileReplacedWhileServingNeverGivesAHalfLoadedMap) {
   if (!fs::exists(weights)) {
     GTEST_SKIP() << "HiVT fixture weights not found at " << weights << " (set HIVT_SHARED_DIR)";
   }
-  const fs::path dir = fs::path(::testing::TempDir()) / "hivt_fault_osm";
+  const fs::path dir = fs::path(::testing::TempDir()) / absl::StrCat("hivt_fault_osm_", getpid());
   fs::create_directories(dir);
   const fs::path live = dir / "pit.osm";
   fs::copy_file(kOsmA, live, fs::copy_options::overwrite_existing);

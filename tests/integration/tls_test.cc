@@ -11,6 +11,7 @@
 #include <absl/strings/str_cat.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include "channel.h"
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -55,7 +56,8 @@ class Certificates {
 class TlsTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new fs::path(fs::path(::testing::TempDir()) / "hivt_tls_test");
+    // One directory per process: ctest runs each test in a process of its own, side by side.
+    dir_ = new fs::path(fs::path(::testing::TempDir()) / absl::StrCat("hivt_tls_test_", getpid()));
     made_ = Certificates::Make(*dir_);
   }
   static void TearDownTestSuite() {
