@@ -95,17 +95,6 @@ absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> ListenCredentials(
   return absl::InternalError("unknown transport security mode");
 }
 
-const char* TransportSecurityName(hivt::serving::TransportSecurity mode) {
-  switch (mode) {
-    case hivt::serving::TransportSecurity::kTls:
-      return "tls";
-    case hivt::serving::TransportSecurity::kMutualTls:
-      return "mtls";
-    default:
-      return "plaintext";
-  }
-}
-
 std::string HostOf(const std::string& address) {
   const size_t colon = address.rfind(':');
   return colon == std::string::npos ? address : address.substr(0, colon);
@@ -275,7 +264,7 @@ int Run(const Flags& flags) {
       HostOf(config.listen_address), bound_port, metrics_address, predictor.Info().name,
       config.batching.workers, intra_op_threads, config.batching.max_batch_scenes,
       absl::ToDoubleMilliseconds(config.batching.max_batch_delay),
-      TransportSecurityName(config.tls.mode));
+      hivt::serving::TransportSecurityName(config.tls.mode));
 
   const int signal_number = WaitForStopSignal();
   spdlog::info("shutdown_started signal={} drain_timeout_s={}", signal_number,

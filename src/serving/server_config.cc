@@ -337,6 +337,11 @@ std::string OsmRegionsYaml(const map::RegionCacheOptions& osm) {
 
 }  // namespace
 
+const char* TransportSecurityName(TransportSecurity mode) {
+  return mode == TransportSecurity::kUnset ? "plaintext"
+                                           : kTransportSecurityNames[static_cast<int>(mode)];
+}
+
 std::string ToYaml(const ServerConfig& config) {
   return absl::StrFormat(
       "server:\n"
@@ -379,10 +384,7 @@ std::string ToYaml(const ServerConfig& config) {
       "    while_loading: %s\n",
       config.listen_address, config.metrics_listen_address,
       absl::ToDoubleSeconds(config.drain_timeout), config.max_message_bytes,
-      config.max_concurrent_streams, config.log_level,
-      config.tls.mode == TransportSecurity::kUnset
-          ? std::string("plaintext")
-          : std::string(kTransportSecurityNames[static_cast<int>(config.tls.mode)]),
+      config.max_concurrent_streams, config.log_level, TransportSecurityName(config.tls.mode),
       config.tls.cert_file, config.tls.key_file, config.tls.client_ca_file,
       config.limits.max_scenes_per_request, config.limits.max_agents_per_scene,
       config.predictor.hivt.max_lane_segments_per_scene, config.batching.max_batch_scenes,

@@ -34,6 +34,9 @@ enum class TransportSecurity {
   kMutualTls,  // clients must present a certificate signed by client_ca_file
 };
 
+// "plaintext" (also for kUnset: that is what it serves), "tls" or "mtls", as server.tls.mode reads.
+const char* TransportSecurityName(TransportSecurity mode);
+
 struct TlsConfig {
   TransportSecurity mode = TransportSecurity::kUnset;
   std::string cert_file;       // PEM certificate chain of the server
