@@ -14,13 +14,13 @@
 #include <vector>
 
 #include <absl/strings/str_cat.h>
-#include <absl/synchronization/mutex.h>
 #include <absl/time/clock.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 #include <signal.h>
 #include <unistd.h>
 
+#include "common/mutex.h"
 #include "common/paths.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "scene/scenario_csv.h"
@@ -49,32 +49,32 @@ v1::PredictRequest SceneRequest(const fs::path& dir, v1::MapSource source) {
 class Outcomes {
  public:
   void Add(grpc::StatusCode code, absl::Duration took) {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     ++by_code_[code];
     longest_ = std::max(longest_, took);
   }
   int Count(grpc::StatusCode code) {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     return by_code_[code];
   }
   // Waits until `n` more calls than now have succeeded; false after `timeout`.
   bool AwaitMoreOk(int n, absl::Duration timeout) {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     const int target = by_code_[grpc::StatusCode::OK] + n;
     auto reached = [&] { return by_code_[grpc::StatusCode::OK] >= target; };
-    return mu_.AwaitWithTimeout(absl::Condition(&reached), timeout);
+    return mu_.AwaitWithDeadline(reached, absl::Now() + timeout);
   }
   std::map<grpc::StatusCode, int> ByCode() {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     return by_code_;
   }
   absl::Duration Longest() {
-    absl::MutexLock lock(&mu_);
+    hivt::MutexLock lock(&mu_);
     return longest_;
   }
 
  private:
-  absl::Mutex mu_;
+  hivt::Mutex mu_;
   std::map<grpc::StatusCode, int> by_code_ ABSL_GUARDED_BY(mu_);
   absl::Duration longest_ ABSL_GUARDED_BY(mu_) = absl::ZeroDuration();
 };

@@ -16,12 +16,11 @@
 #include <vector>
 
 #include <absl/strings/str_cat.h>
-#include <absl/synchronization/mutex.h>
-#include <absl/synchronization/notification.h>
 #include <absl/time/clock.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
+#include "common/mutex.h"
 #include "common/paths.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "scene/scenario_csv.h"
@@ -116,7 +115,7 @@ TEST(SoakTest, MixedLoadKeepsMemoryAndDescriptorsFlatAndEveryStatusRight) {
 
   std::atomic<bool> stop{false};
   std::atomic<int64_t> calls{0};
-  absl::Mutex mu;
+  hivt::Mutex mu;
   std::map<std::pair<int, int>, int64_t> wrong;  // (kind, code) -> count
   std::vector<std::thread> callers;
   for (int c = 0; c < 4; ++c) {
@@ -132,7 +131,7 @@ TEST(SoakTest, MixedLoadKeepsMemoryAndDescriptorsFlatAndEveryStatusRight) {
         v1::PredictResponse response;
         grpc::Status status;
         if (kind == Kind::kCancelled) {
-          absl::Notification done;
+          hivt::Notification done;
           stub->async()->Predict(&context, &requests[static_cast<int>(kind)], &response,
                                  [&](grpc::Status s) {
                                    status = std::move(s);
@@ -145,7 +144,7 @@ TEST(SoakTest, MixedLoadKeepsMemoryAndDescriptorsFlatAndEveryStatusRight) {
         }
         ++calls;
         if (!Acceptable(kind, status.error_code())) {
-          absl::MutexLock lock(&mu);
+          hivt::MutexLock lock(&mu);
           ++wrong[{static_cast<int>(kind), static_cast<int>(status.error_code())}];
         }
       }
@@ -155,7 +154,7 @@ TEST(SoakTest, MixedLoadKeepsMemoryAndDescriptorsFlatAndEveryStatusRight) {
   std::vector<Sample> samples;
   const absl::Time start = absl::Now();
   const absl::Time end = start + absl::Seconds(seconds);
-  absl::Notification never;  // a timer: waits time out, nothing notifies
+  hivt::Notification never;  // a timer: waits time out, nothing notifies
   for (absl::Time next = start; next <= end; next += absl::Seconds(5)) {
     never.WaitForNotificationWithTimeout(next - absl::Now());
     samples.push_back(
