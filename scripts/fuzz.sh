@@ -3,7 +3,9 @@
 # one target after the other, and prints the executions each reached. New crashes land in
 # fuzz/corpus/<target>/crash-* (commit them: ctest replays that directory from then on).
 #
-#   scripts/fuzz.sh [--seconds N] [--build DIR] [TARGET ...]
+#   scripts/fuzz.sh [--seconds N] [--runs N] [--build DIR] [TARGET ...]
+#
+# A target stops after --seconds or, when given, after --runs executions, whichever comes first.
 #
 # Targets: predict_request_fuzzer hd_map_json_fuzzer osm_xml_fuzzer osm_pbf_fuzzer
 #          scenario_csv_fuzzer (default: all). Working corpora stay in DIR/corpus/<target>.
@@ -11,11 +13,13 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 seconds=300
+runs=-1
 build=build/fuzz
 targets=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --seconds) seconds="$2"; shift 2 ;;
+    --runs) runs="$2"; shift 2 ;;
     --build) build="$2"; shift 2 ;;
     -*) echo "unknown option $1" >&2; exit 2 ;;
     *) targets+=("$1"); shift ;;
@@ -63,8 +67,9 @@ for target in "${targets[@]}"; do
   done
   log="$build/$target.log"
   echo "== $target: ${seconds} s" >&2
-  if "$build/fuzz/$target" -max_total_time="$seconds" -print_final_stats=1 -max_len=16384 \
-      -timeout=30 -rss_limit_mb=4096 -artifact_prefix="fuzz/corpus/$target/" \
+  started=$SECONDS
+  if "$build/fuzz/$target" -max_total_time="$seconds" -runs="$runs" -print_final_stats=1 \
+      -max_len=16384 -timeout=30 -rss_limit_mb=4096 -artifact_prefix="fuzz/corpus/$target/" \
       "$work" "fuzz/corpus/$target" "$seed_dir" > "$log" 2>&1; then
     result=ok
   else
@@ -72,7 +77,8 @@ for target in "${targets[@]}"; do
     status=1
   fi
   executions=$(grep -o 'stat::number_of_executed_units: [0-9]*' "$log" | awk '{print $2}' | tail -1)
-  summary+=("$(printf '%-24s %12s executions in %s s  %s' "$target" "${executions:-?}" "$seconds" "$result")")
+  summary+=("$(printf '%-24s %12s executions in %5d s  %s' "$target" "${executions:-?}" \
+                "$((SECONDS - started))" "$result")")
 done
 printf '%s\n' "${summary[@]}"
 exit $status

@@ -28,6 +28,8 @@
 #include <protozero/exception.hpp>
 #include <protozero/pbf_reader.hpp>
 
+#include "common/sha256.h"
+
 namespace hivt::map {
 namespace {
 
@@ -207,10 +209,6 @@ absl::Status CheckReadable(const std::filesystem::path& file) {
   if (!std::ifstream(file, std::ios::binary).is_open()) {
     return absl::NotFoundError(absl::StrCat(file.string(), ": cannot be opened for reading"));
   }
-  // libosmium reads an empty file as an empty map; an empty file is always a broken one.
-  if (std::filesystem::file_size(file, error) == 0 && !error) {
-    return absl::InvalidArgumentError(absl::StrCat(file.string(), ": empty file, not OSM data"));
-  }
   return absl::OkStatus();
 }
 
@@ -219,7 +217,7 @@ absl::Status CheckReadable(const std::filesystem::path& file) {
 // behaviour (found by fuzz/osm_pbf_fuzzer), and the blob passes as if it had the right type. Every
 // BlobHeader must therefore carry a non-empty type before libosmium sees the file; the rest of
 // the framing (sizes, blob contents) libosmium checks itself.
-absl::Status CheckPbfBlobTypes(absl::string_view pbf, const std::filesystem::path& file) {
+absl::Status CheckPbfBlobTypes(absl::string_view pbf, absl::string_view name) {
   size_t at = 0;
   for (int blob = 0; at + 4 <= pbf.size(); ++blob) {
     const auto byte = [&](size_t i) { return static_cast<uint32_t>(static_cast<uint8_t>(pbf[i])); };
@@ -243,8 +241,8 @@ absl::Status CheckPbfBlobTypes(absl::string_view pbf, const std::filesystem::pat
       break;  // not a BlobHeader: libosmium reports it
     }
     if (!has_type) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          file.string(), ": cannot read as OSM data: PBF blob ", blob, " has no type"));
+      return absl::InvalidArgumentError(
+          absl::StrCat(name, ": cannot read as OSM data: PBF blob ", blob, " has no type"));
     }
     if (data_size <= 0 || static_cast<uint64_t>(data_size) > pbf.size() - at - length) break;
     at += length + static_cast<size_t>(data_size);
@@ -256,37 +254,54 @@ absl::Status CheckPbfBlobTypes(absl::string_view pbf, const std::filesystem::pat
 
 absl::StatusOr<OsmRoadNetwork> ReadOsmRoadNetwork(const std::filesystem::path& file) {
   if (absl::Status status = CheckReadable(file); !status.ok()) return status;
+  // The whole file is read into memory and parsed from there, in every format: the digest then
+  // names exactly the bytes parsed even when the file is replaced during the load, the file is
+  // read once, and libosmium never holds a descriptor (it leaves the one of a PBF file it fails to
+  // parse open, found by fuzz/osm_pbf_fuzzer: a server retrying a broken region would run out).
+  std::string bytes;
+  {
+    std::ifstream in(file, std::ios::binary);
+    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+    if (in.bad()) {
+      return absl::NotFoundError(absl::StrCat(file.string(), ": read failed"));
+    }
+  }
+  return ParseOsmRoadNetwork(bytes, file.string());
+}
+
+absl::StatusOr<OsmRoadNetwork> ParseOsmRoadNetwork(absl::string_view bytes,
+                                                   const std::string& name) {
+  if (bytes.empty()) {
+    // libosmium reads empty input as an empty map; an empty file is always a broken one.
+    return absl::InvalidArgumentError(absl::StrCat(name, ": empty file, not OSM data"));
+  }
   try {
-    osmium::io::File input(file.string());
-    if (input.format() == osmium::io::file_format::unknown) {
+    const osmium::io::File named(name);
+    if (named.format() == osmium::io::file_format::unknown) {
       return absl::InvalidArgumentError(absl::StrCat(
-          file.string(), ": unknown OSM format (expected .osm, .osm.bz2, .osm.gz or .osm.pbf)"));
+          name, ": unknown OSM format (expected .osm, .osm.bz2, .osm.gz or .osm.pbf)"));
     }
-    // PBF is read from memory: libosmium leaves the descriptor of a PBF file it fails to parse
-    // open (found by fuzz/osm_pbf_fuzzer: one per failed load, so a server retrying a broken
-    // region would run out of descriptors), and PBF is compact enough to hold whole while it is
-    // parsed (a tenth of the network it decodes to).
-    std::string pbf;
-    if (input.format() == osmium::io::file_format::pbf) {
-      std::ifstream in(file, std::ios::binary);
-      pbf.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-      if (absl::Status status = CheckPbfBlobTypes(pbf, file); !status.ok()) return status;
-      input = osmium::io::File(pbf.data(), pbf.size(), "pbf");
+    if (named.format() == osmium::io::file_format::pbf &&
+        named.compression() == osmium::io::file_compression::none) {
+      if (absl::Status status = CheckPbfBlobTypes(bytes, name); !status.ok()) return status;
     }
+    osmium::io::File input(bytes.data(), bytes.size());
+    input.set_format(named.format());
+    input.set_compression(named.compression());
     LocationIndex locations;
     RoadCollector collector(locations);
     osmium::io::Reader reader(input, osmium::osm_entity_bits::node | osmium::osm_entity_bits::way);
     osmium::apply(reader, collector);
     reader.close();
-    return Resolve(collector, locations, file.string());
+    absl::StatusOr<OsmRoadNetwork> network = Resolve(collector, locations, name);
+    if (network.ok()) network->report.source_sha256 = Sha256Hex(bytes);
+    return network;
   } catch (const std::bad_alloc&) {
-    return absl::ResourceExhaustedError(
-        absl::StrCat(file.string(), ": out of memory while reading"));
+    return absl::ResourceExhaustedError(absl::StrCat(name, ": out of memory while reading"));
   } catch (const std::exception& e) {
-    // osmium::io_error, xml_error, pbf_error, bzip2_error, gzip_error, std::system_error: the file
-    // is there but its content is not OSM data we can read.
-    return absl::InvalidArgumentError(
-        absl::StrCat(file.string(), ": cannot read as OSM data: ", e.what()));
+    // osmium::io_error, xml_error, pbf_error, bzip2_error, gzip_error, std::system_error: the
+    // bytes are not OSM data we can read.
+    return absl::InvalidArgumentError(absl::StrCat(name, ": cannot read as OSM data: ", e.what()));
   }
 }
 

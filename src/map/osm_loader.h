@@ -10,6 +10,7 @@
 #include <vector>
 
 #include <absl/status/statusor.h>
+#include <absl/strings/string_view.h>
 
 namespace hivt::map {
 
@@ -45,6 +46,7 @@ struct OsmMarkerNode {
 // second (and copies the first).
 struct OsmLoadReport {
   std::string file;
+  std::string source_sha256;          // lower-case hex digest of exactly the bytes parsed
   int64_t num_nodes = 0;              // node objects in the file
   int64_t num_ways = 0;               // way objects in the file
   int64_t num_road_ways = 0;          // ways that are roads (spec section 2), distinct ids
@@ -73,7 +75,13 @@ struct OsmRoadNetwork {
 //
 // Errors name the file: NotFound when it does not exist or cannot be opened, InvalidArgument when
 // it does not parse as OSM (not OSM at all, truncated, corrupt compression, unknown suffix).
-// Missing node references are not an error; they are counted.
+// Missing node references are not an error; they are counted. The file is read once, whole, and
+// parsed from memory (ParseOsmRoadNetwork).
 absl::StatusOr<OsmRoadNetwork> ReadOsmRoadNetwork(const std::filesystem::path& file);
+
+// The same from the file's bytes; `name` selects the format by its suffix as above and names the
+// input in errors and in the report.
+absl::StatusOr<OsmRoadNetwork> ParseOsmRoadNetwork(absl::string_view bytes,
+                                                   const std::string& name);
 
 }  // namespace hivt::map

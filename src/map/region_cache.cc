@@ -8,7 +8,6 @@
 #include <absl/time/clock.h>
 
 #include "common/error_reason.h"
-#include "common/sha256.h"
 #include "common/status_macros.h"
 #include "geo/city_frame.h"
 
@@ -26,16 +25,17 @@ absl::StatusOr<std::shared_ptr<const OsmRegion>> LoadRegion(const RegionConfig& 
   region->city_code = city_code;
   region->source_path = config.osm_path;
   region->version = version;
-  HIVT_ASSIGN_OR_RETURN(region->source_sha256, FileSha256Hex(config.osm_path));
   {
     HIVT_ASSIGN_OR_RETURN(OsmLanes lanes, LoadOsmLanes(config.osm_path, *frame, options.lanes));
     HIVT_ASSIGN_OR_RETURN(region->index, LaneIndex::Build(lanes.polylines, options.index));
+    region->source_sha256 = lanes.report.source_sha256;
     region->report = std::move(lanes.report);
   }
   region->resident_bytes = static_cast<int64_t>(
       sizeof(OsmRegion) + region->city_code.capacity() + region->source_sha256.capacity() +
       region->source_path.native().capacity() + region->report.file.capacity() +
-      region->index.ApproximateBytes() - sizeof(LaneIndex));
+      region->report.source_sha256.capacity() + region->index.ApproximateBytes() -
+      sizeof(LaneIndex));
   region->load_seconds = absl::ToDoubleSeconds(absl::Now() - start);
   return std::shared_ptr<const OsmRegion>(std::move(region));
 }

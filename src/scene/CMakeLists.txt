@@ -3,7 +3,7 @@
 hivt_add_library(scene
   SOURCES scene_input.cc scenario_csv.cc validation.cc forecast_metrics.cc
   PUBLIC_DEPS hivt::common
-  PRIVATE_DEPS Threads::Threads)
+  PRIVATE_DEPS Csv::Csv)
 
 # hivt::features: scene -> HiVT input tensors (preprocessing.md), batching and decoding.
 hivt_add_library(features

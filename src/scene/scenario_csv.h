@@ -7,6 +7,7 @@
 #include <vector>
 
 #include <absl/status/statusor.h>
+#include <absl/strings/string_view.h>
 
 #include "scene/scene_input.h"
 
@@ -25,9 +26,14 @@ struct ScenarioFile {
   std::vector<int> object_categories;
 };
 
-// Fails with INVALID_ARGUMENT naming the file, line and column for a missing column, a value
-// that does not parse, an unknown object type or city, a time step outside 0-109 or a repeated
-// (track, time step) row; NOT_FOUND when the file cannot be opened.
+// Fails with INVALID_ARGUMENT naming the file, line and column for a missing column, a short row,
+// a value that does not parse, an unknown object type or city, a time step outside 0-109, a
+// repeated (track, time step) row or broken quoting; NOT_FOUND when the file cannot be opened.
+// Columns are found by header name; others are ignored. Spaces and tabs around a field are not
+// part of it.
 absl::StatusOr<ScenarioFile> ReadScenarioCsv(const std::filesystem::path& path);
+
+// The same from the file's text; `name` stands for the file in errors.
+absl::StatusOr<ScenarioFile> ParseScenarioCsv(absl::string_view text, const std::string& name);
 
 }  // namespace hivt::scene

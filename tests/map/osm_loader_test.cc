@@ -3,6 +3,7 @@
 #include "map/osm_loader.h"
 
 #include <filesystem>
+#include <fstream>
 #include <iterator>
 #include <string>
 #include <vector>
@@ -11,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "common/paths.h"
+#include "common/sha256.h"
 #include "geo/city_frame.h"
 #include "map/osm_test_support.h"
 
@@ -252,6 +254,28 @@ TEST(OsmLoaderTest, ReadsTheSameNetworkFromXmlBz2GzipAndPbf) {
     EXPECT_EQ(other->report.num_markers, xml->report.num_markers) << name;
     EXPECT_EQ(other->report.num_missing_node_refs, 1) << name;
   }
+}
+
+TEST(OsmLoaderTest, ParsesBytesInEveryFormatAndNamesTheirDigest) {
+  for (const char* name : {"tiny.osm", "tiny.osm.bz2", "tiny.osm.gz", "tiny.osm.pbf"}) {
+    std::ifstream in(TinyFile(name), std::ios::binary);
+    const std::string bytes(std::istreambuf_iterator<char>(in), {});
+    absl::StatusOr<OsmRoadNetwork> from_file = ReadOsmRoadNetwork(TinyFile(name));
+    ASSERT_TRUE(from_file.ok()) << name << ": " << from_file.status();
+    EXPECT_EQ(from_file->report.source_sha256, Sha256Hex(bytes)) << name;
+    // The suffix of the name picks the format, as for a path.
+    absl::StatusOr<OsmRoadNetwork> from_bytes =
+        ParseOsmRoadNetwork(bytes, std::string("m/") + name);
+    ASSERT_TRUE(from_bytes.ok()) << name << ": " << from_bytes.status();
+    EXPECT_EQ(WayIds(*from_bytes), WayIds(*from_file)) << name;
+    EXPECT_EQ(from_bytes->way_nodes.size(), from_file->way_nodes.size()) << name;
+    EXPECT_EQ(from_bytes->report.source_sha256, from_file->report.source_sha256) << name;
+  }
+  EXPECT_EQ(ParseOsmRoadNetwork("", "empty.osm").status().code(),
+            absl::StatusCode::kInvalidArgument);
+  absl::StatusOr<OsmRoadNetwork> unnamed = ParseOsmRoadNetwork("<osm/>", "no_suffix");
+  EXPECT_EQ(unnamed.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(unnamed.status().message()), HasSubstr("unknown OSM format"));
 }
 
 TEST(OsmLoaderTest, ReadsRealOverpassOutputWithWaysBeforeNodesLikeItsPbf) {

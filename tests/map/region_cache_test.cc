@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include "common/paths.h"
+#include "common/sha256.h"
 
 namespace hivt::map {
 namespace {
@@ -50,7 +51,7 @@ TEST(RegionCacheTest, LoadsARegionOnFirstUseAndServesItFromMemoryAfterwards) {
   ASSERT_TRUE(first.ok()) << first.status();
   EXPECT_EQ((*first)->version, 1);
   EXPECT_GT((*first)->index.num_segments(), 100);
-  EXPECT_EQ((*first)->source_sha256.size(), 64u);
+  EXPECT_EQ((*first)->source_sha256, *FileSha256Hex(kPittsburgh));  // the bytes it was built from
   absl::StatusOr<std::shared_ptr<const OsmRegion>> second = (*cache)->Get("PIT", Soon());
   ASSERT_TRUE(second.ok());
   EXPECT_EQ(first->get(), second->get())

@@ -1,0 +1,11 @@
+# FindCsv: libcsv (Debian libcsv-dev), the streaming CSV parser the scenario reader uses.
+# Defines Csv::Csv.
+find_path(Csv_INCLUDE_DIR csv.h)
+find_library(Csv_LIBRARY csv)
+include(FindPackageHandleStandardArgs)
+find_package_handle_standard_args(Csv REQUIRED_VARS Csv_INCLUDE_DIR Csv_LIBRARY)
+if(Csv_FOUND AND NOT TARGET Csv::Csv)
+  add_library(Csv::Csv UNKNOWN IMPORTED)
+  set_target_properties(Csv::Csv PROPERTIES IMPORTED_LOCATION ${Csv_LIBRARY}
+                                            INTERFACE_INCLUDE_DIRECTORIES ${Csv_INCLUDE_DIR})
+endif()
