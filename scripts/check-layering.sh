@@ -10,6 +10,7 @@ declare -A allowed=(
   [map]="geo common"
   [model]="common"
   [scene]="map model common geo"
+  [training]="scene model map geo common"
   [serving]="scene model map geo common"
   [service]="serving scene model map geo common"
 )

@@ -5,7 +5,6 @@
 
 #include <ATen/ATen.h>
 #include <absl/strings/str_cat.h>
-#include <c10/core/InferenceMode.h>
 #include <c10/util/Exception.h>
 
 namespace hivt::model {
@@ -27,7 +26,9 @@ at::Tensor Concat(const std::vector<HivtInput>& scenes,
 absl::StatusOr<HivtInput> BatchInputs(const std::vector<HivtInput>& scenes) {
   if (scenes.empty()) return absl::InvalidArgumentError("scenes: empty batch");
   try {
-    c10::InferenceMode guard;
+    // Not InferenceMode: a training step saves these inputs for its backward, which inference
+    // tensors cannot be.
+    at::NoGradGuard no_grad;
     HivtInput batch;
     std::vector<at::Tensor> edge_index, lane_actor_index, ptr{at::zeros({1}, at::kLong)};
     int64_t agents = 0;

@@ -15,9 +15,10 @@ using torch::nn::Linear;
 }  // namespace
 
 GlobalInteractorLayerImpl::GlobalInteractorLayerImpl(int64_t embed_dim, int64_t num_heads,
-                                                     int64_t max_edges_per_pass)
+                                                     double dropout, int64_t max_edges_per_pass)
     : embed_dim_(embed_dim),
       num_heads_(num_heads),
+      dropout_(dropout),
       max_edges_per_pass_(max_edges_per_pass),
       lin_q_node_(register_module("lin_q_node", Linear(embed_dim, embed_dim))),
       lin_k_node_(register_module("lin_k_node", Linear(embed_dim, embed_dim))),
@@ -30,7 +31,7 @@ GlobalInteractorLayerImpl::GlobalInteractorLayerImpl(int64_t embed_dim, int64_t 
       out_proj_(register_module("out_proj", Linear(embed_dim, embed_dim))),
       norm1_(register_module("norm1", LayerNorm(LayerNormOptions({embed_dim})))),
       norm2_(register_module("norm2", LayerNorm(LayerNormOptions({embed_dim})))),
-      mlp_(register_module("mlp", FeedForward(embed_dim))) {}
+      mlp_(register_module("mlp", FeedForward(embed_dim, dropout))) {}
 
 void GlobalInteractorLayerImpl::Pack() {
   node_weight_ = at::cat({lin_q_node_->weight, lin_k_node_->weight, lin_v_node_->weight,
@@ -70,11 +71,12 @@ at::Tensor GlobalInteractorLayerImpl::forward(const at::Tensor& x, const at::Ten
     at::Tensor pass_aggregate =
         aggregate.narrow(0, pass.first_group, pass.end_group - pass.first_group);
     AttendOverEdges(node.narrow(1, 0, dim).index_select(0, target), key, value,
-                    target - pass.first_group, num_heads_, pass_aggregate);
+                    target - pass.first_group, num_heads_, is_training() ? dropout_ : 0.0,
+                    pass_aggregate);
   }
   const at::Tensor update = GatedUpdate(aggregate, lin_ih_->weight, lin_ih_->bias,
                                         node.narrow(1, 3 * dim, dim), node.narrow(1, 4 * dim, dim));
-  const at::Tensor out = x + out_proj_(update);
+  const at::Tensor out = x + DropoutIf(out_proj_(update), dropout_, is_training());
   return out + mlp_->forward(norm2_(out));
 }
 
@@ -93,8 +95,8 @@ GlobalInteractorImpl::GlobalInteractorImpl(const HivtOptions& options)
   }
   global_interactor_layers_ = register_module("global_interactor_layers", torch::nn::ModuleList());
   for (int64_t l = 0; l < options.num_global_layers; ++l) {
-    layers_.push_back(
-        GlobalInteractorLayer(options.embed_dim, options.num_heads, options.max_edges_per_pass));
+    layers_.push_back(GlobalInteractorLayer(options.embed_dim, options.num_heads, options.dropout,
+                                            options.max_edges_per_pass));
     global_interactor_layers_->push_back(layers_.back());
   }
   register_module("norm", norm_);

@@ -23,7 +23,8 @@ namespace hivt::model {
 // One round of agent-agent attention whose keys and values add node and edge projections.
 class GlobalInteractorLayerImpl : public torch::nn::Module {
  public:
-  GlobalInteractorLayerImpl(int64_t embed_dim, int64_t num_heads, int64_t max_edges_per_pass);
+  GlobalInteractorLayerImpl(int64_t embed_dim, int64_t num_heads, double dropout,
+                            int64_t max_edges_per_pass);
 
   // x [N, D]; edge_index [2, E]; edge_attr [E, D] the relative embeddings.
   at::Tensor forward(const at::Tensor& x, const at::Tensor& edge_index,
@@ -33,6 +34,7 @@ class GlobalInteractorLayerImpl : public torch::nn::Module {
  private:
   int64_t embed_dim_;
   int64_t num_heads_;
+  double dropout_;
   int64_t max_edges_per_pass_;
   torch::nn::Linear lin_q_node_, lin_k_node_, lin_k_edge_, lin_v_node_, lin_v_edge_, lin_self_,
       lin_ih_, lin_hh_, out_proj_;

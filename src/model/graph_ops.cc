@@ -39,7 +39,8 @@ TargetPlan PlanByTarget(const at::Tensor& target, int64_t num_targets, int64_t m
 }
 
 void AttendOverEdges(const at::Tensor& query, const at::Tensor& key, const at::Tensor& value,
-                     const at::Tensor& target, int64_t num_heads, at::Tensor& aggregate) {
+                     const at::Tensor& target, int64_t num_heads, double dropout,
+                     at::Tensor& aggregate) {
   const int64_t num_edges = query.size(0);
   if (num_edges == 0) return;
   const int64_t dim = query.size(1);
@@ -47,25 +48,41 @@ void AttendOverEdges(const at::Tensor& query, const at::Tensor& key, const at::T
   const int64_t num_targets = aggregate.size(0);
   at::Tensor scores = at::mul(query, key).view({num_edges, num_heads, head_dim}).sum(-1);
   scores.div_(std::sqrt(static_cast<double>(head_dim)));
-  // Softmax per target and head; the max is only for stability and never read for targets
-  // without edges.
+  // Softmax per target and head; the max is only for stability (a constant per target, so no
+  // gradient flows through it) and never read for targets without edges.
   const at::Tensor head_index = target.unsqueeze(1).expand({num_edges, num_heads});
   const at::Tensor max = at::zeros({num_targets, num_heads}, scores.options())
-                             .scatter_reduce_(0, head_index, scores, "amax",
+                             .scatter_reduce_(0, head_index, scores.detach(), "amax",
                                               /*include_self=*/false);
   at::Tensor weights = scores.sub_(max.index_select(0, target)).exp_();
   at::Tensor sums = at::zeros({num_targets, num_heads}, scores.options());
   sums.index_add_(0, target, weights).add_(1e-16);
-  weights.div_(sums.index_select(0, target));
+  // exp_ keeps its result for the backward: divide out of place when autograd records.
+  if (at::GradMode::is_enabled()) {
+    weights = weights.div(sums.index_select(0, target));
+  } else {
+    weights.div_(sums.index_select(0, target));
+  }
+  if (dropout > 0.0) weights = at::dropout(weights, dropout, /*train=*/true);
   const at::Tensor messages =
       at::mul(value.view({num_edges, num_heads, head_dim}), weights.unsqueeze(-1));
   aggregate.index_add_(0, target, messages.view({num_edges, dim}));
+}
+
+at::Tensor DropoutIf(const at::Tensor& x, double p, bool training) {
+  return training && p > 0.0 ? at::dropout(x, p, /*train=*/true) : x;
 }
 
 at::Tensor GatedUpdate(const at::Tensor& inputs, const at::Tensor& ih_weight,
                        const at::Tensor& ih_bias, const at::Tensor& hh, const at::Tensor& self) {
   const at::Tensor gate = at::linear(inputs, ih_weight, ih_bias).add_(hh).sigmoid_();
   return at::addcmul(inputs, gate, at::sub(self, inputs));
+}
+
+at::Tensor RotationMatrices(const at::Tensor& angles) {
+  const at::Tensor cos = angles.cos();
+  const at::Tensor sin = angles.sin();
+  return at::stack({cos, -sin, sin, cos}, 1).view({angles.size(0), 2, 2});
 }
 
 at::Tensor RotateRows(const at::Tensor& vectors, const at::Tensor& rotate_mat) {

@@ -34,14 +34,23 @@ TargetPlan PlanByTarget(const at::Tensor& target, int64_t num_targets, int64_t m
 // Multi-head attention of each target over its incoming edges, added into `aggregate`
 // [num_targets, D]: scores q.k / sqrt(D / heads) per head, softmax over the edges sharing a
 // target (torch_geometric.utils.softmax, including its 1e-16), values weighted and summed.
-// `query`, `key`, `value` are [E, D]; `target` [E] indexes rows of `aggregate`.
+// `query`, `key`, `value` are [E, D]; `target` [E] indexes rows of `aggregate`. `dropout` > 0
+// drops attention weights (training). With autograd on, nothing the backward needs is
+// overwritten.
 void AttendOverEdges(const at::Tensor& query, const at::Tensor& key, const at::Tensor& value,
-                     const at::Tensor& target, int64_t num_heads, at::Tensor& aggregate);
+                     const at::Tensor& target, int64_t num_heads, double dropout,
+                     at::Tensor& aggregate);
+
+// at::dropout with probability `p` when `training`, else the input itself.
+at::Tensor DropoutIf(const at::Tensor& x, double p, bool training);
 
 // The gated update shared by the HiVT attention layers: inputs + sigmoid(ih(inputs) + hh) *
 // (self - inputs), where ih is lin_ih applied here and hh, self are the node projections.
 at::Tensor GatedUpdate(const at::Tensor& inputs, const at::Tensor& ih_weight,
                        const at::Tensor& ih_bias, const at::Tensor& hh, const at::Tensor& self);
+
+// [M, 2, 2] rotations [[cos, -sin], [sin, cos]] of `angles` [M]; row vectors rotate as v @ R.
+at::Tensor RotationMatrices(const at::Tensor& angles);
 
 // Row vectors [M, K, 2] expressed in the frames rotate_mat [M, 2, 2] (v @ R, as the reference's
 // bmm), flattened to [M, 2K]; without rotation the vectors are only flattened.

@@ -2,6 +2,8 @@
 
 #include <ATen/ATen.h>
 
+#include "model/graph_ops.h"
+
 namespace hivt::model {
 
 HiVTImpl::HiVTImpl(const HivtOptions& options)
@@ -20,11 +22,12 @@ std::pair<at::Tensor, at::Tensor> HiVTImpl::forward(const HivtInput& input,
                                                     TensorDict* intermediates) {
   at::Tensor rotate_mat;  // [N, 2, 2] [[cos, -sin], [sin, cos]]; rows are rotated as v @ R
   if (options_.rotate) {
-    const at::Tensor cos = input.rotate_angles.cos();
-    const at::Tensor sin = input.rotate_angles.sin();
-    rotate_mat = at::stack({cos, -sin, sin, cos}, 1).view({input.rotate_angles.size(0), 2, 2});
+    rotate_mat = RotationMatrices(input.rotate_angles);
     if (intermediates != nullptr) intermediates->emplace_back("rotate_mat", rotate_mat);
   }
+  // In training the packed weights are rebuilt from the parameters on every forward, under
+  // autograd, so that gradients reach the parameters and each step sees the updated values.
+  if (is_training()) Pack();
   const at::Tensor local_embed = local_encoder_(input, rotate_mat, intermediates);
   const at::Tensor global_embed = global_interactor_(input, local_embed, rotate_mat, intermediates);
   return decoder_(local_embed, global_embed);

@@ -37,6 +37,7 @@ absl::Status HivtOptions::Validate() const {
   if (!(local_radius > 0)) return Invalid("local_radius", "must be a positive number of metres");
   if (!(map_radius > 0)) return Invalid("map_radius", "must be a positive number of metres");
   if (num_classes < 1) return Invalid("num_classes", "must be positive");
+  if (!(dropout >= 0.0 && dropout < 1.0)) return Invalid("dropout", "must be in [0, 1)");
   if (!IsDeviceName(device)) {
     return Invalid("device", absl::StrCat("'", device, "' is not cpu, cuda or cuda:<index>"));
   }

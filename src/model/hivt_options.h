@@ -29,6 +29,9 @@ struct HivtOptions {
   bool parallel = true;
   bool class_input = false;  // AV2 class embedding added to the centre embedding (spec 5)
   int64_t num_classes = 10;  // AV2 object types: rows of local_encoder.aa_encoder.type_embed
+  // Dropout probability where the reference has nn.Dropout (attention weights, after each output
+  // projection and in the feed-forward blocks); active only in training mode.
+  double dropout = 0.1;
 
   // Execution.
   std::string device = "cpu";  // "cpu", "cuda" or "cuda:<index>"

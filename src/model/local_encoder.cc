@@ -20,10 +20,10 @@ LayerNorm Norm(int64_t dim) { return LayerNorm(LayerNormOptions({dim})); }
 
 }  // namespace
 
-torch::nn::Sequential FeedForward(int64_t embed_dim) {
+torch::nn::Sequential FeedForward(int64_t embed_dim, double dropout) {
   return torch::nn::Sequential(Linear(embed_dim, embed_dim * 4), torch::nn::ReLU(),
-                               torch::nn::Dropout(), Linear(embed_dim * 4, embed_dim),
-                               torch::nn::Dropout());
+                               torch::nn::Dropout(dropout), Linear(embed_dim * 4, embed_dim),
+                               torch::nn::Dropout(dropout));
 }
 
 AAEncoderImpl::AAEncoderImpl(const HivtOptions& options)
@@ -43,7 +43,7 @@ AAEncoderImpl::AAEncoderImpl(const HivtOptions& options)
       out_proj_(register_module("out_proj", Linear(options.embed_dim, options.embed_dim))),
       norm1_(register_module("norm1", Norm(options.embed_dim))),
       norm2_(register_module("norm2", Norm(options.embed_dim))),
-      mlp_(register_module("mlp", FeedForward(options.embed_dim))),
+      mlp_(register_module("mlp", FeedForward(options.embed_dim, options.dropout))),
       bos_token_(register_parameter("bos_token",
                                     at::empty({options.historical_steps, options.embed_dim}))) {
   if (options.class_input) {
@@ -101,18 +101,19 @@ at::Tensor AAEncoderImpl::forward(const at::Tensor& x, const StepGraph& graph,
         aggregate.narrow(0, first_node, (pass.end_group - pass.first_group) * num_agents);
     AttendOverEdges(query.index_select(0, target), key_value.narrow(1, 0, dim),
                     key_value.narrow(1, dim, dim), target - first_node, options_.num_heads,
-                    pass_aggregate);
+                    is_training() ? options_.dropout : 0.0, pass_aggregate);
   }
   const at::Tensor update = GatedUpdate(aggregate, lin_ih_->weight, lin_ih_->bias,
                                         node.narrow(1, dim, dim), node.narrow(1, 2 * dim, dim));
-  center = center + out_proj_(update);
+  center = center + DropoutIf(out_proj_(update), options_.dropout, is_training());
   center = center + mlp_->forward(norm2_(center));
   return center.view({steps, num_agents, dim});
 }
 
-SelfAttentionImpl::SelfAttentionImpl(int64_t embed_dim, int64_t num_heads)
+SelfAttentionImpl::SelfAttentionImpl(int64_t embed_dim, int64_t num_heads, double dropout)
     : embed_dim_(embed_dim),
       num_heads_(num_heads),
+      dropout_(dropout),
       in_proj_weight_(register_parameter("in_proj_weight", at::empty({3 * embed_dim, embed_dim}))),
       in_proj_bias_(register_parameter("in_proj_bias", at::empty({3 * embed_dim}))),
       out_proj_(register_module("out_proj", Linear(embed_dim, embed_dim))) {}
@@ -137,12 +138,15 @@ at::Tensor SelfAttentionImpl::forward(const at::Tensor& x, const at::Tensor& mas
                                .div(std::sqrt(static_cast<double>(head_dim)));
   const at::Tensor scores = at::baddbmm(mask.narrow(0, length - num_rows, num_rows), query,
                                         key_value.select(0, 0).transpose(1, 2));
-  const at::Tensor out = at::bmm(at::softmax(scores, -1), key_value.select(0, 1));
+  const at::Tensor weights = DropoutIf(at::softmax(scores, -1), dropout_, is_training());
+  const at::Tensor out = at::bmm(weights, key_value.select(0, 1));
   return out_proj_(out.transpose(0, 1).reshape({num_rows, batch, embed_dim_}));
 }
 
-TemporalEncoderLayerImpl::TemporalEncoderLayerImpl(int64_t embed_dim, int64_t num_heads)
-    : self_attn_(register_module("self_attn", SelfAttention(embed_dim, num_heads))),
+TemporalEncoderLayerImpl::TemporalEncoderLayerImpl(int64_t embed_dim, int64_t num_heads,
+                                                   double dropout)
+    : dropout_(dropout),
+      self_attn_(register_module("self_attn", SelfAttention(embed_dim, num_heads, dropout))),
       linear1_(register_module("linear1", Linear(embed_dim, embed_dim * 4))),
       linear2_(register_module("linear2", Linear(embed_dim * 4, embed_dim))),
       norm1_(register_module("norm1", Norm(embed_dim))),
@@ -151,8 +155,11 @@ TemporalEncoderLayerImpl::TemporalEncoderLayerImpl(int64_t embed_dim, int64_t nu
 at::Tensor TemporalEncoderLayerImpl::forward(const at::Tensor& x, const at::Tensor& mask,
                                              bool last_row_only) {
   const at::Tensor residual = last_row_only ? x.narrow(0, x.size(0) - 1, 1) : x;
-  const at::Tensor out = residual + self_attn_(norm1_(x), mask, last_row_only);
-  return out + linear2_(linear1_(norm2_(out)).relu_());
+  const bool training = is_training();
+  const at::Tensor out =
+      residual + DropoutIf(self_attn_(norm1_(x), mask, last_row_only), dropout_, training);
+  const at::Tensor hidden = DropoutIf(linear1_(norm2_(out)).relu_(), dropout_, training);
+  return out + DropoutIf(linear2_(hidden), dropout_, training);
 }
 
 TemporalEncoderImpl::TemporalEncoderImpl(const HivtOptions& options)
@@ -162,7 +169,8 @@ TemporalEncoderImpl::TemporalEncoderImpl(const HivtOptions& options)
       register_module("transformer_encoder", std::make_shared<torch::nn::Module>());
   layers_ = transformer_encoder->register_module("layers", torch::nn::ModuleList());
   for (int64_t l = 0; l < options.num_temporal_layers; ++l) {
-    layer_list_.push_back(TemporalEncoderLayer(options.embed_dim, options.num_heads));
+    layer_list_.push_back(
+        TemporalEncoderLayer(options.embed_dim, options.num_heads, options.dropout));
     layers_->push_back(layer_list_.back());
   }
   transformer_encoder->register_module("norm", norm_);
@@ -211,7 +219,7 @@ ALEncoderImpl::ALEncoderImpl(const HivtOptions& options)
       out_proj_(register_module("out_proj", Linear(options.embed_dim, options.embed_dim))),
       norm1_(register_module("norm1", Norm(options.embed_dim))),
       norm2_(register_module("norm2", Norm(options.embed_dim))),
-      mlp_(register_module("mlp", FeedForward(options.embed_dim))),
+      mlp_(register_module("mlp", FeedForward(options.embed_dim, options.dropout))),
       is_intersection_embed_(
           register_parameter("is_intersection_embed", at::empty({2, options.embed_dim}))),
       turn_direction_embed_(
@@ -269,11 +277,11 @@ at::Tensor ALEncoderImpl::forward(const at::Tensor& x_actor, const HivtInput& in
         aggregate.narrow(0, pass.first_group, pass.end_group - pass.first_group);
     AttendOverEdges(query.index_select(0, actor), key_value.narrow(1, 0, dim),
                     key_value.narrow(1, dim, dim), actor - pass.first_group, options_.num_heads,
-                    pass_aggregate);
+                    is_training() ? options_.dropout : 0.0, pass_aggregate);
   }
   const at::Tensor update = GatedUpdate(aggregate, lin_ih_->weight, lin_ih_->bias,
                                         node.narrow(1, dim, dim), node.narrow(1, 2 * dim, dim));
-  const at::Tensor out = x_actor + out_proj_(update);
+  const at::Tensor out = x_actor + DropoutIf(out_proj_(update), options_.dropout, is_training());
   return out + mlp_->forward(norm2_(out));
 }
 

@@ -25,7 +25,7 @@ namespace hivt::model {
 
 // Linear, ReLU, Dropout, Linear, Dropout as in the reference, so the weights are "mlp.0", "mlp.3";
 // Dropout is the identity in eval mode.
-torch::nn::Sequential FeedForward(int64_t embed_dim);
+torch::nn::Sequential FeedForward(int64_t embed_dim, double dropout);
 
 // Agent-agent attention at every history step: each agent attends to the agents observed with it
 // at that step within local_radius. All steps run as one graph, in passes of whole steps.
@@ -58,7 +58,7 @@ TORCH_MODULE(AAEncoder);
 // "out_proj") and its computation for self-attention with an additive mask, time-major.
 class SelfAttentionImpl : public torch::nn::Module {
  public:
-  SelfAttentionImpl(int64_t embed_dim, int64_t num_heads);
+  SelfAttentionImpl(int64_t embed_dim, int64_t num_heads, double dropout);
 
   // x [L, N, D], mask [L, L] added to the scores. With last_row_only, only the attention of
   // row L-1 is computed and [1, N, D] returned.
@@ -67,21 +67,24 @@ class SelfAttentionImpl : public torch::nn::Module {
  private:
   int64_t embed_dim_;
   int64_t num_heads_;
+  double dropout_;             // on the attention weights, training only
   at::Tensor in_proj_weight_;  // [3D, D]
   at::Tensor in_proj_bias_;    // [3D]
   torch::nn::Linear out_proj_;
 };
 TORCH_MODULE(SelfAttention);
 
-// Pre-norm transformer layer: x + SA(norm1(x)), then + FF(norm2(.)).
+// Pre-norm transformer layer: x + SA(norm1(x)), then + FF(norm2(.)); in training, dropout on the
+// attention weights, after SA, inside FF and after it, as nn.TransformerEncoderLayer.
 class TemporalEncoderLayerImpl : public torch::nn::Module {
  public:
-  TemporalEncoderLayerImpl(int64_t embed_dim, int64_t num_heads);
+  TemporalEncoderLayerImpl(int64_t embed_dim, int64_t num_heads, double dropout);
 
   // x [L, N, D]; with last_row_only returns only row L-1, [1, N, D].
   at::Tensor forward(const at::Tensor& x, const at::Tensor& mask, bool last_row_only);
 
  private:
+  double dropout_;
   SelfAttention self_attn_;
   torch::nn::Linear linear1_, linear2_;
   torch::nn::LayerNorm norm1_, norm2_;

@@ -75,7 +75,7 @@ absl::StatusOr<HivtOptions> OptionsFromFixtureConfig(const std::filesystem::path
       } else if (name == "num_classes") {
         options.num_classes = value.get<int64_t>();
       } else if (name == "dropout") {
-        value.get<double>();  // inactive in eval mode, but still a number
+        options.dropout = value.get<double>();
       } else {
         return absl::InvalidArgumentError(absl::StrCat(where, ": model.", name, ": unknown key"));
       }

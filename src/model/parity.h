@@ -23,8 +23,8 @@ struct ParityCase {
 };
 
 // config.json's "model" object (official hyper-parameter names, plus our map_radius,
-// class_input, num_classes) as HivtOptions. Unknown keys are an error; dropout is accepted and
-// ignored (inactive in eval). map_radius defaults to local_radius, as in the official model.
+// class_input, num_classes) as HivtOptions. Unknown keys are an error (dropout is read but
+// inactive in eval). map_radius defaults to local_radius, as in the official model.
 absl::StatusOr<HivtOptions> OptionsFromFixtureConfig(const std::filesystem::path& config_path);
 
 // input.pt's entries (official TemporalData names) as HivtInput.

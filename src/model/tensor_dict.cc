@@ -2,7 +2,11 @@
 
 #include <fstream>
 #include <iterator>
+#include <string>
+#include <system_error>
+#include <vector>
 
+#include <ATen/core/Dict.h>
 #include <absl/status/status.h>
 #include <absl/strings/str_cat.h>
 #include <c10/util/Exception.h>
@@ -35,6 +39,34 @@ absl::StatusOr<TensorDict> LoadTensorDict(const std::filesystem::path& path) {
     return absl::InvalidArgumentError(
         absl::StrCat(path.string(), ": not a torch.save zip file: ", e.what_without_backtrace()));
   }
+}
+
+absl::Status SaveTensorDict(const TensorDict& dict, const std::filesystem::path& path) {
+  std::vector<char> bytes;
+  try {
+    c10::Dict<std::string, at::Tensor> entries;
+    for (const auto& [name, tensor] : dict) {
+      entries.insert(name, tensor.detach().to(at::kCPU).contiguous());
+    }
+    bytes = torch::pickle_save(c10::IValue(entries));
+  } catch (const c10::Error& e) {
+    return absl::InternalError(
+        absl::StrCat(path.string(), ": cannot serialise: ", e.what_without_backtrace()));
+  }
+  const std::filesystem::path partial = path.string() + ".partial";
+  {
+    std::ofstream out(partial, std::ios::binary | std::ios::trunc);
+    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+    if (!out.flush()) {
+      return absl::UnavailableError(absl::StrCat(partial.string(), ": write failed"));
+    }
+  }
+  std::error_code error;
+  std::filesystem::rename(partial, path, error);
+  if (error) {
+    return absl::UnavailableError(absl::StrCat(path.string(), ": ", error.message()));
+  }
+  return absl::OkStatus();
 }
 
 const at::Tensor* FindTensor(const TensorDict& dict, absl::string_view name) {

@@ -34,7 +34,7 @@ TEST(GraphOpsTest, AttentionIsASoftmaxOverEachTargetsIncomingEdges) {
   const at::Tensor value = at::randn({5, 4});
   const at::Tensor target = at::tensor({1, 0, 1, 1, 0}, at::kLong);
   at::Tensor aggregate = at::zeros({3, 4});
-  AttendOverEdges(query, key, value, target, heads, aggregate);
+  AttendOverEdges(query, key, value, target, heads, /*dropout=*/0.0, aggregate);
   for (int64_t node = 0; node < 3; ++node) {
     const at::Tensor edges = (target == node).nonzero().squeeze(1);
     for (int64_t h = 0; h < heads; ++h) {

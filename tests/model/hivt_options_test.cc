@@ -32,6 +32,16 @@ TEST(HivtOptionsTest, RejectsUnknownDevicesAndNonPositiveRadii) {
   EXPECT_THAT(options.Validate().message(), HasSubstr("model.map_radius"));
 }
 
+TEST(HivtOptionsTest, RejectsADropoutOutsideZeroToOne) {
+  HivtOptions options;
+  options.dropout = 1.0;
+  EXPECT_THAT(options.Validate().message(), HasSubstr("model.dropout"));
+  options.dropout = -0.1;
+  EXPECT_THAT(options.Validate().message(), HasSubstr("model.dropout"));
+  options.dropout = 0.0;
+  EXPECT_TRUE(options.Validate().ok());
+}
+
 TEST(HivtOptionsTest, ReadsFixtureConfigWithMapRadiusDefaultingToLocalRadius) {
   const std::filesystem::path config = testing::FixtureCase("c_hivt128_av2_single") / "config.json";
   if (!std::filesystem::exists(config)) GTEST_SKIP() << "missing " << config;

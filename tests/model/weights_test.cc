@@ -10,6 +10,7 @@
 #include <absl/strings/str_split.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include "model/fixture_cases.h"
 #include "model/hivt.h"
@@ -150,6 +151,27 @@ TEST(WeightsTest, WrongArchitectureForTheFileNamesMisshapedEntries) {
   EXPECT_THAT(model.status().message(),
               HasSubstr("local_encoder.aa_encoder.bos_token: shape [20, 64] in the file, [50, 64] "
                         "in the model"));
+}
+
+TEST(WeightsTest, SavedStateDictsLoadBackInOrderWithTheSameValues) {
+  const absl::StatusOr<TensorDict> initial = InitialStateDict(Hivt64Options(), 9);
+  ASSERT_TRUE(initial.ok());
+  const std::filesystem::path path =
+      std::filesystem::temp_directory_path() / ("hivt_saved_" + std::to_string(getpid()) + ".pt");
+  ASSERT_TRUE(SaveTensorDict(*initial, path).ok());
+  EXPECT_FALSE(std::filesystem::exists(path.string() + ".partial"));
+  const absl::StatusOr<TensorDict> loaded = LoadTensorDict(path);
+  ASSERT_TRUE(loaded.ok()) << loaded.status();
+  ASSERT_EQ(loaded->size(), initial->size());
+  for (size_t i = 0; i < initial->size(); ++i) {
+    EXPECT_EQ((*loaded)[i].first, (*initial)[i].first);
+    EXPECT_TRUE(at::equal((*loaded)[i].second, (*initial)[i].second)) << (*initial)[i].first;
+  }
+  HiVT model(Hivt64Options());
+  EXPECT_TRUE(ApplyStateDict(*loaded, *model).ok());
+  std::filesystem::remove(path);
+  EXPECT_EQ(SaveTensorDict(*initial, "/nonexistent/dir/weights.pt").code(),
+            absl::StatusCode::kUnavailable);
 }
 
 }  // namespace
