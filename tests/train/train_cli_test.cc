@@ -1,0 +1,95 @@
+// The hivt-train binary end to end on a bundled scene with a small model: exit codes (0 ok,
+// 1 failure, 2 usage), the files it writes, and --resume continuing after the last epoch.
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
+
+#include <absl/strings/str_cat.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include "common/paths.h"
+
+namespace hivt {
+namespace {
+
+using ::testing::HasSubstr;
+
+struct Result {
+  int exit_code = -1;
+  std::string out;
+  std::string err;
+};
+
+std::string ReadText(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+class TrainCliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    std::filesystem::remove_all(dir_);
+    std::filesystem::create_directories(dir_);
+  }
+  void TearDown() override { std::filesystem::remove_all(dir_); }
+
+  Result Run(const std::string& args) {
+    const std::string command =
+        absl::StrCat("'", HIVT_TRAIN_BINARY, "' ", args, " >'", (dir_ / "stdout").string(), "' 2>'",
+                     (dir_ / "stderr").string(), "'");
+    const int status = std::system(command.c_str());
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, ReadText(dir_ / "stdout"),
+            ReadText(dir_ / "stderr")};
+  }
+
+  std::string SmallRun(int epochs) const {
+    return absl::StrCat("--train '", scene_.string(), "' --val '", scene_.string(), "' --out '",
+                        (dir_ / "run").string(),
+                        "' --embed-dim 16 --num-heads 2 --temporal-layers 1 --global-layers 1"
+                        " --threads 1 --batch-size 1 --epochs ",
+                        epochs);
+  }
+
+  const std::filesystem::path dir_ =
+      std::filesystem::temp_directory_path() / ("hivt_train_cli_" + std::to_string(getpid()));
+  const std::filesystem::path scene_ =
+      SourceDir() / "data/scenes/3bffdcff-c3a7-38b6-a0f2-64196d130958_s000";
+};
+
+TEST_F(TrainCliTest, TrainsValidatesCheckpointsAndResumes) {
+  const Result first = Run(SmallRun(1));
+  ASSERT_EQ(first.exit_code, 0) << first.err;
+  EXPECT_THAT(first.out, HasSubstr("data: 1 training scenes, 1 validation scenes"));
+  EXPECT_THAT(first.out, HasSubstr("epoch 1/1 lr"));
+  for (const char* file : {"last/weights.pt", "last/optimizer.pt", "last/trainer.json",
+                           "best_weights.pt", "metrics.csv", "card.json"}) {
+    EXPECT_TRUE(std::filesystem::exists(dir_ / "run" / file)) << file;
+  }
+  EXPECT_THAT(ReadText(dir_ / "run/card.json"), HasSubstr("\"selected_by\": \"all minFDE6\""));
+
+  const Result resumed = Run(SmallRun(2) + " --resume");
+  ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
+  EXPECT_THAT(resumed.out, HasSubstr("resumed after epoch 1"));
+  EXPECT_THAT(resumed.out, HasSubstr("epoch 2/2 lr"));
+  EXPECT_THAT(resumed.out, ::testing::Not(HasSubstr("epoch 1/2 lr")));
+  const std::string csv = ReadText(dir_ / "run/metrics.csv");
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 3) << csv;  // header + two epochs
+}
+
+TEST_F(TrainCliTest, UsageAndDataErrorsHaveTheirExitCodes) {
+  EXPECT_EQ(Run("--out x").exit_code, 2);  // --train missing
+  EXPECT_EQ(Run("--train x --out y --map-source lidar").exit_code, 2);
+  const Result missing = Run(absl::StrCat("--train '", (dir_ / "nowhere").string(), "' --out '",
+                                          (dir_ / "run").string(), "'"));
+  EXPECT_EQ(missing.exit_code, 1);
+  EXPECT_THAT(missing.err, HasSubstr("no scene directory"));
+}
+
+}  // namespace
+}  // namespace hivt
