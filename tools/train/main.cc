@@ -233,14 +233,17 @@ int Run(const Flags& flags) {
   const std::filesystem::path csv = flags.out_dir / "metrics.csv";
   const std::filesystem::path card_path = flags.out_dir / "card.json";
   double best = std::numeric_limits<double>::infinity();
+  nlohmann::json previous_card;
   if (flags.resume && std::filesystem::exists(last / "trainer.json")) {
     if (absl::Status status = (*trainer)->LoadCheckpoint(last); !status.ok()) {
       std::cerr << "error: " << status.ToString() << "\n";
       return kExitFailure;
     }
     std::ifstream in(card_path);
-    const nlohmann::json card = nlohmann::json::parse(in, nullptr, false);
-    if (!card.is_discarded() && card.contains("best")) best = card["best"].value("value", best);
+    previous_card = nlohmann::json::parse(in, nullptr, false);
+    if (previous_card.is_object() && previous_card.contains("best")) {
+      best = previous_card["best"].value("value", best);
+    }
     std::cout << "resumed after epoch " << (*trainer)->epochs_done() << " from " << last << "\n";
   } else {
     std::filesystem::create_directories(flags.out_dir);
@@ -265,12 +268,8 @@ int Run(const Flags& flags) {
     for (const auto& dir : SceneDirs(*dirs)) names.push_back(dir.filename().string());
     card["data"][key] = names;
   }
-  {
-    std::ifstream in(card_path);
-    const nlohmann::json previous = nlohmann::json::parse(in, nullptr, false);
-    if (flags.resume && !previous.is_discarded() && previous.contains("best")) {
-      card["best"] = previous["best"];
-    }
+  if (previous_card.is_object() && previous_card.contains("best")) {
+    card["best"] = previous_card["best"];
   }
 
   ProgressBar bar;
