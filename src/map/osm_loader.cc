@@ -206,9 +206,6 @@ absl::Status CheckReadable(const std::filesystem::path& file) {
   if (!std::filesystem::is_regular_file(status)) {
     return absl::NotFoundError(absl::StrCat(file.string(), ": not a regular file"));
   }
-  if (!std::ifstream(file, std::ios::binary).is_open()) {
-    return absl::NotFoundError(absl::StrCat(file.string(), ": cannot be opened for reading"));
-  }
   return absl::OkStatus();
 }
 
@@ -261,6 +258,9 @@ absl::StatusOr<OsmRoadNetwork> ReadOsmRoadNetwork(const std::filesystem::path& f
   std::string bytes;
   {
     std::ifstream in(file, std::ios::binary);
+    if (!in.is_open()) {
+      return absl::NotFoundError(absl::StrCat(file.string(), ": cannot be opened for reading"));
+    }
     bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
     if (in.bad()) {
       return absl::NotFoundError(absl::StrCat(file.string(), ": read failed"));
