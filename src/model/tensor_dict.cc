@@ -3,7 +3,6 @@
 #include <fstream>
 #include <iterator>
 #include <string>
-#include <system_error>
 #include <vector>
 
 #include <ATen/core/Dict.h>
@@ -11,6 +10,8 @@
 #include <absl/strings/str_cat.h>
 #include <c10/util/Exception.h>
 #include <torch/serialize.h>
+
+#include "common/atomic_file.h"
 
 namespace hivt::model {
 
@@ -53,20 +54,7 @@ absl::Status SaveTensorDict(const TensorDict& dict, const std::filesystem::path&
     return absl::InternalError(
         absl::StrCat(path.string(), ": cannot serialise: ", e.what_without_backtrace()));
   }
-  const std::filesystem::path partial = path.string() + ".partial";
-  {
-    std::ofstream out(partial, std::ios::binary | std::ios::trunc);
-    out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-    if (!out.flush()) {
-      return absl::UnavailableError(absl::StrCat(partial.string(), ": write failed"));
-    }
-  }
-  std::error_code error;
-  std::filesystem::rename(partial, path, error);
-  if (error) {
-    return absl::UnavailableError(absl::StrCat(path.string(), ": ", error.message()));
-  }
-  return absl::OkStatus();
+  return WriteFileAtomically(path, absl::string_view(bytes.data(), bytes.size()));
 }
 
 const at::Tensor* FindTensor(const TensorDict& dict, absl::string_view name) {

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <numeric>
 #include <random>
+#include <sstream>
 #include <system_error>
 #include <utility>
 
@@ -20,6 +21,7 @@
 #include <torch/optim/adamw.h>
 #include <torch/serialize.h>
 
+#include "common/atomic_file.h"
 #include "model/hivt.h"
 #include "model/threads.h"
 #include "model/weights.h"
@@ -89,20 +91,6 @@ std::string SceneNames(absl::Span<const TrainingScene> scenes, absl::Span<const 
   std::vector<std::string> names;
   for (size_t index : order) names.push_back(scenes[index].name);
   return absl::StrJoin(names, ", ");
-}
-
-absl::Status WriteFileAtomically(const std::filesystem::path& path, const std::string& text) {
-  const std::filesystem::path partial = path.string() + ".partial";
-  {
-    std::ofstream out(partial, std::ios::trunc);
-    out << text;
-    if (!out.flush())
-      return absl::UnavailableError(absl::StrCat(partial.string(), ": write failed"));
-  }
-  std::error_code error;
-  std::filesystem::rename(partial, path, error);
-  if (error) return absl::UnavailableError(absl::StrCat(path.string(), ": ", error.message()));
-  return absl::OkStatus();
 }
 
 }  // namespace
@@ -347,16 +335,17 @@ absl::Status Trainer::SaveCheckpoint(const std::filesystem::path& dir) const {
   if (absl::Status status = model::SaveTensorDict(StateDict(), dir / "weights.pt"); !status.ok()) {
     return status;
   }
-  const std::filesystem::path optimizer_path = dir / "optimizer.pt";
+  std::ostringstream optimizer;
   try {
-    torch::save(impl_->optimizer, optimizer_path.string() + ".partial");
+    torch::save(impl_->optimizer, optimizer);
   } catch (const c10::Error& e) {
-    return absl::UnavailableError(
-        absl::StrCat(optimizer_path.string(), ": ", e.what_without_backtrace()));
+    return absl::InternalError(
+        absl::StrCat((dir / "optimizer.pt").string(), ": ", e.what_without_backtrace()));
   }
-  std::filesystem::rename(optimizer_path.string() + ".partial", optimizer_path, error);
-  if (error)
-    return absl::UnavailableError(absl::StrCat(optimizer_path.string(), ": ", error.message()));
+  if (absl::Status status = WriteFileAtomically(dir / "optimizer.pt", optimizer.str());
+      !status.ok()) {
+    return status;
+  }
   const nlohmann::json state = {{"epochs_done", impl_->epochs_done},
                                 {"seed", impl_->options.seed},
                                 {"batch_size", impl_->options.batch_size}};

@@ -19,6 +19,7 @@
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
+#include "common/atomic_file.h"
 #include "inspect/scene_source.h"
 #include "model/tensor_dict.h"
 #include "training/trainer.h"
@@ -262,10 +263,10 @@ int Run(const Flags& flags) {
         {"seed", flags.training.seed}}},
       {"data", {{"map_source", flags.map_source}, {"map_radius_m", flags.map_radius_m}}},
   };
-  for (const auto& [key, dirs] :
-       {std::pair{"train", &flags.train_dirs}, {"validation", &flags.val_dirs}}) {
+  // The split as loaded: each scene's name is its directory's.
+  for (const auto& [key, scenes] : {std::pair{"train", &*train}, {"validation", &*val}}) {
     nlohmann::json names = nlohmann::json::array();
-    for (const auto& dir : SceneDirs(*dirs)) names.push_back(dir.filename().string());
+    for (const hivt::training::TrainingScene& scene : *scenes) names.push_back(scene.name);
     card["data"][key] = names;
   }
   if (previous_card.is_object() && previous_card.contains("best")) {
@@ -326,8 +327,11 @@ int Run(const Flags& flags) {
                         {"validation", card["last_validation"]}};
       }
     }
-    std::ofstream(card_path.string() + ".partial", std::ios::trunc) << card.dump(2) << "\n";
-    std::filesystem::rename(card_path.string() + ".partial", card_path);
+    if (absl::Status status = hivt::WriteFileAtomically(card_path, card.dump(2) + "\n");
+        !status.ok()) {
+      std::cerr << "error: " << status.ToString() << "\n";
+      return kExitFailure;
+    }
   }
   std::cout << "done: " << (*trainer)->epochs_done() << " epochs; checkpoint " << last.string()
             << (val->empty() ? ""
