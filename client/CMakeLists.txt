@@ -1,9 +1,9 @@
 # Request building, pictures and channels, shared by hivt-client and the integration tests.
-add_library(hivt_client_support STATIC channel.cc scene_request.cc svg_writer.cc)
+add_library(hivt_client_support STATIC channel.cc eval_report.cc scene_request.cc svg_writer.cc)
 add_library(hivt::client_support ALIAS hivt_client_support)
 target_include_directories(hivt_client_support PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}
                            ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(hivt_client_support PUBLIC hivt::proto hivt::scene hivt::map
+target_link_libraries(hivt_client_support PUBLIC hivt::proto hivt::scene hivt::map hivt::common
                       hivt::transport gRPC::grpc++ CLI11::CLI11 PRIVATE absl::str_format)
 hivt_set_warnings(hivt_client_support)
 

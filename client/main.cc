@@ -5,7 +5,9 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
+#include <iterator>
 #include <map>
 #include <utility>
 
@@ -17,6 +19,8 @@
 
 #include "bench.h"
 #include "channel.h"
+#include "common/atomic_file.h"
+#include "eval_report.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "map/hd_map_loader.h"
@@ -53,6 +57,13 @@ struct PredictOptions {
 struct EvalOptions {
   std::string scenes_dir;
   std::string map_source = "auto";
+  std::string csv_path;  // per group, class, k and horizon
+  std::string label;     // the CSV's label column; empty: the map source
+};
+
+struct ChartOptions {
+  std::vector<std::string> csv_paths;
+  std::string svg_path;
 };
 
 v1::MapSource ParseMapSource(const std::string& name) {
@@ -282,21 +293,16 @@ int RunPredict(const CommonOptions& options, const PredictOptions& predict) {
   return kExitOk;
 }
 
-// Scores one response against the scenario's ground truth, per group and k.
-struct EvalGroups {
-  std::map<std::string, hivt::scene::MetricAccumulator> by_group_k;  // "scored/k6"
-};
-
+// Scores one response against the scenario's ground truth: every forecast agent whose 60 future
+// steps are all observed.
 void ScoreScene(const hivt::scene::ScenarioFile& scenario, const v1::SceneForecast& forecast,
-                EvalGroups* groups) {
+                hivt::client::EvalReport* report) {
   std::map<std::string, size_t> agent_index;
   for (size_t i = 0; i < scenario.scene.agents.size(); ++i) {
     agent_index[scenario.scene.agents[i].track_id] = i;
   }
   for (const v1::AgentForecast& agent : forecast.agents()) {
     const size_t i = agent_index.at(agent.track_id());
-    const int category = scenario.object_categories[i];
-    if (category < 2) continue;
     std::vector<std::array<double, 2>> truth;
     for (const hivt::scene::AgentState& state : scenario.futures[i]) {
       if (!state.valid) break;
@@ -312,12 +318,7 @@ void ScoreScene(const hivt::scene::ScenarioFile& scenario, const v1::SceneForeca
       }
       ranked.modes.push_back(std::move(mode));
     }
-    for (int k : {1, 6}) {
-      if (k > static_cast<int>(ranked.modes.size())) continue;
-      const hivt::scene::AgentScore score = hivt::scene::ScoreAgent(ranked, truth, k);
-      groups->by_group_k["scored/k" + std::to_string(k)].Add(score);
-      if (category == 3) groups->by_group_k["focal/k" + std::to_string(k)].Add(score);
-    }
+    report->Add(ranked, truth, scenario.scene.agents[i].object_type, scenario.object_categories[i]);
   }
 }
 
@@ -342,7 +343,7 @@ int RunEval(const CommonOptions& options, const EvalOptions& eval) {
     return kExitFailure;
   }
   auto stub = v1::PredictionService::NewStub(MakeChannel(options));
-  EvalGroups groups;
+  hivt::client::EvalReport report;
   std::vector<double> latencies_ms;
   std::string model_name;
   std::map<std::string, int> map_used;
@@ -376,22 +377,41 @@ int RunEval(const CommonOptions& options, const EvalOptions& eval) {
     if (!status.ok()) return FailRpc("Predict", status);
     model_name = response.model_name();
     ++map_used[v1::MapSource_Name(response.scenes(0).map_source_used())];
-    ScoreScene(*scenario, response.scenes(0), &groups);
+    ScoreScene(*scenario, response.scenes(0), &report);
   }
-  const char* kGroups[] = {"focal/k1", "focal/k6", "scored/k1", "scored/k6"};
+  if (!eval.csv_path.empty()) {
+    const std::string label = eval.label.empty() ? eval.map_source : eval.label;
+    if (absl::Status written = hivt::WriteFileAtomically(eval.csv_path, report.Csv(label));
+        !written.ok()) {
+      std::fprintf(stderr, "error: %s\n", written.ToString().c_str());
+      return kExitFailure;
+    }
+  }
+  // Table rows: group/class/k at the full horizon.
+  const struct {
+    const char* name;
+    hivt::client::EvalKey key;
+  } kGroups[] = {{"focal/k1", {"focal", "all", 1, 60}},
+                 {"focal/k6", {"focal", "all", 6, 60}},
+                 {"scored/k1", {"scored", "all", 1, 60}},
+                 {"scored/k6", {"scored", "all", 6, 60}},
+                 {"all/k6", {"all", "all", 6, 60}},
+                 {"vehicle/k6", {"all", "vehicle", 6, 60}},
+                 {"pedestrian/k6", {"all", "pedestrian", 6, 60}},
+                 {"cyclist/k6", {"all", "cyclist", 6, 60}}};
   if (options.json) {
     nlohmann::json out;
     out["model"] = model_name;
     out["map_source"] = eval.map_source;
     out["scenes"] = scene_dirs.size();
     out["map_source_used"] = map_used;
-    for (const char* key : kGroups) {
-      const hivt::scene::MetricSummary s = groups.by_group_k[key].Summary();
-      out["metrics"][key] = {{"count", s.count},
-                             {"min_ade", s.min_ade_m},
-                             {"min_fde", s.min_fde_m},
-                             {"miss_rate", s.miss_rate},
-                             {"brier_min_fde", s.brier_min_fde_m}};
+    for (const auto& group : kGroups) {
+      const hivt::scene::MetricSummary s = report.Summary(group.key);
+      out["metrics"][group.name] = {{"count", s.count},
+                                    {"min_ade", s.min_ade_m},
+                                    {"min_fde", s.min_fde_m},
+                                    {"miss_rate", s.miss_rate},
+                                    {"brier_min_fde", s.brier_min_fde_m}};
     }
     out["latency_ms"] = {{"p50", Percentile(latencies_ms, 0.5)},
                          {"p90", Percentile(latencies_ms, 0.9)},
@@ -402,16 +422,39 @@ int RunEval(const CommonOptions& options, const EvalOptions& eval) {
   }
   std::printf("model %s  map source %s  scenes %zu\n", model_name.c_str(), eval.map_source.c_str(),
               scene_dirs.size());
-  std::printf("%-10s %6s %9s %9s %7s %13s\n", "group", "count", "minADE", "minFDE", "MR@2m",
+  std::printf("%-14s %6s %9s %9s %7s %13s\n", "group", "count", "minADE", "minFDE", "MR@2m",
               "brier-minFDE");
-  for (const char* key : kGroups) {
-    const hivt::scene::MetricSummary s = groups.by_group_k[key].Summary();
-    std::printf("%-10s %6d %9.3f %9.3f %7.3f %13.3f\n", key, s.count, s.min_ade_m, s.min_fde_m,
-                s.miss_rate, s.brier_min_fde_m);
+  for (const auto& group : kGroups) {
+    const hivt::scene::MetricSummary s = report.Summary(group.key);
+    std::printf("%-14s %6d %9.3f %9.3f %7.3f %13.3f\n", group.name, s.count, s.min_ade_m,
+                s.min_fde_m, s.miss_rate, s.brier_min_fde_m);
   }
   std::printf("latency ms  p50 %.2f  p90 %.2f  p99 %.2f  max %.2f\n", Percentile(latencies_ms, 0.5),
               Percentile(latencies_ms, 0.9), Percentile(latencies_ms, 0.99),
               Percentile(latencies_ms, 1.0));
+  return kExitOk;
+}
+
+int RunChart(const ChartOptions& chart) {
+  std::vector<hivt::client::EvalRow> rows;
+  for (const std::string& path : chart.csv_paths) {
+    std::ifstream in(path);
+    const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    absl::StatusOr<std::vector<hivt::client::EvalRow>> parsed =
+        hivt::client::ParseEvalCsv(text, path);
+    if (!parsed.ok()) {
+      std::fprintf(stderr, "error: %s\n", parsed.status().ToString().c_str());
+      return kExitFailure;
+    }
+    rows.insert(rows.end(), parsed->begin(), parsed->end());
+  }
+  if (absl::Status written =
+          hivt::WriteFileAtomically(chart.svg_path, hivt::client::EvalChartSvg(rows));
+      !written.ok()) {
+    std::fprintf(stderr, "error: %s\n", written.ToString().c_str());
+    return kExitFailure;
+  }
+  std::fprintf(stderr, "wrote %s\n", chart.svg_path.c_str());
   return kExitOk;
 }
 
@@ -465,6 +508,16 @@ int main(int argc, char** argv) {
   eval_cmd->add_option("--map-source", eval.map_source, "hd, osm, none or auto")
       ->capture_default_str()
       ->check(CLI::IsMember({"hd", "osm", "none", "auto"}));
+  eval_cmd->add_option("--csv", eval.csv_path,
+                       "write metrics per group, class, k and horizon (1-6 s) as CSV");
+  eval_cmd->add_option("--label", eval.label, "the CSV's label column (default: the map source)");
+  ChartOptions chart;
+  CLI::App* chart_cmd = app.add_subcommand(
+      "chart", "draw eval CSVs of several runs (HD, OSM, no map, constant velocity) as one SVG");
+  chart_cmd->add_option("--csv", chart.csv_paths, "eval --csv files")
+      ->required()
+      ->check(CLI::ExistingFile);
+  chart_cmd->add_option("--svg", chart.svg_path, "the chart to write")->required();
   hivt::client::BenchOptions bench;
   CLI::App* bench_cmd = hivt::client::AddBenchCommand(app, bench);
   try {
@@ -477,5 +530,6 @@ int main(int argc, char** argv) {
   if (regions->parsed()) return RunRegions(common, load_city);
   if (predict_cmd->parsed()) return RunPredict(common, predict);
   if (bench_cmd->parsed()) return hivt::client::RunBench(bench);
+  if (chart_cmd->parsed()) return RunChart(chart);
   return RunEval(common, eval);
 }

@@ -35,6 +35,8 @@ predictor:
   name: hivt                         # reported by GetModelInfo and in every response
   version: "0"
   weights: ""                        # official-format state_dict (torch.save of a dict); required
+  osm_weights: ""                    # for scenes that use an OSM map; "": weights serves them
+  no_map_weights: ""                 # for scenes without a map; "": weights serves them
   trained: false                     # false: fixture/random weights; responses say model_trained=false
   device: cpu                        # cpu, cuda or cuda:N (CUDA needs a CUDA libtorch)
   map_radius_m: 100                  # receptive field: lane selection and lane-actor pairs (125 for OSM)

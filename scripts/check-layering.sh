@@ -11,6 +11,7 @@ declare -A allowed=(
   [model]="common"
   [scene]="map model common geo"
   [training]="scene model map geo common"
+  [traffic]="scene map geo common"
   [serving]="scene model map geo common"
   [service]="serving scene model map geo common"
 )

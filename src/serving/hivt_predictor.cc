@@ -97,12 +97,11 @@ absl::Status HivtPredictorOptions::Validate() const {
 }
 
 HivtPredictor::HivtPredictor(const HivtPredictorOptions& options, map::HdMapStore& hd_maps,
-                             OsmRegionLookup osm_regions, std::unique_ptr<model::HivtModel> model,
-                             PredictorInfo info)
+                             OsmRegionLookup osm_regions, ModelsBySource models, PredictorInfo info)
     : options_(options),
       hd_maps_(hd_maps),
       osm_regions_(std::move(osm_regions)),
-      model_(std::move(model)),
+      models_(std::move(models)),
       info_(std::move(info)) {}
 
 HivtPredictor::~HivtPredictor() = default;
@@ -111,8 +110,37 @@ absl::StatusOr<std::unique_ptr<HivtPredictor>> HivtPredictor::Create(
     const HivtPredictorOptions& options, map::HdMapStore& hd_maps, OsmRegionLookup osm_regions) {
   HIVT_RETURN_IF_ERROR(options.Validate());
   HIVT_ASSIGN_OR_RETURN(std::string weights_sha256, FileSha256Hex(options.weights_path));
-  HIVT_ASSIGN_OR_RETURN(std::unique_ptr<model::HivtModel> model,
+  HIVT_ASSIGN_OR_RETURN(std::unique_ptr<model::HivtModel> hd_model,
                         model::HivtModel::Create(options.model, options.weights_path));
+  ModelsBySource models;
+  models[static_cast<size_t>(scene::MapSource::kHd)] = std::move(hd_model);
+  // Per source: the config key, its weights and, once loaded, their digest for GetModelInfo.
+  struct SourceWeights {
+    scene::MapSource source;
+    const char* key;
+    const std::string& path;
+  };
+  std::vector<std::pair<std::string, std::string>> source_weights_info;
+  for (const SourceWeights& weights :
+       {SourceWeights{scene::MapSource::kOsm, "osm_weights", options.osm_weights_path},
+        SourceWeights{scene::MapSource::kNone, "no_map_weights", options.no_map_weights_path}}) {
+    std::shared_ptr<const model::HivtModel>& slot = models[static_cast<size_t>(weights.source)];
+    if (weights.path.empty() || weights.path == options.weights_path) {
+      slot = models[static_cast<size_t>(scene::MapSource::kHd)];
+      continue;
+    }
+    absl::StatusOr<std::string> sha256 = FileSha256Hex(weights.path);
+    absl::StatusOr<std::unique_ptr<model::HivtModel>> model =
+        sha256.ok() ? model::HivtModel::Create(options.model, weights.path)
+                    : absl::StatusOr<std::unique_ptr<model::HivtModel>>(sha256.status());
+    if (!model.ok()) {
+      return absl::Status(model.status().code(),
+                          absl::StrCat(weights.key, ": ", model.status().message()));
+    }
+    slot = *std::move(model);
+    source_weights_info.emplace_back(weights.key, weights.path);
+    source_weights_info.emplace_back(absl::StrCat(weights.key, "_sha256"), *std::move(sha256));
+  }
   PredictorInfo info;
   info.name = options.name;
   info.version = options.version;
@@ -134,6 +162,7 @@ absl::StatusOr<std::unique_ptr<HivtPredictor>> HivtPredictor::Create(
                  {"parallel", m.parallel ? "true" : "false"},
                  {"class_input", m.class_input ? "true" : "false"},
                  {"intra_op_threads", absl::StrCat(m.intra_op_threads)}};
+  info.config.insert(info.config.end(), source_weights_info.begin(), source_weights_info.end());
   info.preprocessing = {
       {"spec", "preprocessing.md 1.0"},
       {"origin_agent", "focal, else AV, else first agent observed now"},
@@ -144,7 +173,7 @@ absl::StatusOr<std::unique_ptr<HivtPredictor>> HivtPredictor::Create(
                           ? "fallback HD -> OSM -> none"
                           : "FAILED_PRECONDITION"}};
   return std::unique_ptr<HivtPredictor>(new HivtPredictor(options, hd_maps, std::move(osm_regions),
-                                                          std::move(model), std::move(info)));
+                                                          std::move(models), std::move(info)));
 }
 
 absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
@@ -234,7 +263,7 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
 
 absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunBatch(
     std::vector<std::unique_ptr<PreparedScene>> scenes) {
-  absl::StatusOr<std::vector<scene::SceneForecast>> forecasts = RunModel(scenes);
+  absl::StatusOr<std::vector<scene::SceneForecast>> forecasts = RunModels(scenes);
   if (forecasts.ok()) return forecasts;
   if (options_.on_missing_map != MissingMapPolicy::kFallback) {
     return MakeError(absl::StatusCode::kInternal, ErrorReason::kInternal,
@@ -243,20 +272,49 @@ absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunBatch(
   return RunConstantVelocity(scenes, forecasts.status());
 }
 
-absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunModel(
+// One forward per model: the batch's scenes grouped by the model of their map source, answered in
+// the batch's order.
+absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunModels(
     std::vector<std::unique_ptr<PreparedScene>>& scenes) {
+  std::vector<scene::SceneForecast> forecasts(scenes.size());
+  std::vector<bool> done(scenes.size(), false);
+  for (size_t first = 0; first < scenes.size(); ++first) {
+    if (done[first]) continue;
+    const auto model_of = [this](const PreparedScene& prepared) {
+      // Only scenes from this predictor's Prepare reach here.
+      const auto source = static_cast<const PreparedHivtScene&>(prepared).map_source_used;
+      return models_[static_cast<size_t>(source)].get();
+    };
+    const model::HivtModel* model = model_of(*scenes[first]);
+    std::vector<size_t> members;
+    std::vector<PreparedScene*> group;
+    for (size_t i = first; i < scenes.size(); ++i) {
+      if (!done[i] && model_of(*scenes[i]) == model) {
+        members.push_back(i);
+        group.push_back(scenes[i].get());
+        done[i] = true;
+      }
+    }
+    HIVT_ASSIGN_OR_RETURN(std::vector<scene::SceneForecast> answered,
+                          RunModel(*model, std::move(group)));
+    for (size_t j = 0; j < members.size(); ++j) forecasts[members[j]] = std::move(answered[j]);
+  }
+  return forecasts;
+}
+
+absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunModel(
+    const model::HivtModel& model, std::vector<PreparedScene*> scenes) {
   std::vector<scene::EncodedScene> encoded;
   encoded.reserve(scenes.size());
   std::vector<int> lane_segments;
   lane_segments.reserve(scenes.size());
-  for (std::unique_ptr<PreparedScene>& prepared : scenes) {
+  for (PreparedScene* prepared : scenes) {
     lane_segments.push_back(prepared->Cost().lane_segments);
-    // Only scenes from this predictor's Prepare reach here.
     encoded.push_back(std::move(static_cast<PreparedHivtScene&>(*prepared).encoded));
   }
   const absl::Time model_start = absl::Now();
   HIVT_ASSIGN_OR_RETURN(scene::SceneBatch batch, scene::CollateScenes(encoded));
-  HIVT_ASSIGN_OR_RETURN(model::HivtOutput output, model_->Forward(batch.input));
+  HIVT_ASSIGN_OR_RETURN(model::HivtOutput output, model.Forward(batch.input));
   if (!output.y_hat.isfinite().all().item<bool>() || !output.pi.isfinite().all().item<bool>()) {
     return absl::InternalError("the forward produced non-finite values");
   }

@@ -5,6 +5,7 @@
 // device error), the ladder's last rung answers with constant velocity.
 #pragma once
 
+#include <array>
 #include <functional>
 #include <memory>
 #include <string>
@@ -42,7 +43,11 @@ enum class WhileOsmLoading {
 struct HivtPredictorOptions {
   std::string name = "hivt";
   std::string version = "0";
-  std::string weights_path;     // official-format state_dict (torch.save of a dict)
+  std::string weights_path;  // official-format state_dict (torch.save of a dict)
+  // Weights (same architecture) for the scenes that end up with an OSM map or with none, each
+  // trained on its map source's lane features; empty: weights_path serves those scenes too.
+  std::string osm_weights_path;
+  std::string no_map_weights_path;
   bool trained = false;         // false: fixture or random weights, forecasts are noise
   model::HivtOptions model;     // architecture, radii, class input, device, threads
   double map_radius_m = 100.0;  // lane selection radius; the model's map_radius must match
@@ -79,19 +84,24 @@ class HivtPredictor final : public Predictor {
       std::vector<std::unique_ptr<PreparedScene>> scenes) override;
 
  private:
+  // The model for each map source used (HD, OSM, none); sources whose weights are the same
+  // file share one model.
+  using ModelsBySource = std::array<std::shared_ptr<const model::HivtModel>, 3>;
+
   HivtPredictor(const HivtPredictorOptions& options, map::HdMapStore& hd_maps,
-                OsmRegionLookup osm_regions, std::unique_ptr<model::HivtModel> model,
-                PredictorInfo info);
+                OsmRegionLookup osm_regions, ModelsBySource models, PredictorInfo info);
 
   const HivtPredictorOptions options_;
   map::HdMapStore& hd_maps_;
   const OsmRegionLookup osm_regions_;
-  absl::StatusOr<std::vector<scene::SceneForecast>> RunModel(
+  absl::StatusOr<std::vector<scene::SceneForecast>> RunModels(
       std::vector<std::unique_ptr<PreparedScene>>& scenes);
+  absl::StatusOr<std::vector<scene::SceneForecast>> RunModel(const model::HivtModel& model,
+                                                             std::vector<PreparedScene*> scenes);
   absl::StatusOr<std::vector<scene::SceneForecast>> RunConstantVelocity(
       std::vector<std::unique_ptr<PreparedScene>>& scenes, const absl::Status& model_error);
 
-  const std::unique_ptr<model::HivtModel> model_;
+  const ModelsBySource models_;
   const PredictorInfo info_;
   ConstantVelocityPredictor constant_velocity_;
 };

@@ -23,13 +23,16 @@ absl::Status ReadInt64(const ConfigNode& node, absl::string_view key, int64_t* o
 }
 
 absl::Status ReadPredictor(const ConfigNode& node, PredictorConfig* config) {
-  HIVT_RETURN_IF_ERROR(node.CheckKeys({"kind", "name", "version", "weights", "trained", "device",
-                                       "map_radius_m", "on_missing_map", "model"}));
+  HIVT_RETURN_IF_ERROR(
+      node.CheckKeys({"kind", "name", "version", "weights", "osm_weights", "no_map_weights",
+                      "trained", "device", "map_radius_m", "on_missing_map", "model"}));
   HivtPredictorOptions& hivt = config->hivt;
   HIVT_RETURN_IF_ERROR(node.Read("kind", &config->kind));
   HIVT_RETURN_IF_ERROR(node.Read("name", &hivt.name));
   HIVT_RETURN_IF_ERROR(node.Read("version", &hivt.version));
   HIVT_RETURN_IF_ERROR(node.ReadPath("weights", &hivt.weights_path));
+  HIVT_RETURN_IF_ERROR(node.ReadPath("osm_weights", &hivt.osm_weights_path));
+  HIVT_RETURN_IF_ERROR(node.ReadPath("no_map_weights", &hivt.no_map_weights_path));
   HIVT_RETURN_IF_ERROR(node.Read("trained", &hivt.trained));
   HIVT_RETURN_IF_ERROR(node.Read("device", &hivt.model.device));
   HIVT_RETURN_IF_ERROR(node.Read("map_radius_m", &hivt.map_radius_m));
@@ -304,6 +307,8 @@ std::string HivtYaml(const HivtPredictorOptions& hivt) {
       "  name: \"%s\"\n"
       "  version: \"%s\"\n"
       "  weights: \"%s\"\n"
+      "  osm_weights: \"%s\"\n"
+      "  no_map_weights: \"%s\"\n"
       "  trained: %s\n"
       "  device: %s\n"
       "  map_radius_m: %g\n"
@@ -319,10 +324,11 @@ std::string HivtYaml(const HivtPredictorOptions& hivt) {
       "    local_radius: %g\n"
       "    parallel: %s\n"
       "    class_input: %s\n",
-      hivt.name, hivt.version, hivt.weights_path, hivt.trained ? "true" : "false", m.device,
-      hivt.map_radius_m, hivt.on_missing_map == MissingMapPolicy::kFallback ? "fallback" : "fail",
-      m.embed_dim, m.historical_steps, m.future_steps, m.num_modes, m.num_heads,
-      m.num_temporal_layers, m.num_global_layers, m.local_radius, m.parallel ? "true" : "false",
+      hivt.name, hivt.version, hivt.weights_path, hivt.osm_weights_path, hivt.no_map_weights_path,
+      hivt.trained ? "true" : "false", m.device, hivt.map_radius_m,
+      hivt.on_missing_map == MissingMapPolicy::kFallback ? "fallback" : "fail", m.embed_dim,
+      m.historical_steps, m.future_steps, m.num_modes, m.num_heads, m.num_temporal_layers,
+      m.num_global_layers, m.local_radius, m.parallel ? "true" : "false",
       m.class_input ? "true" : "false");
 }
 

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <map>
 
 #include <gtest/gtest.h>
@@ -136,24 +137,34 @@ TEST_F(HivtPredictorTest, AnswersFailedPreconditionForAMissingMapWhenConfiguredT
   EXPECT_EQ(predictor->Predict({scene_}).status().code(), absl::StatusCode::kFailedPrecondition);
 }
 
-// Weights that load but make the forward produce NaN (one poisoned bias), as corrupt weights do.
-std::filesystem::path WritePoisonedWeights(const std::filesystem::path& weights) {
+// A copy of `weights` with `change` applied to the named parameter, in a file of this test's own
+// (ctest runs the tests of this binary as parallel processes).
+std::filesystem::path WriteChangedWeights(const std::filesystem::path& weights,
+                                          const std::string& parameter,
+                                          const std::function<void(at::Tensor&)>& change,
+                                          const std::string& suffix) {
   absl::StatusOr<model::TensorDict> state_dict = model::LoadTensorDict(weights);
   EXPECT_TRUE(state_dict.ok()) << state_dict.status();
-  c10::Dict<std::string, at::Tensor> poisoned;
+  c10::Dict<std::string, at::Tensor> changed;
   for (auto& [name, tensor] : *state_dict) {
     at::Tensor value = tensor.clone();
-    if (name == "decoder.pi.6.bias") value.fill_(std::nan(""));
-    poisoned.insert(name, value);
+    if (name == parameter) change(value);
+    changed.insert(name, value);
   }
-  const std::vector<char> bytes = torch::pickle_save(poisoned);
-  // One file per test: ctest runs the tests of this binary as parallel processes.
+  const std::vector<char> bytes = torch::pickle_save(changed);
   const std::filesystem::path path =
       std::filesystem::path(::testing::TempDir()) /
-      (std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + ".pt");
+      (std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + suffix +
+       ".pt");
   std::ofstream(path, std::ios::binary)
       .write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
   return path;
+}
+
+// Weights that load but make the forward produce NaN (one poisoned bias), as corrupt weights do.
+std::filesystem::path WritePoisonedWeights(const std::filesystem::path& weights) {
+  return WriteChangedWeights(
+      weights, "decoder.pi.6.bias", [](at::Tensor& bias) { bias.fill_(std::nan("")); }, "");
 }
 
 TEST_F(HivtPredictorTest, ANonFiniteForwardFallsBackToConstantVelocityAndSaysWhy) {
@@ -217,6 +228,55 @@ TEST_F(HivtPredictorTest, BatchOfScenesEqualsEachSceneAlone) {
       EXPECT_NEAR(a.agents[i].modes[r].points_m[59][0], b.agents[i].modes[r].points_m[59][0], 1e-3);
     }
   }
+}
+
+TEST_F(HivtPredictorTest, EachMapSourceUsedIsAnsweredByItsOwnWeights) {
+  const std::string hd_weights = options_.weights_path;
+  // Other weights for scenes without a map: the same model with a scaled location head.
+  const std::string no_map_weights = WriteChangedWeights(
+                                         hd_weights, "decoder.loc.3.weight",
+                                         [](at::Tensor& weight) { weight.mul_(3.0); }, "_no_map")
+                                         .string();
+  scene::SceneInput no_map = scene_;
+  no_map.map_source = scene::MapSource::kNone;
+  no_map.scene_id = "no-map";
+
+  std::unique_ptr<HivtPredictor> hd_only = MakePredictor();
+  options_.weights_path = no_map_weights;
+  std::unique_ptr<HivtPredictor> no_map_only = MakePredictor();
+  options_.weights_path = hd_weights;
+  options_.no_map_weights_path = no_map_weights;
+  std::unique_ptr<HivtPredictor> both = MakePredictor();
+  ASSERT_TRUE(hd_only && no_map_only && both);
+
+  absl::StatusOr<std::vector<scene::SceneForecast>> mixed = both->Predict({scene_, no_map});
+  absl::StatusOr<std::vector<scene::SceneForecast>> by_hd = hd_only->Predict({scene_, no_map});
+  absl::StatusOr<std::vector<scene::SceneForecast>> by_no_map = no_map_only->Predict({no_map});
+  ASSERT_TRUE(mixed.ok() && by_hd.ok() && by_no_map.ok());
+  const auto endpoint = [](const scene::SceneForecast& forecast) {
+    return forecast.agents[0].modes[0].points_m[59];
+  };
+  EXPECT_NEAR(endpoint((*mixed)[0])[0], endpoint((*by_hd)[0])[0], 1e-3);
+  EXPECT_NEAR(endpoint((*mixed)[1])[0], endpoint((*by_no_map)[0])[0], 1e-3);
+  EXPECT_NEAR(endpoint((*mixed)[1])[1], endpoint((*by_no_map)[0])[1], 1e-3);
+  // ... and not what the HD weights say for that scene.
+  EXPECT_GT(std::hypot(endpoint((*mixed)[1])[0] - endpoint((*by_hd)[1])[0],
+                       endpoint((*mixed)[1])[1] - endpoint((*by_hd)[1])[1]),
+            0.1);
+
+  const auto& config = both->Info().config;
+  const auto digest = std::find_if(config.begin(), config.end(), [](const auto& entry) {
+    return entry.first == "no_map_weights_sha256";
+  });
+  ASSERT_NE(digest, config.end());
+  EXPECT_EQ(digest->second.size(), 64u);
+}
+
+TEST_F(HivtPredictorTest, NamesTheMapSourceWeightsThatDoNotLoad) {
+  options_.osm_weights_path = "/nonexistent/other.pt";
+  const absl::Status status = HivtPredictor::Create(options_, *store_, nullptr).status();
+  EXPECT_FALSE(status.ok());
+  EXPECT_NE(status.message().find("osm_weights"), std::string::npos) << status;
 }
 
 TEST_F(HivtPredictorTest, RejectsAMapRadiusThatDiffersFromTheModels) {

@@ -76,6 +76,21 @@ std::vector<map::Point2> AgentsNow(const scene::ScenarioFile& scenario) {
   return points;
 }
 
+absl::StatusOr<std::shared_ptr<const OsmCityMap>> LoadOsmCityMap(
+    const std::filesystem::path& osm_file, scene::City city) {
+  absl::StatusOr<map::OsmLanes> lanes = LoadOsmForCity(osm_file, city);
+  if (!lanes.ok()) return lanes.status();
+  absl::StatusOr<map::LaneIndex> index = map::LaneIndex::Build(lanes->polylines);
+  if (!index.ok()) {
+    return absl::Status(index.status().code(),
+                        absl::StrCat(osm_file.string(), ": ", index.status().message()));
+  }
+  auto city_map = std::make_shared<OsmCityMap>();
+  city_map->lanes = *std::move(lanes);
+  city_map->index = *std::move(index);
+  return city_map;
+}
+
 absl::StatusOr<std::unique_ptr<LoadedScene>> LoadScene(const SceneSourceOptions& options) {
   if (absl::Status status = options.Validate(); !status.ok()) return status;
   auto loaded = std::make_unique<LoadedScene>();
@@ -102,18 +117,15 @@ absl::StatusOr<std::unique_ptr<LoadedScene>> LoadScene(const SceneSourceOptions&
       break;
     }
     case scene::MapSource::kOsm: {
-      absl::StatusOr<map::OsmLanes> osm =
-          LoadOsmForCity(resolved.osm_file, loaded->scenario.scene.city);
-      if (!osm.ok()) return osm.status();
-      loaded->osm = *std::move(osm);
-      absl::StatusOr<map::LaneIndex> index = map::LaneIndex::Build(loaded->osm->polylines);
-      if (!index.ok()) {
-        return absl::Status(index.status().code(), absl::StrCat(resolved.osm_file.string(), ": ",
-                                                                index.status().message()));
+      loaded->osm = resolved.osm_map;
+      if (!loaded->osm) {
+        absl::StatusOr<std::shared_ptr<const OsmCityMap>> osm =
+            LoadOsmCityMap(resolved.osm_file, loaded->scenario.scene.city);
+        if (!osm.ok()) return osm.status();
+        loaded->osm = *std::move(osm);
       }
-      loaded->osm_index = *std::move(index);
-      loaded->lanes = &loaded->osm_index;
-      loaded->num_map_polylines = static_cast<int>(loaded->osm->polylines.size());
+      loaded->lanes = &loaded->osm->index;
+      loaded->num_map_polylines = static_cast<int>(loaded->osm->lanes.polylines.size());
       break;
     }
     default:
@@ -131,7 +143,7 @@ absl::StatusOr<std::unique_ptr<LoadedScene>> LoadScene(const SceneSourceOptions&
   }
   loaded->encoded = *std::move(encoded);
   if (resolved.map_source == scene::MapSource::kOsm && loaded->encoded.lane_segments.empty()) {
-    return absl::InvalidArgumentError(absl::StrFormat(
+    return absl::FailedPreconditionError(absl::StrFormat(
         "%s: does not cover the scene: no road segment within %g m of its %d agents in the %s "
         "city frame (%d road polylines in the file)",
         resolved.osm_file.string(), resolved.map_radius_m, loaded->encoded.num_nodes,

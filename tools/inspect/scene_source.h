@@ -23,12 +23,20 @@
 
 namespace hivt::inspect {
 
+// An OSM file's lanes in one city's frame with their index: read once, shared by every scene of
+// that city (a training run reads thousands).
+struct OsmCityMap {
+  map::OsmLanes lanes;
+  map::LaneIndex index;  // over lanes.polylines
+};
+
 struct SceneSourceOptions {
   std::filesystem::path scene_dir;      // holds scenario.csv and (for HD) one log map archive
   std::filesystem::path scenario_file;  // empty: scene_dir / "scenario.csv"
   std::filesystem::path hd_map_file;    // empty: the one log_map_archive_*.json in scene_dir
   scene::MapSource map_source = scene::MapSource::kHd;  // kHd, kOsm or kNone
   std::filesystem::path osm_file;                       // required for kOsm
+  std::shared_ptr<const OsmCityMap> osm_map;            // kOsm: osm_file already read, or null
   double map_radius_m = 100.0;                          // preprocessing.md 7.4 / 7.5
   absl::Status Validate() const;
 };
@@ -38,8 +46,7 @@ struct LoadedScene {
   SceneSourceOptions options;  // with the default paths filled in
   scene::ScenarioFile scenario;
   std::optional<map::HdMap> hd_map;       // map source HD
-  std::optional<map::OsmLanes> osm;       // map source OSM
-  map::LaneIndex osm_index;               // over osm->polylines
+  std::shared_ptr<const OsmCityMap> osm;  // map source OSM
   const map::LaneIndex* lanes = nullptr;  // the map's segments, nullptr for NONE
   int num_map_polylines = 0;
   scene::EncodedScene encoded;
@@ -51,7 +58,7 @@ struct LoadedScene {
 
 // Reads, loads and preprocesses. Errors name the file (and for CSVs the line and column). With
 // map source OSM, a file that gives no road segment within map_radius_m of the scene's agents is
-// an error (it does not cover the scene, or belongs to another city).
+// FAILED_PRECONDITION (it does not cover the scene, or belongs to another city).
 absl::StatusOr<std::unique_ptr<LoadedScene>> LoadScene(const SceneSourceOptions& options);
 
 // The single log_map_archive_*.json of a scene directory.
@@ -60,6 +67,10 @@ absl::StatusOr<std::filesystem::path> FindHdMapFile(const std::filesystem::path&
 // Reads an OSM file into the scene city's frame (spec/osm_map.md).
 absl::StatusOr<map::OsmLanes> LoadOsmForCity(const std::filesystem::path& osm_file,
                                              scene::City city);
+
+// LoadOsmForCity and the index over its lanes.
+absl::StatusOr<std::shared_ptr<const OsmCityMap>> LoadOsmCityMap(
+    const std::filesystem::path& osm_file, scene::City city);
 
 // City-frame positions now (slot 49) of the agents observed now, in file order: the agents the
 // OSM selection of spec/osm_map.md 9 measures against.

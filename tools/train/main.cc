@@ -65,8 +65,9 @@ std::vector<std::filesystem::path> SceneDirs(const std::vector<std::filesystem::
 
 absl::StatusOr<std::vector<hivt::training::TrainingScene>> LoadScenes(
     const std::vector<std::filesystem::path>& roots, const Flags& flags,
-    const std::map<std::string, std::filesystem::path>& osm_by_city) {
+    const std::map<std::string, std::filesystem::path>& osm_by_city, int* uncovered) {
   std::vector<hivt::training::TrainingScene> scenes;
+  std::map<std::string, std::shared_ptr<const hivt::inspect::OsmCityMap>> osm_maps;  // by city
   for (const std::filesystem::path& dir : SceneDirs(roots)) {
     hivt::inspect::SceneSourceOptions options;
     options.scene_dir = dir;
@@ -83,9 +84,22 @@ absl::StatusOr<std::vector<hivt::training::TrainingScene>> LoadScenes(
             absl::StrCat(dir.string(), ": city ", city, " has no --osm ", city, "=FILE"));
       }
       options.osm_file = osm->second;
+      std::shared_ptr<const hivt::inspect::OsmCityMap>& osm_map = osm_maps[city];
+      if (!osm_map) {
+        absl::StatusOr<std::shared_ptr<const hivt::inspect::OsmCityMap>> read =
+            hivt::inspect::LoadOsmCityMap(osm->second, scenario->scene.city);
+        if (!read.ok()) return read.status();
+        osm_map = *std::move(read);
+      }
+      options.osm_map = osm_map;
     }
     absl::StatusOr<std::unique_ptr<hivt::inspect::LoadedScene>> loaded =
         hivt::inspect::LoadScene(options);
+    if (options.map_source == hivt::scene::MapSource::kOsm &&
+        loaded.status().code() == absl::StatusCode::kFailedPrecondition) {
+      ++*uncovered;  // outside the city's OSM region: nothing to learn about OSM maps there
+      continue;
+    }
     if (!loaded.ok()) return loaded.status();
     scenes.push_back(hivt::training::MakeTrainingScene(dir.filename().string(), (*loaded)->encoded,
                                                        (*loaded)->scenario));
@@ -202,16 +216,26 @@ int Run(const Flags& flags) {
     }
     osm_by_city[parts[0]] = parts[1];
   }
+  int train_uncovered = 0, val_uncovered = 0;
   absl::StatusOr<std::vector<hivt::training::TrainingScene>> train =
-      LoadScenes(flags.train_dirs, flags, osm_by_city);
+      LoadScenes(flags.train_dirs, flags, osm_by_city, &train_uncovered);
   absl::StatusOr<std::vector<hivt::training::TrainingScene>> val =
-      train.ok() ? LoadScenes(flags.val_dirs, flags, osm_by_city) : train;
+      train.ok() ? LoadScenes(flags.val_dirs, flags, osm_by_city, &val_uncovered) : train;
   if (!train.ok() || !val.ok()) {
     std::cerr << "error: " << (train.ok() ? val : train).status().ToString() << "\n";
     return kExitFailure;
   }
+  if (train->empty()) {
+    std::cerr << "error: no training scene is covered by the --osm regions\n";
+    return kExitFailure;
+  }
   std::cout << absl::StrFormat("data: %d training scenes, %d validation scenes, map source %s\n",
                                train->size(), val->size(), flags.map_source);
+  if (train_uncovered + val_uncovered > 0) {
+    std::cout << absl::StrFormat(
+        "data: left out %d training and %d validation scenes that no OSM region covers\n",
+        train_uncovered, val_uncovered);
+  }
 
   hivt::model::TensorDict initial;
   if (!flags.init_weights.empty()) {
@@ -261,7 +285,11 @@ int Run(const Flags& flags) {
         {"cosine_epochs", flags.training.cosine_epochs},
         {"clip_grad_norm", flags.training.clip_grad_norm},
         {"seed", flags.training.seed}}},
-      {"data", {{"map_source", flags.map_source}, {"map_radius_m", flags.map_radius_m}}},
+      {"data",
+       {{"map_source", flags.map_source},
+        {"map_radius_m", flags.map_radius_m},
+        {"left_out_uncovered_by_osm",
+         {{"train", train_uncovered}, {"validation", val_uncovered}}}}},
   };
   // The split as loaded: each scene's name is its directory's.
   for (const auto& [key, scenes] : {std::pair{"train", &*train}, {"validation", &*val}}) {
@@ -355,7 +383,8 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"hd", "osm", "none"}));
   app.add_option("--osm", flags.osm_files, "CITY=FILE: the OSM extract of a city (map source osm)");
   app.add_option("--map-radius", flags.map_radius_m,
-                 "lane segment selection radius in metres (100; 125 recommended for OSM)");
+                 "receptive field in metres: lane segment selection and lane-actor pairs, as the "
+                 "server applies it (100; up to 125 for OSM)");
   app.add_option("--out", flags.out_dir,
                  "output directory: last/, best_weights.pt, metrics.csv, card.json")
       ->required();
@@ -370,7 +399,6 @@ int main(int argc, char** argv) {
   app.add_option("--temporal-layers", flags.model.num_temporal_layers);
   app.add_option("--global-layers", flags.model.num_global_layers);
   app.add_option("--local-radius", flags.model.local_radius, "agent-agent radius in metres");
-  app.add_option("--lane-actor-radius", flags.model.map_radius, "lane-actor radius in metres");
   app.add_option("--dropout", flags.model.dropout);
   app.add_flag("!--no-class-input", flags.model.class_input, "train without the agent class input");
   app.add_option("--threads", flags.model.intra_op_threads,
@@ -388,5 +416,8 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? kExitOk : kExitUsage;
   }
+  // The server cuts the lane-actor pairs at its selection radius (predictor.map_radius_m), so the
+  // weights learn with that one radius too.
+  flags.model.map_radius = flags.map_radius_m;
   return Run(flags);
 }

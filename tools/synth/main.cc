@@ -1,0 +1,152 @@
+// hivt-synth-traffic: draws synthetic scenes on the lane graph of a real map (an AV2 log map
+// archive, or an OSM region in a city's frame) and writes each as a scene directory: scenario.csv
+// and, for HD maps, a link to the map archive. Exit 0 when every scene was written, 1 on failure,
+// 2 on usage errors.
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <optional>
+#include <string>
+#include <system_error>
+
+#include <CLI/CLI.hpp>
+#include <absl/strings/str_format.h>
+
+#include "common/atomic_file.h"
+#include "inspect/scene_source.h"
+#include "map/hd_map_loader.h"
+#include "traffic/road_graph.h"
+#include "traffic/traffic_simulator.h"
+
+namespace {
+
+constexpr int kExitOk = 0;
+constexpr int kExitFailure = 1;
+constexpr int kExitUsage = 2;
+
+struct Flags {
+  std::filesystem::path hd_map;
+  std::filesystem::path osm;
+  std::string city;
+  std::filesystem::path out_dir;
+  std::string prefix = "synthetic";
+  int scenes = 100;
+  uint64_t seed = 1;
+  hivt::traffic::TrafficOptions traffic;
+};
+
+// The city code AV2 puts in a log map archive's name ("..._MIA_city_47894.json").
+std::optional<hivt::scene::City> CityOfMapFile(const std::filesystem::path& file) {
+  const std::string name = file.filename().string();
+  const size_t mark = name.find("_city_");
+  if (mark == std::string::npos || mark < 3) return std::nullopt;
+  return hivt::scene::CityFromCodeOrName(name.substr(mark - 3, 3));
+}
+
+absl::StatusOr<hivt::traffic::RoadGraph> LoadGraph(const Flags& flags, hivt::scene::City city) {
+  if (!flags.hd_map.empty()) {
+    absl::StatusOr<hivt::map::HdMap> map = hivt::map::LoadHdMapFile(flags.hd_map);
+    if (!map.ok()) return map.status();
+    return hivt::traffic::RoadGraphFromHdMap(*map);
+  }
+  absl::StatusOr<hivt::map::OsmLanes> lanes = hivt::inspect::LoadOsmForCity(flags.osm, city);
+  if (!lanes.ok()) return lanes.status();
+  return hivt::traffic::RoadGraphFromOsm(*lanes);
+}
+
+int Run(const Flags& flags) {
+  std::optional<hivt::scene::City> city = flags.city.empty()
+                                              ? CityOfMapFile(flags.hd_map)
+                                              : hivt::scene::CityFromCodeOrName(flags.city);
+  if (!city) {
+    std::cerr << "error: --city: unknown or missing city (AV2 code or name)\n";
+    return kExitUsage;
+  }
+  absl::StatusOr<hivt::traffic::RoadGraph> graph = LoadGraph(flags, *city);
+  if (!graph.ok()) {
+    std::cerr << "error: " << graph.status().message() << "\n";
+    return kExitFailure;
+  }
+  std::error_code error;
+  const std::filesystem::path map_target = flags.hd_map.empty()
+                                               ? std::filesystem::path()
+                                               : std::filesystem::canonical(flags.hd_map, error);
+  std::map<hivt::scene::ObjectType, long> agents_by_type;
+  for (int k = 0; k < flags.scenes; ++k) {
+    const std::string id = absl::StrFormat("%s_%06d", flags.prefix, k);
+    absl::StatusOr<hivt::traffic::SimulatedScene> scene = hivt::traffic::SimulateTraffic(
+        *graph, *city, flags.traffic, flags.seed * 1000003 + static_cast<uint64_t>(k), id);
+    if (!scene.ok()) {
+      std::cerr << "error: scene " << id << ": " << scene.status().message() << "\n";
+      return kExitFailure;
+    }
+    const std::filesystem::path dir = flags.out_dir / id;
+    std::filesystem::create_directories(dir, error);
+    if (absl::Status written =
+            hivt::WriteFileAtomically(dir / "scenario.csv", hivt::traffic::ScenarioCsv(*scene));
+        !written.ok()) {
+      std::cerr << "error: " << written.message() << "\n";
+      return kExitFailure;
+    }
+    if (!map_target.empty()) {
+      const std::filesystem::path link = dir / map_target.filename();
+      std::filesystem::remove(link, error);
+      std::filesystem::create_symlink(map_target, link, error);
+      if (error) {
+        std::cerr << "error: " << link.string() << ": " << error.message() << "\n";
+        return kExitFailure;
+      }
+    }
+    for (const hivt::traffic::SimulatedTrack& track : scene->tracks)
+      ++agents_by_type[track.object_type];
+    if ((k + 1) % 100 == 0 || k + 1 == flags.scenes) {
+      std::fprintf(stderr, "\r%d/%d scenes", k + 1, flags.scenes);
+    }
+  }
+  std::fprintf(stderr, "\n");
+  std::printf("%d scenes in %s (%zu lanes); tracks per scene:", flags.scenes,
+              flags.out_dir.string().c_str(), graph->lanes.size());
+  for (const auto& [type, count] : agents_by_type) {
+    std::printf(" %s %.1f", std::string(hivt::scene::ObjectTypeName(type)).c_str(),
+                static_cast<double>(count) / flags.scenes);
+  }
+  std::printf("\n");
+  return kExitOk;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Flags flags;
+  CLI::App app{"hivt-synth-traffic: synthetic AV2 scenes on the lane graph of a real map"};
+  auto* hd = app.add_option("--hd-map", flags.hd_map, "AV2 log_map_archive_*.json")
+                 ->check(CLI::ExistingFile);
+  auto* osm = app.add_option("--osm", flags.osm, "OSM region (.osm, .osm.pbf) in --city's frame")
+                  ->check(CLI::ExistingFile);
+  hd->excludes(osm);
+  app.add_option("--city", flags.city, "AV2 city code or name (default: from the HD map's name)");
+  app.add_option("--out", flags.out_dir, "directory for the scene directories")->required();
+  app.add_option("--prefix", flags.prefix, "scene name prefix");
+  app.add_option("--scenes", flags.scenes, "scenes to draw")->check(CLI::PositiveNumber);
+  app.add_option("--seed", flags.seed,
+                 "seed of the first scene; scene k uses a seed derived from it");
+  app.add_option("--min-vehicles", flags.traffic.min_vehicles, "vehicles per scene, at least");
+  app.add_option("--max-vehicles", flags.traffic.max_vehicles, "vehicles per scene, at most");
+  app.add_option("--max-pedestrians", flags.traffic.max_pedestrians,
+                 "pedestrians per scene, at most");
+  app.add_option("--max-cyclists", flags.traffic.max_cyclists, "cyclists per scene, at most");
+  app.add_option("--signal-share", flags.traffic.signal_share, "share of stop lines with a signal");
+  app.add_option("--lane-change-share", flags.traffic.lane_change_share,
+                 "share of vehicles that change lanes once");
+  CLI11_PARSE(app, argc, argv);
+  if (flags.hd_map.empty() == flags.osm.empty()) {
+    std::cerr << "error: give one of --hd-map and --osm\n";
+    return kExitUsage;
+  }
+  if (absl::Status valid = flags.traffic.Validate(); !valid.ok()) {
+    std::cerr << "error: " << valid.message() << "\n";
+    return kExitUsage;
+  }
+  return Run(flags);
+}
