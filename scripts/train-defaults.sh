@@ -9,20 +9,12 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 shared=${HIVT_SHARED_DIR:-../shared}
 work=${HIVT_TRAIN_DIR:-build/train-defaults}
-sensor="$shared/data/av2_sensor"
 
-# The real split, by 11 s window: every window of each log is either here or there. The held-out
-# set contains the four bundled scenes of data/scenes (the demo's evaluation).
-real_train=(
-  "$sensor/3b3570b4-7b0b-3268-a571-b0889dbf40b6_s010" "$sensor/3b3570b4-7b0b-3268-a571-b0889dbf40b6_s030"
-  "$sensor/3b3570b4-7b0b-3268-a571-b0889dbf40b6_s040" "$sensor/3bffdcff-c3a7-38b6-a0f2-64196d130958_s010"
-  "$sensor/7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s010" "$sensor/7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s030"
-  "$sensor/7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s040")
-real_heldout=(
-  "$shared/data/av2/0a1e6f0a-1817-4a98-b02e-db8c9327d151"
-  "$sensor/3b3570b4-7b0b-3268-a571-b0889dbf40b6_s000" "$sensor/3b3570b4-7b0b-3268-a571-b0889dbf40b6_s020"
-  "$sensor/3bffdcff-c3a7-38b6-a0f2-64196d130958_s000" "$sensor/3bffdcff-c3a7-38b6-a0f2-64196d130958_s020"
-  "$sensor/7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s000" "$sensor/7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s020")
+# The real split (models/split-real-*.txt, paths under the shared directory): the held-out set
+# contains the four bundled scenes of data/scenes (the demo's evaluation).
+read_split() { grep -v '^\s*#' "models/split-real-$1.txt" | grep -v '^\s*$' | sed "s|^|$shared/|"; }
+mapfile -t real_train < <(read_split train)
+mapfile -t real_heldout < <(read_split heldout)
 real_repeats=10
 osm_regions=(ATX=data/osm/austin_downtown_2020-03.osm.pbf MIA=data/osm/mia_edgewater.navmap.osm
              PIT=data/osm/pit_bloomfield.navmap.osm)
@@ -39,8 +31,8 @@ build() {
 
 draw_data() {
   local seed=1
-  for dir in "$shared/data/av2/0a1e6f0a-1817-4a98-b02e-db8c9327d151" "${real_train[0]}" \
-             "${real_train[3]}" "${real_train[4]}"; do
+  # One HD map per log: the held-out scenes' maps are the training scenes' (same logs).
+  for dir in "${real_heldout[@]:0:4}"; do
     local log city
     log=$(basename "$dir" | cut -c1-8)
     case "$log" in 0a1e6f0a) city=ATX ;; 3b3570b4) city=MIA ;; *) city=PIT ;; esac
