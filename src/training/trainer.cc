@@ -178,7 +178,7 @@ absl::StatusOr<std::unique_ptr<Trainer>> Trainer::Create(const model::HivtOption
   if (model_options.device != "cpu") {
     return absl::UnimplementedError("training runs on the CPU only (model.device: cpu)");
   }
-  model::SetIntraOpThreads(model_options.intra_op_threads);
+  if (model_options.intra_op_threads > 0) model::SetIntraOpThreads(model_options.intra_op_threads);
   try {
     model::TensorDict weights;
     if (initial_weights == nullptr) {

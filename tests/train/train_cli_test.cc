@@ -82,6 +82,40 @@ TEST_F(TrainCliTest, TrainsValidatesCheckpointsAndResumes) {
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 3) << csv;  // header + two epochs
 }
 
+TEST_F(TrainCliTest, OsmRunsLeaveOutScenesNoRegionCovers) {
+  // Pittsburgh gets a region of one road 6 km south-west of the Pittsburgh scene; the Miami scene
+  // lies in the Edgewater region.
+  const std::filesystem::path far_road = dir_ / "far_road.osm";
+  std::ofstream(far_road) << R"(<?xml version="1.0" encoding="UTF-8"?>
+<osm version="0.6">
+  <node id="1" lat="40.4100" lon="-80.0200"/>
+  <node id="2" lat="40.4110" lon="-80.0190"/>
+  <way id="10"><nd ref="1"/><nd ref="2"/><tag k="highway" v="residential"/></way>
+</osm>
+)";
+  const std::filesystem::path miami =
+      SourceDir() / "data/scenes/3b3570b4-7b0b-3268-a571-b0889dbf40b6_s000";
+  const std::string edgewater = (SourceDir() / "data/osm/mia_edgewater.navmap.osm").string();
+  const std::string small_model =
+      " --embed-dim 16 --num-heads 2 --temporal-layers 1 --global-layers 1 --threads 1"
+      " --batch-size 1 --epochs 1 --max-steps-per-epoch 1";
+  const Result result = Run(
+      absl::StrCat("--train '", scene_.string(), "' '", miami.string(), "' --val '", miami.string(),
+                   "' --out '", (dir_ / "run").string(), "' --map-source osm --osm PIT='",
+                   far_road.string(), "' --osm MIA='", edgewater, "'", small_model));
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_THAT(result.out,
+              HasSubstr("data: 1 training scenes, 1 validation scenes, map source osm"));
+  EXPECT_THAT(result.out, HasSubstr("left out 1 training and 0 validation scenes"));
+  EXPECT_THAT(ReadText(dir_ / "run/card.json"), HasSubstr("\"left_out_uncovered_by_osm\""));
+
+  const Result no_city =
+      Run(absl::StrCat("--train '", scene_.string(), "' --out '", (dir_ / "run2").string(),
+                       "' --map-source osm --osm MIA='", edgewater, "'", small_model));
+  EXPECT_EQ(no_city.exit_code, 1);
+  EXPECT_THAT(no_city.err, HasSubstr("city PIT has no --osm PIT=FILE"));
+}
+
 TEST_F(TrainCliTest, UsageAndDataErrorsHaveTheirExitCodes) {
   EXPECT_EQ(Run("--out x").exit_code, 2);  // --train missing
   EXPECT_EQ(Run("--train x --out y --map-source lidar").exit_code, 2);

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include <ATen/ATen.h>
+#include <ATen/Parallel.h>
 #include <gtest/gtest.h>
 
 #include "common/paths.h"
@@ -106,6 +107,15 @@ TEST(TrainerTest, TrainingFitsOneSceneAndStopsAfterItsEpochs) {
   EXPECT_LT(losses.back(), 0.7 * losses.front())
       << "first " << losses.front() << ", last " << losses.back();
   EXPECT_EQ((*trainer)->RunEpoch(one, {}).status().code(), absl::StatusCode::kFailedPrecondition);
+}
+
+TEST(TrainerTest, ZeroIntraOpThreadsKeepsLibtorchsDefault) {
+  model::HivtOptions model_options = SmallHivt();
+  model_options.intra_op_threads = 0;
+  const int before = at::get_num_threads();
+  absl::StatusOr<std::unique_ptr<Trainer>> trainer = Trainer::Create(model_options, FastOptions(1));
+  ASSERT_TRUE(trainer.ok()) << trainer.status();
+  EXPECT_EQ(at::get_num_threads(), before);
 }
 
 TEST(TrainerTest, EveryParameterLearnsFromOneStep) {
