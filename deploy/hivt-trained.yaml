@@ -10,6 +10,7 @@ predictor:
   no_map_weights: ../models/hivt64-nomap/weights.pt
   trained: true
   map_radius_m: 100
+  osm_map_radius_m: 125              # the OSM weights learned the wider field
   model:
     embed_dim: 64
     class_input: true

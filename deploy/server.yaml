@@ -39,7 +39,8 @@ predictor:
   no_map_weights: ""                 # for scenes without a map; "": weights serves them
   trained: false                     # false: fixture/random weights; responses say model_trained=false
   device: cpu                        # cpu, cuda or cuda:N (CUDA needs a CUDA libtorch)
-  map_radius_m: 100                  # receptive field: lane selection and lane-actor pairs (125 for OSM)
+  map_radius_m: 100                  # receptive field: lane selection and lane-actor pairs
+  osm_map_radius_m: 0                # for scenes that use an OSM map (125 suits OSM); 0: map_radius_m
   on_missing_map: fallback           # fallback: HD -> OSM -> no map, flagged; fail: FAILED_PRECONDITION
   model:                             # the architecture the weights were trained with
     embed_dim: 128                   # 64 (HiVT-64) or 128 (HiVT-128)

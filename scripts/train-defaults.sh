@@ -66,13 +66,18 @@ run_model() {
     osm | none) train+=("$work/synthetic/hd" "$work/synthetic/osm") ;;
     *) echo "usage: $0 run hd|osm|none" >&2; exit 2 ;;
   esac
-  local osm_flags=()
-  [ "$source" = osm ] && for region in "${osm_regions[@]}"; do osm_flags+=(--osm "$region"); done
+  # The receptive field of the paper's best configurations: 100 m for HD, 125 m for OSM (the
+  # server's predictor.osm_map_radius_m).
+  local osm_flags=() radius=100
+  if [ "$source" = osm ]; then
+    for region in "${osm_regions[@]}"; do osm_flags+=(--osm "$region"); done
+    radius=125
+  fi
   local resume=()
   [ -e "$out/last/trainer.json" ] && resume=(--resume)
   "$bin/tools/train/hivt-train" --map-source "$source" "${osm_flags[@]}" \
     --train "${train[@]}" --val "${real_heldout[@]}" --out "$out" "${resume[@]}" \
-    --embed-dim 64 --map-radius 100 --epochs 60 --cosine-epochs 60 --max-steps-per-epoch 200 --batch-size 8 \
+    --embed-dim 64 --map-radius "$radius" --epochs 60 --cosine-epochs 60 --max-steps-per-epoch 200 --batch-size 8 \
     --lr 5e-4 --weight-decay 1e-4 --clip-grad-norm 5 --select-by vehicles --seed 2022 \
     --threads "${HIVT_TRAIN_THREADS:-1}"
 }

@@ -85,6 +85,9 @@ absl::Status HivtPredictorOptions::Validate() const {
   HIVT_RETURN_IF_ERROR(model.Validate());
   if (weights_path.empty()) return absl::InvalidArgumentError("weights: a path is required");
   if (!(map_radius_m > 0.0)) return absl::InvalidArgumentError("map_radius_m: must be positive");
+  if (!(osm_map_radius_m >= 0.0)) {
+    return absl::InvalidArgumentError("osm_map_radius_m: must not be negative (0: map_radius_m)");
+  }
   if (max_lane_segments_per_scene < 1) {
     return absl::InvalidArgumentError("limits.max_lane_segments_per_scene: must be at least 1");
   }
@@ -121,23 +124,30 @@ absl::StatusOr<std::unique_ptr<HivtPredictor>> HivtPredictor::Create(
     const std::string& path;
   };
   std::vector<std::pair<std::string, std::string>> source_weights_info;
+  const bool osm_radius_differs = options.OsmMapRadius() != options.map_radius_m;
   for (const SourceWeights& weights :
        {SourceWeights{scene::MapSource::kOsm, "osm_weights", options.osm_weights_path},
         SourceWeights{scene::MapSource::kNone, "no_map_weights", options.no_map_weights_path}}) {
     std::shared_ptr<const model::HivtModel>& slot = models[static_cast<size_t>(weights.source)];
-    if (weights.path.empty() || weights.path == options.weights_path) {
+    const bool own_radius = weights.source == scene::MapSource::kOsm && osm_radius_differs;
+    const std::string& path = weights.path.empty() ? options.weights_path : weights.path;
+    if (path == options.weights_path && !own_radius) {
       slot = models[static_cast<size_t>(scene::MapSource::kHd)];
       continue;
     }
-    absl::StatusOr<std::string> sha256 = FileSha256Hex(weights.path);
+    // The lane-actor pairs inside the model are cut at the radius its scenes were selected with.
+    model::HivtOptions model_options = options.model;
+    if (own_radius) model_options.map_radius = options.OsmMapRadius();
+    absl::StatusOr<std::string> sha256 = FileSha256Hex(path);
     absl::StatusOr<std::unique_ptr<model::HivtModel>> model =
-        sha256.ok() ? model::HivtModel::Create(options.model, weights.path)
+        sha256.ok() ? model::HivtModel::Create(model_options, path)
                     : absl::StatusOr<std::unique_ptr<model::HivtModel>>(sha256.status());
     if (!model.ok()) {
       return absl::Status(model.status().code(),
                           absl::StrCat(weights.key, ": ", model.status().message()));
     }
     slot = *std::move(model);
+    if (path == options.weights_path) continue;  // the same weights at the OSM radius
     source_weights_info.emplace_back(weights.key, weights.path);
     source_weights_info.emplace_back(absl::StrCat(weights.key, "_sha256"), *std::move(sha256));
   }
@@ -168,6 +178,7 @@ absl::StatusOr<std::unique_ptr<HivtPredictor>> HivtPredictor::Create(
       {"origin_agent", "focal, else AV, else first agent observed now"},
       {"heading_source", "last distinct displacement, else input heading, else 0"},
       {"map_radius_m", absl::StrCat(options.map_radius_m)},
+      {"osm_map_radius_m", absl::StrCat(options.OsmMapRadius())},
       {"class_input", m.class_input ? "true" : "false"},
       {"missing_map", options.on_missing_map == MissingMapPolicy::kFallback
                           ? "fallback HD -> OSM -> none"
@@ -239,13 +250,14 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
 
   const absl::Time features_start = absl::Now();
   scene::PreprocessOptions preprocess;
-  preprocess.map_radius_m = options_.map_radius_m;
+  preprocess.map_radius_m =
+      resolved.source == scene::MapSource::kOsm ? options_.OsmMapRadius() : options_.map_radius_m;
   HIVT_ASSIGN_OR_RETURN(scene::EncodedScene encoded,
                         scene::PreprocessScene(scene, resolved.lanes, preprocess));
   if (encoded.lane_segments.size() > static_cast<size_t>(options_.max_lane_segments_per_scene)) {
     return MakeError(absl::StatusCode::kInvalidArgument, ErrorReason::kInvalidMap,
                      absl::StrCat("scene ", scene.scene_id, ": ", encoded.lane_segments.size(),
-                                  " lane segments within ", options_.map_radius_m,
+                                  " lane segments within ", preprocess.map_radius_m,
                                   " m exceed limits.max_lane_segments_per_scene (",
                                   options_.max_lane_segments_per_scene, ")"));
   }

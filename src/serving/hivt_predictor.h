@@ -51,6 +51,10 @@ struct HivtPredictorOptions {
   bool trained = false;         // false: fixture or random weights, forecasts are noise
   model::HivtOptions model;     // architecture, radii, class input, device, threads
   double map_radius_m = 100.0;  // lane selection radius; the model's map_radius must match
+  // Receptive field of the scenes that use an OSM map (spec osm_map.md: 100-125 m; the sparser
+  // OSM features gain from the wider field); 0: map_radius_m.
+  double osm_map_radius_m = 0.0;
+  double OsmMapRadius() const { return osm_map_radius_m > 0.0 ? osm_map_radius_m : map_radius_m; }
   // Lane segments one scene may bring into the model (limits.max_lane_segments_per_scene): the
   // lane-actor pairs grow with segments x agents. OSM at 1.5 m gives ~2 000-6 000 within 100 m.
   int max_lane_segments_per_scene = 16384;

@@ -23,9 +23,9 @@ absl::Status ReadInt64(const ConfigNode& node, absl::string_view key, int64_t* o
 }
 
 absl::Status ReadPredictor(const ConfigNode& node, PredictorConfig* config) {
-  HIVT_RETURN_IF_ERROR(
-      node.CheckKeys({"kind", "name", "version", "weights", "osm_weights", "no_map_weights",
-                      "trained", "device", "map_radius_m", "on_missing_map", "model"}));
+  HIVT_RETURN_IF_ERROR(node.CheckKeys({"kind", "name", "version", "weights", "osm_weights",
+                                       "no_map_weights", "trained", "device", "map_radius_m",
+                                       "osm_map_radius_m", "on_missing_map", "model"}));
   HivtPredictorOptions& hivt = config->hivt;
   HIVT_RETURN_IF_ERROR(node.Read("kind", &config->kind));
   HIVT_RETURN_IF_ERROR(node.Read("name", &hivt.name));
@@ -36,6 +36,7 @@ absl::Status ReadPredictor(const ConfigNode& node, PredictorConfig* config) {
   HIVT_RETURN_IF_ERROR(node.Read("trained", &hivt.trained));
   HIVT_RETURN_IF_ERROR(node.Read("device", &hivt.model.device));
   HIVT_RETURN_IF_ERROR(node.Read("map_radius_m", &hivt.map_radius_m));
+  HIVT_RETURN_IF_ERROR(node.Read("osm_map_radius_m", &hivt.osm_map_radius_m));
   hivt.model.map_radius = hivt.map_radius_m;  // one radius for selection and pairs (7.5)
   std::string on_missing_map =
       hivt.on_missing_map == MissingMapPolicy::kFallback ? "fallback" : "fail";
@@ -312,6 +313,7 @@ std::string HivtYaml(const HivtPredictorOptions& hivt) {
       "  trained: %s\n"
       "  device: %s\n"
       "  map_radius_m: %g\n"
+      "  osm_map_radius_m: %g\n"
       "  on_missing_map: %s\n"
       "  model:\n"
       "    embed_dim: %d\n"
@@ -325,7 +327,7 @@ std::string HivtYaml(const HivtPredictorOptions& hivt) {
       "    parallel: %s\n"
       "    class_input: %s\n",
       hivt.name, hivt.version, hivt.weights_path, hivt.osm_weights_path, hivt.no_map_weights_path,
-      hivt.trained ? "true" : "false", m.device, hivt.map_radius_m,
+      hivt.trained ? "true" : "false", m.device, hivt.map_radius_m, hivt.osm_map_radius_m,
       hivt.on_missing_map == MissingMapPolicy::kFallback ? "fallback" : "fail", m.embed_dim,
       m.historical_steps, m.future_steps, m.num_modes, m.num_heads, m.num_temporal_layers,
       m.num_global_layers, m.local_radius, m.parallel ? "true" : "false",

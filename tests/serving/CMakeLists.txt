@@ -7,4 +7,4 @@ hivt_add_test(hivt_serving_test
 # those also run under TSan).
 hivt_add_test(hivt_serving_model_test
   SOURCES hivt_predictor_test.cc
-  DEPS hivt::serving_hivt hivt::map hivt::scene)
+  DEPS hivt::serving_hivt hivt::map hivt::geo hivt::scene)

@@ -12,7 +12,11 @@
 #include <torch/serialize.h>
 
 #include "common/paths.h"
+#include "geo/city_frame.h"
 #include "map/hd_map_store.h"
+#include "map/lane_index.h"
+#include "map/osm_lanes.h"
+#include "map/region_cache.h"
 #include "model/tensor_dict.h"
 #include "scene/scenario_csv.h"
 
@@ -277,6 +281,47 @@ TEST_F(HivtPredictorTest, NamesTheMapSourceWeightsThatDoNotLoad) {
   const absl::Status status = HivtPredictor::Create(options_, *store_, nullptr).status();
   EXPECT_FALSE(status.ok());
   EXPECT_NE(status.message().find("osm_weights"), std::string::npos) << status;
+}
+
+// The Pittsburgh Bloomfield OSM region, as the region cache would hand it out.
+OsmRegionLookup PittsburghRegion() {
+  absl::StatusOr<std::unique_ptr<geo::CityFrame>> frame = geo::CityFrame::Create("PIT");
+  EXPECT_TRUE(frame.ok()) << frame.status();
+  absl::StatusOr<map::OsmLanes> lanes =
+      map::LoadOsmLanes(SourceDir() / "data/osm/pit_bloomfield.navmap.osm", **frame);
+  EXPECT_TRUE(lanes.ok()) << lanes.status();
+  auto region = std::make_shared<map::OsmRegion>();
+  region->city_code = "PIT";
+  region->version = 1;
+  region->source_sha256 = std::string(64, '0');
+  region->index = *map::LaneIndex::Build(lanes->polylines);
+  return
+      [region](scene::City, absl::Time) -> absl::StatusOr<std::shared_ptr<const map::OsmRegion>> {
+        return region;
+      };
+}
+
+TEST_F(HivtPredictorTest, OsmScenesUseTheirOwnReceptiveField) {
+  absl::StatusOr<scene::ScenarioFile> scenario = scene::ReadScenarioCsv(
+      SourceDir() / "data/scenes/3bffdcff-c3a7-38b6-a0f2-64196d130958_s000/scenario.csv");
+  ASSERT_TRUE(scenario.ok()) << scenario.status();
+  scene::SceneInput osm_scene = scenario->scene;
+  osm_scene.map_source = scene::MapSource::kOsm;
+  osm_scene.agents.resize(8);  // a few agents keep the forward quick
+  const auto lane_segments = [&](double osm_radius_m) {
+    options_.osm_map_radius_m = osm_radius_m;
+    absl::StatusOr<std::unique_ptr<HivtPredictor>> predictor =
+        HivtPredictor::Create(options_, *store_, PittsburghRegion());
+    EXPECT_TRUE(predictor.ok()) << predictor.status();
+    absl::StatusOr<std::vector<scene::SceneForecast>> result = (*predictor)->Predict({osm_scene});
+    EXPECT_TRUE(result.ok()) << result.status();
+    EXPECT_EQ((*result)[0].map_source_used, scene::MapSource::kOsm);
+    return (*result)[0].lane_segments;
+  };
+  const int at_map_radius = lane_segments(0.0);  // 100 m, as HD scenes
+  const int at_125_m = lane_segments(125.0);
+  EXPECT_GT(at_map_radius, 100);
+  EXPECT_GT(at_125_m, at_map_radius * 5 / 4);
 }
 
 TEST_F(HivtPredictorTest, RejectsAMapRadiusThatDiffersFromTheModels) {
