@@ -28,9 +28,9 @@ class SynthCliTest : public ::testing::Test {
   void TearDown() override { fs::remove_all(dir_); }
 
   int Run(const std::string& args) {
-    const std::string command = absl::StrCat("'", HIVT_SYNTH_BINARY, "' ", args, " >'",
-                                             (dir_ / "stdout").string(), "' 2>'",
-                                             (dir_ / "stderr").string(), "'");
+    const std::string command =
+        absl::StrCat("'", HIVT_SYNTH_BINARY, "' ", args, " >'", (dir_ / "stdout").string(), "' 2>'",
+                     (dir_ / "stderr").string(), "'");
     const int status = std::system(command.c_str());
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
