@@ -332,7 +332,8 @@ double Percentile(std::vector<double> values, double q) {
 
 int RunEval(const CommonOptions& options, const EvalOptions& eval) {
   std::vector<fs::path> scene_dirs;
-  for (const auto& entry : fs::recursive_directory_iterator(eval.scenes_dir)) {
+  for (const auto& entry : fs::recursive_directory_iterator(
+           eval.scenes_dir, fs::directory_options::follow_directory_symlink)) {
     if (entry.is_regular_file() && entry.path().filename() == "scenario.csv") {
       scene_dirs.push_back(entry.path().parent_path());
     }

@@ -78,7 +78,8 @@ run_model() {
   "$bin/tools/train/hivt-train" --map-source "$source" "${osm_flags[@]}" \
     --train "${train[@]}" --val "${real_heldout[@]}" --out "$out" "${resume[@]}" \
     --embed-dim 64 --map-radius "$radius" --epochs 60 --cosine-epochs 60 --max-steps-per-epoch 200 --batch-size 8 \
-    --lr 5e-4 --weight-decay 1e-4 --clip-grad-norm 5 --select-by vehicles --seed 2022 \
+    --lr 1e-3 --location-loss l1 --weight-decay 1e-4 --clip-grad-norm 5 --select-by vehicles \
+    --seed 2022 \
     --threads "${HIVT_TRAIN_THREADS:-1}"
 }
 

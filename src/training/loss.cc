@@ -12,7 +12,7 @@ constexpr double kMinScale = 1e-6;
 }  // namespace
 
 LossTerms HivtLoss(const at::Tensor& y_hat, const at::Tensor& pi, const at::Tensor& target,
-                   const at::Tensor& valid) {
+                   const at::Tensor& valid, LocationLoss location_loss) {
   const int64_t num_nodes = y_hat.size(1);
   const at::Tensor valid_float = valid.to(y_hat.scalar_type());
   const at::Tensor location = y_hat.narrow(-1, 0, 2);
@@ -37,7 +37,12 @@ LossTerms HivtLoss(const at::Tensor& y_hat, const at::Tensor& pi, const at::Tens
   const at::Tensor best_location = best_valid.narrow(-1, 0, 2);
   const at::Tensor raw_scale = best_valid.narrow(-1, 2, 2);
   const at::Tensor scale = raw_scale + (raw_scale.clamp_min(kMinScale) - raw_scale).detach();
-  terms.regression = ((2.0 * scale).log() + (target_valid - best_location).abs() / scale).mean();
+  const at::Tensor error = (target_valid - best_location).abs();
+  if (location_loss == LocationLoss::kL1) {
+    terms.regression = ((2.0 * scale).log() + error.detach() / scale).mean() + error.mean();
+  } else {
+    terms.regression = ((2.0 * scale).log() + error / scale).mean();
+  }
 
   const at::Tensor soft_target =
       at::softmax(-distance.index({at::indexing::Slice(), target_nodes}) /

@@ -15,12 +15,23 @@ struct LossTerms {
   int64_t num_target_nodes = 0;
 };
 
+// What the best mode's locations learn from.
+enum class LocationLoss {
+  // The reference: the Laplace NLL, whose location gradient is sign(error) / scale. Nodes that
+  // stand still get small scales and gradients a thousand times those of the moving ones.
+  kLaplaceNll,
+  // The L1 distance (same gradient for every node), the Laplace NLL with the error held fixed
+  // training only the scales: locations reach metre-scale displacements in fewer steps, for
+  // training on a small budget. The regression term adds the mean L1 distance to the NLL.
+  kL1,
+};
+
 // y_hat [F, N, H, 4] (location, Laplace scale; agent frames), pi [N, F] logits, target [N, H, 2]
 // in the same agent frames, valid [N, H] bool. Scales below 1e-6 count as 1e-6 in the NLL with
 // the gradient passed through unchanged, as the reference's clamp under no_grad. With no valid
 // step at all every term is a zero that still depends on y_hat and pi (backward works).
 LossTerms HivtLoss(const at::Tensor& y_hat, const at::Tensor& pi, const at::Tensor& target,
-                   const at::Tensor& valid);
+                   const at::Tensor& valid, LocationLoss location_loss = LocationLoss::kLaplaceNll);
 
 // The scene-frame future y [N, H, 2] (relative to each node's position now) in each node's agent
 // frame: y @ R(angle) with R = [[cos, -sin], [sin, cos]], as the reference rotates data.y.

@@ -157,7 +157,7 @@ struct Trainer::Impl {
     const at::Tensor valid =
         input.padding_mask.narrow(1, model_options.historical_steps, model_options.future_steps)
             .logical_not();
-    return {HivtLoss(y_hat, pi, target, valid), {y_hat, pi}};
+    return {HivtLoss(y_hat, pi, target, valid, options.location_loss), {y_hat, pi}};
   }
 
   model::HivtOptions model_options;

@@ -22,6 +22,7 @@
 #include "scene/forecast_metrics.h"
 #include "scene/preprocess.h"
 #include "scene/scenario_csv.h"
+#include "training/loss.h"
 
 namespace hivt::training {
 
@@ -49,6 +50,7 @@ struct TrainerOptions {
   double clip_grad_norm = 5.0;  // max global L2 norm of the gradients; 0: no clipping
   uint64_t seed = 2022;         // initial weights, shuffling and dropout
   int max_steps_per_epoch = 0;  // 0: every batch; smoke runs take a few
+  LocationLoss location_loss = LocationLoss::kLaplaceNll;  // kLaplaceNll: the reference's
   absl::Status Validate() const;
 };
 

@@ -101,6 +101,36 @@ TEST(HivtLossTest, GradientsReachLocationsScalesAndLogitsAndPassTheClamp) {
   EXPECT_GT(pi.grad().abs().sum().item<double>(), 0.0);
 }
 
+TEST(HivtLossTest, L1LocationLossGivesEveryNodeTheSameLocationGradientWhateverItsScale) {
+  // Two nodes, one mode, one step: the same error of +0.5 m in x, scales 0.01 and 10.
+  at::Tensor raw = at::zeros({1, 2, 1, 4});
+  raw[0][0][0][2] = raw[0][0][0][3] = 0.01;
+  raw[0][1][0][2] = raw[0][1][0][3] = 10.0;
+  raw[0][0][0][0] = raw[0][1][0][0] = -0.5;
+  const at::Tensor target = at::zeros({2, 1, 2});
+  const at::Tensor valid = at::ones({2, 1}, at::kBool);
+  const at::Tensor pi = at::zeros({2, 1});
+
+  const at::Tensor y_hat = raw.clone().requires_grad_(true);
+  const LossTerms l1 = HivtLoss(y_hat, pi, target, valid, LocationLoss::kL1);
+  l1.regression.backward();
+  // d/dx of mean |e| over 4 entries: -1/4 for both nodes (the NLL adds nothing to locations).
+  EXPECT_NEAR(y_hat.grad()[0][0][0][0].item<double>(), -0.25, 1e-6);
+  EXPECT_NEAR(y_hat.grad()[0][1][0][0].item<double>(), -0.25, 1e-6);
+  // The scales still learn from the NLL: d/ds (log 2s + 0.5 / s) / 4 for the x entry.
+  EXPECT_NEAR(y_hat.grad()[0][0][0][2].item<double>(), (1.0 / 0.01 - 0.5 / 1e-4) / 4.0, 1e-2);
+  // The term's value: the reference NLL plus the mean L1 distance.
+  const LossTerms nll = HivtLoss(raw, pi, target, valid);
+  EXPECT_NEAR(l1.regression.item<double>(), nll.regression.item<double>() + 0.25, 1e-5);
+
+  const at::Tensor reference = raw.clone().requires_grad_(true);
+  HivtLoss(reference, pi, target, valid).regression.backward();
+  // The reference: sign(error) / scale, a thousand times larger for the small scale.
+  EXPECT_NEAR(
+      reference.grad()[0][0][0][0].item<double>() / reference.grad()[0][1][0][0].item<double>(),
+      1000.0, 1e-2);
+}
+
 TEST(HivtLossTest, NoValidStepGivesAZeroLossThatStillBacksUp) {
   const at::Tensor y_hat = at::rand({6, 2, 3, 4}).requires_grad_(true);
   const at::Tensor pi = at::rand({2, 6}).requires_grad_(true);

@@ -283,6 +283,8 @@ int Run(const Flags& flags) {
         {"learning_rate", flags.training.learning_rate},
         {"weight_decay", flags.training.weight_decay},
         {"cosine_epochs", flags.training.cosine_epochs},
+        {"location_loss",
+         flags.training.location_loss == hivt::training::LocationLoss::kL1 ? "l1" : "nll"},
         {"clip_grad_norm", flags.training.clip_grad_norm},
         {"seed", flags.training.seed}}},
       {"data",
@@ -408,6 +410,13 @@ int main(int argc, char** argv) {
   app.add_option("--lr", flags.training.learning_rate);
   app.add_option("--weight-decay", flags.training.weight_decay);
   app.add_option("--cosine-epochs", flags.training.cosine_epochs, "T_max (0: --epochs)");
+  const std::map<std::string, hivt::training::LocationLoss> location_losses = {
+      {"nll", hivt::training::LocationLoss::kLaplaceNll},
+      {"l1", hivt::training::LocationLoss::kL1}};
+  app.add_option("--location-loss", flags.training.location_loss,
+                 "what the locations learn from: nll (the reference's Laplace NLL) or l1 (L1 "
+                 "distance; the NLL trains the scales; faster on small budgets)")
+      ->transform(CLI::CheckedTransformer(location_losses, CLI::ignore_case));
   app.add_option("--clip-grad-norm", flags.training.clip_grad_norm, "0: no clipping");
   app.add_option("--seed", flags.training.seed);
   app.add_option("--max-steps-per-epoch", flags.training.max_steps_per_epoch, "0: all batches");
