@@ -2,6 +2,7 @@
 # Trains the default weights of models/ (HiVT-64 with class input for map source hd, osm, none):
 #   scripts/train-defaults.sh data            draws the synthetic scenes (once; kept when present)
 #   scripts/train-defaults.sh run hd|osm|none trains one model; rerun to resume from its checkpoint
+#   scripts/train-defaults.sh export          copies each run's latest weights and card to models/
 # Training scenes: synthetic traffic on the real HD maps and OSM regions (hivt-synth-traffic) plus
 # the real training split below, repeated so that real agents weigh in. Validation: the held-out
 # real scenes only. Needs the shared data (HIVT_SHARED_DIR, default ../shared).
@@ -83,8 +84,22 @@ run_model() {
     --threads "${HIVT_TRAIN_THREADS:-1}"
 }
 
+# The latest checkpoint of each run (not the best epoch: the held-out scenes that would pick it
+# are the ones the numbers are reported on) with its card, into models/.
+export_models() {
+  for source in hd osm none; do
+    local run="$work/runs/$source" dir="models/hivt64-${source/none/nomap}"
+    [ -e "$run/last/weights.pt" ] || { echo "no checkpoint in $run" >&2; exit 1; }
+    mkdir -p "$dir"
+    cp "$run/last/weights.pt" "$dir/weights.pt"
+    cp "$run/card.json" "$dir/card.json"
+    cp "$run/metrics.csv" "$dir/metrics.csv"
+  done
+}
+
 case "${1:-}" in
   data) build; draw_data ;;
   run) build; run_model "${2:-}" ;;
-  *) echo "usage: $0 data | run hd|osm|none" >&2; exit 2 ;;
+  export) export_models ;;
+  *) echo "usage: $0 data | run hd|osm|none | export" >&2; exit 2 ;;
 esac
