@@ -1,9 +1,13 @@
 #include "serving/server_config.h"
 
+#include <filesystem>
+#include <string>
 #include <utility>
 
 #include <absl/strings/str_cat.h>
 #include <gtest/gtest.h>
+
+#include "common/paths.h"
 
 namespace hivt::serving {
 namespace {
@@ -135,6 +139,23 @@ TEST(ServerConfigTest, ReadsAHivtPredictorAndResolvesTheWeightsPath) {
   absl::StatusOr<ServerConfig> round_trip = ParseServerConfig(ToYaml(*config), "printed");
   ASSERT_TRUE(round_trip.ok()) << round_trip.status();
   EXPECT_EQ(ToYaml(*round_trip), ToYaml(*config));
+}
+
+TEST(ServerConfigTest, TheTrainedWeightsConfigNamesAWeightsFileForEveryMapSource) {
+  absl::StatusOr<ServerConfig> config = LoadServerConfig(SourceDir() / "deploy/hivt-trained.yaml");
+  ASSERT_TRUE(config.ok()) << config.status();
+  const HivtPredictorOptions& hivt = config->predictor.hivt;
+  EXPECT_EQ(config->predictor.kind, "hivt");
+  EXPECT_TRUE(hivt.trained);
+  EXPECT_EQ(hivt.OsmMapRadius(), 125.0);
+  for (const std::string& path :
+       {hivt.weights_path, hivt.osm_weights_path, hivt.no_map_weights_path}) {
+    EXPECT_TRUE(std::filesystem::exists(path)) << path;
+  }
+  EXPECT_EQ(config->maps.osm.regions.size(), 3u);
+  for (const map::RegionConfig& region : config->maps.osm.regions) {
+    EXPECT_TRUE(std::filesystem::exists(region.osm_path)) << region.osm_path;
+  }
 }
 
 TEST(ServerConfigTest, AHivtPredictorNeedsWeights) {
