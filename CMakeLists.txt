@@ -4,6 +4,9 @@ project(hivt_serve VERSION 0.1.0 DESCRIPTION "HiVT trajectory forecasting over g
 option(HIVT_WERROR "Treat warnings in our targets as errors" OFF)
 option(HIVT_BUILD_TESTS "Build the tests" ON)
 option(HIVT_BUILD_BENCH "Build the benchmarks" ON)
+# Where hivt-server finds its bundled assets (models/ and data/osm/) when the config names none:
+# the source tree by default; an image that copies them elsewhere sets this (docker/Dockerfile).
+set(HIVT_ASSETS_DIR "${PROJECT_SOURCE_DIR}" CACHE PATH "Directory holding models/ and data/osm/")
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

@@ -511,7 +511,15 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"hd", "osm", "none", "auto"}));
   eval_cmd->add_option("--csv", eval.csv_path,
                        "write metrics per group, class, k and horizon (1-6 s) as CSV");
-  eval_cmd->add_option("--label", eval.label, "the CSV's label column (default: the map source)");
+  eval_cmd->add_option("--label", eval.label, "the CSV's label column (default: the map source)")
+      ->check(
+          [](const std::string& label) {
+            // The CSV stays plain comma-separated: a label never needs quoting.
+            return label.find_first_of(",\"\r\n") == std::string::npos
+                       ? std::string()
+                       : std::string("a label may not contain commas, quotes or line breaks");
+          },
+          "LABEL");
   ChartOptions chart;
   CLI::App* chart_cmd = app.add_subcommand(
       "chart", "draw eval CSVs of several runs (HD, OSM, no map, constant velocity) as one SVG");

@@ -1,7 +1,7 @@
 # hivt-server configuration: every key with its default. Absent keys keep their defaults;
 # unknown keys are errors. Relative paths resolve against this file's directory.
-# Flags override: --listen, --metrics-listen, --log-level. Print the effective config with
-# `hivt-server --config deploy/server.yaml --print-config`.
+# Flags override: --listen, --metrics-listen, --log-level, --predictor. Print the effective
+# config with `hivt-server --config deploy/server.yaml --print-config`.
 server:
   listen: "127.0.0.1:50051"          # gRPC HOST:PORT; port 0 picks a free port (logged)
   metrics_listen: "127.0.0.1:9464"   # Prometheus /metrics HOST:PORT; port 0 picks a free port
@@ -31,19 +31,23 @@ batching:                          # one dynamic batcher per model and device
   prepare_threads: 2                 # CPU threads for map lookup and features (Prepare)
   intra_op_threads: 0                # libtorch threads per worker; 0: cores / workers
 predictor:
-  kind: constant_velocity            # constant_velocity, or hivt (the keys below apply to hivt)
-  name: hivt                         # reported by GetModelInfo and in every response
-  version: "0"
-  weights: ""                        # official-format state_dict (torch.save of a dict); required
-  osm_weights: ""                    # for scenes that use an OSM map; "": weights serves them
-  no_map_weights: ""                 # for scenes without a map; "": weights serves them
-  trained: false                     # false: fixture/random weights; responses say model_trained=false
+  kind: hivt                         # hivt, or constant_velocity (the map-free baseline; --predictor)
+  # The keys below describe the bundled trained HiVT-64 of models/ (docs/training.md): weights ""
+  # keeps it. A weights path of your own replaces it whole: the keys you leave out then take the
+  # plain defaults (name hivt, version 0, no osm/no_map weights, trained false, map radii 100/0,
+  # HiVT-128 without class input).
+  name: hivt-64-av2-small            # reported by GetModelInfo and in every response
+  version: "1"
+  weights: ""                        # official-format state_dict (torch.save of a dict)
+  osm_weights: ""                    # for scenes that use an OSM map; unset: weights serves them
+  no_map_weights: ""                 # for scenes without a map; unset: weights serves them
+  trained: true                      # false: fixture/random weights; responses say model_trained=false
   device: cpu                        # cpu, cuda or cuda:N (CUDA needs a CUDA libtorch)
   map_radius_m: 100                  # receptive field: lane selection and lane-actor pairs
-  osm_map_radius_m: 0                # for scenes that use an OSM map (125 suits OSM); 0: map_radius_m
+  osm_map_radius_m: 125              # for scenes that use an OSM map (100-125 m); 0: map_radius_m
   on_missing_map: fallback           # fallback: HD -> OSM -> no map, flagged; fail: FAILED_PRECONDITION
   model:                             # the architecture the weights were trained with
-    embed_dim: 128                   # 64 (HiVT-64) or 128 (HiVT-128)
+    embed_dim: 64                    # 64 (HiVT-64) or 128 (HiVT-128)
     historical_steps: 50
     future_steps: 60
     num_modes: 6
@@ -52,13 +56,14 @@ predictor:
     num_global_layers: 3
     local_radius: 50                 # agent-agent interaction radius per time step
     parallel: true                   # all history steps in one pass (same results as per step)
-    class_input: false               # AV2 class embedding (weights must have type_embed)
+    class_input: true                # AV2 class embedding (weights must have type_embed)
 maps:
   hd_map_dir: ""                     # preload every log_map_archive_*.json here (by log id)
   hd_memory_budget_mb: 256           # parsed HD maps; inline request maps are LRU-evicted beyond
   osm:                               # OpenStreetMap regions for map source OSM (and AUTO)
-    regions: {}                      # city code -> file (.osm, .osm.bz2, .osm.pbf), e.g.
-                                     #   PIT: ../data/osm/pit_bloomfield.navmap.osm
+    # regions: city code -> file (.osm, .osm.bz2, .osm.pbf), e.g.
+    #   PIT: ../data/osm/pit_bloomfield.navmap.osm
+    # Left out: the bundled extracts of data/osm (ATX, MIA, PIT); a list replaces them, {} none.
     memory_budget_mb: 1024           # loaded regions; least recently used evicted beyond
     preload: false                   # true: load every region at start (in the background)
     reload_on_change: true           # a changed file is reloaded; requests keep their version

@@ -2,8 +2,8 @@
 # hivt-server and hivt-client on Debian 12 with Debian's CPU libtorch. From the repository root:
 #   docker build -f docker/Dockerfile -t hivt-serve .
 # The build stage holds the whole toolchain (scripts/debian-packages.txt); the final image holds
-# the two binaries, the shared libraries they load (docker/runtime-packages.txt), the config and
-# the bundled sample data, and runs as an unprivileged user. docs/deployment.md has the details.
+# the two binaries, the shared libraries they load (docker/runtime-packages.txt), the config, the
+# trained weights and the bundled sample data, and runs as an unprivileged user. docs/deployment.md has the details.
 
 ARG DEBIAN_IMAGE=debian:bookworm-slim
 
@@ -16,6 +16,7 @@ WORKDIR /src
 # The debug info stays in this stage (build/release) for symbolising crash reports.
 RUN --mount=type=cache,target=/root/.cache/ccache \
     cmake --preset release -DHIVT_BUILD_TESTS=OFF -DHIVT_BUILD_BENCH=OFF \
+          -DHIVT_ASSETS_DIR=/opt/hivt \
     && cmake --build --preset release --target hivt-server hivt-client \
     && mkdir -p /out \
     && strip --strip-debug -o /out/hivt-server build/release/server/hivt-server \
@@ -34,8 +35,10 @@ COPY --from=build /out/ /usr/local/bin/
 # A library missing from runtime-packages.txt fails the image build, not the first start.
 RUN ! ldd /usr/local/bin/hivt-server /usr/local/bin/hivt-client | grep 'not found'
 COPY docker/server.yaml /etc/hivt/server.yaml
-# Sample scenes for hivt-client (bench, eval); their HD maps flat in one directory, which
-# hd_map_dir preloads before the server reports SERVING.
+# The embedded defaults' assets (HIVT_ASSETS_DIR above): the trained weights and the OSM
+# extracts of data/osm. Sample scenes for hivt-client (bench, eval); their HD maps flat in one
+# directory, which hd_map_dir preloads before the server reports SERVING.
+COPY models/ /opt/hivt/models/
 COPY data/ /opt/hivt/data/
 COPY data/scenes/*/log_map_archive_*.json /opt/hivt/maps/
 WORKDIR /opt/hivt

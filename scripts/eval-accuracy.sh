@@ -27,10 +27,10 @@ else
   for scene in data/scenes/*/; do ln -s "$(realpath "$scene")" "$work/scenes/"; done
 fi
 
-# Starts hivt-server with config $1 on free ports; sets $listen and $server_pid.
+# Starts hivt-server with predictor $1 on free ports; sets $listen and $server_pid.
 start_server() {
-  local log="$work/server-$2.log"
-  "$bin/server/hivt-server" ${1:+--config "$1"} --listen 127.0.0.1:0 --metrics-listen 127.0.0.1:0 \
+  local log="$work/server-$1.log"
+  "$bin/server/hivt-server" --predictor "$1" --listen 127.0.0.1:0 --metrics-listen 127.0.0.1:0 \
     2>"$log" &
   server_pid=$!
   listen=""
@@ -47,13 +47,13 @@ start_server() {
 stop_server() { kill -TERM "$server_pid"; wait "$server_pid" || true; }
 trap 'kill -TERM ${server_pid:-0} 2>/dev/null || true' EXIT
 
-start_server deploy/hivt-trained.yaml hivt
+start_server hivt
 for source in hd osm none; do
   "$bin/client/hivt-client" eval --target "$listen" --timeout 120 --scenes "$work/scenes" \
     --map-source "$source" --csv "$out/hivt64-$source.csv" --label "HiVT-64 $source"
 done
 stop_server
-start_server "" constant-velocity
+start_server constant_velocity
 "$bin/client/hivt-client" eval --target "$listen" --timeout 120 --scenes "$work/scenes" \
   --map-source hd --csv "$out/constant-velocity.csv" --label "constant velocity"
 stop_server

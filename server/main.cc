@@ -43,6 +43,7 @@ struct Flags {
   std::string listen;
   std::string metrics_listen;
   std::string log_level;
+  std::string predictor_kind;
   bool print_config = false;
 };
 
@@ -116,6 +117,7 @@ int Run(const Flags& flags) {
   if (!flags.listen.empty()) config.listen_address = flags.listen;
   if (!flags.metrics_listen.empty()) config.metrics_listen_address = flags.metrics_listen;
   if (!flags.log_level.empty()) config.log_level = flags.log_level;
+  if (!flags.predictor_kind.empty()) config.predictor.kind = flags.predictor_kind;
   if (absl::Status status = config.Validate(); !status.ok()) {
     spdlog::error("config_failed status={}", status.ToString());
     return kExitFailure;
@@ -301,6 +303,10 @@ int main(int argc, char** argv) {
                  "Prometheus /metrics address HOST:PORT (port 0: pick one)");
   app.add_option("--log-level", flags.log_level, "trace, debug, info, warn, error")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "critical", "off"}));
+  app.add_option("--predictor", flags.predictor_kind,
+                 "hivt or constant_velocity, over predictor.kind (default: hivt, the bundled "
+                 "trained weights)")
+      ->check(CLI::IsMember({"hivt", "constant_velocity"}));
   app.add_flag("--print-config", flags.print_config, "Print the effective config and exit");
   try {
     app.parse(argc, argv);

@@ -6,6 +6,8 @@ namespace hivt {
 
 std::filesystem::path SourceDir() { return std::filesystem::path(HIVT_SOURCE_DIR); }
 
+std::filesystem::path AssetsDir() { return std::filesystem::path(HIVT_ASSETS_DIR); }
+
 std::filesystem::path SharedDir() {
   if (const char* env = std::getenv("HIVT_SHARED_DIR"); env != nullptr && *env != '\0') {
     return std::filesystem::path(env);

@@ -15,4 +15,8 @@ std::filesystem::path SharedPath(std::string_view relative);
 // The repository root this binary was built from (for bundled data in data/ and models/).
 std::filesystem::path SourceDir();
 
+// Where the server's bundled assets live (models/, data/osm/): the HIVT_ASSETS_DIR the build was
+// configured with, the source tree unless an install or image chose another place.
+std::filesystem::path AssetsDir();
+
 }  // namespace hivt

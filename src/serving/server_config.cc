@@ -9,9 +9,37 @@
 #include <absl/strings/str_format.h>
 
 #include "common/config_reader.h"
+#include "common/paths.h"
 #include "common/status_macros.h"
 
 namespace hivt::serving {
+
+HivtPredictorOptions BundledHivtOptions() {
+  const std::filesystem::path models = AssetsDir() / "models";
+  HivtPredictorOptions hivt;
+  hivt.name = "hivt-64-av2-small";
+  hivt.version = "1";
+  hivt.weights_path = (models / "hivt64-hd/weights.pt").string();
+  hivt.osm_weights_path = (models / "hivt64-osm/weights.pt").string();
+  hivt.no_map_weights_path = (models / "hivt64-nomap/weights.pt").string();
+  hivt.trained = true;
+  hivt.model.embed_dim = 64;
+  hivt.model.class_input = true;
+  hivt.map_radius_m = 100.0;
+  hivt.model.map_radius = hivt.map_radius_m;
+  hivt.osm_map_radius_m = 125.0;  // the OSM weights learned the wider field
+  return hivt;
+}
+
+map::RegionCacheOptions BundledOsmOptions() {
+  const std::filesystem::path osm = AssetsDir() / "data/osm";
+  map::RegionCacheOptions options;
+  options.regions = {{"ATX", osm / "austin_downtown_2020-03.osm.pbf"},
+                     {"MIA", osm / "mia_edgewater.navmap.osm"},
+                     {"PIT", osm / "pit_bloomfield.navmap.osm"}};
+  return options;
+}
+
 namespace {
 
 // Reads an integer key into an int64 field.
@@ -22,15 +50,33 @@ absl::Status ReadInt64(const ConfigNode& node, absl::string_view key, int64_t* o
   return absl::OkStatus();
 }
 
+// Weights of the config's own replace the bundled model whole: what describes the bundled weights
+// (their name, the other map sources' weights, architecture, radii) goes back to the plain
+// defaults, for the config to state; serving policies and limits stay.
+void DescribeOwnWeights(const std::string& weights_path, HivtPredictorOptions& hivt) {
+  const HivtPredictorOptions plain;
+  hivt.name = plain.name;
+  hivt.version = plain.version;
+  hivt.weights_path = weights_path;
+  hivt.osm_weights_path = plain.osm_weights_path;
+  hivt.no_map_weights_path = plain.no_map_weights_path;
+  hivt.trained = plain.trained;
+  hivt.model = plain.model;
+  hivt.map_radius_m = plain.map_radius_m;
+  hivt.osm_map_radius_m = plain.osm_map_radius_m;
+}
+
 absl::Status ReadPredictor(const ConfigNode& node, PredictorConfig* config) {
   HIVT_RETURN_IF_ERROR(node.CheckKeys({"kind", "name", "version", "weights", "osm_weights",
                                        "no_map_weights", "trained", "device", "map_radius_m",
                                        "osm_map_radius_m", "on_missing_map", "model"}));
   HivtPredictorOptions& hivt = config->hivt;
   HIVT_RETURN_IF_ERROR(node.Read("kind", &config->kind));
+  std::string weights;
+  HIVT_RETURN_IF_ERROR(node.ReadPath("weights", &weights));
+  if (!weights.empty()) DescribeOwnWeights(weights, hivt);
   HIVT_RETURN_IF_ERROR(node.Read("name", &hivt.name));
   HIVT_RETURN_IF_ERROR(node.Read("version", &hivt.version));
-  HIVT_RETURN_IF_ERROR(node.ReadPath("weights", &hivt.weights_path));
   HIVT_RETURN_IF_ERROR(node.ReadPath("osm_weights", &hivt.osm_weights_path));
   HIVT_RETURN_IF_ERROR(node.ReadPath("no_map_weights", &hivt.no_map_weights_path));
   HIVT_RETURN_IF_ERROR(node.Read("trained", &hivt.trained));
@@ -75,6 +121,7 @@ absl::Status ReadOsm(const ConfigNode& node, MapsConfig* maps, HivtPredictorOpti
   map::RegionCacheOptions& osm = maps->osm;
   HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> regions, node.Child("regions"));
   if (regions) {
+    osm.regions.clear();  // the config's list replaces the bundled regions
     for (const std::string& city : regions->Keys()) {
       map::RegionConfig region;
       region.city_code = city;

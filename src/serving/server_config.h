@@ -15,15 +15,25 @@
 
 namespace hivt::serving {
 
+// The trained HiVT-64 under AssetsDir()/models (class input; HD, OSM and no-map weights, each
+// with the receptive field it was trained at; models/README.md has their cards): what a config
+// serves unless its predictor section names weights of its own.
+HivtPredictorOptions BundledHivtOptions();
+
+// The region cache defaults with the OSM extracts under AssetsDir()/data/osm for the bundled
+// cities (ATX, MIA, PIT): the regions served unless the config lists its own (maps.osm.regions).
+map::RegionCacheOptions BundledOsmOptions();
+
 struct PredictorConfig {
-  std::string kind = "constant_velocity";  // or "hivt"
-  HivtPredictorOptions hivt;               // kind hivt: weights, architecture, map radius
+  std::string kind = "hivt";                         // or "constant_velocity"
+  HivtPredictorOptions hivt = BundledHivtOptions();  // kind hivt: weights, architecture, radius
 };
 
 struct MapsConfig {
   std::string hd_map_dir;  // every log_map_archive_*.json here is preloaded at start (pinned)
   int hd_memory_budget_mb = 256;  // parsed HD maps, pinned and inline; inline ones LRU-evicted
-  map::RegionCacheOptions osm;    // OSM regions per city (maps.osm; while_loading goes to hivt)
+  // OSM regions per city (maps.osm; while_loading goes to hivt).
+  map::RegionCacheOptions osm = BundledOsmOptions();
 };
 
 // How the gRPC port is secured (server.tls).

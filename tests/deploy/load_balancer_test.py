@@ -131,9 +131,12 @@ class Deployment:
 class Replica:
     def __init__(self, deployment, name):
         self.name = name
+        # Constant velocity: what is checked is the balancing, scraping and failover, which
+        # need many calls within seconds, more than the bundled HiVT answers on the ASan build.
         self.process, self.log = deployment.start(
             name, [deployment.args.server, "--config", deployment.args.config, "--listen",
-                   "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0"])
+                   "127.0.0.1:0", "--metrics-listen", "127.0.0.1:0",
+                   "--predictor", "constant_velocity"])
         self.listen = self.metrics = None
 
     def read_ports(self):

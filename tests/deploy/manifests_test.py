@@ -170,6 +170,17 @@ def check_dockerfile(checks, name):
                 for match in matches:
                     if dockerignored(checks, os.path.relpath(match, checks.root)):
                         checks.fail(where, f"COPY {source}: excluded by .dockerignore")
+    # The embedded defaults load models/ and data/osm/ from HIVT_ASSETS_DIR: the image sets it
+    # and copies both there, or its server would look for them in the build stage's /src.
+    assets = [m for keyword, rest in instructions if keyword == "RUN"
+              for m in re.findall(r"-DHIVT_ASSETS_DIR=(\S+)", rest)]
+    copies = {tuple(rest.split()) for keyword, rest in instructions if keyword == "COPY"}
+    if len(assets) != 1:
+        checks.fail(where, "the build should set -DHIVT_ASSETS_DIR once")
+    else:
+        for asset in ("models", "data"):
+            if (f"{asset}/", f"{assets[0]}/{asset}/") not in copies:
+                checks.fail(where, f"COPY {asset}/ {assets[0]}/{asset}/ missing (HIVT_ASSETS_DIR)")
     last = {keyword: rest for keyword, rest in instructions}
     if sorted(last.get("EXPOSE", "").split()) != sorted([str(GRPC_PORT), str(METRICS_PORT)]):
         checks.fail(where, f"EXPOSE should be {GRPC_PORT} {METRICS_PORT}")

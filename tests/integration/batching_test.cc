@@ -54,14 +54,14 @@ double ValueOf(const std::string& metrics, const std::string& series) {
 
 class BatchingTest : public ::testing::Test {
  protected:
-  // Starts the server with `batching_yaml` as the body of its batching: section.
+  // Starts the constant-velocity server with config `yaml` (its batching: section).
   void StartWith(const std::string& yaml) {
     const std::string path = ::testing::TempDir() + "/batching_" +
                              ::testing::UnitTest::GetInstance()->current_test_info()->name() +
                              ".yaml";
     std::ofstream(path) << yaml;
     absl::StatusOr<std::unique_ptr<ServerProcess>> server =
-        ServerProcess::Start({"--config", path});
+        ServerProcess::Start({"--config", path, "--predictor", "constant_velocity"});
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = *std::move(server);
     grpc::ChannelArguments args;

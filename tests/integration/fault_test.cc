@@ -80,7 +80,8 @@ class Outcomes {
 };
 
 TEST(FaultTest, ASigkilledServerRestartedOnItsPortLeavesNoCallHanging) {
-  absl::StatusOr<std::unique_ptr<ServerProcess>> first = ServerProcess::Start();
+  absl::StatusOr<std::unique_ptr<ServerProcess>> first =
+      ServerProcess::Start({"--predictor", "constant_velocity"});
   ASSERT_TRUE(first.ok()) << first.status();
   const std::string address = (*first)->grpc_address();
   const v1::PredictRequest request = SceneRequest(
@@ -106,7 +107,7 @@ TEST(FaultTest, ASigkilledServerRestartedOnItsPortLeavesNoCallHanging) {
   ASSERT_TRUE(outcomes.AwaitMoreOk(20, absl::Seconds(60)));
   EXPECT_EQ((*first)->SignalAndWait(SIGKILL), 128 + SIGKILL);
   absl::StatusOr<std::unique_ptr<ServerProcess>> second =
-      ServerProcess::Start({"--listen", address});
+      ServerProcess::Start({"--listen", address, "--predictor", "constant_velocity"});
   ASSERT_TRUE(second.ok()) << second.status();
   // The callers' channels reconnect on their own (gRPC's backoff) and are answered again.
   EXPECT_TRUE(outcomes.AwaitMoreOk(20, absl::Seconds(60)));

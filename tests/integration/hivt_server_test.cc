@@ -120,9 +120,11 @@ TEST_F(HivtServerTest, FlagsTheFallbackWhenTheRequestedHdMapIsMissing) {
   request.mutable_scenes(0)->mutable_hd_map()->set_log_map_id("unknown-log");
   v1::PredictResponse response;
   ASSERT_TRUE(Call(request, &response).ok());
-  EXPECT_EQ(response.scenes(0).map_source_used(), v1::MAP_SOURCE_NONE);
+  // The next in the chain: the bundled OSM region of the scene's city (the config lists none).
+  EXPECT_EQ(response.scenes(0).map_source_used(), v1::MAP_SOURCE_OSM);
   EXPECT_TRUE(response.scenes(0).fallback());
-  EXPECT_FALSE(response.scenes(0).fallback_reason().empty());
+  EXPECT_NE(response.scenes(0).fallback_reason().find("unknown-log"), std::string::npos)
+      << response.scenes(0).fallback_reason();
 }
 
 TEST_F(HivtServerTest, AnInlineMapThatDoesNotParseIsInvalidArgument) {

@@ -24,6 +24,8 @@ const fs::path kPittsburghOsm = SourceDir() / "data/osm/pit_bloomfield.navmap.os
 const fs::path kPittsburghScene =
     SourceDir() / "data/scenes/3bffdcff-c3a7-38b6-a0f2-64196d130958_s000";
 
+constexpr char kConstantVelocity[] = "predictor:\n  kind: constant_velocity\n";
+
 std::string TestName() { return ::testing::UnitTest::GetInstance()->current_test_info()->name(); }
 
 // A file that is not OSM at all: its region must fail with a reason, the others stay up.
@@ -35,7 +37,7 @@ fs::path WriteBrokenOsm() {
 
 class OsmServerTest : public ::testing::Test {
  protected:
-  // `predictor_yaml` is the predictor: section (empty: constant velocity).
+  // `predictor_yaml` is the predictor: section (kConstantVelocity: the map-free baseline).
   void StartWith(const std::string& predictor_yaml, bool preload) {
     const fs::path config = fs::path(::testing::TempDir()) / ("osm_server_" + TestName() + ".yaml");
     std::ofstream(config) << predictor_yaml << "maps:\n  osm:\n    regions:\n      PIT: \""
@@ -83,7 +85,7 @@ class OsmServerTest : public ::testing::Test {
 };
 
 TEST_F(OsmServerTest, ListsConfiguredRegionsAsAbsentUntilLoaded) {
-  StartWith("", /*preload=*/false);
+  StartWith(kConstantVelocity, /*preload=*/false);
   const v1::ListRegionsResponse listed = ListRegions();
   ASSERT_EQ(listed.regions_size(), 2);
   for (const v1::Region& region : listed.regions()) {
@@ -95,7 +97,7 @@ TEST_F(OsmServerTest, ListsConfiguredRegionsAsAbsentUntilLoaded) {
 }
 
 TEST_F(OsmServerTest, LoadRegionReportsReadyWithCountsAndChecksum) {
-  StartWith("", /*preload=*/false);
+  StartWith(kConstantVelocity, /*preload=*/false);
   v1::Region region;
   const grpc::Status status = LoadRegion(v1::CITY_PITTSBURGH, &region);
   ASSERT_TRUE(status.ok()) << status.error_message();
@@ -114,7 +116,7 @@ TEST_F(OsmServerTest, LoadRegionReportsReadyWithCountsAndChecksum) {
 }
 
 TEST_F(OsmServerTest, ABrokenFileFailsItsCityWithTheReasonAndNoOther) {
-  StartWith("", /*preload=*/true);
+  StartWith(kConstantVelocity, /*preload=*/true);
   v1::Region miami;
   ASSERT_TRUE(LoadRegion(v1::CITY_MIAMI, &miami).ok());
   EXPECT_EQ(miami.state(), v1::REGION_STATE_FAILED);
@@ -127,7 +129,7 @@ TEST_F(OsmServerTest, ABrokenFileFailsItsCityWithTheReasonAndNoOther) {
 }
 
 TEST_F(OsmServerTest, LoadRegionNamesABadOrUnconfiguredCity) {
-  StartWith("", /*preload=*/false);
+  StartWith(kConstantVelocity, /*preload=*/false);
   v1::Region region;
   const grpc::Status unspecified = LoadRegion(v1::CITY_UNSPECIFIED, &region);
   EXPECT_EQ(unspecified.error_code(), grpc::StatusCode::INVALID_ARGUMENT);

@@ -5,7 +5,9 @@
 #include <limits>
 #include <regex>
 #include <set>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
@@ -39,10 +41,11 @@ v1::PredictRequest RealSceneRequest() {
   return request;
 }
 
+// hivt-server on its embedded defaults (the bundled trained HiVT-64).
 class ServerTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    absl::StatusOr<std::unique_ptr<ServerProcess>> server = ServerProcess::Start();
+    absl::StatusOr<std::unique_ptr<ServerProcess>> server = ServerProcess::Start(server_args_);
     ASSERT_TRUE(server.ok()) << server.status();
     server_ = *std::move(server);
     grpc::ChannelArguments args;
@@ -55,8 +58,16 @@ class ServerTest : public ::testing::Test {
     context->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
   }
 
+  std::vector<std::string> server_args_;
   std::unique_ptr<ServerProcess> server_;
   std::shared_ptr<grpc::Channel> channel_;
+};
+
+// The constant-velocity server: its answers follow the input exactly, where float32 HiVT moves
+// with the input's last bits (a WGS84 round trip), so a comparison checks the server alone.
+class ExactServerTest : public ServerTest {
+ protected:
+  ExactServerTest() { server_args_ = {"--predictor", "constant_velocity"}; }
 };
 
 TEST_F(ServerTest, PredictReturnsRankedFiniteForecastsForARealScene) {
@@ -70,9 +81,11 @@ TEST_F(ServerTest, PredictReturnsRankedFiniteForecastsForARealScene) {
   ASSERT_EQ(response.scenes_size(), 1);
   const v1::SceneForecast& forecast = response.scenes(0);
   EXPECT_EQ(forecast.scene_id(), "0a1e6f0a-1817-4a98-b02e-db8c9327d151");
-  EXPECT_EQ(response.model_name(), "constant-velocity");
+  // The embedded defaults serve the bundled trained HiVT-64.
+  EXPECT_EQ(response.model_name(), "hivt-64-av2-small");
+  EXPECT_TRUE(response.model_trained());
   ASSERT_GT(forecast.agents_size(), 0);
-  // Constant velocity: the first point lies within a few metres of the agent's last position.
+  // Trained: the first point lies within a few metres of the agent's last position.
   testing::ExpectRankedFiniteForecasts(request.scenes(0), forecast, 6, 60, 5.0);
   EXPECT_EQ(forecast.agents_size() + forecast.not_forecast_track_ids_size(),
             request.scenes(0).agents_size());
@@ -156,7 +169,7 @@ v1::PredictRequest ToWgs84(v1::PredictRequest request, geo::CityFrame& frame) {
   return request;
 }
 
-TEST_F(ServerTest, Wgs84ScenesAreAnsweredInWgs84) {
+TEST_F(ExactServerTest, Wgs84ScenesAreAnsweredInWgs84) {
   auto stub = v1::PredictionService::NewStub(channel_);
   absl::StatusOr<std::unique_ptr<geo::CityFrame>> frame = geo::CityFrame::Create("ATX");
   ASSERT_TRUE(frame.ok()) << frame.status();

@@ -82,7 +82,7 @@ class TlsTest : public ::testing::Test {
                                                             File("test-ca.pem"), "\"\n")
                                              : std::string());
     absl::StatusOr<std::unique_ptr<ServerProcess>> server =
-        ServerProcess::Start({"--config", config.string()});
+        ServerProcess::Start({"--config", config.string(), "--predictor", "constant_velocity"});
     EXPECT_TRUE(server.ok()) << server.status();
     return server.ok() ? *std::move(server) : nullptr;
   }

@@ -1,6 +1,7 @@
 #include "serving/server_config.h"
 
 #include <filesystem>
+#include <set>
 #include <string>
 #include <utility>
 
@@ -141,27 +142,66 @@ TEST(ServerConfigTest, ReadsAHivtPredictorAndResolvesTheWeightsPath) {
   EXPECT_EQ(ToYaml(*round_trip), ToYaml(*config));
 }
 
-TEST(ServerConfigTest, TheTrainedWeightsConfigNamesAWeightsFileForEveryMapSource) {
-  absl::StatusOr<ServerConfig> config = LoadServerConfig(SourceDir() / "deploy/hivt-trained.yaml");
+TEST(ServerConfigTest, DefaultsServeTheBundledTrainedWeightsForEveryMapSource) {
+  absl::StatusOr<ServerConfig> config = ParseServerConfig("", "empty.yaml");
   ASSERT_TRUE(config.ok()) << config.status();
   const HivtPredictorOptions& hivt = config->predictor.hivt;
   EXPECT_EQ(config->predictor.kind, "hivt");
   EXPECT_TRUE(hivt.trained);
+  EXPECT_EQ(hivt.model.embed_dim, 64);
+  EXPECT_TRUE(hivt.model.class_input);
   EXPECT_EQ(hivt.OsmMapRadius(), 125.0);
+  std::set<std::string> distinct;
   for (const std::string& path :
        {hivt.weights_path, hivt.osm_weights_path, hivt.no_map_weights_path}) {
     EXPECT_TRUE(std::filesystem::exists(path)) << path;
+    distinct.insert(path);
   }
+  EXPECT_EQ(distinct.size(), 3u) << "one set of weights per map source";
   EXPECT_EQ(config->maps.osm.regions.size(), 3u);
   for (const map::RegionConfig& region : config->maps.osm.regions) {
     EXPECT_TRUE(std::filesystem::exists(region.osm_path)) << region.osm_path;
   }
 }
 
-TEST(ServerConfigTest, AHivtPredictorNeedsWeights) {
-  absl::StatusOr<ServerConfig> config = ParseServerConfig("predictor:\n  kind: hivt\n", "t.yaml");
-  EXPECT_NE(config.status().message().find("predictor.weights"), std::string::npos)
-      << config.status();
+TEST(ServerConfigTest, TheDocumentedConfigStatesTheDefaults) {
+  absl::StatusOr<ServerConfig> documented = LoadServerConfig(SourceDir() / "deploy/server.yaml");
+  ASSERT_TRUE(documented.ok()) << documented.status();
+  EXPECT_EQ(ToYaml(*documented), ToYaml(ServerConfig()));
+}
+
+TEST(ServerConfigTest, AHivtPredictorWithoutWeightsKeepsTheBundledModel) {
+  absl::StatusOr<ServerConfig> config =
+      ParseServerConfig("predictor:\n  kind: hivt\n  weights: \"\"\n  device: cpu\n", "t.yaml");
+  ASSERT_TRUE(config.ok()) << config.status();
+  EXPECT_EQ(ToYaml(*config), ToYaml(ServerConfig()));
+}
+
+TEST(ServerConfigTest, OwnWeightsForgetTheBundledModelsDescription) {
+  absl::StatusOr<ServerConfig> config =
+      ParseServerConfig("predictor:\n  weights: /models/w.pt\n", "t.yaml");
+  ASSERT_TRUE(config.ok()) << config.status();
+  const HivtPredictorOptions& hivt = config->predictor.hivt;
+  const HivtPredictorOptions plain;
+  EXPECT_EQ(hivt.weights_path, "/models/w.pt");
+  EXPECT_EQ(hivt.osm_weights_path, "") << "not the bundled OSM weights beside foreign HD ones";
+  EXPECT_EQ(hivt.no_map_weights_path, "");
+  EXPECT_FALSE(hivt.trained) << "trained only when the config says so";
+  EXPECT_EQ(hivt.name, plain.name);
+  EXPECT_EQ(hivt.model.embed_dim, plain.model.embed_dim);
+  EXPECT_EQ(hivt.OsmMapRadius(), plain.map_radius_m);
+}
+
+TEST(ServerConfigTest, ListedOsmRegionsReplaceTheBundledOnes) {
+  absl::StatusOr<ServerConfig> listed =
+      ParseServerConfig("maps:\n  osm:\n    regions:\n      PIT: /osm/pit.osm\n", "t.yaml");
+  ASSERT_TRUE(listed.ok()) << listed.status();
+  ASSERT_EQ(listed->maps.osm.regions.size(), 1u);
+  EXPECT_EQ(listed->maps.osm.regions[0].osm_path, "/osm/pit.osm");
+  absl::StatusOr<ServerConfig> none =
+      ParseServerConfig("maps:\n  osm:\n    regions: {}\n", "t.yaml");
+  ASSERT_TRUE(none.ok()) << none.status();
+  EXPECT_TRUE(none->maps.osm.regions.empty());
 }
 
 TEST(ServerConfigTest, RejectsAnUnknownMissingMapPolicy) {

@@ -107,7 +107,8 @@ TEST(SoakTest, MixedLoadKeepsMemoryAndDescriptorsFlatAndEveryStatusRight) {
   const char* asan = std::getenv("ASAN_OPTIONS");
   setenv("ASAN_OPTIONS", absl::StrCat(asan != nullptr ? asan : "", ":quarantine_size_mb=8").c_str(),
          1);
-  absl::StatusOr<std::unique_ptr<testing::ServerProcess>> server = testing::ServerProcess::Start();
+  absl::StatusOr<std::unique_ptr<testing::ServerProcess>> server =
+      testing::ServerProcess::Start({"--predictor", "constant_velocity"});
   ASSERT_TRUE(server.ok()) << server.status();
   const pid_t pid = (*server)->pid();
   std::vector<v1::PredictRequest> requests;

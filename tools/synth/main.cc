@@ -72,6 +72,10 @@ int Run(const Flags& flags) {
   const std::filesystem::path map_target = flags.hd_map.empty()
                                                ? std::filesystem::path()
                                                : std::filesystem::canonical(flags.hd_map, error);
+  if (error) {
+    std::cerr << "error: " << flags.hd_map.string() << ": " << error.message() << "\n";
+    return kExitFailure;
+  }
   std::map<hivt::scene::ObjectType, long> agents_by_type;
   for (int k = 0; k < flags.scenes; ++k) {
     const std::string id = absl::StrFormat("%s_%06d", flags.prefix, k);
@@ -82,7 +86,10 @@ int Run(const Flags& flags) {
       return kExitFailure;
     }
     const std::filesystem::path dir = flags.out_dir / id;
-    std::filesystem::create_directories(dir, error);
+    if (std::filesystem::create_directories(dir, error); error) {
+      std::cerr << "error: " << dir.string() << ": " << error.message() << "\n";
+      return kExitFailure;
+    }
     if (absl::Status written =
             hivt::WriteFileAtomically(dir / "scenario.csv", hivt::traffic::ScenarioCsv(*scene));
         !written.ok()) {
