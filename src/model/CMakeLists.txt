@@ -11,6 +11,7 @@ hivt_add_library(model
     hivt_model.cc
     hivt_options.cc
     local_encoder.cc
+    memory.cc
     parity.cc
     step_graph.cc
     tensor_dict.cc

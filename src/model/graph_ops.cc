@@ -85,11 +85,15 @@ at::Tensor RotationMatrices(const at::Tensor& angles) {
   return at::stack({cos, -sin, sin, cos}, 1).view({angles.size(0), 2, 2});
 }
 
+at::Tensor RotateVectors(const at::Tensor& vectors, const at::Tensor& rotate_mat) {
+  return at::mul(vectors.unsqueeze(-1), rotate_mat).sum(-2);
+}
+
 at::Tensor RotateRows(const at::Tensor& vectors, const at::Tensor& rotate_mat) {
   const int64_t rows = vectors.size(0);
   const int64_t width = vectors.size(1) * 2;
   if (!rotate_mat.defined()) return vectors.reshape({rows, width});
-  return at::bmm(vectors, rotate_mat).view({rows, width});
+  return RotateVectors(vectors, rotate_mat.unsqueeze(1)).view({rows, width});
 }
 
 }  // namespace hivt::model

@@ -52,6 +52,11 @@ at::Tensor GatedUpdate(const at::Tensor& inputs, const at::Tensor& ih_weight,
 // [M, 2, 2] rotations [[cos, -sin], [sin, cos]] of `angles` [M]; row vectors rotate as v @ R.
 at::Tensor RotationMatrices(const at::Tensor& angles);
 
+// Row vectors [..., 2] times rotations [..., 2, 2] (broadcast), v @ R: the reference's matmul,
+// elementwise, because a batched matmul of 1x2 by 2x2 products runs a slow small-matrix loop on
+// the CPU (most of a HiVT-64 batch-1 forward's bmm time).
+at::Tensor RotateVectors(const at::Tensor& vectors, const at::Tensor& rotate_mat);
+
 // Row vectors [M, K, 2] expressed in the frames rotate_mat [M, 2, 2] (v @ R, as the reference's
 // bmm), flattened to [M, 2K]; without rotation the vectors are only flattened.
 at::Tensor RotateRows(const at::Tensor& vectors, const at::Tensor& rotate_mat);

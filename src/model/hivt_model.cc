@@ -13,6 +13,7 @@
 
 #include "common/status_macros.h"
 #include "model/hivt.h"
+#include "model/memory.h"
 #include "model/threads.h"
 #include "model/weights.h"
 
@@ -178,6 +179,7 @@ absl::StatusOr<std::unique_ptr<HivtModel>> HivtModel::Create(const HivtOptions& 
     impl->module->to(impl->device);
     impl->module->Pack();
     if (options.intra_op_threads > 0) SetIntraOpThreads(options.intra_op_threads);
+    KeepFreedMemoryForReuse();
     return std::unique_ptr<HivtModel>(new HivtModel(options, std::move(impl)));
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("model: ", e.what_without_backtrace()));

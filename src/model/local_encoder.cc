@@ -68,7 +68,7 @@ at::Tensor AAEncoderImpl::forward(const at::Tensor& x, const StepGraph& graph,
   const int64_t dim = options_.embed_dim;
   const at::Tensor x_steps = x.transpose(0, 1).contiguous();  // [T, N, 2]
   at::Tensor center_in = x_steps;
-  if (rotate_mat.defined()) center_in = at::matmul(x_steps.unsqueeze(-2), rotate_mat).squeeze(-2);
+  if (rotate_mat.defined()) center_in = RotateVectors(x_steps, rotate_mat);
   at::Tensor center =
       at::where(bos_mask.t().unsqueeze(-1), bos_token_.unsqueeze(1), center_embed_(center_in));
   // Class input (spec 5): after the BOS substitution, so every step carries the class.

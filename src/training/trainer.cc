@@ -23,6 +23,7 @@
 
 #include "common/atomic_file.h"
 #include "model/hivt.h"
+#include "model/memory.h"
 #include "model/threads.h"
 #include "model/weights.h"
 #include "scene/batching.h"
@@ -179,6 +180,7 @@ absl::StatusOr<std::unique_ptr<Trainer>> Trainer::Create(const model::HivtOption
     return absl::UnimplementedError("training runs on the CPU only (model.device: cpu)");
   }
   if (model_options.intra_op_threads > 0) model::SetIntraOpThreads(model_options.intra_op_threads);
+  model::KeepFreedMemoryForReuse();
   try {
     model::TensorDict weights;
     if (initial_weights == nullptr) {
