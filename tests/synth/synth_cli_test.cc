@@ -1,20 +1,16 @@
 // The hivt-synth-traffic binary: scene directories on an HD map (scenario.csv plus a link to the
 // map archive) and on an OSM region, each read back by the scene loader hivt-train uses; exit 2
 // on usage errors.
-#include <cstdlib>
 #include <filesystem>
-#include <fstream>
-#include <iterator>
 #include <string>
 
 #include <absl/strings/str_cat.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include "common/paths.h"
 #include "inspect/scene_source.h"
+#include "support/binary_test.h"
 
 namespace hivt {
 namespace {
@@ -22,24 +18,10 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-class SynthCliTest : public ::testing::Test {
+class SynthCliTest : public testing::BinaryTest {
  protected:
-  void SetUp() override { fs::create_directories(dir_); }
-  void TearDown() override { fs::remove_all(dir_); }
+  SynthCliTest() : BinaryTest(HIVT_SYNTH_BINARY, "hivt_synth_cli") {}
 
-  int Run(const std::string& args) {
-    const std::string command =
-        absl::StrCat("'", HIVT_SYNTH_BINARY, "' ", args, " >'", (dir_ / "stdout").string(), "' 2>'",
-                     (dir_ / "stderr").string(), "'");
-    const int status = std::system(command.c_str());
-    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  }
-  std::string Stderr() const {
-    std::ifstream in(dir_ / "stderr");
-    return std::string(std::istreambuf_iterator<char>(in), {});
-  }
-
-  const fs::path dir_ = fs::temp_directory_path() / ("hivt_synth_cli_" + std::to_string(getpid()));
   const fs::path scene_ = SourceDir() / "data/scenes/3b3570b4-7b0b-3268-a571-b0889dbf40b6_s000";
 };
 
