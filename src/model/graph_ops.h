@@ -53,8 +53,8 @@ at::Tensor GatedUpdate(const at::Tensor& inputs, const at::Tensor& ih_weight,
 at::Tensor RotationMatrices(const at::Tensor& angles);
 
 // Row vectors [..., 2] times rotations [..., 2, 2] (broadcast), v @ R: the reference's matmul,
-// elementwise, because a batched matmul of 1x2 by 2x2 products runs a slow small-matrix loop on
-// the CPU (most of a HiVT-64 batch-1 forward's bmm time).
+// elementwise, because a batched matmul of 1x2 by 2x2 products runs libtorch's small-matrix loop
+// on the CPU (22 of the 26 bmm calls of a HiVT-64 batch-1 forward before).
 at::Tensor RotateVectors(const at::Tensor& vectors, const at::Tensor& rotate_mat);
 
 // Row vectors [M, K, 2] expressed in the frames rotate_mat [M, 2, 2] (v @ R, as the reference's
