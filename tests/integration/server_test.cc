@@ -277,7 +277,9 @@ TEST_F(ServerTest, MetricsCountRequestsByMethodAndCode) {
   EXPECT_EQ(value_of("hivt_request_scenes_count"), 3.0);
 }
 
-TEST_F(ServerTest, SigtermFinishesInFlightCallsAndExitsZero) {
+// On constant velocity: the drain is what is checked, and 4 x 16 HiVT scenes in flight can
+// outlast the 10 s drain timeout on a loaded ASan build.
+TEST_F(ExactServerTest, SigtermFinishesInFlightCallsAndExitsZero) {
   // Callers keep heavy requests in flight; SIGTERM arrives after the first answer. Every call
   // either completes OK or is turned away with UNAVAILABLE, at least one call that was running
   // when the signal came completes OK, and the server exits 0.
