@@ -3,6 +3,7 @@
 // docs/performance.md) next to a plain 1024x1024 torch::mm on the same libtorch and threads.
 // Prints, never asserts. --dump_scenes=DIR writes the batched inputs (input.pt layout) so that
 // bench/model/official_forward.py can time the official model on the very same inputs.
+// --profile=MODEL/SCENE/BATCH/THREADS prints libtorch's per-operator self time for that forward.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -19,8 +20,11 @@
 
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
+#include <absl/strings/numbers.h>
+#include <absl/strings/str_split.h>
 #include <benchmark/benchmark.h>
 #include <c10/core/InferenceMode.h>
+#include <torch/csrc/autograd/profiler_legacy.h>
 #include <torch/serialize.h>
 #include <torch/version.h>
 
@@ -349,6 +353,99 @@ int DumpScenes(const std::filesystem::path& dir) {
   return 0;
 }
 
+// Self time (own time minus the operators it calls) and call count per operator over `forwards`
+// forwards, from libtorch's profiler: where the time goes when no single kernel dominates. The
+// profiler adds about a microsecond per call, so counts matter as much as the times.
+int PrintOpProfile(const std::string& spec) {
+  const std::vector<std::string> parts = absl::StrSplit(spec, '/');
+  int batch = 0;
+  int threads = 0;
+  if (parts.size() != 4 || !absl::SimpleAtoi(parts[2], &batch) ||
+      !absl::SimpleAtoi(parts[3], &threads) || batch < 1 || threads < 1) {
+    std::fprintf(stderr, "--profile wants MODEL/SCENE/BATCH/THREADS, got '%s'\n", spec.c_str());
+    return 2;
+  }
+  const std::vector<ModelSpec> models = Models();
+  const auto model_spec = std::find_if(models.begin(), models.end(),
+                                       [&](const ModelSpec& m) { return m.name == parts[0]; });
+  const auto scene_spec = std::find_if(std::begin(kScenes), std::end(kScenes),
+                                       [&](const SceneSpec& s) { return s.name == parts[1]; });
+  if (model_spec == models.end() || scene_spec == std::end(kScenes)) {
+    std::fprintf(stderr, "--profile: unknown model or scene in '%s'\n", spec.c_str());
+    return 2;
+  }
+  SetIntraOpThreads(threads);
+  absl::StatusOr<TensorDict> weights = InitialStateDict(model_spec->options, /*seed=*/1);
+  absl::StatusOr<std::unique_ptr<HivtModel>> model =
+      HivtModel::Create(model_spec->options, *weights);
+  if (!model.ok()) {
+    std::fprintf(stderr, "%s\n", model.status().ToString().c_str());
+    return 1;
+  }
+  const HivtInput input = MakeBatch(model_spec->options, *scene_spec, batch);
+  for (int i = 0; i < 3; ++i) (void)(*model)->Forward(input);  // warm-up
+
+  namespace profiler = torch::autograd::profiler;
+  constexpr int kForwards = 20;
+  profiler::enableProfilerLegacy(torch::profiler::impl::ProfilerConfig(
+      torch::profiler::impl::ProfilerState::CPU, /*report_input_shapes=*/false,
+      /*profile_memory=*/false));
+  const auto start = std::chrono::steady_clock::now();
+  for (int i = 0; i < kForwards; ++i) (void)(*model)->Forward(input);
+  const double wall_us =
+      std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
+  const profiler::thread_event_lists events = profiler::disableProfilerLegacy();
+
+  struct OpTotal {
+    int64_t calls = 0;
+    double self_us = 0;
+  };
+  std::map<std::string, OpTotal> totals;
+  double top_level_us = 0;
+  for (const std::vector<profiler::LegacyEvent>& thread_events : events) {
+    struct Open {
+      const profiler::LegacyEvent* push;
+      double children_us;
+    };
+    std::vector<Open> stack;
+    for (const profiler::LegacyEvent& event : thread_events) {
+      if (event.kindStr() == "push") {
+        stack.push_back({&event, 0.0});
+      } else if (event.kindStr() == "pop" && !stack.empty()) {
+        const Open open = stack.back();
+        stack.pop_back();
+        const double elapsed = open.push->cpuElapsedUs(event);
+        OpTotal& total = totals[open.push->name()];
+        ++total.calls;
+        total.self_us += elapsed - open.children_us;
+        if (stack.empty()) {
+          top_level_us += elapsed;
+        } else {
+          stack.back().children_us += elapsed;
+        }
+      }
+    }
+  }
+  std::vector<std::pair<std::string, OpTotal>> rows(totals.begin(), totals.end());
+  std::sort(rows.begin(), rows.end(),
+            [](const auto& a, const auto& b) { return a.second.self_us > b.second.self_us; });
+  int64_t calls = 0;
+  for (const auto& row : rows) calls += row.second.calls;
+  std::printf(
+      "%s: %.2f ms per forward under the profiler, %.2f ms inside operators, %.0f "
+      "operator calls\n",
+      spec.c_str(), wall_us / kForwards * 1e-3, top_level_us / kForwards * 1e-3,
+      static_cast<double>(calls) / kForwards);
+  std::printf("%-40s %10s %12s %8s\n", "operator", "calls", "self ms", "share");
+  for (size_t i = 0; i < rows.size() && i < 40; ++i) {
+    const OpTotal& total = rows[i].second;
+    std::printf("%-40s %10.1f %12.3f %7.1f%%\n", rows[i].first.c_str(),
+                static_cast<double>(total.calls) / kForwards, total.self_us / kForwards * 1e-3,
+                100.0 * total.self_us / top_level_us);
+  }
+  return 0;
+}
+
 }  // namespace
 }  // namespace hivt::model
 
@@ -358,6 +455,9 @@ int main(int argc, char** argv) {
   for (int i = 0; i < argc; ++i) {
     if (std::strncmp(argv[i], "--dump_scenes=", 14) == 0) {
       return hivt::model::DumpScenes(argv[i] + 14);
+    }
+    if (std::strncmp(argv[i], "--profile=", 10) == 0) {
+      return hivt::model::PrintOpProfile(argv[i] + 10);
     }
     args.push_back(argv[i]);
   }

@@ -2,6 +2,7 @@
 # strict weight loading, scene-graph batching and parity checks against the reference fixtures.
 hivt_add_library(model
   SOURCES
+    batched_matmul.cc
     batching.cc
     decoder.cc
     embedding.cc

@@ -1,5 +1,6 @@
 #include "model/local_encoder.h"
 
+#include <algorithm>
 #include <cmath>
 #include <utility>
 
@@ -7,6 +8,7 @@
 #include <torch/nn/modules/activation.h>
 #include <torch/nn/modules/dropout.h>
 
+#include "model/batched_matmul.h"
 #include "model/graph_ops.h"
 
 namespace hivt::model {
@@ -136,10 +138,10 @@ at::Tensor SelfAttentionImpl::forward(const at::Tensor& x, const at::Tensor& mas
                                .view({num_rows, batch * num_heads_, head_dim})
                                .transpose(0, 1)
                                .div(std::sqrt(static_cast<double>(head_dim)));
-  const at::Tensor scores = at::baddbmm(mask.narrow(0, length - num_rows, num_rows), query,
-                                        key_value.select(0, 0).transpose(1, 2));
+  const at::Tensor scores = BatchedMatmul(query, key_value.select(0, 0).transpose(1, 2),
+                                          mask.narrow(0, length - num_rows, num_rows));
   const at::Tensor weights = DropoutIf(at::softmax(scores, -1), dropout_, is_training());
-  const at::Tensor out = at::bmm(weights, key_value.select(0, 1));
+  const at::Tensor out = BatchedMatmul(weights, key_value.select(0, 1));
   return out_proj_(out.transpose(0, 1).reshape({num_rows, batch, embed_dim_}));
 }
 
@@ -163,7 +165,7 @@ at::Tensor TemporalEncoderLayerImpl::forward(const at::Tensor& x, const at::Tens
 }
 
 TemporalEncoderImpl::TemporalEncoderImpl(const HivtOptions& options)
-    : norm_(Norm(options.embed_dim)) {
+    : max_rows_per_pass_(options.max_temporal_rows_per_pass), norm_(Norm(options.embed_dim)) {
   // nn.TransformerEncoder's layout: "transformer_encoder.layers.<l>", "transformer_encoder.norm".
   auto transformer_encoder =
       register_module("transformer_encoder", std::make_shared<torch::nn::Module>());
@@ -189,16 +191,28 @@ at::Tensor TemporalEncoderImpl::forward(const at::Tensor& x, const at::Tensor& p
   at::Tensor h = at::where(padding_mask.t().unsqueeze(-1), padding_token_, x);
   h = at::cat({h, cls_token_.expand({1, batch, x.size(2)})}, 0) + pos_embed_;
   if (intermediates != nullptr) intermediates->emplace_back("temporal_in", h);
-  std::vector<at::Tensor> layer_outputs;
-  for (size_t l = 0; l < layer_list_.size(); ++l) {
-    // Only the summary row of the last layer is read, unless every layer output is recorded.
-    const bool last_row_only = l + 1 == layer_list_.size() && intermediates == nullptr;
-    h = layer_list_[l](h, attn_mask_, last_row_only);
-    if (intermediates != nullptr) layer_outputs.push_back(h);
+  // Each agent's history is attended on its own, so agents split into passes freely.
+  const int64_t length = h.size(0);
+  const int64_t agents_per_pass = std::max<int64_t>(1, max_rows_per_pass_ / length);
+  std::vector<at::Tensor> summaries;
+  std::vector<std::vector<at::Tensor>> layer_outputs(layer_list_.size());
+  for (int64_t first = 0; first < batch; first += agents_per_pass) {
+    const int64_t count = std::min(agents_per_pass, batch - first);
+    at::Tensor rows = count == batch ? h : h.narrow(1, first, count).contiguous();
+    for (size_t l = 0; l < layer_list_.size(); ++l) {
+      // Only the summary row of the last layer is read, unless every layer output is recorded.
+      const bool last_row_only = l + 1 == layer_list_.size() && intermediates == nullptr;
+      rows = layer_list_[l](rows, attn_mask_, last_row_only);
+      if (intermediates != nullptr) layer_outputs[l].push_back(rows);
+    }
+    summaries.push_back(rows.select(0, rows.size(0) - 1));
   }
-  at::Tensor out = norm_(h.select(0, h.size(0) - 1));
+  at::Tensor out = norm_(summaries.size() == 1 ? summaries[0] : at::cat(summaries));
   if (intermediates != nullptr) {
-    intermediates->emplace_back("temporal_layers", at::stack(layer_outputs));
+    std::vector<at::Tensor> layers;
+    for (const std::vector<at::Tensor>& passes : layer_outputs)
+      layers.push_back(at::cat(passes, 1));
+    intermediates->emplace_back("temporal_layers", at::stack(layers));
     intermediates->emplace_back("temporal_embed", out);
   }
   return out;

@@ -103,6 +103,7 @@ class TemporalEncoderImpl : public torch::nn::Module {
                      TensorDict* intermediates);
 
  private:
+  int64_t max_rows_per_pass_;  // HivtOptions::max_temporal_rows_per_pass
   torch::nn::ModuleList layers_;
   std::vector<TemporalEncoderLayer> layer_list_;
   torch::nn::LayerNorm norm_;

@@ -1,5 +1,6 @@
 hivt_add_test(hivt_model_test
   SOURCES
+    batched_matmul_test.cc
     batching_test.cc
     graph_ops_test.cc
     hivt_model_test.cc

@@ -42,6 +42,15 @@ TEST(HivtOptionsTest, RejectsADropoutOutsideZeroToOne) {
   EXPECT_TRUE(options.Validate().ok());
 }
 
+TEST(HivtOptionsTest, RejectsEmptyPassBudgets) {
+  HivtOptions options;
+  options.max_edges_per_pass = 0;
+  EXPECT_THAT(options.Validate().message(), HasSubstr("model.max_edges_per_pass"));
+  options.max_edges_per_pass = 1;
+  options.max_temporal_rows_per_pass = 0;
+  EXPECT_THAT(options.Validate().message(), HasSubstr("model.max_temporal_rows_per_pass"));
+}
+
 TEST(HivtOptionsTest, ReadsFixtureConfigWithMapRadiusDefaultingToLocalRadius) {
   const std::filesystem::path config = testing::FixtureCase("c_hivt128_av2_single") / "config.json";
   if (!std::filesystem::exists(config)) GTEST_SKIP() << "missing " << config;

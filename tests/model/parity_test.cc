@@ -65,15 +65,19 @@ TEST_P(ParityTest, PlainForwardMatchesTheReference) {
   }
 }
 
-// parallel only changes how many steps one agent-agent pass holds: one step per pass, and a tiny
-// edge budget (many passes in every encoder), must give the reference outputs too.
+// parallel only changes how many steps one agent-agent pass holds: one step per pass, and tiny
+// budgets (many passes in every encoder, one agent per temporal pass), must give the reference
+// outputs and intermediates too.
 TEST_P(ParityTest, PerStepAndSmallPassesMatchTheReference) {
   absl::StatusOr<ParityCase> parity_case = LoadParityCase(FixtureCase(GetParam()));
   ASSERT_TRUE(parity_case.ok()) << GetParam() << ": " << parity_case.status();
   for (const bool parallel : {false, true}) {
     HivtOptions options = parity_case->options;
     options.parallel = parallel;
-    if (parallel) options.max_edges_per_pass = 97;
+    if (parallel) {
+      options.max_edges_per_pass = 97;
+      options.max_temporal_rows_per_pass = 1;
+    }
     absl::StatusOr<std::unique_ptr<HivtModel>> model =
         HivtModel::Create(options, parity_case->weights_path);
     ASSERT_TRUE(model.ok()) << GetParam() << ": " << model.status();
@@ -86,6 +90,14 @@ TEST_P(ParityTest, PerStepAndSmallPassesMatchTheReference) {
     EXPECT_LE((output->pi - *FindTensor(parity_case->expected, "pi")).abs().max().item<double>(),
               kTolerance)
         << GetParam() << " parallel=" << parallel;
+    absl::StatusOr<HivtOutput> recorded = (*model)->ForwardWithIntermediates(parity_case->input);
+    ASSERT_TRUE(recorded.ok()) << GetParam() << ": " << recorded.status();
+    for (const TensorComparison& comparison :
+         CompareWithReference(*recorded, parity_case->expected, kTolerance)) {
+      EXPECT_TRUE(comparison.Passes(kTolerance))
+          << GetParam() << " parallel=" << parallel << " " << comparison.name << ": "
+          << comparison.problem << " max_abs=" << comparison.max_abs_error;
+    }
   }
 }
 

@@ -1,0 +1,99 @@
+#include "model/batched_matmul.h"
+
+#include <dlfcn.h>
+
+#include <algorithm>
+#include <cstdint>
+#include <limits>
+
+#include <ATen/ATen.h>
+#include <ATen/Parallel.h>
+
+namespace hivt::model {
+namespace {
+
+// The Fortran BLAS entry point (column-major, LP64 integers as Debian's BLAS builds have).
+using Sgemm = void (*)(const char* transa, const char* transb, const int* m, const int* n,
+                       const int* k, const float* alpha, const float* a, const int* lda,
+                       const float* b, const int* ldb, const float* beta, float* c, const int* ldc);
+
+// Looked up at run time, as in threads.cc: libtorch reaches the BLAS through the libblas.so.3
+// alternative, which is loaded with it.
+Sgemm FindSgemm() {
+  static const auto sgemm = reinterpret_cast<Sgemm>(dlsym(RTLD_DEFAULT, "sgemm_"));
+  return sgemm;
+}
+
+// How a row-major matrix view is handed to a column-major BLAS: its transpose as stored ('N',
+// leading dimension = row stride), or itself when stored by columns ('T').
+struct BlasOperand {
+  char trans;
+  int64_t leading;
+};
+
+bool AsOperand(const at::Tensor& matrices, BlasOperand* operand) {
+  const int64_t rows = matrices.size(1);
+  const int64_t cols = matrices.size(2);
+  const int64_t row_stride = matrices.stride(1);
+  const int64_t col_stride = matrices.stride(2);
+  if (col_stride == 1 || cols == 1) {
+    *operand = {'N', std::max<int64_t>({row_stride, cols, 1})};
+    return true;
+  }
+  if (row_stride == 1 || rows == 1) {
+    *operand = {'T', std::max<int64_t>({col_stride, rows, 1})};
+    return true;
+  }
+  return false;
+}
+
+bool FitsInt(int64_t value) { return value <= std::numeric_limits<int>::max(); }
+
+}  // namespace
+
+at::Tensor BatchedMatmul(const at::Tensor& a, const at::Tensor& b, const at::Tensor& add) {
+  const Sgemm sgemm = FindSgemm();
+  BlasOperand a_operand{};
+  BlasOperand b_operand{};
+  const bool direct = sgemm != nullptr && !at::GradMode::is_enabled() && a.dim() == 3 &&
+                      b.dim() == 3 && a.device().is_cpu() && b.device().is_cpu() &&
+                      a.scalar_type() == at::kFloat && b.scalar_type() == at::kFloat &&
+                      a.size(0) == b.size(0) && a.size(2) == b.size(1) &&
+                      (!add.defined() || add.scalar_type() == at::kFloat) &&
+                      AsOperand(a, &a_operand) && AsOperand(b, &b_operand) &&
+                      FitsInt(a.size(1)) && FitsInt(a.size(2)) && FitsInt(b.size(2)) &&
+                      FitsInt(a_operand.leading) && FitsInt(b_operand.leading);
+  if (!direct) return add.defined() ? at::baddbmm(add, a, b) : at::bmm(a, b);
+
+  const int64_t batch = a.size(0);
+  const int m = static_cast<int>(a.size(1));
+  const int k = static_cast<int>(a.size(2));
+  const int n = static_cast<int>(b.size(2));
+  at::Tensor c = add.defined() ? add.expand({batch, m, n}).contiguous()
+                               : at::empty({batch, m, n}, a.options());
+  if (batch == 0 || m == 0 || n == 0) return c;
+  if (k == 0) return add.defined() ? c : c.zero_();
+  const float alpha = 1.0f;
+  const float beta = add.defined() ? 1.0f : 0.0f;
+  const int lda = static_cast<int>(a_operand.leading);
+  const int ldb = static_cast<int>(b_operand.leading);
+  const int ldc = std::max(n, 1);
+  const float* a_data = a.data_ptr<float>();
+  const float* b_data = b.data_ptr<float>();
+  float* c_data = c.data_ptr<float>();
+  const int64_t a_step = a.stride(0);
+  const int64_t b_step = b.stride(0);
+  const int64_t c_step = static_cast<int64_t>(m) * n;
+  // Row-major C = A B is column-major C^T = B^T A^T: B goes first.
+  const int64_t flops_per_entry = static_cast<int64_t>(m) * n * k;
+  const int64_t grain = std::max<int64_t>(1, 65536 / std::max<int64_t>(flops_per_entry, 1));
+  at::parallel_for(0, batch, grain, [&](int64_t begin, int64_t end) {
+    for (int64_t i = begin; i < end; ++i) {
+      sgemm(&b_operand.trans, &a_operand.trans, &n, &m, &k, &alpha, b_data + i * b_step, &ldb,
+            a_data + i * a_step, &lda, &beta, c_data + i * c_step, &ldc);
+    }
+  });
+  return c;
+}
+
+}  // namespace hivt::model

@@ -1,0 +1,17 @@
+// Batched matrix products for many small matrices. libtorch's CPU bmm without MKL runs one
+// dispatched addmm_ per batch entry (with its select, as_strided and resolve_conj calls): for the
+// temporal attention's 160 (agent, head) pairs of a HiVT-64 batch-1 forward that bookkeeping cost
+// more than the arithmetic. Here each entry is one direct BLAS sgemm call.
+#pragma once
+
+#include <ATen/core/Tensor.h>
+
+namespace hivt::model {
+
+// a [B, M, K] times b [B, K, N], plus `add` (broadcast to [B, M, N]) when it is defined: the
+// values of at::bmm / at::baddbmm. Float CPU tensors whose matrices have unit stride along rows
+// or columns go to the BLAS directly, when autograd is off and the BLAS in use exports sgemm_;
+// anything else runs at::bmm / at::baddbmm.
+at::Tensor BatchedMatmul(const at::Tensor& a, const at::Tensor& b, const at::Tensor& add = {});
+
+}  // namespace hivt::model
