@@ -1,13 +1,12 @@
 #include "model/batched_matmul.h"
 
-#include <dlfcn.h>
-
 #include <algorithm>
 #include <cstdint>
 #include <limits>
 
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
+#include <dlfcn.h>
 
 namespace hivt::model {
 namespace {
@@ -55,14 +54,13 @@ at::Tensor BatchedMatmul(const at::Tensor& a, const at::Tensor& b, const at::Ten
   const Sgemm sgemm = FindSgemm();
   BlasOperand a_operand{};
   BlasOperand b_operand{};
-  const bool direct = sgemm != nullptr && !at::GradMode::is_enabled() && a.dim() == 3 &&
-                      b.dim() == 3 && a.device().is_cpu() && b.device().is_cpu() &&
-                      a.scalar_type() == at::kFloat && b.scalar_type() == at::kFloat &&
-                      a.size(0) == b.size(0) && a.size(2) == b.size(1) &&
-                      (!add.defined() || add.scalar_type() == at::kFloat) &&
-                      AsOperand(a, &a_operand) && AsOperand(b, &b_operand) &&
-                      FitsInt(a.size(1)) && FitsInt(a.size(2)) && FitsInt(b.size(2)) &&
-                      FitsInt(a_operand.leading) && FitsInt(b_operand.leading);
+  const bool direct =
+      sgemm != nullptr && !at::GradMode::is_enabled() && a.dim() == 3 && b.dim() == 3 &&
+      a.device().is_cpu() && b.device().is_cpu() && a.scalar_type() == at::kFloat &&
+      b.scalar_type() == at::kFloat && a.size(0) == b.size(0) && a.size(2) == b.size(1) &&
+      (!add.defined() || add.scalar_type() == at::kFloat) && AsOperand(a, &a_operand) &&
+      AsOperand(b, &b_operand) && FitsInt(a.size(1)) && FitsInt(a.size(2)) && FitsInt(b.size(2)) &&
+      FitsInt(a_operand.leading) && FitsInt(b_operand.leading);
   if (!direct) return add.defined() ? at::baddbmm(add, a, b) : at::bmm(a, b);
 
   const int64_t batch = a.size(0);
