@@ -31,6 +31,9 @@ find_package(absl CONFIG REQUIRED)
 find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_package(Torch REQUIRED)
+# libtorch parallelises with OpenMP; code of ours that calls at::parallel_for must be compiled
+# with it too, or the inline template runs serially (ATen/Parallel-inl.h).
+find_package(OpenMP REQUIRED COMPONENTS CXX)
 find_package(PROJ CONFIG REQUIRED)
 find_package(Osmium REQUIRED)
 find_package(Csv REQUIRED)

@@ -273,6 +273,13 @@ int Run(const Flags& flags) {
                absl::ToDoubleSeconds(config.drain_timeout));
   health->SetServingStatus(false);
   const absl::Time drain_deadline = absl::Now() + config.drain_timeout;
+  // gRPC's Shutdown cancels calls its transport holds that no handler thread has taken yet; the
+  // callers sent those before the signal and would see CANCELLED, which they do not retry. So
+  // first the batcher turns new work away with UNAVAILABLE, and for a moment (a tenth of the
+  // drain, at most a second) handlers still take what has arrived: in-flight calls run on,
+  // new ones are answered UNAVAILABLE and their callers go elsewhere.
+  batcher.BeginDrain();
+  absl::SleepFor(std::min(absl::Seconds(1), config.drain_timeout / 10));
   // gRPC's Shutdown waits for in-flight calls, which finish on batcher threads; draining the
   // batcher alongside it answers anything still queued at the deadline with UNAVAILABLE.
   std::thread grpc_shutdown([&] { server->Shutdown(absl::ToChronoTime(drain_deadline)); });

@@ -19,4 +19,4 @@ hivt_add_library(model
     threads.cc
     weights.cc
   PUBLIC_DEPS ${TORCH_LIBRARIES} hivt::common
-  PRIVATE_DEPS nlohmann_json::nlohmann_json)
+  PRIVATE_DEPS nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)

@@ -83,8 +83,9 @@ at::Tensor BatchedMatmul(const at::Tensor& a, const at::Tensor& b, const at::Ten
   const int64_t b_step = b.stride(0);
   const int64_t c_step = static_cast<int64_t>(m) * n;
   // Row-major C = A B is column-major C^T = B^T A^T: B goes first.
-  const int64_t flops_per_entry = static_cast<int64_t>(m) * n * k;
-  const int64_t grain = std::max<int64_t>(1, 65536 / std::max<int64_t>(flops_per_entry, 1));
+  const int64_t macs_per_entry = static_cast<int64_t>(m) * n * k;
+  // About a million multiply-adds per task: below that, waking a second thread costs more.
+  const int64_t grain = std::max<int64_t>(1, (1 << 20) / std::max<int64_t>(macs_per_entry, 1));
   at::parallel_for(0, batch, grain, [&](int64_t begin, int64_t end) {
     for (int64_t i = begin; i < end; ++i) {
       sgemm(&b_operand.trans, &a_operand.trans, &n, &m, &k, &alpha, b_data + i * b_step, &ldb,

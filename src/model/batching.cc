@@ -71,6 +71,38 @@ absl::StatusOr<HivtInput> BatchInputs(const std::vector<HivtInput>& scenes) {
   }
 }
 
+HivtInput SliceScenes(const HivtInput& batch, int64_t first_scene, int64_t end_scene) {
+  const at::Tensor offsets = batch.ptr.to(at::kCPU, at::kLong);
+  const int64_t first_agent = offsets[first_scene].item<int64_t>();
+  const int64_t end_agent = offsets[end_scene].item<int64_t>();
+  const int64_t agents = end_agent - first_agent;
+  const auto rows = [&](const at::Tensor& tensor) {
+    return tensor.defined() ? tensor.narrow(0, first_agent, agents) : tensor;
+  };
+  // Columns of an index whose row 1 (the target agent, or the lane pair's agent) is in range.
+  const auto pairs_in_range = [&](const at::Tensor& index) {
+    const at::Tensor agent = index.select(0, 1);
+    return at::logical_and(agent.ge(first_agent), agent.lt(end_agent)).nonzero().squeeze(1);
+  };
+  HivtInput slice = batch;
+  slice.x = rows(batch.x);
+  slice.positions = rows(batch.positions);
+  slice.padding_mask = rows(batch.padding_mask);
+  slice.bos_mask = rows(batch.bos_mask);
+  slice.rotate_angles = rows(batch.rotate_angles);
+  slice.agent_type = rows(batch.agent_type);
+  slice.y = rows(batch.y);
+  slice.edge_index =
+      batch.edge_index.index_select(1, pairs_in_range(batch.edge_index)) - first_agent;
+  const at::Tensor lane_pairs = pairs_in_range(batch.lane_actor_index);
+  slice.lane_actor_index =
+      batch.lane_actor_index.index_select(1, lane_pairs) -
+      at::tensor({int64_t{0}, first_agent}, batch.lane_actor_index.options()).view({2, 1});
+  slice.lane_actor_vectors = batch.lane_actor_vectors.index_select(0, lane_pairs);
+  slice.ptr = batch.ptr.narrow(0, first_scene, end_scene - first_scene + 1) - first_agent;
+  return slice;
+}
+
 std::vector<HivtOutput> SplitOutput(const HivtOutput& output, const at::Tensor& ptr) {
   std::vector<HivtOutput> scenes;
   const at::Tensor offsets = ptr.to(at::kCPU, at::kLong).contiguous();

@@ -1,9 +1,12 @@
 #include "model/hivt_model.h"
 
+#include <algorithm>
 #include <string>
 #include <utility>
+#include <vector>
 
 #include <ATen/ATen.h>
+#include <ATen/Parallel.h>
 #include <absl/strings/str_cat.h>
 #include <absl/strings/str_join.h>
 #include <absl/strings/string_view.h>
@@ -12,6 +15,7 @@
 #include <torch/cuda.h>
 
 #include "common/status_macros.h"
+#include "model/batching.h"
 #include "model/hivt.h"
 #include "model/memory.h"
 #include "model/threads.h"
@@ -73,6 +77,42 @@ absl::Status CheckCategorical(absl::string_view field, const at::Tensor& tensor,
                                      c10::toString(tensor.scalar_type()), " ", Shape(tensor)));
   }
   return CheckRange(field, tensor.to(at::kLong), limit);
+}
+
+// Scene boundaries [0, s1, ..., B] cutting the batch into at most `threads` groups of whole
+// scenes with about equal agent counts; empty when the batch should run as one forward (one
+// thread, one scene, no valid `ptr`, or agent pairs that cross a scene boundary).
+std::vector<int64_t> SceneGroups(const HivtInput& input, int threads) {
+  if (threads < 2 || !input.ptr.defined() || input.ptr.dim() != 1 || input.ptr.size(0) < 3) {
+    return {};
+  }
+  const at::Tensor ptr = input.ptr.to(at::kCPU, at::kLong).contiguous();
+  const int64_t* offsets = ptr.data_ptr<int64_t>();
+  const int64_t scenes = ptr.size(0) - 1;
+  const int64_t agents = input.x.size(0);
+  if (offsets[0] != 0 || offsets[scenes] != agents) return {};
+  for (int64_t s = 0; s < scenes; ++s) {
+    if (offsets[s + 1] < offsets[s]) return {};
+  }
+  const int64_t num_groups = std::min<int64_t>(threads, scenes);
+  std::vector<int64_t> groups{0};
+  for (int64_t g = 1; g < num_groups; ++g) {
+    const int64_t share = agents * g / num_groups;
+    int64_t scene = groups.back() + 1;
+    while (scene < scenes - (num_groups - g) && offsets[scene] < share) ++scene;
+    groups.push_back(scene);
+  }
+  groups.push_back(scenes);
+  // Every agent pair must stay inside one group, or a slice would lose it.
+  std::vector<int64_t> boundaries;
+  for (size_t g = 1; g + 1 < groups.size(); ++g) boundaries.push_back(offsets[groups[g]]);
+  const at::Tensor cuts = at::tensor(boundaries, at::kLong).to(input.edge_index.device());
+  const at::Tensor group_of_source =
+      at::bucketize(input.edge_index.select(0, 0), cuts, /*out_int32=*/false, /*right=*/true);
+  const at::Tensor group_of_target =
+      at::bucketize(input.edge_index.select(0, 1), cuts, /*out_int32=*/false, /*right=*/true);
+  if (!at::equal(group_of_source, group_of_target)) return {};
+  return groups;
 }
 
 HivtInput ToDevice(const HivtInput& input, const at::Device& device) {
@@ -200,6 +240,31 @@ absl::StatusOr<HivtOutput> HivtModel::Run(const HivtInput& input, bool with_inte
     HIVT_RETURN_IF_ERROR(ValidateInput(input, options_));
     const HivtInput on_device = ToDevice(input, impl_->device);
     HivtOutput output;
+    const std::vector<int64_t> groups = with_intermediates || !impl_->device.is_cpu()
+                                            ? std::vector<int64_t>{}
+                                            : SceneGroups(on_device, at::get_num_threads());
+    if (groups.size() > 2) {
+      // One group of whole scenes per thread, each forward on its own thread: the batch's
+      // scenes are independent graphs, and one thread per forward keeps every operation's
+      // work in one core's cache instead of splitting small operations across cores.
+      const int64_t num_groups = static_cast<int64_t>(groups.size()) - 1;
+      std::vector<std::pair<at::Tensor, at::Tensor>> parts(num_groups);
+      at::parallel_for(0, num_groups, 1, [&](int64_t begin, int64_t end) {
+        c10::InferenceMode worker_guard;
+        for (int64_t g = begin; g < end; ++g) {
+          parts[g] =
+              impl_->module->forward(SliceScenes(on_device, groups[g], groups[g + 1]), nullptr);
+        }
+      });
+      std::vector<at::Tensor> y_hats, pis;
+      for (const auto& [y_hat, pi] : parts) {
+        y_hats.push_back(y_hat);
+        pis.push_back(pi);
+      }
+      output.y_hat = at::cat(y_hats, 1);
+      output.pi = at::cat(pis, 0);
+      return output;
+    }
     auto [y_hat, pi] =
         impl_->module->forward(on_device, with_intermediates ? &output.intermediates : nullptr);
     output.y_hat = y_hat.cpu();

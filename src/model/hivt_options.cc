@@ -43,8 +43,8 @@ absl::Status HivtOptions::Validate() const {
   }
   if (intra_op_threads < 0) return Invalid("intra_op_threads", "must be 0 (default) or positive");
   if (max_edges_per_pass < 1) return Invalid("max_edges_per_pass", "must be positive");
-  if (max_temporal_rows_per_pass < 1) {
-    return Invalid("max_temporal_rows_per_pass", "must be positive");
+  if (max_local_rows_per_pass < 1) {
+    return Invalid("max_local_rows_per_pass", "must be positive");
   }
   return absl::OkStatus();
 }

@@ -39,10 +39,11 @@ struct HivtOptions {
   // Edges whose messages one attention pass holds at once. Bounds the working set (about
   // 2*D floats per edge) so that large batches stay in cache and memory stays flat.
   int64_t max_edges_per_pass = 8192;
-  // (Step, agent) rows one temporal-encoder pass holds; agents are split into passes of whole
-  // histories. Bounds the feed-forward hidden rows (4*D floats each) and attention scores so that
-  // batch 32 stays in cache, and below glibc's largest mmap threshold (model/memory.h).
-  int64_t max_temporal_rows_per_pass = 4096;
+  // (Step, agent) rows one local-encoder pass holds; agents are split into passes of whole
+  // histories. Bounds the node projections, feed-forward hidden rows (4*D floats each) and
+  // temporal attention scores so that batch 32 stays in cache and below glibc's largest mmap
+  // threshold (model/memory.h).
+  int64_t max_local_rows_per_pass = 4096;
 
   absl::Status Validate() const;
 };

@@ -5,6 +5,8 @@
 #include <utility>
 
 #include <ATen/ATen.h>
+#include <ATen/Parallel.h>
+#include <c10/core/InferenceMode.h>
 #include <torch/nn/modules/activation.h>
 #include <torch/nn/modules/dropout.h>
 
@@ -63,25 +65,28 @@ void AAEncoderImpl::Pack() {
 }
 
 at::Tensor AAEncoderImpl::forward(const at::Tensor& x, const StepGraph& graph,
-                                  const at::Tensor& bos_mask, const at::Tensor& rotate_mat,
-                                  const at::Tensor& agent_type) {
-  const int64_t num_agents = x.size(0);
+                                  const AgentRange& targets, const at::Tensor& bos_mask,
+                                  const at::Tensor& rotate_mat, const at::Tensor& agent_type) {
+  const int64_t num_agents = targets.size();
   const int64_t steps = options_.historical_steps;
   const int64_t dim = options_.embed_dim;
-  const at::Tensor x_steps = x.transpose(0, 1).contiguous();  // [T, N, 2]
-  at::Tensor center_in = x_steps;
-  if (rotate_mat.defined()) center_in = RotateVectors(x_steps, rotate_mat);
-  at::Tensor center =
-      at::where(bos_mask.t().unsqueeze(-1), bos_token_.unsqueeze(1), center_embed_(center_in));
+  const at::Tensor x_steps = x.transpose(0, 1).contiguous();  // [T, N, 2], every agent
+  const at::Tensor frames_of_targets =
+      rotate_mat.defined() ? rotate_mat.narrow(0, targets.first, num_agents) : at::Tensor();
+  at::Tensor center_in = x_steps.narrow(1, targets.first, num_agents);
+  if (frames_of_targets.defined()) center_in = RotateVectors(center_in, frames_of_targets);
+  at::Tensor center = at::where(bos_mask.narrow(0, targets.first, num_agents).t().unsqueeze(-1),
+                                bos_token_.unsqueeze(1), center_embed_(center_in.contiguous()));
   // Class input (spec 5): after the BOS substitution, so every step carries the class.
-  if (options_.class_input) center = center + type_embed_(agent_type);
+  if (options_.class_input) {
+    center = center + type_embed_(agent_type.narrow(0, targets.first, num_agents));
+  }
   center = center.reshape({steps * num_agents, dim});
 
   const at::Tensor node = at::linear(norm1_(center), node_weight_, node_bias_);  // q | hh | self
   const at::Tensor query = node.narrow(1, 0, dim);
   at::Tensor aggregate = at::zeros({steps * num_agents, dim}, center.options());
-  const at::Tensor x_nodes = x_steps.view({steps * num_agents, 2});
-  const at::Tensor target_agents = graph.edge_index.select(0, 1);
+  const at::Tensor x_nodes = x_steps.view({-1, 2});
   const int64_t max_edges = options_.parallel ? options_.max_edges_per_pass : 1;
   for (const EdgePass& pass : PlanEdgePasses(graph.step_ends, max_edges)) {
     const int64_t num_edges = pass.end_edge - pass.first_edge;
@@ -92,10 +97,10 @@ at::Tensor AAEncoderImpl::forward(const at::Tensor& x, const StepGraph& graph,
     const at::Tensor vectors = at::stack(
         {x_nodes.index_select(0, source), graph.edge_attr.narrow(0, pass.first_edge, num_edges)},
         1);
-    const at::Tensor frames =
-        rotate_mat.defined()
-            ? rotate_mat.index_select(0, target_agents.narrow(0, pass.first_edge, num_edges))
-            : at::Tensor();
+    const at::Tensor frames = frames_of_targets.defined()
+                                  ? frames_of_targets.index_select(
+                                        0, graph.target_agent.narrow(0, pass.first_edge, num_edges))
+                                  : at::Tensor();
     const at::Tensor key_value =
         at::linear(nbr_embed_(RotateRows(vectors, frames)), edge_weight_, edge_bias_);
     const int64_t first_node = pass.first_group * num_agents;
@@ -165,7 +170,7 @@ at::Tensor TemporalEncoderLayerImpl::forward(const at::Tensor& x, const at::Tens
 }
 
 TemporalEncoderImpl::TemporalEncoderImpl(const HivtOptions& options)
-    : max_rows_per_pass_(options.max_temporal_rows_per_pass), norm_(Norm(options.embed_dim)) {
+    : norm_(Norm(options.embed_dim)) {
   // nn.TransformerEncoder's layout: "transformer_encoder.layers.<l>", "transformer_encoder.norm".
   auto transformer_encoder =
       register_module("transformer_encoder", std::make_shared<torch::nn::Module>());
@@ -191,28 +196,16 @@ at::Tensor TemporalEncoderImpl::forward(const at::Tensor& x, const at::Tensor& p
   at::Tensor h = at::where(padding_mask.t().unsqueeze(-1), padding_token_, x);
   h = at::cat({h, cls_token_.expand({1, batch, x.size(2)})}, 0) + pos_embed_;
   if (intermediates != nullptr) intermediates->emplace_back("temporal_in", h);
-  // Each agent's history is attended on its own, so agents split into passes freely.
-  const int64_t length = h.size(0);
-  const int64_t agents_per_pass = std::max<int64_t>(1, max_rows_per_pass_ / length);
-  std::vector<at::Tensor> summaries;
-  std::vector<std::vector<at::Tensor>> layer_outputs(layer_list_.size());
-  for (int64_t first = 0; first < batch; first += agents_per_pass) {
-    const int64_t count = std::min(agents_per_pass, batch - first);
-    at::Tensor rows = count == batch ? h : h.narrow(1, first, count).contiguous();
-    for (size_t l = 0; l < layer_list_.size(); ++l) {
-      // Only the summary row of the last layer is read, unless every layer output is recorded.
-      const bool last_row_only = l + 1 == layer_list_.size() && intermediates == nullptr;
-      rows = layer_list_[l](rows, attn_mask_, last_row_only);
-      if (intermediates != nullptr) layer_outputs[l].push_back(rows);
-    }
-    summaries.push_back(rows.select(0, rows.size(0) - 1));
+  std::vector<at::Tensor> layer_outputs;
+  for (size_t l = 0; l < layer_list_.size(); ++l) {
+    // Only the summary row of the last layer is read, unless every layer output is recorded.
+    const bool last_row_only = l + 1 == layer_list_.size() && intermediates == nullptr;
+    h = layer_list_[l](h, attn_mask_, last_row_only);
+    if (intermediates != nullptr) layer_outputs.push_back(h);
   }
-  at::Tensor out = norm_(summaries.size() == 1 ? summaries[0] : at::cat(summaries));
+  at::Tensor out = norm_(h.select(0, h.size(0) - 1));
   if (intermediates != nullptr) {
-    std::vector<at::Tensor> layers;
-    for (const std::vector<at::Tensor>& passes : layer_outputs)
-      layers.push_back(at::cat(passes, 1));
-    intermediates->emplace_back("temporal_layers", at::stack(layers));
+    intermediates->emplace_back("temporal_layers", at::stack(layer_outputs));
     intermediates->emplace_back("temporal_embed", out);
   }
   return out;
@@ -312,10 +305,46 @@ void LocalEncoderImpl::Pack() {
 
 at::Tensor LocalEncoderImpl::forward(const HivtInput& input, const at::Tensor& rotate_mat,
                                      TensorDict* intermediates) {
+  const int64_t num_agents = input.x.size(0);
+  if (intermediates != nullptr) {
+    return EncodeAgents(input, rotate_mat, AgentRange{0, num_agents}, intermediates);
+  }
+  // Each agent's local embedding reads only raw inputs of other agents and lanes, so agents
+  // split into passes freely: passes bound the working set (max_local_rows_per_pass), and in
+  // inference the passes run on the intra-op threads, one forward of small operations per core
+  // rather than each small operation split across cores.
   const int64_t steps = options_.historical_steps;
-  const StepGraph graph = BuildStepGraph(input, steps, options_.local_radius);
+  const bool on_threads =
+      !at::GradMode::is_enabled() && !at::in_parallel_region() && input.x.device().is_cpu();
+  const int64_t by_rows = (num_agents * steps + options_.max_local_rows_per_pass - 1) /
+                          options_.max_local_rows_per_pass;
+  const int64_t threads = on_threads ? at::get_num_threads() : 1;
+  const int64_t num_passes = std::min(num_agents, std::max(by_rows, threads));
+  if (num_passes <= 1) return EncodeAgents(input, rotate_mat, AgentRange{0, num_agents}, nullptr);
+  std::vector<at::Tensor> parts(num_passes);
+  const auto encode = [&](int64_t begin, int64_t end) {
+    for (int64_t p = begin; p < end; ++p) {
+      const AgentRange agents{num_agents * p / num_passes, num_agents * (p + 1) / num_passes};
+      parts[p] = EncodeAgents(input, rotate_mat, agents, nullptr);
+    }
+  };
+  if (threads > 1) {
+    at::parallel_for(0, num_passes, 1, [&](int64_t begin, int64_t end) {
+      c10::InferenceMode worker_guard;  // thread-local: the workers do not inherit it
+      encode(begin, end);
+    });
+  } else {
+    encode(0, num_passes);
+  }
+  return at::cat(parts);
+}
+
+at::Tensor LocalEncoderImpl::EncodeAgents(const HivtInput& input, const at::Tensor& rotate_mat,
+                                          const AgentRange& agents, TensorDict* intermediates) {
+  const int64_t steps = options_.historical_steps;
+  const StepGraph graph = BuildStepGraph(input, steps, options_.local_radius, agents);
   const at::Tensor aa_embed =
-      aa_encoder_(input.x, graph, input.bos_mask, rotate_mat, input.agent_type);
+      aa_encoder_(input.x, graph, agents, input.bos_mask, rotate_mat, input.agent_type);
   if (intermediates != nullptr) {
     intermediates->emplace_back("aa_embed", aa_embed);
     intermediates->emplace_back("aa_edge_index", graph.edge_index);
@@ -323,18 +352,24 @@ at::Tensor LocalEncoderImpl::forward(const HivtInput& input, const at::Tensor& r
     ptr.insert(ptr.end(), graph.step_ends.begin(), graph.step_ends.end());
     intermediates->emplace_back("aa_edge_ptr", at::tensor(ptr));
   }
-  const at::Tensor temporal_embed =
-      temporal_encoder_(aa_embed, input.padding_mask.narrow(1, 0, steps), intermediates);
-  // The lane encoder's own radius filter, with map_radius (spec 7.5).
-  const at::Tensor kept = at::linalg_vector_norm(input.lane_actor_vectors, 2, {-1})
-                              .lt(options_.map_radius)
-                              .nonzero()
-                              .squeeze(1);
+  const at::Tensor temporal_embed = temporal_encoder_(
+      aa_embed, input.padding_mask.narrow(0, agents.first, agents.size()).narrow(1, 0, steps),
+      intermediates);
+  // The lane encoder's own radius filter, with map_radius (spec 7.5), on this range's agents.
+  const at::Tensor lane_agent = input.lane_actor_index.select(0, 1);
+  const at::Tensor kept =
+      at::logical_and(
+          at::linalg_vector_norm(input.lane_actor_vectors, 2, {-1}).lt(options_.map_radius),
+          at::logical_and(lane_agent.ge(agents.first), lane_agent.lt(agents.end)))
+          .nonzero()
+          .squeeze(1);
   const at::Tensor al_edge_index = input.lane_actor_index.index_select(1, kept);
   if (intermediates != nullptr) intermediates->emplace_back("al_edge_index", al_edge_index);
-  const at::Tensor local_embed =
-      al_encoder_(temporal_embed, input, al_edge_index,
-                  input.lane_actor_vectors.index_select(0, kept), rotate_mat);
+  const at::Tensor local_edge_index =
+      al_edge_index - at::tensor({int64_t{0}, agents.first}, al_edge_index.options()).view({2, 1});
+  const at::Tensor local_embed = al_encoder_(
+      temporal_embed, input, local_edge_index, input.lane_actor_vectors.index_select(0, kept),
+      rotate_mat.defined() ? rotate_mat.narrow(0, agents.first, agents.size()) : rotate_mat);
   if (intermediates != nullptr) intermediates->emplace_back("local_embed", local_embed);
   return local_embed;
 }

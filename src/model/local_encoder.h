@@ -34,9 +34,11 @@ class AAEncoderImpl : public torch::nn::Module {
   explicit AAEncoderImpl(const HivtOptions& options);
 
   // x [N, T, 2] displacements, bos_mask [N, T], rotate_mat [N, 2, 2] or undefined, agent_type
-  // [N] (read with class input). Returns [T, N, D] for every agent and step.
-  at::Tensor forward(const at::Tensor& x, const StepGraph& graph, const at::Tensor& bos_mask,
-                     const at::Tensor& rotate_mat, const at::Tensor& agent_type);
+  // [N] (read with class input), all of every agent; `graph` holds the edges into `targets`.
+  // Returns [T, n, D] for every step of the n agents of `targets`.
+  at::Tensor forward(const at::Tensor& x, const StepGraph& graph, const AgentRange& targets,
+                     const at::Tensor& bos_mask, const at::Tensor& rotate_mat,
+                     const at::Tensor& agent_type);
   void Pack();
 
  private:
@@ -103,7 +105,6 @@ class TemporalEncoderImpl : public torch::nn::Module {
                      TensorDict* intermediates);
 
  private:
-  int64_t max_rows_per_pass_;  // HivtOptions::max_temporal_rows_per_pass
   torch::nn::ModuleList layers_;
   std::vector<TemporalEncoderLayer> layer_list_;
   torch::nn::LayerNorm norm_;
@@ -146,12 +147,17 @@ class LocalEncoderImpl : public torch::nn::Module {
  public:
   explicit LocalEncoderImpl(const HivtOptions& options);
 
-  // Returns local_embed [N, D]; records the local intermediates when `intermediates` is given.
+  // Returns local_embed [N, D]; records the local intermediates when `intermediates` is given
+  // (then in one pass, so that edge lists come out in the reference's order).
   at::Tensor forward(const HivtInput& input, const at::Tensor& rotate_mat,
                      TensorDict* intermediates);
   void Pack();
 
  private:
+  // local_embed [n, D] of the agents of one range.
+  at::Tensor EncodeAgents(const HivtInput& input, const at::Tensor& rotate_mat,
+                          const AgentRange& agents, TensorDict* intermediates);
+
   HivtOptions options_;
   AAEncoder aa_encoder_;
   TemporalEncoder temporal_encoder_;

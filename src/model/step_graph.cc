@@ -4,21 +4,29 @@
 
 namespace hivt::model {
 
-StepGraph BuildStepGraph(const HivtInput& input, int64_t steps, double radius) {
+StepGraph BuildStepGraph(const HivtInput& input, int64_t steps, double radius,
+                         const AgentRange& targets) {
   const int64_t num_nodes = input.x.size(0);
-  const int64_t num_pairs = input.edge_index.size(1);
+  at::Tensor pairs = input.edge_index;
+  if (targets.first != 0 || targets.end != num_nodes) {
+    const at::Tensor target = pairs.select(0, 1);
+    pairs = pairs.index_select(
+        1, at::logical_and(target.ge(targets.first), target.lt(targets.end)).nonzero().squeeze(1));
+  }
+  const int64_t num_pairs = pairs.size(1);
   StepGraph graph;
-  const at::TensorOptions index_options = input.edge_index.options();
+  const at::TensorOptions index_options = pairs.options();
   if (num_pairs == 0) {
     graph.edge_index = at::empty({2, 0}, index_options);
     graph.source = at::empty({0}, index_options);
     graph.target = at::empty({0}, index_options);
+    graph.target_agent = at::empty({0}, index_options);
     graph.edge_attr = at::empty({0, 2}, input.positions.options());
     graph.step_ends.assign(steps, 0);
     return graph;
   }
-  const at::Tensor source = input.edge_index.select(0, 0);
-  const at::Tensor target = input.edge_index.select(0, 1);
+  const at::Tensor source = pairs.select(0, 0);
+  const at::Tensor target = pairs.select(0, 1);
   const at::Tensor positions = input.positions.narrow(1, 0, steps);
   const at::Tensor valid = input.padding_mask.narrow(1, 0, steps).logical_not();
   // [T, E, 2], time-major so that the kept (step, pair) entries come out in the official order.
@@ -33,9 +41,10 @@ StepGraph BuildStepGraph(const HivtInput& input, int64_t steps, double radius) {
   const at::Tensor kept = keep.reshape({-1}).nonzero().squeeze(1);  // t * E + e, ascending
   const at::Tensor step = at::div(kept, num_pairs, "trunc");
   const at::Tensor pair = kept - step * num_pairs;
-  graph.edge_index = input.edge_index.index_select(1, pair);
+  graph.edge_index = pairs.index_select(1, pair);
   graph.source = step * num_nodes + graph.edge_index.select(0, 0);
-  graph.target = step * num_nodes + graph.edge_index.select(0, 1);
+  graph.target_agent = graph.edge_index.select(0, 1) - targets.first;
+  graph.target = step * targets.size() + graph.target_agent;
   graph.edge_attr = offsets.view({steps * num_pairs, 2}).index_select(0, kept);
   const at::Tensor ends = keep.sum(1).cumsum(0).cpu();
   const int64_t* data = ends.data_ptr<int64_t>();

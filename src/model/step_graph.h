@@ -12,18 +12,30 @@
 
 namespace hivt::model {
 
-// The agent-agent edges of all history steps in one graph. Node t*N + i is agent i at step t;
-// edges are ordered by step, then as in edge_index (the official per-step order).
+// Agents [first, end) of a batch: the targets one local-encoder pass computes.
+struct AgentRange {
+  int64_t first = 0;
+  int64_t end = 0;
+  int64_t size() const { return end - first; }
+};
+
+// The agent-agent edges into the agents of a range, all history steps in one graph. Target node
+// t*n + (i - first) is agent i at step t (n agents in the range); source node t*N + j indexes
+// all N agents, whose raw inputs are the messages. Edges are ordered by step, then as in
+// edge_index (the official per-step order).
 struct StepGraph {
-  at::Tensor edge_index;           // [2, E'] int64 agent indices (source j, target i)
+  at::Tensor edge_index;           // [2, E'] int64 agent indices of the batch (source j, target i)
   at::Tensor source;               // [E'] int64 node t*N + j
-  at::Tensor target;               // [E'] int64 node t*N + i
+  at::Tensor target;               // [E'] int64 node t*n + (i - first)
+  at::Tensor target_agent;         // [E'] int64 i - first
   at::Tensor edge_attr;            // [E', 2] positions[j, t] - positions[i, t], scene frame
   std::vector<int64_t> step_ends;  // cumulative edge count after each step, [T]
 };
 
-// Every agent pair at every history step, kept when both agents are observed at that step and
-// strictly closer than `radius` (the official subgraph + DistanceDropEdge per step).
-StepGraph BuildStepGraph(const HivtInput& input, int64_t steps, double radius);
+// Every pair into a target of `targets` at every history step, kept when both agents are
+// observed at that step and strictly closer than `radius` (the official subgraph +
+// DistanceDropEdge per step).
+StepGraph BuildStepGraph(const HivtInput& input, int64_t steps, double radius,
+                         const AgentRange& targets);
 
 }  // namespace hivt::model

@@ -213,8 +213,12 @@ def check_runtime_packages(checks):
     for binary in (checks.args.server, checks.args.client):
         needed = re.findall(r"\(NEEDED\).*\[(.+)\]",
                             checks.run(["readelf", "-d", binary]).stdout)
-        resolved = dict(re.findall(r"^\s*(\S+) => (\S+)", checks.run(["ldd", binary]).stdout,
-                                   re.M))
+        ldd = checks.run(["ldd", binary]).stdout
+        resolved = dict(re.findall(r"^\s*(\S+) => (\S+)", ldd, re.M))
+        # The dynamic loader (NEEDED by code using thread-local storage, as libgomp's users)
+        # is listed by its path alone.
+        resolved.update((os.path.basename(path), path)
+                        for path in re.findall(r"^\s*(/\S+) \(0x", ldd, re.M))
         for library in needed:
             if SANITIZER_LIBRARIES.match(library):
                 continue

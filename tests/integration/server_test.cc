@@ -281,8 +281,9 @@ TEST_F(ServerTest, MetricsCountRequestsByMethodAndCode) {
 // outlast the 10 s drain timeout on a loaded ASan build.
 TEST_F(ExactServerTest, SigtermFinishesInFlightCallsAndExitsZero) {
   // Callers keep heavy requests in flight; SIGTERM arrives after the first answer. Every call
-  // either completes OK or is turned away with UNAVAILABLE, at least one call that was running
-  // when the signal came completes OK, and the server exits 0.
+  // sent before the signal completes OK or is turned away with UNAVAILABLE (one sent after it may
+  // also be cancelled by gRPC's shutdown), at least one call that was running when the signal
+  // came completes OK, and the server exits 0.
   v1::PredictRequest heavy;
   for (int i = 0; i < 16; ++i) *heavy.add_scenes() = RealSceneRequest().scenes(0);
   std::atomic<bool> first_answer{false};
@@ -312,7 +313,12 @@ TEST_F(ExactServerTest, SigtermFinishesInFlightCallsAndExitsZero) {
           }
         } else if (status.error_code() == grpc::StatusCode::UNAVAILABLE) {
           break;  // turned away: the server is going
+        } else if (status.error_code() == grpc::StatusCode::CANCELLED &&
+                   started >= signal_at_ns.load()) {
+          break;  // sent while gRPC was shutting down: cancelled by it, never accepted
         } else {
+          ADD_FAILURE() << "status " << status.error_code() << ": " << status.error_message()
+                        << (started < signal_at_ns.load() ? " (sent before SIGTERM)" : "");
           ++unexpected;
           break;
         }

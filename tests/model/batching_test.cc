@@ -2,6 +2,7 @@
 #include "model/batching.h"
 
 #include <ATen/ATen.h>
+#include <ATen/Parallel.h>
 #include <gtest/gtest.h>
 
 #include "model/fixture_cases.h"
@@ -75,6 +76,64 @@ TEST(BatchingTest, BatchedForwardEqualsEachSceneAlone) {
     EXPECT_LE(MaxAbsDiff(scenes[2 + s].pi, b_scenes[s].pi), kTolerance) << "b scene " << s;
   }
   EXPECT_TRUE(at::isfinite(scenes[1].y_hat).all().item<bool>()) << "lone agent";
+}
+
+// Restores libtorch's process-wide intra-op thread count when a test changes it.
+class ThreadCountRestorer {
+ public:
+  ThreadCountRestorer() : threads_(at::get_num_threads()) {}
+  ~ThreadCountRestorer() { at::set_num_threads(threads_); }
+
+ private:
+  int threads_;
+};
+
+// With two threads a batch runs as one forward per group of scenes, and a single scene's local
+// encoder as one pass per group of agents, each on its own thread: the outputs must not move.
+TEST(BatchingTest, ThreadsSplitScenesAndAgentsWithoutChangingTheOutputs) {
+  absl::StatusOr<ParityCase> a = LoadParityCase(FixtureCase("a_hivt64_av1_single"));
+  absl::StatusOr<ParityCase> b = LoadParityCase(FixtureCase("b_hivt64_av1_batch3"));
+  if (!a.ok() || !b.ok())
+    GTEST_SKIP() << "fixtures a/b unavailable: " << a.status() << " " << b.status();
+  absl::StatusOr<std::unique_ptr<HivtModel>> model = HivtModel::Create(a->options, a->weights_path);
+  ASSERT_TRUE(model.ok()) << model.status();
+  absl::StatusOr<HivtInput> batch = BatchInputs({a->input, LoneAgentScene(a->options), b->input});
+  ASSERT_TRUE(batch.ok()) << batch.status();
+  const ThreadCountRestorer restorer;
+  for (const HivtInput* input : {&*batch, &a->input}) {
+    at::set_num_threads(1);
+    absl::StatusOr<HivtOutput> one = (*model)->Forward(*input);
+    at::set_num_threads(2);
+    absl::StatusOr<HivtOutput> two = (*model)->Forward(*input);
+    ASSERT_TRUE(one.ok() && two.ok());
+    EXPECT_LE(MaxAbsDiff(one->y_hat, two->y_hat), kTolerance) << input->x.size(0) << " agents";
+    EXPECT_LE(MaxAbsDiff(one->pi, two->pi), kTolerance) << input->x.size(0) << " agents";
+  }
+}
+
+TEST(BatchingTest, SlicedScenesGiveTheirRowsOfTheBatchedForward) {
+  absl::StatusOr<ParityCase> a = LoadParityCase(FixtureCase("a_hivt64_av1_single"));
+  absl::StatusOr<ParityCase> b = LoadParityCase(FixtureCase("b_hivt64_av1_batch3"));
+  if (!a.ok() || !b.ok())
+    GTEST_SKIP() << "fixtures a/b unavailable: " << a.status() << " " << b.status();
+  absl::StatusOr<std::unique_ptr<HivtModel>> model = HivtModel::Create(a->options, a->weights_path);
+  ASSERT_TRUE(model.ok()) << model.status();
+  absl::StatusOr<HivtInput> batch = BatchInputs({a->input, LoneAgentScene(a->options), b->input});
+  ASSERT_TRUE(batch.ok()) << batch.status();
+  const ThreadCountRestorer restorer;
+  at::set_num_threads(1);  // one forward of the whole batch to compare with
+  absl::StatusOr<HivtOutput> whole = (*model)->Forward(*batch);
+  ASSERT_TRUE(whole.ok()) << whole.status();
+  // Scenes 1..3: the lone agent and b's first two scenes, agents [8, 24).
+  const HivtInput slice = SliceScenes(*batch, 1, 4);
+  EXPECT_TRUE(slice.ptr.equal(at::tensor({0, 1, 7, 16}, at::kLong))) << slice.ptr;
+  EXPECT_EQ(slice.x.size(0), 16);
+  EXPECT_EQ(slice.edge_index.min().item<int64_t>(), 1);  // the lone agent has no pairs
+  EXPECT_EQ(slice.edge_index.max().item<int64_t>(), 15);
+  absl::StatusOr<HivtOutput> sliced = (*model)->Forward(slice);
+  ASSERT_TRUE(sliced.ok()) << sliced.status();
+  EXPECT_LE(MaxAbsDiff(sliced->y_hat, whole->y_hat.narrow(1, 8, 16)), kTolerance);
+  EXPECT_LE(MaxAbsDiff(sliced->pi, whole->pi.narrow(0, 8, 16)), kTolerance);
 }
 
 TEST(BatchingTest, OffsetsEdgeAndLaneActorIndices) {

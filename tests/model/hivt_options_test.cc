@@ -47,8 +47,8 @@ TEST(HivtOptionsTest, RejectsEmptyPassBudgets) {
   options.max_edges_per_pass = 0;
   EXPECT_THAT(options.Validate().message(), HasSubstr("model.max_edges_per_pass"));
   options.max_edges_per_pass = 1;
-  options.max_temporal_rows_per_pass = 0;
-  EXPECT_THAT(options.Validate().message(), HasSubstr("model.max_temporal_rows_per_pass"));
+  options.max_local_rows_per_pass = 0;
+  EXPECT_THAT(options.Validate().message(), HasSubstr("model.max_local_rows_per_pass"));
 }
 
 TEST(HivtOptionsTest, ReadsFixtureConfigWithMapRadiusDefaultingToLocalRadius) {

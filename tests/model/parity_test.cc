@@ -76,7 +76,7 @@ TEST_P(ParityTest, PerStepAndSmallPassesMatchTheReference) {
     options.parallel = parallel;
     if (parallel) {
       options.max_edges_per_pass = 97;
-      options.max_temporal_rows_per_pass = 1;
+      options.max_local_rows_per_pass = 1;
     }
     absl::StatusOr<std::unique_ptr<HivtModel>> model =
         HivtModel::Create(options, parity_case->weights_path);

@@ -108,7 +108,7 @@ AgentAgentSteps CountAgentAgentEdges(const scene::EncodedScene& encoded, double 
   result.sources_now.assign(static_cast<size_t>(n), std::string(static_cast<size_t>(n), '0'));
   // The edges are the model's own (spec 6.2); the pair loop only counts candidates and lists the
   // pairs whose distance is too close to the radius for an exact comparison.
-  const model::StepGraph graph = model::BuildStepGraph(encoded.input, kH, local_radius_m);
+  const model::StepGraph graph = model::BuildStepGraph(encoded.input, kH, local_radius_m, {0, n});
   const std::vector<int64_t> edge_index = Longs(graph.edge_index);  // [2, E']
   const size_t num_edges = edge_index.size() / 2;
   int64_t edge = 0;
