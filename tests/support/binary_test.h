@@ -35,9 +35,12 @@ class BinaryTest : public ::testing::Test {
     return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
   }
 
-  // What the last run wrote to stderr.
-  std::string Stderr() const {
-    std::ifstream in(dir_ / "stderr");
+  // What the last run wrote to stdout and stderr.
+  std::string Stdout() const { return ReadFile(dir_ / "stdout"); }
+  std::string Stderr() const { return ReadFile(dir_ / "stderr"); }
+
+  static std::string ReadFile(const std::filesystem::path& path) {
+    std::ifstream in(path);
     return std::string(std::istreambuf_iterator<char>(in), {});
   }
 

@@ -1,19 +1,15 @@
 // The hivt-train binary end to end on a bundled scene with a small model: exit codes (0 ok,
 // 1 failure, 2 usage), the files it writes, and --resume continuing after the last epoch.
 #include <algorithm>
-#include <cstdlib>
 #include <filesystem>
-#include <fstream>
-#include <iterator>
 #include <string>
 
 #include <absl/strings/str_cat.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
-#include <sys/wait.h>
-#include <unistd.h>
 
 #include "common/paths.h"
+#include "support/binary_test.h"
 
 namespace hivt {
 namespace {
@@ -26,26 +22,13 @@ struct Result {
   std::string err;
 };
 
-std::string ReadText(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  return std::string(std::istreambuf_iterator<char>(in), {});
-}
-
-class TrainCliTest : public ::testing::Test {
+class TrainCliTest : public testing::BinaryTest {
  protected:
-  void SetUp() override {
-    std::filesystem::remove_all(dir_);
-    std::filesystem::create_directories(dir_);
-  }
-  void TearDown() override { std::filesystem::remove_all(dir_); }
+  TrainCliTest() : BinaryTest(HIVT_TRAIN_BINARY, "hivt_train_cli") {}
 
   Result Run(const std::string& args) {
-    const std::string command =
-        absl::StrCat("'", HIVT_TRAIN_BINARY, "' ", args, " >'", (dir_ / "stdout").string(), "' 2>'",
-                     (dir_ / "stderr").string(), "'");
-    const int status = std::system(command.c_str());
-    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, ReadText(dir_ / "stdout"),
-            ReadText(dir_ / "stderr")};
+    const int exit_code = BinaryTest::Run(args);
+    return {exit_code, Stdout(), Stderr()};
   }
 
   std::string SmallRun(int epochs) const {
@@ -56,8 +39,6 @@ class TrainCliTest : public ::testing::Test {
                         epochs);
   }
 
-  const std::filesystem::path dir_ =
-      std::filesystem::temp_directory_path() / ("hivt_train_cli_" + std::to_string(getpid()));
   const std::filesystem::path scene_ =
       SourceDir() / "data/scenes/3bffdcff-c3a7-38b6-a0f2-64196d130958_s000";
 };
@@ -71,14 +52,14 @@ TEST_F(TrainCliTest, TrainsValidatesCheckpointsAndResumes) {
                            "best_weights.pt", "metrics.csv", "card.json"}) {
     EXPECT_TRUE(std::filesystem::exists(dir_ / "run" / file)) << file;
   }
-  EXPECT_THAT(ReadText(dir_ / "run/card.json"), HasSubstr("\"selected_by\": \"all minFDE6\""));
+  EXPECT_THAT(ReadFile(dir_ / "run/card.json"), HasSubstr("\"selected_by\": \"all minFDE6\""));
 
   const Result resumed = Run(SmallRun(2) + " --resume");
   ASSERT_EQ(resumed.exit_code, 0) << resumed.err;
   EXPECT_THAT(resumed.out, HasSubstr("resumed after epoch 1"));
   EXPECT_THAT(resumed.out, HasSubstr("epoch 2/2 lr"));
   EXPECT_THAT(resumed.out, ::testing::Not(HasSubstr("epoch 1/2 lr")));
-  const std::string csv = ReadText(dir_ / "run/metrics.csv");
+  const std::string csv = ReadFile(dir_ / "run/metrics.csv");
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 3) << csv;  // header + two epochs
 }
 
@@ -107,7 +88,7 @@ TEST_F(TrainCliTest, OsmRunsLeaveOutScenesNoRegionCovers) {
   EXPECT_THAT(result.out,
               HasSubstr("data: 1 training scenes, 1 validation scenes, map source osm"));
   EXPECT_THAT(result.out, HasSubstr("left out 1 training and 0 validation scenes"));
-  EXPECT_THAT(ReadText(dir_ / "run/card.json"), HasSubstr("\"left_out_uncovered_by_osm\""));
+  EXPECT_THAT(ReadFile(dir_ / "run/card.json"), HasSubstr("\"left_out_uncovered_by_osm\""));
 
   const Result no_city =
       Run(absl::StrCat("--train '", scene_.string(), "' --out '", (dir_ / "run2").string(),
