@@ -7,6 +7,8 @@
 #include <absl/strings/str_cat.h>
 #include <c10/util/Exception.h>
 
+#include "model/step_graph.h"
+
 namespace hivt::model {
 namespace {
 
@@ -79,10 +81,8 @@ HivtInput SliceScenes(const HivtInput& batch, int64_t first_scene, int64_t end_s
   const auto rows = [&](const at::Tensor& tensor) {
     return tensor.defined() ? tensor.narrow(0, first_agent, agents) : tensor;
   };
-  // Columns of an index whose row 1 (the target agent, or the lane pair's agent) is in range.
   const auto pairs_in_range = [&](const at::Tensor& index) {
-    const at::Tensor agent = index.select(0, 1);
-    return at::logical_and(agent.ge(first_agent), agent.lt(end_agent)).nonzero().squeeze(1);
+    return TargetsIn(index, AgentRange{first_agent, end_agent}).nonzero().squeeze(1);
   };
   HivtInput slice = batch;
   slice.x = rows(batch.x);

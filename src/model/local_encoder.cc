@@ -306,8 +306,12 @@ void LocalEncoderImpl::Pack() {
 at::Tensor LocalEncoderImpl::forward(const HivtInput& input, const at::Tensor& rotate_mat,
                                      TensorDict* intermediates) {
   const int64_t num_agents = input.x.size(0);
+  // The lane encoder's own radius filter, with map_radius (spec 7.5).
+  const at::Tensor lane_pairs_in_radius =
+      at::linalg_vector_norm(input.lane_actor_vectors, 2, {-1}).lt(options_.map_radius);
   if (intermediates != nullptr) {
-    return EncodeAgents(input, rotate_mat, AgentRange{0, num_agents}, intermediates);
+    return EncodeAgents(input, rotate_mat, lane_pairs_in_radius, AgentRange{0, num_agents},
+                        intermediates);
   }
   // Each agent's local embedding reads only raw inputs of other agents and lanes, so agents
   // split into passes freely: passes bound the working set (max_local_rows_per_pass), and in
@@ -320,12 +324,15 @@ at::Tensor LocalEncoderImpl::forward(const HivtInput& input, const at::Tensor& r
                           options_.max_local_rows_per_pass;
   const int64_t threads = on_threads ? at::get_num_threads() : 1;
   const int64_t num_passes = std::min(num_agents, std::max(by_rows, threads));
-  if (num_passes <= 1) return EncodeAgents(input, rotate_mat, AgentRange{0, num_agents}, nullptr);
+  if (num_passes <= 1) {
+    return EncodeAgents(input, rotate_mat, lane_pairs_in_radius, AgentRange{0, num_agents},
+                        nullptr);
+  }
   std::vector<at::Tensor> parts(num_passes);
   const auto encode = [&](int64_t begin, int64_t end) {
     for (int64_t p = begin; p < end; ++p) {
       const AgentRange agents{num_agents * p / num_passes, num_agents * (p + 1) / num_passes};
-      parts[p] = EncodeAgents(input, rotate_mat, agents, nullptr);
+      parts[p] = EncodeAgents(input, rotate_mat, lane_pairs_in_radius, agents, nullptr);
     }
   };
   if (threads > 1) {
@@ -340,6 +347,7 @@ at::Tensor LocalEncoderImpl::forward(const HivtInput& input, const at::Tensor& r
 }
 
 at::Tensor LocalEncoderImpl::EncodeAgents(const HivtInput& input, const at::Tensor& rotate_mat,
+                                          const at::Tensor& lane_pairs_in_radius,
                                           const AgentRange& agents, TensorDict* intermediates) {
   const int64_t steps = options_.historical_steps;
   const StepGraph graph = BuildStepGraph(input, steps, options_.local_radius, agents);
@@ -355,12 +363,8 @@ at::Tensor LocalEncoderImpl::EncodeAgents(const HivtInput& input, const at::Tens
   const at::Tensor temporal_embed = temporal_encoder_(
       aa_embed, input.padding_mask.narrow(0, agents.first, agents.size()).narrow(1, 0, steps),
       intermediates);
-  // The lane encoder's own radius filter, with map_radius (spec 7.5), on this range's agents.
-  const at::Tensor lane_agent = input.lane_actor_index.select(0, 1);
   const at::Tensor kept =
-      at::logical_and(
-          at::linalg_vector_norm(input.lane_actor_vectors, 2, {-1}).lt(options_.map_radius),
-          at::logical_and(lane_agent.ge(agents.first), lane_agent.lt(agents.end)))
+      at::logical_and(lane_pairs_in_radius, TargetsIn(input.lane_actor_index, agents))
           .nonzero()
           .squeeze(1);
   const at::Tensor al_edge_index = input.lane_actor_index.index_select(1, kept);

@@ -154,9 +154,11 @@ class LocalEncoderImpl : public torch::nn::Module {
   void Pack();
 
  private:
-  // local_embed [n, D] of the agents of one range.
+  // local_embed [n, D] of the agents of one range; `lane_pairs_in_radius` [E_al] marks the
+  // lane pairs within map_radius.
   at::Tensor EncodeAgents(const HivtInput& input, const at::Tensor& rotate_mat,
-                          const AgentRange& agents, TensorDict* intermediates);
+                          const at::Tensor& lane_pairs_in_radius, const AgentRange& agents,
+                          TensorDict* intermediates);
 
   HivtOptions options_;
   AAEncoder aa_encoder_;

@@ -4,14 +4,17 @@
 
 namespace hivt::model {
 
+at::Tensor TargetsIn(const at::Tensor& index, const AgentRange& range) {
+  const at::Tensor agent = index.select(0, 1);
+  return at::logical_and(agent.ge(range.first), agent.lt(range.end));
+}
+
 StepGraph BuildStepGraph(const HivtInput& input, int64_t steps, double radius,
                          const AgentRange& targets) {
   const int64_t num_nodes = input.x.size(0);
   at::Tensor pairs = input.edge_index;
   if (targets.first != 0 || targets.end != num_nodes) {
-    const at::Tensor target = pairs.select(0, 1);
-    pairs = pairs.index_select(
-        1, at::logical_and(target.ge(targets.first), target.lt(targets.end)).nonzero().squeeze(1));
+    pairs = pairs.index_select(1, TargetsIn(pairs, targets).nonzero().squeeze(1));
   }
   const int64_t num_pairs = pairs.size(1);
   StepGraph graph;

@@ -19,6 +19,10 @@ struct AgentRange {
   int64_t size() const { return end - first; }
 };
 
+// Which columns of an index [2, E] (agent pairs, or lane-agent pairs) have their row-1 agent in
+// `range`: bool [E].
+at::Tensor TargetsIn(const at::Tensor& index, const AgentRange& range);
+
 // The agent-agent edges into the agents of a range, all history steps in one graph. Target node
 // t*n + (i - first) is agent i at step t (n agents in the range); source node t*N + j indexes
 // all N agents, whose raw inputs are the messages. Edges are ordered by step, then as in
