@@ -5,6 +5,8 @@
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/modules/normalization.h>
 
+#include "model/layer_norm.h"
+
 namespace hivt::model {
 namespace {
 
@@ -14,7 +16,6 @@ using torch::nn::Linear;
 using torch::nn::ReLU;
 
 constexpr double kMinScale = 1e-3;  // MLPDecoder's min_scale
-constexpr double kLayerNormEps = 1e-5;
 
 LayerNorm Norm(int64_t dim) { return LayerNorm(LayerNormOptions({dim})); }
 
@@ -26,8 +27,7 @@ at::Tensor ApplyLinear(torch::nn::Sequential& sequential, size_t index, const at
 
 // ReLU(LayerNorm(x)) with the LayerNorm at `index` of `sequential`.
 at::Tensor ApplyNormRelu(torch::nn::Sequential& sequential, size_t index, const at::Tensor& x) {
-  const auto& norm = sequential->at<torch::nn::LayerNormImpl>(index);
-  return at::layer_norm(x, {x.size(-1)}, norm.weight, norm.bias, kLayerNormEps).relu_();
+  return ApplyNorm(sequential->at<torch::nn::LayerNormImpl>(index), x, /*relu=*/true);
 }
 
 const torch::nn::LinearImpl& LinearAt(torch::nn::Sequential& sequential, size_t index) {

@@ -5,15 +5,22 @@
 #include <ATen/ATen.h>
 #include <torch/nn/modules/activation.h>
 
+#include "model/layer_norm.h"
+
 namespace hivt::model {
 namespace {
 
 using torch::nn::LayerNorm;
+using torch::nn::LayerNormImpl;
 using torch::nn::LayerNormOptions;
 using torch::nn::Linear;
+using torch::nn::LinearImpl;
 using torch::nn::ReLU;
 
-constexpr double kLayerNormEps = 1e-5;  // nn.LayerNorm's default, used by every norm in HiVT
+at::Tensor ApplyLinear(const torch::nn::Sequential& sequential, size_t index, const at::Tensor& x) {
+  const auto& linear = sequential->at<LinearImpl>(index);
+  return at::linear(x, linear.weight, linear.bias);
+}
 
 }  // namespace
 
@@ -25,7 +32,15 @@ SingleInputEmbeddingImpl::SingleInputEmbeddingImpl(int64_t in_channel, int64_t o
               Linear(out_channel, out_channel), LayerNorm(LayerNormOptions({out_channel})), ReLU(),
               Linear(out_channel, out_channel), LayerNorm(LayerNormOptions({out_channel}))))) {}
 
-at::Tensor SingleInputEmbeddingImpl::forward(const at::Tensor& x) { return embed_->forward(x); }
+at::Tensor SingleInputEmbeddingImpl::forward(const at::Tensor& x) {
+  // Three (Linear, LayerNorm) stages, ReLU after the first two: each norm fused with its ReLU.
+  at::Tensor hidden = x;
+  for (size_t linear = 0; linear < 8; linear += 3) {
+    hidden = ApplyNorm(embed_->at<LayerNormImpl>(linear + 1), ApplyLinear(embed_, linear, hidden),
+                       /*relu=*/linear + 3 < 8);
+  }
+  return hidden;
+}
 
 MultipleInputEmbeddingImpl::MultipleInputEmbeddingImpl(std::vector<int64_t> in_channels,
                                                        int64_t out_channel)
@@ -77,12 +92,13 @@ at::Tensor MultipleInputEmbeddingImpl::forward(const at::Tensor& inputs,
   const int64_t num_branches = static_cast<int64_t>(branches_.size());
   at::Tensor hidden =
       at::linear(inputs, in_weight_, in_bias_).view({rows, num_branches, out_channel_});
-  hidden = at::layer_norm(hidden, {out_channel_}, {}, {}, kLayerNormEps);
-  hidden = at::addcmul(norm_bias_, hidden, norm_weight_).relu_();
+  hidden = NormalizeRows(hidden, norm_weight_, norm_bias_, /*relu=*/true);
   at::Tensor out =
       at::linear(hidden.view({rows, num_branches * out_channel_}), out_weight_, out_bias_);
   if (categorical.defined()) out.add_(categorical);
-  return aggr_embed_->forward(out);
+  // aggr_embed: LayerNorm, ReLU, Linear, LayerNorm.
+  out = ApplyNorm(aggr_embed_->at<LayerNormImpl>(0), out, /*relu=*/true);
+  return ApplyNorm(aggr_embed_->at<LayerNormImpl>(3), ApplyLinear(aggr_embed_, 2, out));
 }
 
 }  // namespace hivt::model

@@ -3,6 +3,7 @@
 #include <ATen/ATen.h>
 
 #include "model/graph_ops.h"
+#include "model/layer_norm.h"
 #include "model/local_encoder.h"
 
 namespace hivt::model {
@@ -47,7 +48,7 @@ at::Tensor GlobalInteractorLayerImpl::forward(const at::Tensor& x, const at::Ten
   const int64_t num_agents = x.size(0);
   const int64_t dim = embed_dim_;
   // q | k_node | v_node | hh | self, per agent; keys and values gather the node part per edge.
-  const at::Tensor node = at::linear(norm1_(x), node_weight_, node_bias_);
+  const at::Tensor node = at::linear(ApplyNorm(*norm1_, x), node_weight_, node_bias_);
   at::Tensor aggregate = at::zeros({num_agents, dim}, x.options());
   at::Tensor sources = edge_index.select(0, 0);
   at::Tensor targets = edge_index.select(0, 1);
@@ -70,14 +71,13 @@ at::Tensor GlobalInteractorLayerImpl::forward(const at::Tensor& x, const at::Ten
     const at::Tensor value = source_node.narrow(1, dim, dim) + edge.narrow(1, dim, dim);
     at::Tensor pass_aggregate =
         aggregate.narrow(0, pass.first_group, pass.end_group - pass.first_group);
-    AttendOverEdges(node.narrow(1, 0, dim).index_select(0, target), key, value,
-                    target - pass.first_group, num_heads_, is_training() ? dropout_ : 0.0,
-                    pass_aggregate);
+    AttendOverEdges(node.narrow(1, 0, dim), target, key, value, target - pass.first_group,
+                    num_heads_, is_training() ? dropout_ : 0.0, pass_aggregate);
   }
   const at::Tensor update = GatedUpdate(aggregate, lin_ih_->weight, lin_ih_->bias,
                                         node.narrow(1, 3 * dim, dim), node.narrow(1, 4 * dim, dim));
   const at::Tensor out = x + DropoutIf(out_proj_(update), dropout_, is_training());
-  return out + mlp_->forward(norm2_(out));
+  return out + mlp_->forward(ApplyNorm(*norm2_, out));
 }
 
 GlobalInteractorImpl::GlobalInteractorImpl(const HivtOptions& options)
@@ -148,7 +148,7 @@ at::Tensor GlobalInteractorImpl::forward(const HivtInput& input, const at::Tenso
     x = layer(x, edge_index, rel_embed);
     if (intermediates != nullptr) layer_outputs.push_back(x);
   }
-  const at::Tensor global_embed = multihead_proj_(norm_(x))
+  const at::Tensor global_embed = multihead_proj_(ApplyNorm(*norm_, x))
                                       .view({num_agents, options_.num_modes, options_.embed_dim})
                                       .transpose(0, 1);
   if (intermediates != nullptr) {

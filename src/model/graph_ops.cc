@@ -1,8 +1,14 @@
 #include "model/graph_ops.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include <ATen/ATen.h>
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
 
 namespace hivt::model {
 
@@ -38,9 +44,12 @@ TargetPlan PlanByTarget(const at::Tensor& target, int64_t num_targets, int64_t m
   return plan;
 }
 
-void AttendOverEdges(const at::Tensor& query, const at::Tensor& key, const at::Tensor& value,
-                     const at::Tensor& target, int64_t num_heads, double dropout,
-                     at::Tensor& aggregate) {
+namespace {
+
+// ATen's operations, for autograd, dropout and other devices or types.
+void AttendWithAten(const at::Tensor& query, const at::Tensor& key, const at::Tensor& value,
+                    const at::Tensor& target, int64_t num_heads, double dropout,
+                    at::Tensor& aggregate) {
   const int64_t num_edges = query.size(0);
   if (num_edges == 0) return;
   const int64_t dim = query.size(1);
@@ -67,6 +76,173 @@ void AttendOverEdges(const at::Tensor& query, const at::Tensor& key, const at::T
   const at::Tensor messages =
       at::mul(value.view({num_edges, num_heads, head_dim}), weights.unsqueeze(-1));
   aggregate.index_add_(0, target, messages.view({num_edges, dim}));
+}
+
+// The fused inference path: float rows on the CPU, read in place.
+struct EdgeRows {
+  const float* queries;
+  int64_t query_stride;
+  const int64_t* query_index;
+  const float* key;
+  int64_t key_stride;
+  const float* value;
+  int64_t value_stride;
+  const int64_t* target;
+  float* aggregate;
+  int64_t aggregate_stride;
+  int64_t edges;
+  int64_t heads;
+  int64_t head_dim;
+};
+
+// scores[e, h] = q_h . k_h / sqrt(head_dim).
+void ScoreScalar(const EdgeRows& rows, float scale, float* scores) {
+  for (int64_t e = 0; e < rows.edges; ++e) {
+    const float* q = rows.queries + rows.query_index[e] * rows.query_stride;
+    const float* k = rows.key + e * rows.key_stride;
+    for (int64_t h = 0; h < rows.heads; ++h) {
+      float dot = 0.0f;
+      for (int64_t j = h * rows.head_dim; j < (h + 1) * rows.head_dim; ++j) dot += q[j] * k[j];
+      scores[e * rows.heads + h] = dot / scale;
+    }
+  }
+}
+
+// aggregate[target[e], head h] += weights[e, h] * v_h.
+void AccumulateScalar(const EdgeRows& rows, const float* weights) {
+  for (int64_t e = 0; e < rows.edges; ++e) {
+    const float* v = rows.value + e * rows.value_stride;
+    float* out = rows.aggregate + rows.target[e] * rows.aggregate_stride;
+    for (int64_t h = 0; h < rows.heads; ++h) {
+      const float weight = weights[e * rows.heads + h];
+      for (int64_t j = h * rows.head_dim; j < (h + 1) * rows.head_dim; ++j) out[j] += v[j] * weight;
+    }
+  }
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+// As in layer_norm.cc: the baseline x86-64 build leaves these loops scalar; heads a multiple of
+// 8 wide (HiVT-64 and HiVT-128 both) run 8 floats at a time where the CPU has AVX2.
+__attribute__((target("avx2,fma"))) void ScoreAvx2(const EdgeRows& rows, float scale,
+                                                   float* scores) {
+  for (int64_t e = 0; e < rows.edges; ++e) {
+    const float* q = rows.queries + rows.query_index[e] * rows.query_stride;
+    const float* k = rows.key + e * rows.key_stride;
+    for (int64_t h = 0; h < rows.heads; ++h) {
+      __m256 dot = _mm256_setzero_ps();
+      for (int64_t j = h * rows.head_dim; j < (h + 1) * rows.head_dim; j += 8) {
+        dot = _mm256_fmadd_ps(_mm256_loadu_ps(q + j), _mm256_loadu_ps(k + j), dot);
+      }
+      const __m128 folded = _mm_add_ps(_mm256_castps256_ps128(dot), _mm256_extractf128_ps(dot, 1));
+      const __m128 pairs = _mm_add_ps(folded, _mm_movehl_ps(folded, folded));
+      const float sum = _mm_cvtss_f32(_mm_add_ss(pairs, _mm_shuffle_ps(pairs, pairs, 1)));
+      scores[e * rows.heads + h] = sum / scale;
+    }
+  }
+}
+
+__attribute__((target("avx2,fma"))) void AccumulateAvx2(const EdgeRows& rows,
+                                                        const float* weights) {
+  for (int64_t e = 0; e < rows.edges; ++e) {
+    const float* v = rows.value + e * rows.value_stride;
+    float* out = rows.aggregate + rows.target[e] * rows.aggregate_stride;
+    for (int64_t h = 0; h < rows.heads; ++h) {
+      const __m256 weight = _mm256_set1_ps(weights[e * rows.heads + h]);
+      for (int64_t j = h * rows.head_dim; j < (h + 1) * rows.head_dim; j += 8) {
+        _mm256_storeu_ps(out + j,
+                         _mm256_fmadd_ps(_mm256_loadu_ps(v + j), weight, _mm256_loadu_ps(out + j)));
+      }
+    }
+  }
+}
+
+bool UseAvx2(int64_t head_dim) {
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has && head_dim % 8 == 0;
+}
+#else
+bool UseAvx2(int64_t) { return false; }
+void ScoreAvx2(const EdgeRows& rows, float scale, float* scores) {
+  ScoreScalar(rows, scale, scores);
+}
+void AccumulateAvx2(const EdgeRows& rows, const float* weights) { AccumulateScalar(rows, weights); }
+#endif
+
+// One pass over the edges for the scores, the per-target softmax on [E, heads] only (ATen's
+// vectorised exp), one pass adding the weighted values: the query rows are read where they lie
+// instead of gathered, and no [E, D] product or message tensor is made.
+void AttendFused(const EdgeRows& rows, int64_t num_targets) {
+  const int64_t heads = rows.heads;
+  const at::Tensor score_tensor = at::empty({rows.edges, heads}, at::kFloat);
+  float* scores = score_tensor.data_ptr<float>();
+  const bool avx2 = UseAvx2(rows.head_dim);
+  const float scale = std::sqrt(static_cast<float>(rows.head_dim));
+  avx2 ? ScoreAvx2(rows, scale, scores) : ScoreScalar(rows, scale, scores);
+  // The max per target only keeps exp in range; targets without edges never read theirs.
+  std::vector<float> max(num_targets * heads, -std::numeric_limits<float>::infinity());
+  for (int64_t e = 0; e < rows.edges; ++e) {
+    float* target_max = max.data() + rows.target[e] * heads;
+    for (int64_t h = 0; h < heads; ++h) {
+      target_max[h] = std::max(target_max[h], scores[e * heads + h]);
+    }
+  }
+  for (int64_t e = 0; e < rows.edges; ++e) {
+    const float* target_max = max.data() + rows.target[e] * heads;
+    for (int64_t h = 0; h < heads; ++h) scores[e * heads + h] -= target_max[h];
+  }
+  score_tensor.exp_();
+  std::vector<float> sums(num_targets * heads, 0.0f);
+  for (int64_t e = 0; e < rows.edges; ++e) {
+    float* target_sum = sums.data() + rows.target[e] * heads;
+    for (int64_t h = 0; h < heads; ++h) target_sum[h] += scores[e * heads + h];
+  }
+  for (float& sum : sums) sum += 1e-16f;
+  for (int64_t e = 0; e < rows.edges; ++e) {
+    const float* target_sum = sums.data() + rows.target[e] * heads;
+    for (int64_t h = 0; h < heads; ++h) scores[e * heads + h] /= target_sum[h];
+  }
+  avx2 ? AccumulateAvx2(rows, scores) : AccumulateScalar(rows, scores);
+}
+
+bool RowsInPlace(const at::Tensor& rows) {
+  return rows.dim() == 2 && rows.scalar_type() == at::kFloat && rows.device().is_cpu() &&
+         (rows.stride(1) == 1 || rows.size(1) <= 1);
+}
+
+bool IndexInPlace(const at::Tensor& index) {
+  return index.scalar_type() == at::kLong && index.device().is_cpu() && index.is_contiguous();
+}
+
+}  // namespace
+
+void AttendOverEdges(const at::Tensor& queries, const at::Tensor& query_index,
+                     const at::Tensor& key, const at::Tensor& value, const at::Tensor& target,
+                     int64_t num_heads, double dropout, at::Tensor& aggregate) {
+  const int64_t num_edges = query_index.size(0);
+  if (num_edges == 0) return;
+  const bool fused = !at::GradMode::is_enabled() && dropout == 0.0 && RowsInPlace(queries) &&
+                     RowsInPlace(key) && RowsInPlace(value) && RowsInPlace(aggregate) &&
+                     IndexInPlace(query_index) && IndexInPlace(target);
+  if (!fused) {
+    AttendWithAten(queries.index_select(0, query_index), key, value, target, num_heads, dropout,
+                   aggregate);
+    return;
+  }
+  const int64_t dim = queries.size(1);
+  const EdgeRows rows{queries.data_ptr<float>(),
+                      queries.stride(0),
+                      query_index.data_ptr<int64_t>(),
+                      key.data_ptr<float>(),
+                      key.stride(0),
+                      value.data_ptr<float>(),
+                      value.stride(0),
+                      target.data_ptr<int64_t>(),
+                      aggregate.data_ptr<float>(),
+                      aggregate.stride(0),
+                      num_edges,
+                      num_heads,
+                      dim / num_heads};
+  AttendFused(rows, aggregate.size(0));
 }
 
 at::Tensor DropoutIf(const at::Tensor& x, double p, bool training) {

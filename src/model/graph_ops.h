@@ -34,12 +34,13 @@ TargetPlan PlanByTarget(const at::Tensor& target, int64_t num_targets, int64_t m
 // Multi-head attention of each target over its incoming edges, added into `aggregate`
 // [num_targets, D]: scores q.k / sqrt(D / heads) per head, softmax over the edges sharing a
 // target (torch_geometric.utils.softmax, including its 1e-16), values weighted and summed.
-// `query`, `key`, `value` are [E, D]; `target` [E] indexes rows of `aggregate`. `dropout` > 0
-// drops attention weights (training). With autograd on, nothing the backward needs is
-// overwritten.
-void AttendOverEdges(const at::Tensor& query, const at::Tensor& key, const at::Tensor& value,
-                     const at::Tensor& target, int64_t num_heads, double dropout,
-                     at::Tensor& aggregate);
+// Edge e's query is row query_index[e] of `queries` [Q, D]; `key`, `value` are [E, D];
+// `target` [E] indexes rows of `aggregate`. `dropout` > 0 drops attention weights (training).
+// In inference on CPU floats this is one fused pass that reads every row in place; otherwise
+// ATen's operations, and with autograd on nothing the backward needs is overwritten.
+void AttendOverEdges(const at::Tensor& queries, const at::Tensor& query_index,
+                     const at::Tensor& key, const at::Tensor& value, const at::Tensor& target,
+                     int64_t num_heads, double dropout, at::Tensor& aggregate);
 
 // at::dropout with probability `p` when `training`, else the input itself.
 at::Tensor DropoutIf(const at::Tensor& x, double p, bool training);

@@ -12,6 +12,7 @@
 
 #include "model/batched_matmul.h"
 #include "model/graph_ops.h"
+#include "model/layer_norm.h"
 
 namespace hivt::model {
 namespace {
@@ -83,7 +84,8 @@ at::Tensor AAEncoderImpl::forward(const at::Tensor& x, const StepGraph& graph,
   }
   center = center.reshape({steps * num_agents, dim});
 
-  const at::Tensor node = at::linear(norm1_(center), node_weight_, node_bias_);  // q | hh | self
+  const at::Tensor node =
+      at::linear(ApplyNorm(*norm1_, center), node_weight_, node_bias_);  // q | hh | self
   const at::Tensor query = node.narrow(1, 0, dim);
   at::Tensor aggregate = at::zeros({steps * num_agents, dim}, center.options());
   const at::Tensor x_nodes = x_steps.view({-1, 2});
@@ -106,14 +108,14 @@ at::Tensor AAEncoderImpl::forward(const at::Tensor& x, const StepGraph& graph,
     const int64_t first_node = pass.first_group * num_agents;
     at::Tensor pass_aggregate =
         aggregate.narrow(0, first_node, (pass.end_group - pass.first_group) * num_agents);
-    AttendOverEdges(query.index_select(0, target), key_value.narrow(1, 0, dim),
-                    key_value.narrow(1, dim, dim), target - first_node, options_.num_heads,
-                    is_training() ? options_.dropout : 0.0, pass_aggregate);
+    AttendOverEdges(query, target, key_value.narrow(1, 0, dim), key_value.narrow(1, dim, dim),
+                    target - first_node, options_.num_heads, is_training() ? options_.dropout : 0.0,
+                    pass_aggregate);
   }
   const at::Tensor update = GatedUpdate(aggregate, lin_ih_->weight, lin_ih_->bias,
                                         node.narrow(1, dim, dim), node.narrow(1, 2 * dim, dim));
   center = center + DropoutIf(out_proj_(update), options_.dropout, is_training());
-  center = center + mlp_->forward(norm2_(center));
+  center = center + mlp_->forward(ApplyNorm(*norm2_, center));
   return center.view({steps, num_agents, dim});
 }
 
@@ -164,8 +166,10 @@ at::Tensor TemporalEncoderLayerImpl::forward(const at::Tensor& x, const at::Tens
   const at::Tensor residual = last_row_only ? x.narrow(0, x.size(0) - 1, 1) : x;
   const bool training = is_training();
   const at::Tensor out =
-      residual + DropoutIf(self_attn_(norm1_(x), mask, last_row_only), dropout_, training);
-  const at::Tensor hidden = DropoutIf(linear1_(norm2_(out)).relu_(), dropout_, training);
+      residual +
+      DropoutIf(self_attn_(ApplyNorm(*norm1_, x), mask, last_row_only), dropout_, training);
+  const at::Tensor hidden =
+      DropoutIf(linear1_(ApplyNorm(*norm2_, out)).relu_(), dropout_, training);
   return out + DropoutIf(linear2_(hidden), dropout_, training);
 }
 
@@ -203,7 +207,7 @@ at::Tensor TemporalEncoderImpl::forward(const at::Tensor& x, const at::Tensor& p
     h = layer_list_[l](h, attn_mask_, last_row_only);
     if (intermediates != nullptr) layer_outputs.push_back(h);
   }
-  at::Tensor out = norm_(h.select(0, h.size(0) - 1));
+  at::Tensor out = ApplyNorm(*norm_, h.select(0, h.size(0) - 1));
   if (intermediates != nullptr) {
     intermediates->emplace_back("temporal_layers", at::stack(layer_outputs));
     intermediates->emplace_back("temporal_embed", out);
@@ -252,7 +256,8 @@ at::Tensor ALEncoderImpl::forward(const at::Tensor& x_actor, const HivtInput& in
                                   const at::Tensor& rotate_mat) {
   const int64_t num_agents = x_actor.size(0);
   const int64_t dim = options_.embed_dim;
-  const at::Tensor node = at::linear(norm1_(x_actor), node_weight_, node_bias_);  // q | hh | self
+  const at::Tensor node =
+      at::linear(ApplyNorm(*norm1_, x_actor), node_weight_, node_bias_);  // q | hh | self
   const at::Tensor query = node.narrow(1, 0, dim);
   at::Tensor aggregate = at::zeros({num_agents, dim}, x_actor.options());
   const at::Tensor category = input.is_intersections.to(at::kLong) * 6 +
@@ -282,14 +287,14 @@ at::Tensor ALEncoderImpl::forward(const at::Tensor& x_actor, const HivtInput& in
         at::linear(lane_embed_(RotateRows(vectors, frames), categorical), edge_weight_, edge_bias_);
     at::Tensor pass_aggregate =
         aggregate.narrow(0, pass.first_group, pass.end_group - pass.first_group);
-    AttendOverEdges(query.index_select(0, actor), key_value.narrow(1, 0, dim),
-                    key_value.narrow(1, dim, dim), actor - pass.first_group, options_.num_heads,
+    AttendOverEdges(query, actor, key_value.narrow(1, 0, dim), key_value.narrow(1, dim, dim),
+                    actor - pass.first_group, options_.num_heads,
                     is_training() ? options_.dropout : 0.0, pass_aggregate);
   }
   const at::Tensor update = GatedUpdate(aggregate, lin_ih_->weight, lin_ih_->bias,
                                         node.narrow(1, dim, dim), node.narrow(1, 2 * dim, dim));
   const at::Tensor out = x_actor + DropoutIf(out_proj_(update), options_.dropout, is_training());
-  return out + mlp_->forward(norm2_(out));
+  return out + mlp_->forward(ApplyNorm(*norm2_, out));
 }
 
 LocalEncoderImpl::LocalEncoderImpl(const HivtOptions& options)

@@ -1,0 +1,163 @@
+#include "model/layer_norm.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+
+#include <ATen/ATen.h>
+#include <ATen/Parallel.h>
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
+
+namespace hivt::model {
+namespace {
+
+constexpr double kEps = 1e-5;  // nn.LayerNorm's default, used by every norm in HiVT
+struct RowBlock {
+  const float* x;
+  int64_t x_row_stride;
+  float* y;
+  const float* weight;  // [groups, dim]
+  const float* bias;
+  int64_t groups;
+  int64_t dim;
+};
+
+void NormalizeScalar(const RowBlock& block, bool relu, int64_t begin, int64_t end) {
+  const int64_t dim = block.dim;
+  for (int64_t r = begin; r < end; ++r) {
+    const float* x = block.x + r * block.x_row_stride;
+    float* y = block.y + r * dim;
+    const float* weight = block.weight + (r % block.groups) * dim;
+    const float* bias = block.bias + (r % block.groups) * dim;
+    float sum = 0.0f;
+    for (int64_t j = 0; j < dim; ++j) sum += x[j];
+    const float mean = sum / static_cast<float>(dim);
+    float square_sum = 0.0f;
+    for (int64_t j = 0; j < dim; ++j) square_sum += (x[j] - mean) * (x[j] - mean);
+    const float inverse_std =
+        1.0f / std::sqrt(square_sum / static_cast<float>(dim) + static_cast<float>(kEps));
+    for (int64_t j = 0; j < dim; ++j) {
+      const float value = (x[j] - mean) * inverse_std * weight[j] + bias[j];
+      y[j] = relu ? std::max(value, 0.0f) : value;
+    }
+  }
+}
+
+#if defined(__x86_64__) && defined(__GNUC__)
+// The build targets baseline x86-64, which the compiler does not vectorise these loops for;
+// the machines we serve on have AVX2, so rows whose width is a multiple of 8 use it.
+__attribute__((target("avx2,fma"))) float HorizontalSum(__m256 v) {
+  const __m128 folded = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+  const __m128 pairs = _mm_add_ps(folded, _mm_movehl_ps(folded, folded));
+  return _mm_cvtss_f32(_mm_add_ss(pairs, _mm_shuffle_ps(pairs, pairs, 1)));
+}
+
+__attribute__((target("avx2,fma"))) void NormalizeAvx2(const RowBlock& block, bool relu,
+                                                       int64_t begin, int64_t end) {
+  const int64_t dim = block.dim;
+  const __m256 zero = _mm256_setzero_ps();
+  for (int64_t r = begin; r < end; ++r) {
+    const float* x = block.x + r * block.x_row_stride;
+    float* y = block.y + r * dim;
+    const float* weight = block.weight + (r % block.groups) * dim;
+    const float* bias = block.bias + (r % block.groups) * dim;
+    __m256 sum = zero;
+    for (int64_t j = 0; j < dim; j += 8) sum = _mm256_add_ps(sum, _mm256_loadu_ps(x + j));
+    const __m256 mean = _mm256_set1_ps(HorizontalSum(sum) / static_cast<float>(dim));
+    __m256 squares = zero;
+    for (int64_t j = 0; j < dim; j += 8) {
+      const __m256 deviation = _mm256_sub_ps(_mm256_loadu_ps(x + j), mean);
+      squares = _mm256_fmadd_ps(deviation, deviation, squares);
+    }
+    const __m256 inverse_std =
+        _mm256_set1_ps(1.0f / std::sqrt(HorizontalSum(squares) / static_cast<float>(dim) +
+                                        static_cast<float>(kEps)));
+    for (int64_t j = 0; j < dim; j += 8) {
+      const __m256 scaled =
+          _mm256_mul_ps(_mm256_mul_ps(_mm256_sub_ps(_mm256_loadu_ps(x + j), mean), inverse_std),
+                        _mm256_loadu_ps(weight + j));
+      __m256 value = _mm256_add_ps(scaled, _mm256_loadu_ps(bias + j));
+      if (relu) value = _mm256_max_ps(value, zero);
+      _mm256_storeu_ps(y + j, value);
+    }
+  }
+}
+
+bool HasAvx2() {
+  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  return has;
+}
+#endif
+
+void Normalize(const RowBlock& block, bool relu, int64_t begin, int64_t end) {
+#if defined(__x86_64__) && defined(__GNUC__)
+  if (block.dim % 8 == 0 && HasAvx2()) return NormalizeAvx2(block, relu, begin, end);
+#endif
+  NormalizeScalar(block, relu, begin, end);
+}
+
+// Rows of `x` (every dimension but the last merged) one stride apart, as a narrow of the last
+// dimension leaves them; false when the leading dimensions do not merge.
+bool UniformRows(const at::Tensor& x, int64_t* row_stride) {
+  const int64_t dims = x.dim();
+  if (x.stride(dims - 1) != 1 && x.size(dims - 1) > 1) return false;
+  if (dims == 1) {
+    *row_stride = x.size(0);
+    return true;
+  }
+  for (int64_t d = 0; d + 2 < dims; ++d) {
+    if (x.size(d) > 1 && x.stride(d) != x.stride(d + 1) * x.size(d + 1)) return false;
+  }
+  *row_stride = x.stride(dims - 2);
+  return true;
+}
+
+at::Tensor NormalizeWithAten(const at::Tensor& x, const at::Tensor& weight, const at::Tensor& bias,
+                             bool relu) {
+  const int64_t dim = x.size(-1);
+  at::Tensor y = weight.dim() == 1
+                     ? at::layer_norm(x, {dim}, weight, bias, kEps)
+                     : at::addcmul(bias, at::layer_norm(x, {dim}, {}, {}, kEps), weight);
+  return relu ? y.relu_() : y;
+}
+
+}  // namespace
+
+at::Tensor NormalizeRows(const at::Tensor& x, const at::Tensor& weight, const at::Tensor& bias,
+                         bool relu) {
+  const int64_t dim = x.size(-1);
+  const int64_t groups = weight.dim() == 2 ? weight.size(0) : 1;
+  const bool fused = !at::GradMode::is_enabled() && x.device().is_cpu() &&
+                     x.scalar_type() == at::kFloat && weight.scalar_type() == at::kFloat &&
+                     bias.scalar_type() == at::kFloat && weight.is_contiguous() &&
+                     bias.is_contiguous() &&
+                     (groups == 1 || (x.dim() >= 2 && x.size(-2) == groups));
+  if (!fused) return NormalizeWithAten(x, weight, bias, relu);
+  int64_t row_stride = 0;
+  const at::Tensor rows = UniformRows(x, &row_stride) ? x : x.contiguous();
+  if (!rows.is_same(x)) row_stride = dim;
+  at::Tensor y = at::empty(x.sizes(), x.options());
+  const int64_t num_rows = dim == 0 ? 0 : x.numel() / dim;
+  if (num_rows == 0) return y;
+  const RowBlock block{rows.data_ptr<float>(),
+                       row_stride,
+                       y.data_ptr<float>(),
+                       weight.data_ptr<float>(),
+                       bias.data_ptr<float>(),
+                       groups,
+                       dim};
+  // About 32k values per task: below that a second thread costs more than it saves.
+  const int64_t grain = std::max<int64_t>(1, 32768 / dim);
+  at::parallel_for(0, num_rows, grain,
+                   [&](int64_t begin, int64_t end) { Normalize(block, relu, begin, end); });
+  return y;
+}
+
+at::Tensor ApplyNorm(const torch::nn::LayerNormImpl& norm, const at::Tensor& x, bool relu) {
+  return NormalizeRows(x, norm.weight, norm.bias, relu);
+}
+
+}  // namespace hivt::model
