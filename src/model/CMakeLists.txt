@@ -11,7 +11,7 @@ hivt_add_library(model
     hivt.cc
     hivt_model.cc
     hivt_options.cc
-    layer_norm.cc
+    row_ops.cc
     local_encoder.cc
     memory.cc
     parity.cc

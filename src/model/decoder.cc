@@ -5,7 +5,7 @@
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/modules/normalization.h>
 
-#include "model/layer_norm.h"
+#include "model/row_ops.h"
 
 namespace hivt::model {
 namespace {

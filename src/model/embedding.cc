@@ -5,7 +5,7 @@
 #include <ATen/ATen.h>
 #include <torch/nn/modules/activation.h>
 
-#include "model/layer_norm.h"
+#include "model/row_ops.h"
 
 namespace hivt::model {
 namespace {

@@ -3,8 +3,8 @@
 #include <ATen/ATen.h>
 
 #include "model/graph_ops.h"
-#include "model/layer_norm.h"
 #include "model/local_encoder.h"
+#include "model/row_ops.h"
 
 namespace hivt::model {
 namespace {

@@ -121,7 +121,7 @@ void AccumulateScalar(const EdgeRows& rows, const float* weights) {
 }
 
 #if defined(__x86_64__) && defined(__GNUC__)
-// As in layer_norm.cc: the baseline x86-64 build leaves these loops scalar; heads a multiple of
+// As in row_ops.cc: the baseline x86-64 build leaves these loops scalar; heads a multiple of
 // 8 wide (HiVT-64 and HiVT-128 both) run 8 floats at a time where the CPU has AVX2.
 __attribute__((target("avx2,fma"))) void ScoreAvx2(const EdgeRows& rows, float scale,
                                                    float* scores) {
@@ -267,9 +267,31 @@ at::Tensor RotateVectors(const at::Tensor& vectors, const at::Tensor& rotate_mat
 
 at::Tensor RotateRows(const at::Tensor& vectors, const at::Tensor& rotate_mat) {
   const int64_t rows = vectors.size(0);
-  const int64_t width = vectors.size(1) * 2;
-  if (!rotate_mat.defined()) return vectors.reshape({rows, width});
-  return RotateVectors(vectors, rotate_mat.unsqueeze(1)).view({rows, width});
+  const int64_t per_row = vectors.size(1);
+  if (!rotate_mat.defined()) return vectors.reshape({rows, 2 * per_row});
+  const bool fused = !at::GradMode::is_enabled() && vectors.device().is_cpu() &&
+                     vectors.scalar_type() == at::kFloat && rotate_mat.scalar_type() == at::kFloat;
+  if (!fused) return RotateVectors(vectors, rotate_mat.unsqueeze(1)).view({rows, 2 * per_row});
+  // Per edge a 2x2 product per vector: ATen's broadcast multiply and sum over [M, K, 2, 2]
+  // cost more than the products.
+  const at::Tensor input = vectors.contiguous();
+  const at::Tensor frames = rotate_mat.contiguous();
+  TORCH_CHECK(input.dim() == 3 && input.size(2) == 2 && frames.numel() == 4 * rows,
+              "RotateRows: vectors ", input.sizes(), " and frames ", frames.sizes(), " disagree");
+  at::Tensor out = at::empty({rows, 2 * per_row}, input.options());
+  const float* v = input.data_ptr<float>();
+  const float* r = frames.data_ptr<float>();
+  float* o = out.data_ptr<float>();
+  for (int64_t m = 0; m < rows; ++m) {
+    const float* frame = r + 4 * m;
+    for (int64_t k = 0; k < per_row; ++k) {
+      const float x = v[2 * (m * per_row + k)];
+      const float y = v[2 * (m * per_row + k) + 1];
+      o[2 * (m * per_row + k)] = x * frame[0] + y * frame[2];
+      o[2 * (m * per_row + k) + 1] = x * frame[1] + y * frame[3];
+    }
+  }
+  return out;
 }
 
 }  // namespace hivt::model

@@ -59,7 +59,8 @@ at::Tensor RotationMatrices(const at::Tensor& angles);
 at::Tensor RotateVectors(const at::Tensor& vectors, const at::Tensor& rotate_mat);
 
 // Row vectors [M, K, 2] expressed in the frames rotate_mat [M, 2, 2] (v @ R, as the reference's
-// bmm), flattened to [M, 2K]; without rotation the vectors are only flattened.
+// bmm), flattened to [M, 2K]; without rotation the vectors are only flattened. One plain loop
+// in inference on CPU floats, ATen's operations otherwise.
 at::Tensor RotateRows(const at::Tensor& vectors, const at::Tensor& rotate_mat);
 
 }  // namespace hivt::model

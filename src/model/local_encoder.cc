@@ -12,7 +12,7 @@
 
 #include "model/batched_matmul.h"
 #include "model/graph_ops.h"
-#include "model/layer_norm.h"
+#include "model/row_ops.h"
 
 namespace hivt::model {
 namespace {
@@ -145,9 +145,10 @@ at::Tensor SelfAttentionImpl::forward(const at::Tensor& x, const at::Tensor& mas
                                .view({num_rows, batch * num_heads_, head_dim})
                                .transpose(0, 1)
                                .div(std::sqrt(static_cast<double>(head_dim)));
-  const at::Tensor scores = BatchedMatmul(query, key_value.select(0, 0).transpose(1, 2),
-                                          mask.narrow(0, length - num_rows, num_rows));
-  const at::Tensor weights = DropoutIf(at::softmax(scores, -1), dropout_, is_training());
+  at::Tensor scores = BatchedMatmul(query, key_value.select(0, 0).transpose(1, 2),
+                                    mask.narrow(0, length - num_rows, num_rows));
+  SoftmaxRowsInPlace(scores);
+  const at::Tensor weights = DropoutIf(scores, dropout_, is_training());
   const at::Tensor out = BatchedMatmul(weights, key_value.select(0, 1));
   return out_proj_(out.transpose(0, 1).reshape({num_rows, batch, embed_dim_}));
 }

@@ -88,6 +88,19 @@ TEST(GraphOpsTest, FusedAttentionAddsToWhatTheAggregateHolds) {
   EXPECT_TRUE(at::allclose(from_start, start + from_zero, 1e-6, 1e-6));
 }
 
+TEST(GraphOpsTest, RowsRotateIntoEachRowsFrameAsTheMatrixProduct) {
+  at::manual_seed(5);
+  const at::Tensor vectors = at::randn({6, 3, 2});
+  const at::Tensor frames = RotationMatrices(at::randn({6}));
+  const at::Tensor expected = at::bmm(vectors, frames).view({6, 6});  // the reference's v @ R
+  EXPECT_TRUE(at::allclose(RotateRows(vectors, frames), expected, 1e-6, 1e-6));  // ATen's ops
+  c10::InferenceMode guard;
+  EXPECT_TRUE(at::allclose(RotateRows(vectors, frames), expected, 1e-6, 1e-6));  // one loop
+  EXPECT_TRUE(at::allclose(RotateRows(vectors.transpose(0, 1).contiguous().transpose(0, 1), frames),
+                           expected, 1e-6, 1e-6));
+  EXPECT_TRUE(RotateRows(vectors, at::Tensor()).equal(vectors.view({6, 6})));
+}
+
 TEST(GraphOpsTest, TargetPlanSortsStablyOnlyWhenSplit) {
   const at::Tensor target = at::tensor({2, 0, 2, 1, 0}, at::kLong);
   EXPECT_FALSE(PlanByTarget(target, 3, /*max_edges=*/5).order.defined());

@@ -1,8 +1,9 @@
-#include "model/layer_norm.h"
+#include "model/row_ops.h"
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
@@ -158,6 +159,35 @@ at::Tensor NormalizeRows(const at::Tensor& x, const at::Tensor& weight, const at
 
 at::Tensor ApplyNorm(const torch::nn::LayerNormImpl& norm, const at::Tensor& x, bool relu) {
   return NormalizeRows(x, norm.weight, norm.bias, relu);
+}
+
+void SoftmaxRowsInPlace(at::Tensor& scores) {
+  const bool fused = !at::GradMode::is_enabled() && scores.device().is_cpu() &&
+                     scores.scalar_type() == at::kFloat && scores.is_contiguous() &&
+                     scores.dim() >= 1;
+  if (!fused) {
+    scores = at::softmax(scores, -1);
+    return;
+  }
+  const int64_t length = scores.size(-1);
+  if (length == 0 || scores.numel() == 0) return;
+  const int64_t rows = scores.numel() / length;
+  float* data = scores.data_ptr<float>();
+  for (int64_t r = 0; r < rows; ++r) {
+    float* row = data + r * length;
+    float max = -std::numeric_limits<float>::infinity();
+    for (int64_t j = 0; j < length; ++j) max = std::max(max, row[j]);
+    // A row masked out entirely stays -inf and comes out NaN, as ATen's softmax gives it.
+    if (std::isinf(max) && max < 0) max = 0.0f;
+    for (int64_t j = 0; j < length; ++j) row[j] -= max;
+  }
+  scores.exp_();  // ATen's vectorised exp over the whole tensor at once
+  for (int64_t r = 0; r < rows; ++r) {
+    float* row = data + r * length;
+    float sum = 0.0f;
+    for (int64_t j = 0; j < length; ++j) sum += row[j];
+    for (int64_t j = 0; j < length; ++j) row[j] /= sum;
+  }
 }
 
 }  // namespace hivt::model

@@ -1,6 +1,6 @@
 // NormalizeRows: nn.LayerNorm's values (with per-group affine and ReLU) on the fused inference
 // path for every layout the model hands it, and ATen's own path, with gradients, under autograd.
-#include "model/layer_norm.h"
+#include "model/row_ops.h"
 
 #include <ATen/ATen.h>
 #include <c10/core/InferenceMode.h>
@@ -27,7 +27,7 @@ void ExpectMatches(const at::Tensor& x, const at::Tensor& weight, const at::Tens
   }
 }
 
-TEST(LayerNormTest, FusedRowsEqualLayerNormForAnyWidth) {
+TEST(RowNormTest, FusedRowsEqualLayerNormForAnyWidth) {
   c10::InferenceMode guard;
   at::manual_seed(1);
   for (int64_t dim : {64, 128, 10, 1}) {  // multiples of 8 take the 8-wide loops where they can
@@ -36,7 +36,7 @@ TEST(LayerNormTest, FusedRowsEqualLayerNormForAnyWidth) {
   }
 }
 
-TEST(LayerNormTest, GroupsTakeTheirOwnAffine) {
+TEST(RowNormTest, GroupsTakeTheirOwnAffine) {
   c10::InferenceMode guard;
   at::manual_seed(2);
   // [rows, branches, D], as the multiple-input embedding normalises its branches.
@@ -44,7 +44,7 @@ TEST(LayerNormTest, GroupsTakeTheirOwnAffine) {
   ExpectMatches(at::randn({9, 3, 12}), at::randn({3, 12}), at::randn({3, 12}));
 }
 
-TEST(LayerNormTest, StridedAndPermutedInputsGiveTheSameValues) {
+TEST(RowNormTest, StridedAndPermutedInputsGiveTheSameValues) {
   c10::InferenceMode guard;
   at::manual_seed(3);
   // A narrow of the last dimension (the decoder's fused first layer) is read in place ...
@@ -55,13 +55,13 @@ TEST(LayerNormTest, StridedAndPermutedInputsGiveTheSameValues) {
   ExpectMatches(at::randn({64, 7}).t(), at::randn({64}), at::randn({64}));
 }
 
-TEST(LayerNormTest, EmptyInputGivesAnEmptyResult) {
+TEST(RowNormTest, EmptyInputGivesAnEmptyResult) {
   c10::InferenceMode guard;
   EXPECT_EQ(NormalizeRows(at::empty({0, 64}), at::ones({64}), at::zeros({64})).sizes(),
             (std::vector<int64_t>{0, 64}));
 }
 
-TEST(LayerNormTest, AutogradGetsLayerNormsGradients) {
+TEST(RowNormTest, AutogradGetsLayerNormsGradients) {
   at::manual_seed(4);
   const at::Tensor x = at::randn({4, 2, 16}).requires_grad_();
   const at::Tensor weight = at::randn({2, 16}).requires_grad_();
@@ -74,6 +74,41 @@ TEST(LayerNormTest, AutogradGetsLayerNormsGradients) {
   EXPECT_TRUE(at::allclose(x.grad(), x_ref.grad(), 1e-5, 1e-5));
   EXPECT_TRUE(at::allclose(weight.grad(), weight_ref.grad(), 1e-5, 1e-5));
   EXPECT_TRUE(at::allclose(bias.grad(), bias_ref.grad(), 1e-5, 1e-5));
+}
+
+TEST(RowSoftmaxTest, FusedRowsEqualSoftmaxWithACausalMask) {
+  c10::InferenceMode guard;
+  at::manual_seed(5);
+  for (int64_t length : {21, 51, 1}) {
+    SCOPED_TRACE(length);
+    // [agents * heads, rows, length] + the temporal encoder's causal mask, as it softmaxes them.
+    const at::Tensor mask = at::full({length, length}, -INFINITY).triu(1);
+    const at::Tensor logits = at::randn({6, length, length}) * 4 + mask;
+    at::Tensor scores = logits.clone();
+    SoftmaxRowsInPlace(scores);
+    EXPECT_TRUE(at::allclose(scores, at::softmax(logits, -1), 1e-6, 1e-6))
+        << "max abs difference " << (scores - at::softmax(logits, -1)).abs().max().item<double>();
+  }
+}
+
+TEST(RowSoftmaxTest, RowsMaskedOutEntirelyGiveNanAsAten) {
+  c10::InferenceMode guard;
+  at::Tensor scores = at::full({2, 3}, -INFINITY);
+  scores[1].fill_(0.0);
+  SoftmaxRowsInPlace(scores);
+  EXPECT_TRUE(at::isnan(scores[0]).all().item<bool>());
+  EXPECT_TRUE(at::allclose(scores[1], at::full({3}, 1.0 / 3)));
+}
+
+TEST(RowSoftmaxTest, AutogradGetsSoftmaxsGradients) {
+  at::manual_seed(6);
+  const at::Tensor logits = at::randn({4, 9}).requires_grad_();
+  at::Tensor scores = logits * 1.0;
+  SoftmaxRowsInPlace(scores);
+  (scores * at::arange(9)).sum().backward();
+  const at::Tensor reference = logits.detach().clone().requires_grad_();
+  (at::softmax(reference, -1) * at::arange(9)).sum().backward();
+  EXPECT_TRUE(at::allclose(logits.grad(), reference.grad(), 1e-6, 1e-6));
 }
 
 }  // namespace
