@@ -47,6 +47,28 @@ void NormalizeScalar(const RowBlock& block, bool relu, int64_t begin, int64_t en
   }
 }
 
+// Softmax's two passes around the exp: each row less its max (a row of -inf only stays -inf and
+// comes out NaN, as from ATen's softmax), then each row times the inverse of its sum.
+void ShiftByMaxScalar(float* data, int64_t rows, int64_t length) {
+  for (int64_t r = 0; r < rows; ++r) {
+    float* row = data + r * length;
+    float max = -std::numeric_limits<float>::infinity();
+    for (int64_t j = 0; j < length; ++j) max = std::max(max, row[j]);
+    if (std::isinf(max) && max < 0) max = 0.0f;
+    for (int64_t j = 0; j < length; ++j) row[j] -= max;
+  }
+}
+
+void DivideBySumScalar(float* data, int64_t rows, int64_t length) {
+  for (int64_t r = 0; r < rows; ++r) {
+    float* row = data + r * length;
+    float sum = 0.0f;
+    for (int64_t j = 0; j < length; ++j) sum += row[j];
+    const float inverse = 1.0f / sum;
+    for (int64_t j = 0; j < length; ++j) row[j] *= inverse;
+  }
+}
+
 #if defined(__x86_64__) && defined(__GNUC__)
 // The build targets baseline x86-64, which the compiler does not vectorise these loops for;
 // the machines we serve on have AVX2, so rows whose width is a multiple of 8 use it.
@@ -87,6 +109,49 @@ __attribute__((target("avx2,fma"))) void NormalizeAvx2(const RowBlock& block, bo
   }
 }
 
+__attribute__((target("avx2,fma"))) float HorizontalMax(__m256 v) {
+  const __m128 folded = _mm_max_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+  const __m128 pairs = _mm_max_ps(folded, _mm_movehl_ps(folded, folded));
+  return _mm_cvtss_f32(_mm_max_ss(pairs, _mm_shuffle_ps(pairs, pairs, 1)));
+}
+
+__attribute__((target("avx2,fma"))) void ShiftByMaxAvx2(float* data, int64_t rows, int64_t length) {
+  const int64_t vector_end = length - length % 8;
+  for (int64_t r = 0; r < rows; ++r) {
+    float* row = data + r * length;
+    __m256 max8 = _mm256_set1_ps(-std::numeric_limits<float>::infinity());
+    for (int64_t j = 0; j < vector_end; j += 8)
+      max8 = _mm256_max_ps(max8, _mm256_loadu_ps(row + j));
+    float max = HorizontalMax(max8);
+    for (int64_t j = vector_end; j < length; ++j) max = std::max(max, row[j]);
+    if (std::isinf(max) && max < 0) max = 0.0f;
+    const __m256 shift = _mm256_set1_ps(max);
+    for (int64_t j = 0; j < vector_end; j += 8) {
+      _mm256_storeu_ps(row + j, _mm256_sub_ps(_mm256_loadu_ps(row + j), shift));
+    }
+    for (int64_t j = vector_end; j < length; ++j) row[j] -= max;
+  }
+}
+
+__attribute__((target("avx2,fma"))) void DivideBySumAvx2(float* data, int64_t rows,
+                                                         int64_t length) {
+  const int64_t vector_end = length - length % 8;
+  for (int64_t r = 0; r < rows; ++r) {
+    float* row = data + r * length;
+    __m256 sum8 = _mm256_setzero_ps();
+    for (int64_t j = 0; j < vector_end; j += 8)
+      sum8 = _mm256_add_ps(sum8, _mm256_loadu_ps(row + j));
+    float sum = HorizontalSum(sum8);
+    for (int64_t j = vector_end; j < length; ++j) sum += row[j];
+    const float inverse = 1.0f / sum;
+    const __m256 scale = _mm256_set1_ps(inverse);
+    for (int64_t j = 0; j < vector_end; j += 8) {
+      _mm256_storeu_ps(row + j, _mm256_mul_ps(_mm256_loadu_ps(row + j), scale));
+    }
+    for (int64_t j = vector_end; j < length; ++j) row[j] *= inverse;
+  }
+}
+
 bool HasAvx2() {
   static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
   return has;
@@ -98,6 +163,20 @@ void Normalize(const RowBlock& block, bool relu, int64_t begin, int64_t end) {
   if (block.dim % 8 == 0 && HasAvx2()) return NormalizeAvx2(block, relu, begin, end);
 #endif
   NormalizeScalar(block, relu, begin, end);
+}
+
+void ShiftByMax(float* data, int64_t rows, int64_t length) {
+#if defined(__x86_64__) && defined(__GNUC__)
+  if (HasAvx2()) return ShiftByMaxAvx2(data, rows, length);
+#endif
+  ShiftByMaxScalar(data, rows, length);
+}
+
+void DivideBySum(float* data, int64_t rows, int64_t length) {
+#if defined(__x86_64__) && defined(__GNUC__)
+  if (HasAvx2()) return DivideBySumAvx2(data, rows, length);
+#endif
+  DivideBySumScalar(data, rows, length);
 }
 
 // Rows of `x` (every dimension but the last merged) one stride apart, as a narrow of the last
@@ -173,21 +252,9 @@ void SoftmaxRowsInPlace(at::Tensor& scores) {
   if (length == 0 || scores.numel() == 0) return;
   const int64_t rows = scores.numel() / length;
   float* data = scores.data_ptr<float>();
-  for (int64_t r = 0; r < rows; ++r) {
-    float* row = data + r * length;
-    float max = -std::numeric_limits<float>::infinity();
-    for (int64_t j = 0; j < length; ++j) max = std::max(max, row[j]);
-    // A row masked out entirely stays -inf and comes out NaN, as ATen's softmax gives it.
-    if (std::isinf(max) && max < 0) max = 0.0f;
-    for (int64_t j = 0; j < length; ++j) row[j] -= max;
-  }
+  ShiftByMax(data, rows, length);
   scores.exp_();  // ATen's vectorised exp over the whole tensor at once
-  for (int64_t r = 0; r < rows; ++r) {
-    float* row = data + r * length;
-    float sum = 0.0f;
-    for (int64_t j = 0; j < length; ++j) sum += row[j];
-    for (int64_t j = 0; j < length; ++j) row[j] /= sum;
-  }
+  DivideBySum(data, rows, length);
 }
 
 }  // namespace hivt::model
