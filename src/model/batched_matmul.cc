@@ -48,40 +48,35 @@ bool AsOperand(const at::Tensor& matrices, BlasOperand* operand) {
 
 bool FitsInt(int64_t value) { return value <= std::numeric_limits<int>::max(); }
 
-}  // namespace
+// Whether a [B, M, K] times b [B, K, N] can go to sgemm directly, with their operand layouts.
+bool DirectOperands(const at::Tensor& a, const at::Tensor& b, BlasOperand* a_operand,
+                    BlasOperand* b_operand) {
+  return FindSgemm() != nullptr && !at::GradMode::is_enabled() && a.dim() == 3 && b.dim() == 3 &&
+         a.device().is_cpu() && b.device().is_cpu() && a.scalar_type() == at::kFloat &&
+         b.scalar_type() == at::kFloat && a.size(0) == b.size(0) && a.size(2) == b.size(1) &&
+         AsOperand(a, a_operand) && AsOperand(b, b_operand) && FitsInt(a.size(1)) &&
+         FitsInt(a.size(2)) && FitsInt(b.size(2)) && FitsInt(a_operand->leading) &&
+         FitsInt(b_operand->leading);
+}
 
-at::Tensor BatchedMatmul(const at::Tensor& a, const at::Tensor& b, const at::Tensor& add) {
+// c[i] = a[i] b[i] + beta c[i] for every batch entry i, c's rows `c_row_stride` apart and its
+// entries `c_step` apart; m, n, k > 0.
+void RunSgemms(const at::Tensor& a, const BlasOperand& a_operand, const at::Tensor& b,
+               const BlasOperand& b_operand, float beta, float* c_data, int64_t c_step,
+               int64_t c_row_stride) {
   const Sgemm sgemm = FindSgemm();
-  BlasOperand a_operand{};
-  BlasOperand b_operand{};
-  const bool direct =
-      sgemm != nullptr && !at::GradMode::is_enabled() && a.dim() == 3 && b.dim() == 3 &&
-      a.device().is_cpu() && b.device().is_cpu() && a.scalar_type() == at::kFloat &&
-      b.scalar_type() == at::kFloat && a.size(0) == b.size(0) && a.size(2) == b.size(1) &&
-      (!add.defined() || add.scalar_type() == at::kFloat) && AsOperand(a, &a_operand) &&
-      AsOperand(b, &b_operand) && FitsInt(a.size(1)) && FitsInt(a.size(2)) && FitsInt(b.size(2)) &&
-      FitsInt(a_operand.leading) && FitsInt(b_operand.leading);
-  if (!direct) return add.defined() ? at::baddbmm(add, a, b) : at::bmm(a, b);
-
   const int64_t batch = a.size(0);
   const int m = static_cast<int>(a.size(1));
   const int k = static_cast<int>(a.size(2));
   const int n = static_cast<int>(b.size(2));
-  at::Tensor c = add.defined() ? add.expand({batch, m, n}).contiguous()
-                               : at::empty({batch, m, n}, a.options());
-  if (batch == 0 || m == 0 || n == 0) return c;
-  if (k == 0) return add.defined() ? c : c.zero_();
   const float alpha = 1.0f;
-  const float beta = add.defined() ? 1.0f : 0.0f;
   const int lda = static_cast<int>(a_operand.leading);
   const int ldb = static_cast<int>(b_operand.leading);
-  const int ldc = std::max(n, 1);
+  const int ldc = static_cast<int>(c_row_stride);
   const float* a_data = a.data_ptr<float>();
   const float* b_data = b.data_ptr<float>();
-  float* c_data = c.data_ptr<float>();
   const int64_t a_step = a.stride(0);
   const int64_t b_step = b.stride(0);
-  const int64_t c_step = static_cast<int64_t>(m) * n;
   // Row-major C = A B is column-major C^T = B^T A^T: B goes first.
   const int64_t macs_per_entry = static_cast<int64_t>(m) * n * k;
   // About a million multiply-adds per task: below that, waking a second thread costs more.
@@ -92,7 +87,48 @@ at::Tensor BatchedMatmul(const at::Tensor& a, const at::Tensor& b, const at::Ten
             a_data + i * a_step, &lda, &beta, c_data + i * c_step, &ldc);
     }
   });
+}
+
+}  // namespace
+
+at::Tensor BatchedMatmul(const at::Tensor& a, const at::Tensor& b, const at::Tensor& add) {
+  BlasOperand a_operand{};
+  BlasOperand b_operand{};
+  const bool direct = DirectOperands(a, b, &a_operand, &b_operand) &&
+                      (!add.defined() || add.scalar_type() == at::kFloat);
+  if (!direct) return add.defined() ? at::baddbmm(add, a, b) : at::bmm(a, b);
+
+  const int64_t batch = a.size(0);
+  const int64_t m = a.size(1);
+  const int64_t k = a.size(2);
+  const int64_t n = b.size(2);
+  at::Tensor c = add.defined() ? add.expand({batch, m, n}).contiguous()
+                               : at::empty({batch, m, n}, a.options());
+  if (batch == 0 || m == 0 || n == 0) return c;
+  if (k == 0) return add.defined() ? c : c.zero_();
+  RunSgemms(a, a_operand, b, b_operand, add.defined() ? 1.0f : 0.0f, c.data_ptr<float>(), m * n,
+            std::max<int64_t>(n, 1));
   return c;
+}
+
+void BatchedMatmulInto(const at::Tensor& a, const at::Tensor& b, const at::Tensor& out) {
+  BlasOperand a_operand{};
+  BlasOperand b_operand{};
+  const bool direct = DirectOperands(a, b, &a_operand, &b_operand) && out.dim() == 3 &&
+                      out.scalar_type() == at::kFloat && out.device().is_cpu() &&
+                      out.size(0) == a.size(0) && out.size(1) == a.size(1) &&
+                      out.size(2) == b.size(2) && (out.stride(2) == 1 || out.size(2) == 1) &&
+                      out.stride(1) >= std::max<int64_t>(out.size(2), 1) && FitsInt(out.stride(1));
+  if (!direct) {
+    out.copy_(at::bmm(a, b));
+    return;
+  }
+  if (out.numel() == 0) return;
+  if (a.size(2) == 0) {
+    out.zero_();
+    return;
+  }
+  RunSgemms(a, a_operand, b, b_operand, 0.0f, out.data_ptr<float>(), out.stride(0), out.stride(1));
 }
 
 }  // namespace hivt::model

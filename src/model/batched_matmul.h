@@ -14,4 +14,9 @@ namespace hivt::model {
 // anything else runs at::bmm / at::baddbmm.
 at::Tensor BatchedMatmul(const at::Tensor& a, const at::Tensor& b, const at::Tensor& add = {});
 
+// out = a b for a view `out` [B, M, N] of a larger tensor whose rows have unit stride (as the
+// heads of [rows, agents, D] are), written in place: no product tensor and no copy into the
+// layout the next layer reads. Same BLAS conditions as BatchedMatmul; otherwise out.copy_(bmm).
+void BatchedMatmulInto(const at::Tensor& a, const at::Tensor& b, const at::Tensor& out);
+
 }  // namespace hivt::model

@@ -127,30 +127,44 @@ SelfAttentionImpl::SelfAttentionImpl(int64_t embed_dim, int64_t num_heads, doubl
       in_proj_bias_(register_parameter("in_proj_bias", at::empty({3 * embed_dim}))),
       out_proj_(register_module("out_proj", Linear(embed_dim, embed_dim))) {}
 
+void SelfAttentionImpl::Pack() {
+  const int64_t head_dim = embed_dim_ / num_heads_;
+  key_value_weight_ = in_proj_weight_.narrow(0, embed_dim_, 2 * embed_dim_)
+                          .view({2, num_heads_, head_dim, embed_dim_})
+                          .transpose(0, 1)
+                          .reshape({2 * embed_dim_, embed_dim_});
+  key_value_bias_ = in_proj_bias_.narrow(0, embed_dim_, 2 * embed_dim_)
+                        .view({2, num_heads_, head_dim})
+                        .transpose(0, 1)
+                        .reshape({2 * embed_dim_});
+}
+
 at::Tensor SelfAttentionImpl::forward(const at::Tensor& x, const at::Tensor& mask,
                                       bool last_row_only) {
   const int64_t length = x.size(0);
   const int64_t batch = x.size(1);
+  const int64_t pairs = batch * num_heads_;
   const int64_t head_dim = embed_dim_ / num_heads_;
-  // Keys and values for every row: [2, N*heads, L, head_dim].
-  const at::Tensor key_value = at::linear(x, in_proj_weight_.narrow(0, embed_dim_, 2 * embed_dim_),
-                                          in_proj_bias_.narrow(0, embed_dim_, 2 * embed_dim_))
-                                   .view({length, batch, 2, num_heads_, head_dim})
-                                   .permute({2, 1, 3, 0, 4})
-                                   .reshape({2, batch * num_heads_, length, head_dim});
+  // [L, N*heads, (key, value), head_dim]: each (agent, head) matrix is a strided view.
+  const at::Tensor key_value =
+      at::linear(x, key_value_weight_, key_value_bias_).view({length, pairs, 2, head_dim});
+  const at::Tensor keys = key_value.select(2, 0).transpose(0, 1);    // [N*heads, L, head_dim]
+  const at::Tensor values = key_value.select(2, 1).transpose(0, 1);  // [N*heads, L, head_dim]
   const at::Tensor rows = last_row_only ? x.narrow(0, length - 1, 1) : x;
   const int64_t num_rows = rows.size(0);
   const at::Tensor query = at::linear(rows, in_proj_weight_.narrow(0, 0, embed_dim_),
                                       in_proj_bias_.narrow(0, 0, embed_dim_))
-                               .view({num_rows, batch * num_heads_, head_dim})
+                               .view({num_rows, pairs, head_dim})
                                .transpose(0, 1)
                                .div(std::sqrt(static_cast<double>(head_dim)));
-  at::Tensor scores = BatchedMatmul(query, key_value.select(0, 0).transpose(1, 2),
-                                    mask.narrow(0, length - num_rows, num_rows));
+  at::Tensor scores =
+      BatchedMatmul(query, keys.transpose(1, 2), mask.narrow(0, length - num_rows, num_rows));
   SoftmaxRowsInPlace(scores);
   const at::Tensor weights = DropoutIf(scores, dropout_, is_training());
-  const at::Tensor out = BatchedMatmul(weights, key_value.select(0, 1));
-  return out_proj_(out.transpose(0, 1).reshape({num_rows, batch, embed_dim_}));
+  // Each (agent, head) output lands in its columns of [rows, N, D], the layout out_proj reads.
+  const at::Tensor out = at::empty({num_rows, batch, embed_dim_}, x.options());
+  BatchedMatmulInto(weights, values, out.view({num_rows, pairs, head_dim}).transpose(0, 1));
+  return out_proj_(out);
 }
 
 TemporalEncoderLayerImpl::TemporalEncoderLayerImpl(int64_t embed_dim, int64_t num_heads,
@@ -193,6 +207,10 @@ TemporalEncoderImpl::TemporalEncoderImpl(const HivtOptions& options)
                                   at::empty({options.historical_steps + 1, 1, options.embed_dim}));
   const int64_t length = options.historical_steps + 1;
   attn_mask_ = register_buffer("attn_mask", at::full({length, length}, -INFINITY).triu(1));
+}
+
+void TemporalEncoderImpl::Pack() {
+  for (TemporalEncoderLayer& layer : layer_list_) layer->Pack();
 }
 
 at::Tensor TemporalEncoderImpl::forward(const at::Tensor& x, const at::Tensor& padding_mask,
@@ -306,6 +324,7 @@ LocalEncoderImpl::LocalEncoderImpl(const HivtOptions& options)
 
 void LocalEncoderImpl::Pack() {
   aa_encoder_->Pack();
+  temporal_encoder_->Pack();
   al_encoder_->Pack();
 }
 

@@ -66,6 +66,9 @@ class SelfAttentionImpl : public torch::nn::Module {
   // row L-1 is computed and [1, N, D] returned.
   at::Tensor forward(const at::Tensor& x, const at::Tensor& mask, bool last_row_only);
 
+  // Rebuilds the key/value projection from in_proj; call after loading the parameters.
+  void Pack();
+
  private:
   int64_t embed_dim_;
   int64_t num_heads_;
@@ -73,6 +76,10 @@ class SelfAttentionImpl : public torch::nn::Module {
   at::Tensor in_proj_weight_;  // [3D, D]
   at::Tensor in_proj_bias_;    // [3D]
   torch::nn::Linear out_proj_;
+  // in_proj's key and value rows reordered head by head, [H, (key, value), D/H] x D: every
+  // (agent, head) key or value matrix is then a strided view of the one projection's output.
+  at::Tensor key_value_weight_;
+  at::Tensor key_value_bias_;
 };
 TORCH_MODULE(SelfAttention);
 
@@ -84,6 +91,8 @@ class TemporalEncoderLayerImpl : public torch::nn::Module {
 
   // x [L, N, D]; with last_row_only returns only row L-1, [1, N, D].
   at::Tensor forward(const at::Tensor& x, const at::Tensor& mask, bool last_row_only);
+
+  void Pack() { self_attn_->Pack(); }
 
  private:
   double dropout_;
@@ -103,6 +112,9 @@ class TemporalEncoderImpl : public torch::nn::Module {
   // into `intermediates` when given; without it the last layer computes only the summary row.
   at::Tensor forward(const at::Tensor& x, const at::Tensor& padding_mask,
                      TensorDict* intermediates);
+
+  // Rebuilds every layer's packed projections; call after loading the parameters.
+  void Pack();
 
  private:
   torch::nn::ModuleList layers_;

@@ -80,5 +80,24 @@ TEST(BatchedMatmulTest, DoubleInputsTakeLibtorchsPath) {
   ExpectClose(out, at::bmm(a, b));
 }
 
+TEST(BatchedMatmulTest, ProductsIntoAStridedOutputLandInTheirColumns) {
+  at::manual_seed(7);
+  // Three agents by two heads of width 4: each (agent, head) product fills its columns of
+  // [rows, agents, 8], as the temporal attention writes its output for out_proj.
+  const at::Tensor weights = at::randn({6, 5, 7});
+  const at::Tensor values = at::randn({7, 6, 4}).transpose(0, 1);
+  const at::Tensor expected = at::bmm(weights, values).transpose(0, 1).reshape({5, 3, 8});
+  for (const bool inference : {true, false}) {  // sgemm into the view, or bmm copied into it
+    c10::InferenceMode guard(inference);
+    const at::Tensor out = at::full({5, 3, 8}, NAN);
+    BatchedMatmulInto(weights, values, out.view({5, 6, 4}).transpose(0, 1));
+    ExpectClose(out, expected);
+  }
+  c10::InferenceMode guard;
+  const at::Tensor out = at::full({2, 3}, NAN);
+  BatchedMatmulInto(at::randn({1, 2, 0}), at::randn({1, 0, 3}), out.unsqueeze(0));
+  ExpectClose(out, at::zeros({2, 3}));
+}
+
 }  // namespace
 }  // namespace hivt::model
