@@ -81,23 +81,41 @@ __attribute__((target("avx2,fma"))) float HorizontalSum(__m256 v) {
 __attribute__((target("avx2,fma"))) void NormalizeAvx2(const RowBlock& block, bool relu,
                                                        int64_t begin, int64_t end) {
   const int64_t dim = block.dim;
+  const int64_t pair_end = dim - dim % 16;
   const __m256 zero = _mm256_setzero_ps();
+  int64_t group = begin % block.groups;
   for (int64_t r = begin; r < end; ++r) {
     const float* x = block.x + r * block.x_row_stride;
     float* y = block.y + r * dim;
-    const float* weight = block.weight + (r % block.groups) * dim;
-    const float* bias = block.bias + (r % block.groups) * dim;
-    __m256 sum = zero;
-    for (int64_t j = 0; j < dim; j += 8) sum = _mm256_add_ps(sum, _mm256_loadu_ps(x + j));
-    const __m256 mean = _mm256_set1_ps(HorizontalSum(sum) / static_cast<float>(dim));
-    __m256 squares = zero;
-    for (int64_t j = 0; j < dim; j += 8) {
-      const __m256 deviation = _mm256_sub_ps(_mm256_loadu_ps(x + j), mean);
-      squares = _mm256_fmadd_ps(deviation, deviation, squares);
+    const float* weight = block.weight + group * dim;
+    const float* bias = block.bias + group * dim;
+    if (++group == block.groups) group = 0;
+    // Two partial sums per pass halve the chain of dependent adds a 64-wide row makes.
+    __m256 sum_even = zero;
+    __m256 sum_odd = zero;
+    for (int64_t j = 0; j < pair_end; j += 16) {
+      sum_even = _mm256_add_ps(sum_even, _mm256_loadu_ps(x + j));
+      sum_odd = _mm256_add_ps(sum_odd, _mm256_loadu_ps(x + j + 8));
     }
+    if (pair_end < dim) sum_even = _mm256_add_ps(sum_even, _mm256_loadu_ps(x + pair_end));
+    const __m256 mean =
+        _mm256_set1_ps(HorizontalSum(_mm256_add_ps(sum_even, sum_odd)) / static_cast<float>(dim));
+    __m256 squares_even = zero;
+    __m256 squares_odd = zero;
+    for (int64_t j = 0; j < pair_end; j += 16) {
+      const __m256 even = _mm256_sub_ps(_mm256_loadu_ps(x + j), mean);
+      const __m256 odd = _mm256_sub_ps(_mm256_loadu_ps(x + j + 8), mean);
+      squares_even = _mm256_fmadd_ps(even, even, squares_even);
+      squares_odd = _mm256_fmadd_ps(odd, odd, squares_odd);
+    }
+    if (pair_end < dim) {
+      const __m256 last = _mm256_sub_ps(_mm256_loadu_ps(x + pair_end), mean);
+      squares_even = _mm256_fmadd_ps(last, last, squares_even);
+    }
+    const float variance =
+        HorizontalSum(_mm256_add_ps(squares_even, squares_odd)) / static_cast<float>(dim);
     const __m256 inverse_std =
-        _mm256_set1_ps(1.0f / std::sqrt(HorizontalSum(squares) / static_cast<float>(dim) +
-                                        static_cast<float>(kEps)));
+        _mm256_set1_ps(1.0f / std::sqrt(variance + static_cast<float>(kEps)));
     for (int64_t j = 0; j < dim; j += 8) {
       const __m256 scaled =
           _mm256_mul_ps(_mm256_mul_ps(_mm256_sub_ps(_mm256_loadu_ps(x + j), mean), inverse_std),
