@@ -6,9 +6,7 @@
 
 #include <ATen/ATen.h>
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#include <immintrin.h>
-#endif
+#include "model/simd.h"
 
 namespace hivt::model {
 
@@ -120,9 +118,8 @@ void AccumulateScalar(const EdgeRows& rows, const float* weights) {
   }
 }
 
-#if defined(__x86_64__) && defined(__GNUC__)
-// As in row_ops.cc: the baseline x86-64 build leaves these loops scalar; heads a multiple of
-// 8 wide (HiVT-64 and HiVT-128 both) run 8 floats at a time where the CPU has AVX2.
+#if HIVT_HAS_AVX2_KERNELS
+// Heads a multiple of 8 wide (HiVT-64 and HiVT-128 both) run 8 floats at a time (model/simd.h).
 __attribute__((target("avx2,fma"))) void ScoreAvx2(const EdgeRows& rows, float scale,
                                                    float* scores) {
   for (int64_t e = 0; e < rows.edges; ++e) {
@@ -133,10 +130,7 @@ __attribute__((target("avx2,fma"))) void ScoreAvx2(const EdgeRows& rows, float s
       for (int64_t j = h * rows.head_dim; j < (h + 1) * rows.head_dim; j += 8) {
         dot = _mm256_fmadd_ps(_mm256_loadu_ps(q + j), _mm256_loadu_ps(k + j), dot);
       }
-      const __m128 folded = _mm_add_ps(_mm256_castps256_ps128(dot), _mm256_extractf128_ps(dot, 1));
-      const __m128 pairs = _mm_add_ps(folded, _mm_movehl_ps(folded, folded));
-      const float sum = _mm_cvtss_f32(_mm_add_ss(pairs, _mm_shuffle_ps(pairs, pairs, 1)));
-      scores[e * rows.heads + h] = sum / scale;
+      scores[e * rows.heads + h] = HorizontalSum(dot) / scale;
     }
   }
 }
@@ -155,13 +149,7 @@ __attribute__((target("avx2,fma"))) void AccumulateAvx2(const EdgeRows& rows,
     }
   }
 }
-
-bool UseAvx2(int64_t head_dim) {
-  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return has && head_dim % 8 == 0;
-}
 #else
-bool UseAvx2(int64_t) { return false; }
 void ScoreAvx2(const EdgeRows& rows, float scale, float* scores) {
   ScoreScalar(rows, scale, scores);
 }
@@ -175,7 +163,7 @@ void AttendFused(const EdgeRows& rows, int64_t num_targets) {
   const int64_t heads = rows.heads;
   const at::Tensor score_tensor = at::empty({rows.edges, heads}, at::kFloat);
   float* scores = score_tensor.data_ptr<float>();
-  const bool avx2 = UseAvx2(rows.head_dim);
+  const bool avx2 = rows.head_dim % 8 == 0 && CpuHasAvx2();
   const float scale = std::sqrt(static_cast<float>(rows.head_dim));
   avx2 ? ScoreAvx2(rows, scale, scores) : ScoreScalar(rows, scale, scores);
   // The max per target only keeps exp in range; targets without edges never read theirs.

@@ -8,9 +8,7 @@
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#include <immintrin.h>
-#endif
+#include "model/simd.h"
 
 namespace hivt::model {
 namespace {
@@ -69,15 +67,8 @@ void DivideBySumScalar(float* data, int64_t rows, int64_t length) {
   }
 }
 
-#if defined(__x86_64__) && defined(__GNUC__)
-// The build targets baseline x86-64, which the compiler does not vectorise these loops for;
-// the machines we serve on have AVX2, so rows whose width is a multiple of 8 use it.
-__attribute__((target("avx2,fma"))) float HorizontalSum(__m256 v) {
-  const __m128 folded = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
-  const __m128 pairs = _mm_add_ps(folded, _mm_movehl_ps(folded, folded));
-  return _mm_cvtss_f32(_mm_add_ss(pairs, _mm_shuffle_ps(pairs, pairs, 1)));
-}
-
+#if HIVT_HAS_AVX2_KERNELS
+// The same loops 8 floats at a time (model/simd.h); LayerNorm for widths a multiple of 8.
 __attribute__((target("avx2,fma"))) void NormalizeAvx2(const RowBlock& block, bool relu,
                                                        int64_t begin, int64_t end) {
   const int64_t dim = block.dim;
@@ -169,30 +160,25 @@ __attribute__((target("avx2,fma"))) void DivideBySumAvx2(float* data, int64_t ro
     for (int64_t j = vector_end; j < length; ++j) row[j] *= inverse;
   }
 }
-
-bool HasAvx2() {
-  static const bool has = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  return has;
-}
 #endif
 
 void Normalize(const RowBlock& block, bool relu, int64_t begin, int64_t end) {
-#if defined(__x86_64__) && defined(__GNUC__)
-  if (block.dim % 8 == 0 && HasAvx2()) return NormalizeAvx2(block, relu, begin, end);
+#if HIVT_HAS_AVX2_KERNELS
+  if (block.dim % 8 == 0 && CpuHasAvx2()) return NormalizeAvx2(block, relu, begin, end);
 #endif
   NormalizeScalar(block, relu, begin, end);
 }
 
 void ShiftByMax(float* data, int64_t rows, int64_t length) {
-#if defined(__x86_64__) && defined(__GNUC__)
-  if (HasAvx2()) return ShiftByMaxAvx2(data, rows, length);
+#if HIVT_HAS_AVX2_KERNELS
+  if (CpuHasAvx2()) return ShiftByMaxAvx2(data, rows, length);
 #endif
   ShiftByMaxScalar(data, rows, length);
 }
 
 void DivideBySum(float* data, int64_t rows, int64_t length) {
-#if defined(__x86_64__) && defined(__GNUC__)
-  if (HasAvx2()) return DivideBySumAvx2(data, rows, length);
+#if HIVT_HAS_AVX2_KERNELS
+  if (CpuHasAvx2()) return DivideBySumAvx2(data, rows, length);
 #endif
   DivideBySumScalar(data, rows, length);
 }
