@@ -11,10 +11,11 @@ hivt_add_library(model
     hivt.cc
     hivt_model.cc
     hivt_options.cc
-    row_ops.cc
     local_encoder.cc
     memory.cc
     parity.cc
+    row_ops.cc
+    sequential_layers.cc
     step_graph.cc
     tensor_dict.cc
     threads.cc

@@ -5,7 +5,7 @@
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/modules/normalization.h>
 
-#include "model/row_ops.h"
+#include "model/sequential_layers.h"
 
 namespace hivt::model {
 namespace {
@@ -18,21 +18,6 @@ using torch::nn::ReLU;
 constexpr double kMinScale = 1e-3;  // MLPDecoder's min_scale
 
 LayerNorm Norm(int64_t dim) { return LayerNorm(LayerNormOptions({dim})); }
-
-// Layer `index` of `sequential` (a Linear) applied to x.
-at::Tensor ApplyLinear(torch::nn::Sequential& sequential, size_t index, const at::Tensor& x) {
-  const auto& linear = sequential->at<torch::nn::LinearImpl>(index);
-  return at::linear(x, linear.weight, linear.bias);
-}
-
-// ReLU(LayerNorm(x)) with the LayerNorm at `index` of `sequential`.
-at::Tensor ApplyNormRelu(torch::nn::Sequential& sequential, size_t index, const at::Tensor& x) {
-  return ApplyNorm(sequential->at<torch::nn::LayerNormImpl>(index), x, /*relu=*/true);
-}
-
-const torch::nn::LinearImpl& LinearAt(torch::nn::Sequential& sequential, size_t index) {
-  return sequential->at<torch::nn::LinearImpl>(index);
-}
 
 }  // namespace
 
@@ -70,14 +55,16 @@ std::pair<at::Tensor, at::Tensor> MLPDecoderImpl::forward(const at::Tensor& loca
   // [F, N, 2D]: pi's first layer | aggr_embed's first layer.
   const at::Tensor first = at::matmul(global_embed, global_weight_.t()) +
                            at::linear(local_embed, local_weight_, first_bias_);
-  at::Tensor pi = ApplyNormRelu(pi_, 1, first.narrow(-1, 0, dim));
-  pi = ApplyNormRelu(pi_, 4, ApplyLinear(pi_, 3, pi));
+  at::Tensor pi = ApplyNormAt(pi_, 1, first.narrow(-1, 0, dim), /*relu=*/true);
+  pi = ApplyNormAt(pi_, 4, ApplyLinear(pi_, 3, pi), /*relu=*/true);
   pi = ApplyLinear(pi_, 6, pi).squeeze(-1).t();  // [N, F]
-  const at::Tensor out = ApplyNormRelu(aggr_embed_, 1, first.narrow(-1, dim, dim));
+  const at::Tensor out = ApplyNormAt(aggr_embed_, 1, first.narrow(-1, dim, dim), /*relu=*/true);
 
   const at::Tensor head = at::linear(out, head_weight_, head_bias_);  // loc | scale
-  const at::Tensor loc = ApplyLinear(loc_, 3, ApplyNormRelu(loc_, 1, head.narrow(-1, 0, dim)));
-  at::Tensor scale = ApplyLinear(scale_, 3, ApplyNormRelu(scale_, 1, head.narrow(-1, dim, dim)));
+  const at::Tensor loc =
+      ApplyLinear(loc_, 3, ApplyNormAt(loc_, 1, head.narrow(-1, 0, dim), /*relu=*/true));
+  at::Tensor scale =
+      ApplyLinear(scale_, 3, ApplyNormAt(scale_, 1, head.narrow(-1, dim, dim), /*relu=*/true));
   // elu + 1, then + min_scale, in the reference's order.
   scale = at::elu(scale).view({modes, num_agents, steps, 2}).add(1.0).add(kMinScale);
   const at::Tensor y_hat = at::cat({loc.view({modes, num_agents, steps, 2}), scale}, -1);

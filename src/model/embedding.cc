@@ -6,21 +6,15 @@
 #include <torch/nn/modules/activation.h>
 
 #include "model/row_ops.h"
+#include "model/sequential_layers.h"
 
 namespace hivt::model {
 namespace {
 
 using torch::nn::LayerNorm;
-using torch::nn::LayerNormImpl;
 using torch::nn::LayerNormOptions;
 using torch::nn::Linear;
-using torch::nn::LinearImpl;
 using torch::nn::ReLU;
-
-at::Tensor ApplyLinear(const torch::nn::Sequential& sequential, size_t index, const at::Tensor& x) {
-  const auto& linear = sequential->at<LinearImpl>(index);
-  return at::linear(x, linear.weight, linear.bias);
-}
 
 }  // namespace
 
@@ -35,9 +29,9 @@ SingleInputEmbeddingImpl::SingleInputEmbeddingImpl(int64_t in_channel, int64_t o
 at::Tensor SingleInputEmbeddingImpl::forward(const at::Tensor& x) {
   // Three (Linear, LayerNorm) stages, ReLU after the first two: each norm fused with its ReLU.
   at::Tensor hidden = x;
-  for (size_t linear = 0; linear < 8; linear += 3) {
-    hidden = ApplyNorm(embed_->at<LayerNormImpl>(linear + 1), ApplyLinear(embed_, linear, hidden),
-                       /*relu=*/linear + 3 < 8);
+  for (size_t linear = 0; linear < embed_->size(); linear += 3) {
+    hidden = ApplyNormAt(embed_, linear + 1, ApplyLinear(embed_, linear, hidden),
+                         /*relu=*/linear + 3 < embed_->size());
   }
   return hidden;
 }
@@ -97,8 +91,8 @@ at::Tensor MultipleInputEmbeddingImpl::forward(const at::Tensor& inputs,
       at::linear(hidden.view({rows, num_branches * out_channel_}), out_weight_, out_bias_);
   if (categorical.defined()) out.add_(categorical);
   // aggr_embed: LayerNorm, ReLU, Linear, LayerNorm.
-  out = ApplyNorm(aggr_embed_->at<LayerNormImpl>(0), out, /*relu=*/true);
-  return ApplyNorm(aggr_embed_->at<LayerNormImpl>(3), ApplyLinear(aggr_embed_, 2, out));
+  out = ApplyNormAt(aggr_embed_, 0, out, /*relu=*/true);
+  return ApplyNormAt(aggr_embed_, 3, ApplyLinear(aggr_embed_, 2, out), /*relu=*/false);
 }
 
 }  // namespace hivt::model
