@@ -14,6 +14,7 @@ namespace hivt::model {
 namespace {
 
 constexpr double kEps = 1e-5;  // nn.LayerNorm's default, used by every norm in HiVT
+
 struct RowBlock {
   const float* x;
   int64_t x_row_stride;
@@ -26,11 +27,13 @@ struct RowBlock {
 
 void NormalizeScalar(const RowBlock& block, bool relu, int64_t begin, int64_t end) {
   const int64_t dim = block.dim;
+  int64_t group = begin % block.groups;
   for (int64_t r = begin; r < end; ++r) {
     const float* x = block.x + r * block.x_row_stride;
     float* y = block.y + r * dim;
-    const float* weight = block.weight + (r % block.groups) * dim;
-    const float* bias = block.bias + (r % block.groups) * dim;
+    const float* weight = block.weight + group * dim;
+    const float* bias = block.bias + group * dim;
+    if (++group == block.groups) group = 0;
     float sum = 0.0f;
     for (int64_t j = 0; j < dim; ++j) sum += x[j];
     const float mean = sum / static_cast<float>(dim);
@@ -220,9 +223,12 @@ at::Tensor NormalizeRows(const at::Tensor& x, const at::Tensor& weight, const at
                      bias.is_contiguous() &&
                      (groups == 1 || (x.dim() >= 2 && x.size(-2) == groups));
   if (!fused) return NormalizeWithAten(x, weight, bias, relu);
+  at::Tensor rows = x;
   int64_t row_stride = 0;
-  const at::Tensor rows = UniformRows(x, &row_stride) ? x : x.contiguous();
-  if (!rows.is_same(x)) row_stride = dim;
+  if (!UniformRows(x, &row_stride)) {
+    rows = x.contiguous();
+    row_stride = dim;
+  }
   at::Tensor y = at::empty(x.sizes(), x.options());
   const int64_t num_rows = dim == 0 ? 0 : x.numel() / dim;
   if (num_rows == 0) return y;

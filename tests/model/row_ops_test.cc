@@ -1,5 +1,6 @@
-// NormalizeRows: nn.LayerNorm's values (with per-group affine and ReLU) on the fused inference
-// path for every layout the model hands it, and ATen's own path, with gradients, under autograd.
+// The per-row kernels: NormalizeRows gives nn.LayerNorm's values (with per-group affine and
+// ReLU) and SoftmaxRowsInPlace softmax's, on the fused inference path for every layout the model
+// hands them, and ATen's own path, with gradients, under autograd.
 #include "model/row_ops.h"
 
 #include <ATen/ATen.h>
