@@ -1,5 +1,6 @@
 hivt_add_library(common
-  SOURCES atomic_file.cc clock.cc config_reader.cc error_reason.cc paths.cc sha256.cc xml_escape.cc
+  SOURCES atomic_file.cc clock.cc config_reader.cc error_reason.cc heap.cc paths.cc sha256.cc
+          xml_escape.cc
   PUBLIC_DEPS absl::status absl::statusor absl::strings absl::time absl::synchronization
   PRIVATE_DEPS yaml-cpp OpenSSL::Crypto)
 target_compile_definitions(hivt_common PRIVATE HIVT_SOURCE_DIR="${PROJECT_SOURCE_DIR}"

@@ -1,6 +1,8 @@
 #include "common/error_reason.h"
 
+#include <absl/strings/ascii.h>
 #include <absl/strings/cord.h>
+#include <absl/strings/match.h>
 #include <absl/strings/str_cat.h>
 
 namespace hivt {
@@ -55,6 +57,34 @@ absl::Status MakeError(absl::StatusCode code, ErrorReason reason, absl::string_v
 
 absl::Status InvalidArgument(ErrorReason reason, absl::string_view field, absl::string_view what) {
   return MakeError(absl::StatusCode::kInvalidArgument, reason, absl::StrCat(field, ": ", what));
+}
+
+absl::Status WithParentField(const absl::Status& status, absl::string_view parent) {
+  if (status.ok()) return status;
+  absl::string_view message = status.message();
+  absl::string_view prefix;
+  const ErrorReason reason = ReasonOf(status);
+  const std::string reason_prefix = absl::StrCat(ErrorReasonName(reason), ": ");
+  if (reason != ErrorReason::kUnknown && absl::StartsWith(message, reason_prefix)) {
+    prefix = message.substr(0, reason_prefix.size());
+    message.remove_prefix(reason_prefix.size());
+  }
+  // A field path: an identifier followed by '.', '[' or ':'.
+  size_t length = 0;
+  while (length < message.size() &&
+         (absl::ascii_islower(message[length]) || absl::ascii_isdigit(message[length]) ||
+          message[length] == '_')) {
+    ++length;
+  }
+  const bool names_field =
+      length > 0 && length < message.size() &&
+      (message[length] == '.' || message[length] == '[' || message[length] == ':');
+  absl::Status prefixed(status.code(),
+                        absl::StrCat(prefix, parent, names_field ? "." : ": ", message));
+  status.ForEachPayload([&prefixed](absl::string_view url, const absl::Cord& payload) {
+    prefixed.SetPayload(url, payload);
+  });
+  return prefixed;
 }
 
 ErrorReason ReasonOf(const absl::Status& status) {

@@ -31,6 +31,12 @@ absl::Status MakeError(absl::StatusCode code, ErrorReason reason, absl::string_v
 // Shorthand for the most common case: INVALID_ARGUMENT naming a field.
 absl::Status InvalidArgument(ErrorReason reason, absl::string_view field, absl::string_view what);
 
+// `status` with `parent` (e.g. "scenes[3]") before the field path its message starts with, after
+// the reason prefix: "invalid_map: hd_map.lanes[2]: x" becomes
+// "invalid_map: scenes[3].hd_map.lanes[2]: x"; a message that names no field gets "scenes[3]: ".
+// Code and payloads are kept; OK stays OK.
+absl::Status WithParentField(const absl::Status& status, absl::string_view parent);
+
 // The reason attached by MakeError, or kUnknown for OK / foreign statuses.
 ErrorReason ReasonOf(const absl::Status& status);
 

@@ -4,7 +4,7 @@ hivt_add_library(serving
   SOURCES batch_policy.cc constant_velocity_predictor.cc dynamic_batcher.cc metrics.cc
           predictor.cc scheduler.cc server_config.cc
   PUBLIC_DEPS hivt::scene hivt::map hivt::common absl::synchronization absl::time Threads::Threads
-  PRIVATE_DEPS prometheus-cpp::core absl::str_format)
+  PRIVATE_DEPS prometheus-cpp::core absl::str_format spdlog::spdlog)
 
 # hivt::serving_hivt: HiVT behind the Predictor interface (links libtorch through hivt::model;
 # kept apart so that the batcher and its tests stay torch-free).

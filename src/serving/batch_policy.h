@@ -25,10 +25,21 @@ struct BatcherOptions {
   int max_batch_lane_segments = 65536;  // map vectors per forward
   // How long the oldest queued scene may wait for company before a partial batch goes out.
   absl::Duration max_batch_delay = absl::Milliseconds(2);
+  // Earliest deadline first, with one exception so that calls without a (near) deadline are not
+  // starved by a steady stream of calls with one: a scene is served as if its deadline were at
+  // most this long after it was queued.
+  absl::Duration fairness_window = absl::Seconds(1);
   // Backpressure: admitted but unfinished work (preparing or queued) is bounded by these;
   // beyond them Submit answers RESOURCE_EXHAUSTED at once with a retry hint.
   int max_queued_scenes = 512;
   int max_queued_agents = 65536;
+  int64_t max_queued_bytes = int64_t{512} << 20;  // the scenes' inputs, inline maps included
+  // The batcher hands freed heap memory back once it has been idle this long after a burst.
+  absl::Duration release_memory_after_idle = absl::Seconds(1);
+  // An idle server whose newest batch is older than this admits a call even when the estimate
+  // says it cannot make its deadline: the estimate may be stale, and a refused call would never
+  // refresh it.
+  absl::Duration stale_estimate_after = absl::Seconds(1);
   int workers = 1;          // batches running at once per model and device
   int prepare_threads = 2;  // CPU threads for Prepare (map lookup, features)
   // libtorch intra-op threads per worker; 0 picks cores / workers, so workers × threads ≤ cores.
@@ -39,13 +50,37 @@ struct BatcherOptions {
   int IntraOpThreads(int cores) const;
 };
 
+// The time a batch takes, fitted from the batches that ran: a fixed part per batch plus a part
+// per agent (model node), by exponentially weighted least squares so that it follows load
+// changes. One batch of 16 scenes says little about a batch of one, so admission asks for the
+// cost of the work at hand rather than of "a batch".
+class BatchCostModel {
+ public:
+  void Observe(int agents, absl::Duration duration);
+  // `batches` batches holding `agents` agents in all; zero before the first observation.
+  absl::Duration Estimate(int batches, int agents) const;
+  bool HasObservations() const { return weight_ > 0.0; }
+  double per_batch_s() const { return per_batch_s_; }
+  double per_agent_s() const { return per_agent_s_; }
+
+ private:
+  // Exponentially weighted sums of 1, x, y, x², xy over the observations (x agents, y seconds).
+  double weight_ = 0.0, sum_x_ = 0.0, sum_y_ = 0.0, sum_xx_ = 0.0, sum_xy_ = 0.0;
+  double per_batch_s_ = 0.0;
+  double per_agent_s_ = 0.0;
+};
+
 // One prepared scene waiting for a batch.
 struct QueuedScene {
   uint64_t request_id = 0;
-  int index = 0;          // position of the scene in its request
-  SceneCost cost;         // from PreparedScene::Cost()
-  int queued_agents = 0;  // what admission counted for this scene (its input agents)
+  int index = 0;             // position of the scene in its request
+  SceneCost cost;            // from PreparedScene::Cost()
+  int queued_agents = 0;     // what admission counted for this scene (its input agents)
+  int64_t queued_bytes = 0;  // what admission counted for this scene (its input's size)
   absl::Time deadline = absl::InfiniteFuture();
+  // Admitted on an idle server whose estimate had gone stale: dropped only once its deadline has
+  // passed, so that it runs and refreshes the estimate.
+  bool probe = false;
   absl::Time enqueued_at;
   std::unique_ptr<PreparedScene> prepared;
 };
@@ -55,11 +90,11 @@ class BatchPolicy {
  public:
   explicit BatchPolicy(const BatcherOptions& options);
 
-  // Admission: reserves room for `scenes` scenes with `agents` agents in all; false when the
-  // queue bounds would be exceeded (nothing is reserved then).
-  bool Reserve(int scenes, int agents);
-  // Returns the room of a reserved scene that will never be Added (prepare failed, cancelled).
-  void Unreserve(int scenes, int agents);
+  // Admission: reserves room for `scenes` scenes with `agents` agents and `bytes` of input in
+  // all; false when the queue bounds would be exceeded (nothing is reserved then).
+  bool Reserve(int scenes, int agents, int64_t bytes);
+  // Returns the room of reserved scenes that will never be Added (prepare failed, cancelled).
+  void Unreserve(int scenes, int agents, int64_t bytes);
   // Queues a reserved, prepared scene. Every Take* below returns the room of what it takes.
   void Add(QueuedScene scene);
 
@@ -67,7 +102,8 @@ class BatchPolicy {
   // (the next scene does not fit), the oldest scene has waited max_batch_delay, waiting longer
   // would make the earliest deadline unreachable, or the policy is flushing.
   std::optional<std::vector<QueuedScene>> TakeBatch(absl::Time now);
-  // Scenes whose deadline has passed or falls within one estimated batch time of `now`.
+  // Scenes whose deadline has passed, or falls before the end of a batch of that scene alone
+  // started at `now` (not for probes).
   std::vector<QueuedScene> TakeExpired(absl::Time now);
   // Every queued scene of one request (cancelled or failed).
   std::vector<QueuedScene> TakeRequest(uint64_t request_id);
@@ -78,9 +114,16 @@ class BatchPolicy {
   // While flushing (draining), every queued scene is ready at once.
   void SetFlushing(bool flushing) { flushing_ = flushing; }
 
-  // The running estimate of a batch's duration, an exponential moving average.
-  void ObserveBatchTime(absl::Duration duration);
-  absl::Duration BatchTimeEstimate() const { return batch_time_estimate_; }
+  // A batch of `agents` agents ran for `duration`.
+  void ObserveBatch(int agents, absl::Duration duration) { cost_.Observe(agents, duration); }
+  const BatchCostModel& Cost() const { return cost_; }
+  // The estimated time to run `scenes` scenes of `agents` agents, cut into batches.
+  absl::Duration EstimateWork(int scenes, int agents) const;
+  // When work of `own_scenes`/`own_agents` would be answered if it were queued behind
+  // `ahead_scenes`/`ahead_agents` (the work admitted before it that is due no later), spread over
+  // the workers.
+  absl::Duration EstimateCompletion(int ahead_scenes, int ahead_agents, int own_scenes,
+                                    int own_agents) const;
   // How long a rejected caller should wait: the time to work off the current queue.
   absl::Duration RetryAfter() const;
 
@@ -88,6 +131,7 @@ class BatchPolicy {
   int QueuedAgents() const { return queued_cost_agents_; }
   int ReservedScenes() const { return reserved_scenes_; }  // admitted and not yet taken
   int ReservedAgents() const { return reserved_agents_; }
+  int64_t ReservedBytes() const { return reserved_bytes_; }
 
  private:
   struct Key {
@@ -97,18 +141,30 @@ class BatchPolicy {
       return deadline != other.deadline ? deadline < other.deadline : sequence < other.sequence;
     }
   };
-  QueuedScene Remove(std::map<Key, QueuedScene>::iterator it);
+  using Queue = std::map<Key, QueuedScene>;
+  // The batch that would go now: a prefix of the queue in key order.
+  struct Prefix {
+    Queue::iterator end;
+    int scenes = 0;
+    int agents = 0;
+    bool full = false;
+    absl::Time earliest_deadline = absl::InfiniteFuture();
+  };
+  Prefix NextPrefix();
+  bool Expired(const QueuedScene& scene, absl::Time now) const;
+  absl::Time ExpiryPoint(const QueuedScene& scene) const;
+  QueuedScene Remove(Queue::iterator it);
 
   const BatcherOptions options_;
-  std::map<Key, QueuedScene> queue_;         // earliest deadline first
+  Queue queue_;  // earliest deadline first (capped by the fairness window)
   std::multiset<absl::Time> enqueue_times_;  // the oldest scene's wait starts the delay
   uint64_t next_sequence_ = 0;
   int queued_cost_agents_ = 0;
   int reserved_scenes_ = 0;
   int reserved_agents_ = 0;
+  int64_t reserved_bytes_ = 0;
   bool flushing_ = false;
-  bool has_estimate_ = false;
-  absl::Duration batch_time_estimate_ = absl::ZeroDuration();
+  BatchCostModel cost_;
 };
 
 }  // namespace hivt::serving

@@ -39,21 +39,28 @@ class BatchObserver {
   virtual void OnQueueWait(absl::Duration /*wait*/) {}  // per scene, prepared -> batch start
   virtual void OnBatch(int /*scenes*/, int /*agents*/, absl::Duration /*model_time*/) {}
   virtual void OnRejected(Rejection /*reason*/) {}  // per request
+  // The batcher has had nothing to do for BatcherOptions::release_memory_after_idle and handed
+  // freed memory back to the kernel. Not under the batcher's mutex.
+  virtual void OnIdle() {}
 };
 
 // The retry hint a RESOURCE_EXHAUSTED from Submit carries, if any.
 std::optional<absl::Duration> RetryAfterOf(const absl::Status& status);
 
+// The room a scene's input takes while it is queued: its agents, states, strings and inline map.
+int64_t InputBytes(const scene::SceneInput& input);
+
 // Thread-safe. The schedulers and the clock must outlive the batcher, and the schedulers must
 // have run or dropped every task the batcher gave them before it is destroyed (stop them after
-// Drain).
+// Drain). An exception from the predictor or from a `done` callback never leaves a scheduler
+// thread: the calls it concerns are answered INTERNAL and the batcher keeps serving.
 class DynamicBatcher {
  public:
   using Done = std::function<void(absl::StatusOr<std::vector<scene::SceneForecast>>)>;
   using Ticket = uint64_t;
   static constexpr Ticket kNoTicket = 0;  // the request was answered inside Submit
 
-  // `cpu` runs Prepare and the delay timers; `device` runs the batches.
+  // `cpu` runs Prepare, the delay timers and the answers; `device` runs the batches.
   DynamicBatcher(Predictor& predictor, const BatcherOptions& options, Scheduler& cpu,
                  Scheduler& device, Clock& clock, BatchObserver& observer);
   DynamicBatcher(const DynamicBatcher&) = delete;
@@ -82,12 +89,18 @@ class DynamicBatcher {
   struct Request {
     std::shared_ptr<const std::vector<scene::SceneInput>> inputs;
     std::vector<scene::SceneForecast> forecasts;
-    int remaining = 0;  // scenes not yet back from a batch
+    int remaining = 0;         // scenes not yet back from a batch
+    int remaining_agents = 0;  // their input agents
     absl::Time deadline;
+    bool probe = false;  // see QueuedScene::probe
     Done done;
   };
   using Deferred = std::vector<std::function<void()>>;  // run after mu_ is released
 
+  // Why `scenes`/`agents`/`bytes` due by `deadline` cannot be admitted now, or OK; sets
+  // `*probe` when admitted only to refresh a stale estimate.
+  absl::Status Admit(int scenes, int agents, int64_t bytes, absl::Time deadline, absl::Time now,
+                     bool* probe, Rejection* reason) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void PrepareScene(Ticket ticket, int index,
                     const std::shared_ptr<const std::vector<scene::SceneInput>>& inputs);
   void RunBatch(std::vector<QueuedScene> batch);
@@ -97,6 +110,9 @@ class DynamicBatcher {
   void Fail(Ticket ticket, const absl::Status& status, Rejection reason, Deferred* deferred)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void CancelTimer() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  // Arms the idle check once the last request is answered.
+  void NoteIdle(absl::Time now) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void OnIdleCheck(uint64_t generation);
   static void RunDeferred(Deferred& deferred);
 
   Predictor& predictor_;
@@ -116,6 +132,10 @@ class DynamicBatcher {
   bool accepting_ ABSL_GUARDED_BY(mu_) = true;
   std::optional<Scheduler::TaskId> timer_id_ ABSL_GUARDED_BY(mu_);
   absl::Time timer_at_ ABSL_GUARDED_BY(mu_);
+  absl::Time last_batch_end_ ABSL_GUARDED_BY(mu_) = absl::InfinitePast();
+  // Counts busy periods: an idle check armed in one is void once another has begun.
+  uint64_t busy_generation_ ABSL_GUARDED_BY(mu_) = 0;
+  bool idle_check_armed_ ABSL_GUARDED_BY(mu_) = false;
 };
 
 }  // namespace hivt::serving

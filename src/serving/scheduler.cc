@@ -1,6 +1,9 @@
 #include "serving/scheduler.h"
 
+#include <exception>
+
 #include <absl/time/clock.h>
+#include <spdlog/spdlog.h>
 
 namespace hivt::serving {
 
@@ -69,7 +72,20 @@ void ThreadPoolScheduler::WorkerLoop() {
             wake);
       }
     }
+    RunGuarded(task);
+  }
+}
+
+void ThreadPoolScheduler::RunGuarded(Task& task) {
+  // The last barrier: callers answer their own calls on failure (DynamicBatcher does), so what
+  // arrives here is a bug; it is logged, and the thread serves the next task instead of ending
+  // the process through std::terminate.
+  try {
     task();
+  } catch (const std::exception& e) {
+    spdlog::error("task_failed pool={} what={}", name_, e.what());
+  } catch (...) {
+    spdlog::error("task_failed pool={} what=unknown exception", name_);
   }
 }
 

@@ -35,8 +35,9 @@ class Scheduler {
 };
 
 // A fixed pool of threads on the wall clock; timers are served by whichever thread is free.
-// Thread-safe. Stop() (also run by the destructor) drops the timers that are not yet due, runs
-// the tasks already queued, and joins the threads.
+// An exception a task throws is logged and ends only that task. Thread-safe. Stop() (also run by
+// the destructor) drops the timers that are not yet due, runs the tasks already queued, and joins
+// the threads.
 class ThreadPoolScheduler final : public Scheduler {
  public:
   ThreadPoolScheduler(std::string name, int threads);
@@ -52,6 +53,7 @@ class ThreadPoolScheduler final : public Scheduler {
  private:
   using TimerMap = std::multimap<absl::Time, std::pair<TaskId, Task>>;
   void WorkerLoop();
+  void RunGuarded(Task& task);
 
   const std::string name_;
   hivt::Mutex mu_;  // Guards the queues and the flag; never held while a task runs.

@@ -212,10 +212,10 @@ absl::StatusOr<ServerConfig> FromRoot(const ConfigNode& root) {
   HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> batching, root.Child("batching"));
   if (batching) {
     BatcherOptions& options = config.batching;
-    HIVT_RETURN_IF_ERROR(
-        batching->CheckKeys({"max_batch_scenes", "max_batch_agents", "max_batch_lane_segments",
-                             "max_batch_delay_ms", "max_queued_scenes", "max_queued_agents",
-                             "workers", "prepare_threads", "intra_op_threads"}));
+    HIVT_RETURN_IF_ERROR(batching->CheckKeys(
+        {"max_batch_scenes", "max_batch_agents", "max_batch_lane_segments", "max_batch_delay_ms",
+         "fairness_window_ms", "max_queued_scenes", "max_queued_agents", "max_queued_mb", "workers",
+         "prepare_threads", "intra_op_threads"}));
     HIVT_RETURN_IF_ERROR(batching->Read("max_batch_scenes", &options.max_batch_scenes));
     HIVT_RETURN_IF_ERROR(batching->Read("max_batch_agents", &options.max_batch_agents));
     HIVT_RETURN_IF_ERROR(
@@ -223,8 +223,14 @@ absl::StatusOr<ServerConfig> FromRoot(const ConfigNode& root) {
     double delay_ms = absl::ToDoubleMilliseconds(options.max_batch_delay);
     HIVT_RETURN_IF_ERROR(batching->Read("max_batch_delay_ms", &delay_ms));
     options.max_batch_delay = absl::Microseconds(std::llround(delay_ms * 1e3));
+    double fairness_ms = absl::ToDoubleMilliseconds(options.fairness_window);
+    HIVT_RETURN_IF_ERROR(batching->Read("fairness_window_ms", &fairness_ms));
+    options.fairness_window = absl::Microseconds(std::llround(fairness_ms * 1e3));
     HIVT_RETURN_IF_ERROR(batching->Read("max_queued_scenes", &options.max_queued_scenes));
     HIVT_RETURN_IF_ERROR(batching->Read("max_queued_agents", &options.max_queued_agents));
+    int queued_mb = static_cast<int>(options.max_queued_bytes >> 20);
+    HIVT_RETURN_IF_ERROR(batching->Read("max_queued_mb", &queued_mb));
+    options.max_queued_bytes = int64_t{queued_mb} << 20;
     HIVT_RETURN_IF_ERROR(batching->Read("workers", &options.workers));
     HIVT_RETURN_IF_ERROR(batching->Read("prepare_threads", &options.prepare_threads));
     HIVT_RETURN_IF_ERROR(batching->Read("intra_op_threads", &options.intra_op_threads));
@@ -324,10 +330,21 @@ absl::Status ServerConfig::Validate() const {
         "batching.max_queued_scenes: must be at least limits.max_scenes_per_request (",
         limits.max_scenes_per_request, "), or the largest requests could never be admitted"));
   }
-  if (batching.max_queued_agents < limits.max_agents_per_scene) {
+  // A request within the limits must fit the queue, or it could never be admitted and would be
+  // told to retry forever.
+  const int64_t largest_request_agents =
+      int64_t{limits.max_scenes_per_request} * limits.max_agents_per_scene;
+  if (batching.max_queued_agents < largest_request_agents) {
     return absl::InvalidArgumentError(
-        absl::StrCat("batching.max_queued_agents: must be at least limits.max_agents_per_scene (",
-                     limits.max_agents_per_scene, ")"));
+        absl::StrCat("batching.max_queued_agents: must be at least limits.max_scenes_per_request × "
+                     "limits.max_agents_per_scene (",
+                     largest_request_agents, "), or the largest requests could never be admitted"));
+  }
+  if (batching.max_queued_bytes < 4 * int64_t{max_message_bytes}) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        "batching.max_queued_mb: must hold four requests of server.max_message_bytes (",
+        max_message_bytes >> 20,
+        " MiB each; a request takes up to about 3x its size once decoded)"));
   }
   return absl::OkStatus();
 }
@@ -420,8 +437,10 @@ std::string ToYaml(const ServerConfig& config) {
       "  max_batch_agents: %d\n"
       "  max_batch_lane_segments: %d\n"
       "  max_batch_delay_ms: %g\n"
+      "  fairness_window_ms: %g\n"
       "  max_queued_scenes: %d\n"
       "  max_queued_agents: %d\n"
+      "  max_queued_mb: %d\n"
       "  workers: %d\n"
       "  prepare_threads: %d\n"
       "  intra_op_threads: %d\n"
@@ -445,7 +464,9 @@ std::string ToYaml(const ServerConfig& config) {
       config.predictor.hivt.max_lane_segments_per_scene, config.batching.max_batch_scenes,
       config.batching.max_batch_agents, config.batching.max_batch_lane_segments,
       absl::ToDoubleMilliseconds(config.batching.max_batch_delay),
-      config.batching.max_queued_scenes, config.batching.max_queued_agents, config.batching.workers,
+      absl::ToDoubleMilliseconds(config.batching.fairness_window),
+      config.batching.max_queued_scenes, config.batching.max_queued_agents,
+      static_cast<int>(config.batching.max_queued_bytes >> 20), config.batching.workers,
       config.batching.prepare_threads, config.batching.intra_op_threads, config.predictor.kind,
       config.predictor.kind == "hivt" ? HivtYaml(config.predictor.hivt) : std::string(),
       config.maps.hd_map_dir, config.maps.hd_memory_budget_mb, OsmRegionsYaml(config.maps.osm),

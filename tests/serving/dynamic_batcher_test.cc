@@ -1,9 +1,12 @@
 #include "serving/dynamic_batcher.h"
 
 #include <atomic>
+#include <new>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
+#include <absl/strings/match.h>
 #include <gtest/gtest.h>
 
 #include "common/mutex.h"
@@ -63,7 +66,12 @@ struct CountingObserver final : BatchObserver {
     hivt::MutexLock lock(&mu);
     last_queue_depth = scenes;
   }
+  void OnIdle() override {
+    hivt::MutexLock lock(&mu);
+    ++idle_reports;
+  }
   hivt::Mutex mu;
+  int idle_reports = 0;
   std::vector<int> batch_scenes;
   int rejections[kNumRejections] = {};
   int last_queue_depth = 0;
@@ -145,7 +153,9 @@ TEST_F(DynamicBatcherTest, SplitsALargeRequestAcrossBatchesAndAnswersInItsOrder)
 }
 
 TEST_F(DynamicBatcherTest, ServesTheEarliestDeadlineFirst) {
-  Make(Options(/*max_batch_scenes=*/1, /*max_batch_delay=*/kMs, /*workers=*/1));
+  BatcherOptions options = Options(/*max_batch_scenes=*/1, /*max_batch_delay=*/kMs, /*workers=*/1);
+  options.fairness_window = absl::Minutes(1);  // longer than every deadline here
+  Make(options);
   Answer blocker, late, early;
   batcher_->Submit({Scene("blocker")}, Later(absl::Seconds(5)), blocker.Callback());
   batcher_->Submit({Scene("late")}, Later(absl::Seconds(9)), late.Callback());
@@ -156,7 +166,9 @@ TEST_F(DynamicBatcherTest, ServesTheEarliestDeadlineFirst) {
 }
 
 TEST_F(DynamicBatcherTest, OrdersScenesInsideABatchByDeadline) {
-  Make(Options(/*max_batch_scenes=*/2, /*max_batch_delay=*/absl::Seconds(1)));
+  BatcherOptions options = Options(/*max_batch_scenes=*/2, /*max_batch_delay=*/absl::Seconds(1));
+  options.fairness_window = absl::Minutes(1);  // longer than every deadline here
+  Make(options);
   Answer late, early;
   batcher_->Submit({Scene("late")}, Later(absl::Seconds(9)), late.Callback());
   batcher_->Submit({Scene("early")}, Later(absl::Seconds(5)), early.Callback());
@@ -346,6 +358,211 @@ TEST_F(DynamicBatcherTest, ReportsBatchesAndQueueDepth) {
   EXPECT_EQ(observer_.last_queue_depth, 0);
 }
 
+TEST_F(DynamicBatcherTest, OneSlowBatchDoesNotLockOutCallsThatABatchOfOneCanServe) {
+  Make(Options(/*max_batch_scenes=*/16, /*max_batch_delay=*/kMs));
+  // A 16-scene batch of 320 ms: each 2-agent scene's share is 20 ms.
+  predictor_.SetModelTime(320 * kMs);
+  std::vector<scene::SceneInput> big;
+  for (int i = 0; i < 16; ++i) big.push_back(Scene("big" + std::to_string(i)));
+  Answer warm;
+  batcher_->Submit(std::move(big), Later(absl::Seconds(5)), warm.Callback());
+  scheduler_.RunReady();
+  ASSERT_TRUE(warm.result().ok());
+  predictor_.SetModelTime(10 * kMs);
+  for (int i = 0; i < 5; ++i) {
+    Answer lone;
+    batcher_->Submit({Scene("lone")}, Later(100 * kMs), lone.Callback());
+    scheduler_.RunReady();
+    clock_.Advance(kMs);
+    scheduler_.RunReady();
+    ASSERT_TRUE(lone.answered());
+    EXPECT_TRUE(lone.result().ok()) << "call " << i << ": " << lone.result().status();
+  }
+  EXPECT_EQ(predictor_.Batches().size(), 6u);
+}
+
+TEST_F(DynamicBatcherTest, AStaleEstimateOnAnIdleServerIsRefreshedByTheNextCall) {
+  Make(Options(/*max_batch_scenes=*/8, /*max_batch_delay=*/kMs));
+  predictor_.SetModelTime(30 * kMs);  // a cold first forward
+  Answer cold;
+  batcher_->Submit({Scene("cold")}, Later(absl::Seconds(1)), cold.Callback());
+  scheduler_.RunReady();
+  clock_.Advance(kMs);
+  scheduler_.RunReady();
+  ASSERT_TRUE(cold.result().ok());
+  predictor_.SetModelTime(1 * kMs);
+  Answer refused;
+  batcher_->Submit({Scene("a")}, Later(20 * kMs), refused.Callback());
+  EXPECT_EQ(refused.code(), absl::StatusCode::kDeadlineExceeded) << "the estimate is fresh";
+  clock_.Advance(absl::Hours(1));  // idle: the estimate has gone stale
+  Answer probe;
+  batcher_->Submit({Scene("probe")}, Later(20 * kMs), probe.Callback());
+  scheduler_.RunReady();
+  clock_.Advance(kMs);
+  scheduler_.RunReady();
+  ASSERT_TRUE(probe.answered());
+  EXPECT_TRUE(probe.result().ok()) << probe.result().status();
+  Answer after;
+  batcher_->Submit({Scene("after")}, Later(20 * kMs), after.Callback());
+  scheduler_.RunReady();
+  clock_.Advance(kMs);
+  scheduler_.RunReady();
+  EXPECT_TRUE(after.result().ok())
+      << "the probe's 1 ms batch brought the estimate down: " << after.result().status();
+  EXPECT_EQ(predictor_.Batches().size(), 3u);
+}
+
+TEST_F(DynamicBatcherTest, AdmissionCountsTheWorkDueBeforeTheCall) {
+  Make(Options(/*max_batch_scenes=*/1, /*max_batch_delay=*/kMs));
+  predictor_.SetModelTime(100 * kMs);  // 100 ms per 2-agent scene
+  Answer warm;
+  batcher_->Submit({Scene("warm")}, Later(absl::Seconds(1)), warm.Callback());
+  scheduler_.RunReady();
+  ASSERT_TRUE(warm.result().ok());
+  // Nothing runs until RunReady: each admitted call queues 100 ms ahead of the next.
+  std::vector<Answer> answers(4);
+  for (Answer& answer : answers) {
+    batcher_->Submit({Scene("q")}, Later(350 * kMs), answer.Callback());
+  }
+  EXPECT_FALSE(answers[0].answered() || answers[1].answered() || answers[2].answered());
+  ASSERT_TRUE(answers[3].answered()) << "300 ms ahead + 100 ms > 350 ms: refused at once";
+  EXPECT_EQ(answers[3].code(), absl::StatusCode::kDeadlineExceeded);
+  EXPECT_NE(std::string(answers[3].result().status().message()).find("3 scenes due before it"),
+            std::string::npos)
+      << answers[3].result().status();
+  Answer earlier, later;
+  batcher_->Submit({Scene("earlier")}, Later(150 * kMs), earlier.Callback());
+  batcher_->Submit({Scene("later")}, Later(absl::Seconds(2)), later.Callback());
+  EXPECT_FALSE(earlier.answered()) << "nothing is due before 150 ms: it goes first";
+  EXPECT_FALSE(later.answered()) << "400 ms of work ahead fits in 2 s";
+}
+
+// Throws where a predictor's libtorch or allocation can: in Prepare or in the forward.
+class ThrowingPredictor final : public Predictor {
+ public:
+  explicit ThrowingPredictor(RecordingPredictor& inner) : inner_(inner) {}
+  const PredictorInfo& Info() const override { return inner_.Info(); }
+  absl::StatusOr<std::unique_ptr<PreparedScene>> Prepare(const scene::SceneInput& input,
+                                                         absl::Time deadline) override {
+    if (input.scene_id == "throw-prepare") throw std::runtime_error("c10::Error: out of memory");
+    return inner_.Prepare(input, deadline);
+  }
+  absl::StatusOr<std::vector<scene::SceneForecast>> RunBatch(
+      std::vector<std::unique_ptr<PreparedScene>> scenes) override {
+    if (throw_in_batch) throw std::bad_alloc();
+    return inner_.RunBatch(std::move(scenes));
+  }
+  bool throw_in_batch = false;
+
+ private:
+  RecordingPredictor& inner_;
+};
+
+TEST_F(DynamicBatcherTest, AnExceptionInPrepareOrTheBatchAnswersInternalAndServingGoesOn) {
+  ThrowingPredictor throwing(predictor_);
+  DynamicBatcher batcher(throwing, Options(8, kMs), scheduler_, scheduler_, clock_, observer_);
+  Answer prepare_throws;
+  batcher.Submit({Scene("ok"), Scene("throw-prepare")}, Later(absl::Seconds(1)),
+                 prepare_throws.Callback());
+  scheduler_.RunReady();
+  ASSERT_TRUE(prepare_throws.answered());
+  EXPECT_EQ(prepare_throws.code(), absl::StatusCode::kInternal);
+  EXPECT_NE(std::string(prepare_throws.result().status().message()).find("out of memory"),
+            std::string::npos);
+  throwing.throw_in_batch = true;
+  Answer batch_throws;
+  batcher.Submit({Scene("a")}, Later(absl::Seconds(1)), batch_throws.Callback());
+  scheduler_.RunReady();
+  clock_.Advance(kMs);
+  scheduler_.RunReady();
+  EXPECT_EQ(batch_throws.code(), absl::StatusCode::kInternal);
+  throwing.throw_in_batch = false;
+  Answer after;
+  batcher.Submit({Scene("after")}, Later(absl::Seconds(1)), after.Callback());
+  scheduler_.RunReady();
+  clock_.Advance(kMs);
+  scheduler_.RunReady();
+  EXPECT_TRUE(after.result().ok()) << "the batcher keeps serving: " << after.result().status();
+  EXPECT_EQ(batcher.OutstandingRequests(), 0);
+}
+
+TEST_F(DynamicBatcherTest, AFailedPrepareNamesTheSceneByItsIndex) {
+  Make(Options(8, kMs));
+  Answer bad;
+  batcher_->Submit({Scene("ok"), Scene(RecordingPredictor::kFailPrepare)}, Later(absl::Seconds(1)),
+                   bad.Callback());
+  scheduler_.RunReady();
+  ASSERT_EQ(bad.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_TRUE(absl::StartsWith(bad.result().status().message(), "invalid_map: scenes[1]."))
+      << bad.result().status();
+}
+
+TEST_F(DynamicBatcherTest, ARequestLargerThanTheQueueCanEverHoldIsInvalidNotRetryable) {
+  BatcherOptions options = Options(8, kMs);
+  options.max_queued_agents = 3;  // a scene has two agents
+  Make(options);
+  Answer answer;
+  batcher_->Submit({Scene("a"), Scene("b")}, Later(absl::Seconds(1)), answer.Callback());
+  EXPECT_EQ(answer.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_FALSE(RetryAfterOf(answer.result().status()).has_value());
+}
+
+TEST_F(DynamicBatcherTest, BoundsQueuedBytesWithInlineMapsCounted) {
+  BatcherOptions options = Options(8, absl::Seconds(1));
+  options.max_queued_bytes = 3 << 20;
+  Make(options);
+  scene::SceneInput with_map = Scene("map");
+  with_map.hd_map_json.assign(2 << 20, ' ');
+  Answer first, second;
+  batcher_->Submit({with_map}, Later(absl::Seconds(9)), first.Callback());
+  batcher_->Submit({with_map}, Later(absl::Seconds(9)), second.Callback());
+  EXPECT_FALSE(first.answered());
+  EXPECT_EQ(second.code(), absl::StatusCode::kResourceExhausted) << "4 MiB queued > 3 MiB";
+}
+
+TEST(DynamicBatcherSchedulersTest, AnswersAreBuiltOnTheCpuPoolSoTheDeviceIsFreeAtOnce) {
+  FakeClock clock;
+  ManualScheduler cpu(clock), device(clock);
+  RecordingPredictor predictor(&clock);
+  CountingObserver observer;
+  DynamicBatcher batcher(predictor, Options(1, kMs), cpu, device, clock, observer);
+  Answer answer;
+  batcher.Submit({Scene("a")}, clock.Now() + absl::Seconds(1), answer.Callback());
+  cpu.RunReady();
+  clock.Advance(kMs);
+  cpu.RunReady();
+  ASSERT_EQ(device.RunReady(), 1) << "the batch ran on the device scheduler";
+  EXPECT_FALSE(answer.answered()) << "the answer waits for a CPU thread";
+  cpu.RunReady();
+  EXPECT_TRUE(answer.result().ok());
+}
+
+TEST_F(DynamicBatcherTest, HandsMemoryBackOnceIdleAfterABurst) {
+  BatcherOptions options = Options(8, kMs);
+  options.release_memory_after_idle = absl::Seconds(1);
+  Make(options);
+  Answer a;
+  batcher_->Submit({Scene("a")}, Later(absl::Seconds(5)), a.Callback());
+  scheduler_.RunReady();
+  clock_.Advance(kMs);
+  scheduler_.RunReady();
+  ASSERT_TRUE(a.result().ok());
+  clock_.Advance(absl::Milliseconds(500));
+  Answer b;  // busy again before the idle check fires
+  batcher_->Submit({Scene("b")}, Later(absl::Seconds(5)), b.Callback());
+  scheduler_.RunReady();
+  clock_.Advance(absl::Milliseconds(600));
+  scheduler_.RunReady();
+  ASSERT_TRUE(b.result().ok());
+  EXPECT_EQ(observer_.idle_reports, 0) << "the first idle check found the batcher busy again";
+  clock_.Advance(absl::Seconds(1));
+  scheduler_.RunReady();
+  EXPECT_EQ(observer_.idle_reports, 1);
+  clock_.Advance(absl::Seconds(10));
+  scheduler_.RunReady();
+  EXPECT_EQ(observer_.idle_reports, 1) << "once per burst, not on every tick of idleness";
+}
+
 // Real threads, wall clock: every request of many concurrent callers is answered exactly once
 // (run under TSan as well).
 TEST(DynamicBatcherThreadsTest, AnswersEveryConcurrentRequestExactlyOnce) {
@@ -383,6 +600,17 @@ TEST(DynamicBatcherThreadsTest, AnswersEveryConcurrentRequestExactlyOnce) {
   cpu.Stop();
   EXPECT_EQ(answered.load(), kCallers * kPerCaller);
   EXPECT_GE(ok.load(), kCallers * kPerCaller - kPerCaller / 10);
+}
+
+TEST(ThreadPoolSchedulerTest, AThrowingTaskEndsOnlyItselfNotTheProcess) {
+  ThreadPoolScheduler scheduler("test", 1);
+  hivt::Notification next_ran;
+  scheduler.Schedule([] { throw std::runtime_error("escaped"); });
+  scheduler.Schedule([] { throw 42; });
+  scheduler.Schedule([&] { next_ran.Notify(); });
+  EXPECT_TRUE(next_ran.WaitForNotificationWithTimeout(absl::Seconds(30)))
+      << "the one thread goes on to the next task";
+  scheduler.Stop();
 }
 
 TEST(ThreadPoolSchedulerTest, RunsTasksAndTimersAndCancelsTimers) {

@@ -54,6 +54,8 @@ TEST(ServerConfigTest, PrintedConfigParsesBackToTheSameValues) {
   original.metrics_listen_address = "127.0.0.1:9999";
   original.batching.max_queued_scenes = 170;
   original.batching.max_batch_delay = absl::Microseconds(2500);
+  original.batching.fairness_window = absl::Milliseconds(750);
+  original.batching.max_queued_bytes = int64_t{300} << 20;
   absl::StatusOr<ServerConfig> round_trip = ParseServerConfig(ToYaml(original), "printed");
   ASSERT_TRUE(round_trip.ok()) << round_trip.status();
   EXPECT_EQ(ToYaml(*round_trip), ToYaml(original));
@@ -111,6 +113,26 @@ TEST(ServerConfigTest, RejectsAQueueTooSmallForTheLargestRequest) {
       "limits:\n  max_scenes_per_request: 64\nbatching:\n  max_queued_scenes: 32\n", "t.yaml");
   ASSERT_FALSE(config.ok());
   EXPECT_NE(config.status().message().find("batching.max_queued_scenes"), std::string::npos)
+      << config.status();
+}
+
+TEST(ServerConfigTest, RejectsAnAgentBoundThatTheLargestRequestCannotFit) {
+  // 4 scenes of 256 agents are a valid request; a queue of 1000 agents could never admit it.
+  absl::StatusOr<ServerConfig> config = ParseServerConfig(
+      "limits:\n  max_scenes_per_request: 4\n  max_agents_per_scene: 256\n"
+      "batching:\n  max_queued_agents: 1000\n",
+      "t.yaml");
+  ASSERT_FALSE(config.ok());
+  EXPECT_NE(config.status().message().find("batching.max_queued_agents"), std::string::npos)
+      << config.status();
+  EXPECT_NE(config.status().message().find("1024"), std::string::npos) << config.status();
+}
+
+TEST(ServerConfigTest, RejectsAByteBoundBelowFourLargestMessages) {
+  absl::StatusOr<ServerConfig> config = ParseServerConfig(
+      "server:\n  max_message_bytes: 16777216\nbatching:\n  max_queued_mb: 32\n", "t.yaml");
+  ASSERT_FALSE(config.ok());
+  EXPECT_NE(config.status().message().find("batching.max_queued_mb"), std::string::npos)
       << config.status();
 }
 
