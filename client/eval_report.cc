@@ -69,6 +69,23 @@ void Axes(std::string& svg, const Panel& panel, const std::string& title,
                         panel.top + panel.height / 2, XmlEscape(y_label));
 }
 
+// `full` (scored over the whole future) at the first `steps` steps, with the same best mode.
+scene::AgentScore AtHorizon(const scene::AgentScore& full, size_t steps) {
+  scene::AgentScore score;
+  score.best_rank = full.best_rank;
+  score.best_probability = full.best_probability;
+  score.error_by_step_m.assign(full.error_by_step_m.begin(),
+                               full.error_by_step_m.begin() + static_cast<long>(steps));
+  double sum = 0.0;
+  for (double error : score.error_by_step_m) sum += error;
+  score.min_ade_m = sum / static_cast<double>(steps);
+  score.min_fde_m = score.error_by_step_m.back();
+  score.miss = score.min_fde_m > scene::kMissThresholdM;
+  score.brier_min_fde_m =
+      score.min_fde_m + (1.0 - score.best_probability) * (1.0 - score.best_probability);
+  return score;
+}
+
 }  // namespace
 
 void EvalReport::Add(const scene::AgentForecast& ranked,
@@ -78,14 +95,16 @@ void EvalReport::Add(const scene::AgentForecast& ranked,
   if (object_category >= 2) groups.push_back("scored");
   if (object_category == 3) groups.push_back("focal");
   const std::string type_name(scene::ObjectTypeName(type));
+  if (truth.empty()) return;
   for (int k : kModeCounts) {
     if (k > static_cast<int>(ranked.modes.size())) continue;
+    // One best mode for every horizon: the best-endpoint mode over the whole future (spec 12:
+    // per-horizon curves follow |P[r*, t] - G[t]| of the same mode).
+    const scene::AgentScore full = scene::ScoreAgent(ranked, truth, k);
     for (int seconds : kHorizonSeconds) {
       const size_t steps = static_cast<size_t>(seconds * kHorizonStepsPerSecond);
       if (steps > truth.size()) continue;
-      const std::vector<std::array<double, 2>> until(truth.begin(),
-                                                     truth.begin() + static_cast<long>(steps));
-      const scene::AgentScore score = scene::ScoreAgent(ranked, until, k);
+      const scene::AgentScore score = AtHorizon(full, steps);
       for (const std::string& group : groups) {
         for (const std::string& agent_class : {std::string("all"), type_name}) {
           metrics_[EvalKey{group, agent_class, k, static_cast<int>(steps)}].Add(score);
@@ -217,7 +236,7 @@ std::string EvalChartSvg(const std::vector<EvalRow>& rows) {
   }
 
   const Panel lines{640, 50, 290, 280, NiceCeiling(line_max * 1.05)};
-  Axes(svg, lines, "vehicles: minFDE6 by horizon (m)", "minFDE6 (m)");
+  Axes(svg, lines, "vehicles: error of the 6 s best of 6 by horizon (m)", "error (m)");
   const auto x_of = [&lines](int seconds) {
     return lines.left + lines.width * (seconds - 1) / 5.0;
   };

@@ -33,7 +33,10 @@ struct EvalKey {
 class EvalReport {
  public:
   // Scores one forecast agent against its complete future (one point per future step) at
-  // horizons 1-6 s and k = 1 and 6, in every group and class it belongs to.
+  // horizons 1-6 s and k = 1 and 6, in every group and class it belongs to. Every horizon scores
+  // the same mode, the best of the top k at the last step of `truth` (6 s for a complete future,
+  // spec 12): a horizon's min_fde_m is that mode's error at the horizon, its min_ade_m the mean
+  // error up to it, not a new best mode per horizon.
   void Add(const scene::AgentForecast& ranked, const std::vector<std::array<double, 2>>& truth,
            scene::ObjectType type, int object_category);
   scene::MetricSummary Summary(const EvalKey& key) const;
@@ -56,7 +59,8 @@ struct EvalRow {
 absl::StatusOr<std::vector<EvalRow>> ParseEvalCsv(absl::string_view text, const std::string& name);
 
 // Two panels: minFDE6 at 6 s per class (all agents with a complete future), and the vehicles'
-// minFDE6 per horizon; one colour per label, in the order the labels first appear.
+// error per horizon of their 6 s best of 6 modes; one colour per label, in the order the labels
+// first appear.
 std::string EvalChartSvg(const std::vector<EvalRow>& rows);
 
 }  // namespace hivt::client

@@ -25,8 +25,9 @@ while [[ $# -gt 0 ]]; do
     *) targets+=("$1"); shift ;;
   esac
 done
-[[ ${#targets[@]} -gt 0 ]] || targets=(predict_request_fuzzer hd_map_json_fuzzer osm_xml_fuzzer
-                                       osm_pbf_fuzzer scenario_csv_fuzzer)
+[[ ${#targets[@]} -gt 0 ]] || targets=(predict_request_fuzzer predict_bytes_fuzzer hd_map_json_fuzzer
+                                       hd_map_prepare_fuzzer osm_xml_fuzzer osm_pbf_fuzzer
+                                       scenario_csv_fuzzer)
 
 scripts/install-deps.sh
 # libFuzzer comes with clang's runtime libraries; only this script needs them.

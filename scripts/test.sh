@@ -21,7 +21,25 @@ fi
 
 cmake --preset ci
 cmake --build --preset ci -j "$(nproc)"
-ctest --preset ci -j "$(nproc)"
+# Every test binary appends its skipped tests to this log (tests/support/ci_skips.h). Under
+# CI=true (CI runs with ../shared present) a skipped test fails: a green run ran every check.
+export HIVT_TEST_SKIP_LOG="$PWD/build/ci/skipped-tests.log"
+rm -f "$HIVT_TEST_SKIP_LOG"
+if [[ "${CI:-}" =~ ^([Tt][Rr][Uu][Ee]|1)$ ]]; then
+  echo "test.sh: CI=${CI}: a skipped test fails"
+fi
+print_skips() {
+  if [[ -s "$HIVT_TEST_SKIP_LOG" ]]; then
+    echo "test.sh: $(wc -l <"$HIVT_TEST_SKIP_LOG") test(s) skipped:"
+    sort -u "$HIVT_TEST_SKIP_LOG" | awk -F'\t' '{ printf "  %s %s: %s\n", $1, $2, $3 }'
+  else
+    echo "test.sh: no test skipped"
+  fi
+}
+ctest_status=0
+ctest --preset ci -j "$(nproc)" || ctest_status=$?
+print_skips
+[[ $ctest_status -eq 0 ]] || exit "$ctest_status"
 
 # The batcher, scheduler, region cache and HD map store under ThreadSanitizer: torch-free test
 # binaries, synchronised through common/mutex.h (docs/reliability.md, "Sanitizers").

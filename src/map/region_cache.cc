@@ -60,6 +60,9 @@ absl::Status RegionCacheOptions::Validate() const {
   if (memory_budget_bytes <= 0) {
     return absl::InvalidArgumentError("regions.memory_budget_mb: must be positive");
   }
+  if (max_waiters < 0) {
+    return absl::InvalidArgumentError("regions.max_waiters: must not be negative");
+  }
   HIVT_RETURN_IF_ERROR(lanes.Validate());
   return index.Validate();
 }
@@ -96,17 +99,21 @@ absl::StatusOr<std::unique_ptr<RegionCache>> RegionCache::Create(const RegionCac
 }
 
 RegionCache::~RegionCache() {
-  {
-    hivt::MutexLock lock(&mu_);
-    stopping_ = true;
-  }
+  Shutdown();
   if (loader_.joinable()) loader_.join();
 }
 
+void RegionCache::Shutdown() {
+  hivt::MutexLock lock(&mu_);
+  stopping_ = true;  // every wait's condition includes it
+}
+
 void RegionCache::EnqueueLocked(const std::string& code, Slot& slot) {
+  // Also when a load is queued already: a slot evicted after its reload was queued has no region
+  // and must read as loading, so that Get waits for that reload.
+  if (slot.region == nullptr) slot.state = RegionState::kLoading;
   if (slot.queued) return;
   slot.queued = true;
-  if (slot.state != RegionState::kReady) slot.state = RegionState::kLoading;
   queue_.push_back(code);
 }
 
@@ -131,7 +138,10 @@ void RegionCache::LoaderLoop() {
       if (stopping_) return;
       code = queue_.front();
       queue_.erase(queue_.begin());
-      const Slot& slot = slots_.at(code);
+      Slot& slot = slots_.at(code);
+      slot.queued = false;  // a Load from now on queues a load after this one
+      slot.loading = true;
+      ++slot.loads_started;
       config = slot.config;
       version = slot.next_version;
       std::error_code error;
@@ -140,9 +150,12 @@ void RegionCache::LoaderLoop() {
     }
     absl::StatusOr<std::shared_ptr<const OsmRegion>> loaded =
         LoadRegion(config, code, version, options_);
+    if (options_.test_hooks.before_publish) options_.test_hooks.before_publish(code);
     hivt::MutexLock lock(&mu_);
     Slot& slot = slots_[code];
-    slot.queued = false;
+    slot.loading = false;
+    ++slot.loads_finished;
+    slot.last_load = loaded.status();
     slot.loaded_mtime = mtime;
     slot.loaded_size = size;
     std::vector<std::string> evicted;
@@ -154,7 +167,8 @@ void RegionCache::LoaderLoop() {
       slot.last_used = ++tick_;
       evicted = EvictOverBudgetLocked(code);
     } else if (slot.region == nullptr) {
-      slot.state = RegionState::kFailed;
+      // A load queued meanwhile (the file changed again, or a Load) may still succeed.
+      slot.state = slot.queued ? RegionState::kLoading : RegionState::kFailed;
       slot.reason = std::string(loaded.status().message());
     } else {
       slot.reason = absl::StrCat("reload failed, serving version ", slot.region->version, ": ",
@@ -184,7 +198,9 @@ std::vector<std::string> RegionCache::EvictOverBudgetLocked(const std::string& k
     }
     if (oldest == nullptr) break;  // only the newest region is left: keep it over budget
     oldest->region.reset();
-    oldest->state = RegionState::kAbsent;
+    // A region whose reload is queued or running comes back by itself: Get waits for it.
+    oldest->state =
+        oldest->queued || oldest->loading ? RegionState::kLoading : RegionState::kAbsent;
     evicted.push_back(oldest_code);
   }
   return evicted;
@@ -213,13 +229,30 @@ absl::StatusOr<std::shared_ptr<const OsmRegion>> RegionCache::Get(const std::str
                        absl::StrCat("no OSM region is configured for ", city_code));
     }
     Slot& slot = it->second;
+    if (stopping_) {
+      return MakeError(absl::StatusCode::kUnavailable, ErrorReason::kShuttingDown,
+                       absl::StrCat("the OSM region of ", code, ": the region cache is shut down"));
+    }
+    // A load queued or running reads the file after this call, or has recorded what it read.
     const bool changed = options_.reload_on_change && slot.state != RegionState::kAbsent &&
-                         !slot.queued && FileChangedLocked(slot);
+                         !slot.queued && !slot.loading && FileChangedLocked(slot);
     if (slot.region == nullptr && slot.state != RegionState::kFailed) EnqueueLocked(code, slot);
     if (changed) EnqueueLocked(code, slot);
     hit = slot.region != nullptr;
-    if (!hit && slot.state == RegionState::kLoading) {
-      mu_.AwaitWithDeadline([&slot] { return slot.state != RegionState::kLoading; }, deadline);
+    bool too_many_waiters = false;
+    if (!hit && (slot.queued || slot.loading) && deadline > absl::Now()) {
+      if (waiters_ >= options_.max_waiters) {
+        too_many_waiters = true;
+      } else {
+        ++waiters_;
+        if (options_.test_hooks.on_wait) options_.test_hooks.on_wait(code);
+        mu_.AwaitWithDeadline(
+            [this, &slot]() ABSL_NO_THREAD_SAFETY_ANALYSIS {
+              return stopping_ || slot.region != nullptr || !(slot.queued || slot.loading);
+            },
+            deadline);
+        --waiters_;
+      }
     }
     if (slot.region != nullptr) {
       slot.last_used = ++tick_;
@@ -228,6 +261,15 @@ absl::StatusOr<std::shared_ptr<const OsmRegion>> RegionCache::Get(const std::str
       status =
           MakeError(absl::StatusCode::kFailedPrecondition, ErrorReason::kMapUnavailable,
                     absl::StrCat("the OSM region of ", code, " failed to load: ", slot.reason));
+    } else if (stopping_) {
+      status = MakeError(absl::StatusCode::kUnavailable, ErrorReason::kShuttingDown,
+                         absl::StrCat("the OSM region of ", code,
+                                      " was still loading when the region cache shut down"));
+    } else if (too_many_waiters) {
+      status = MakeError(absl::StatusCode::kUnavailable, ErrorReason::kMapUnavailable,
+                         absl::StrCat("the OSM region of ", code, " is still loading (", waiters_,
+                                      " calls wait for OSM loads already, the most "
+                                      "regions.max_waiters allows)"));
     } else {
       status = MakeError(absl::StatusCode::kUnavailable, ErrorReason::kMapUnavailable,
                          absl::StrCat("the OSM region of ", code, " is still loading"));
@@ -247,10 +289,22 @@ absl::Status RegionCache::Load(const std::string& city_code) {
     return absl::NotFoundError(absl::StrCat("no OSM region is configured for ", city_code));
   }
   Slot& slot = it->second;
-  const int64_t version = slot.next_version;
+  if (stopping_) {
+    return absl::UnavailableError(absl::StrCat(code, ": the region cache is shut down"));
+  }
+  // The queued load, this call's or an earlier one's, starts after every load begun so far, so
+  // it reads the file as it is now even when a load is in progress.
   EnqueueLocked(code, slot);
-  mu_.Await([&slot] { return !slot.queued; });
-  if (slot.next_version > version) return absl::OkStatus();
+  const int64_t target = slot.loads_started + 1;
+  if (options_.test_hooks.on_wait) options_.test_hooks.on_wait(code);
+  mu_.Await([this, &slot, target]() ABSL_NO_THREAD_SAFETY_ANALYSIS {
+    return stopping_ || slot.loads_finished >= target;
+  });
+  if (slot.loads_finished < target) {
+    return absl::UnavailableError(
+        absl::StrCat(code, ": the region cache shut down before the load finished"));
+  }
+  if (slot.last_load.ok()) return absl::OkStatus();
   return absl::FailedPreconditionError(slot.reason);
 }
 

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <memory>
 #include <string>
@@ -25,13 +26,27 @@ struct RegionConfig {
   std::filesystem::path osm_path;  // .osm, .osm.bz2, .osm.gz or .osm.pbf
 };
 
+// Seams for tests, to order a load against the calls that wait for it. Empty in production.
+struct RegionCacheTestHooks {
+  // On the loader thread, after a file was read and its region built, before it is published.
+  std::function<void(const std::string& city_code)> before_publish;
+  // On the calling thread, under the cache's lock, as Get or Load starts to wait for a load; it
+  // must not call back into the cache.
+  std::function<void(const std::string& city_code)> on_wait;
+};
+
 struct RegionCacheOptions {
   std::vector<RegionConfig> regions;
   int64_t memory_budget_bytes = int64_t{1} << 30;  // resident regions; LRU evicted beyond
   bool preload = false;                            // load every region at start (in the background)
   bool reload_on_change = true;                    // watch each file's size and mtime
+  // How many Get calls may block waiting for a load at once, over all regions. The callers are
+  // prepare threads: the ones beyond get "still loading" UNAVAILABLE at once instead of tying up
+  // the pool that every other scene needs. 0: never wait.
+  int max_waiters = 1;
   OsmLaneOptions lanes;
   LaneIndexOptions index;
+  RegionCacheTestHooks test_hooks;
   absl::Status Validate() const;
 };
 
@@ -80,18 +95,25 @@ class RegionCache {
   // the cache.
   static absl::StatusOr<std::unique_ptr<RegionCache>> Create(const RegionCacheOptions& options,
                                                              RegionCacheObserver* observer);
-  ~RegionCache();  // stops the loader after the load in progress
+  ~RegionCache();  // Shutdown(), then stops the loader after the load in progress
 
   // The ready region of `city_code`. A city that is absent, evicted or whose file changed is
   // queued for loading; the call waits until `deadline` for a first version (a reload keeps
-  // answering with the old version). NOT_FOUND for a city without a configured region,
-  // UNAVAILABLE while still loading at the deadline, FAILED_PRECONDITION when the load failed
-  // (with the reason; the next Get retries once the file changes).
+  // answering with the old version) if fewer than `max_waiters` calls wait already.
+  // NOT_FOUND for a city without a configured region, UNAVAILABLE while still loading (at the
+  // deadline, when enough calls wait already, or once the cache shuts down),
+  // FAILED_PRECONDITION when the load failed (with the reason; the next Get retries once the
+  // file changes).
   absl::StatusOr<std::shared_ptr<const OsmRegion>> Get(const std::string& city_code,
                                                        absl::Time deadline);
 
-  // Loads (or reloads) now and waits for it; the status of that load.
+  // Loads (or reloads) the file as it is now and waits for that load, also when another load of
+  // the city is in progress; the status of that load. UNAVAILABLE once the cache shuts down.
   absl::Status Load(const std::string& city_code);
+
+  // Ends every wait in Get and Load (they answer UNAVAILABLE), and turns later calls away; no
+  // queued load starts any more. Call it before stopping the threads that call Get.
+  void Shutdown();
 
   // Every configured region, by city code.
   std::vector<RegionStatus> List();
@@ -105,8 +127,12 @@ class RegionCache {
     int64_t next_version = 1;
     std::filesystem::file_time_type loaded_mtime;
     uintmax_t loaded_size = 0;
-    bool queued = false;
-    int64_t last_used = 0;  // LRU clock tick
+    bool queued = false;   // in queue_, not started yet
+    bool loading = false;  // the loader reads it now
+    int64_t loads_started = 0;
+    int64_t loads_finished = 0;
+    absl::Status last_load;  // of the latest finished load
+    int64_t last_used = 0;   // LRU clock tick
   };
 
   RegionCache(const RegionCacheOptions& options, RegionCacheObserver* observer);
@@ -123,6 +149,7 @@ class RegionCache {
   std::map<std::string, Slot> slots_ ABSL_GUARDED_BY(mu_);  // by canonical city code
   std::vector<std::string> queue_ ABSL_GUARDED_BY(mu_);
   int64_t tick_ ABSL_GUARDED_BY(mu_) = 0;
+  int waiters_ ABSL_GUARDED_BY(mu_) = 0;  // Get calls blocked on a load now
   bool stopping_ ABSL_GUARDED_BY(mu_) = false;
   std::thread loader_;
 };

@@ -116,8 +116,8 @@ absl::Status ReadPredictor(const ConfigNode& node, PredictorConfig* config) {
 constexpr const char* kWhileLoadingNames[] = {"wait", "unavailable", "fallback"};
 
 absl::Status ReadOsm(const ConfigNode& node, MapsConfig* maps, HivtPredictorOptions* hivt) {
-  HIVT_RETURN_IF_ERROR(node.CheckKeys(
-      {"regions", "memory_budget_mb", "preload", "reload_on_change", "while_loading"}));
+  HIVT_RETURN_IF_ERROR(node.CheckKeys({"regions", "memory_budget_mb", "preload", "reload_on_change",
+                                       "max_waiters", "while_loading"}));
   map::RegionCacheOptions& osm = maps->osm;
   HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> regions, node.Child("regions"));
   if (regions) {
@@ -140,6 +140,11 @@ absl::Status ReadOsm(const ConfigNode& node, MapsConfig* maps, HivtPredictorOpti
   osm.memory_budget_bytes = int64_t{budget_mb} << 20;
   HIVT_RETURN_IF_ERROR(node.Read("preload", &osm.preload));
   HIVT_RETURN_IF_ERROR(node.Read("reload_on_change", &osm.reload_on_change));
+  HIVT_RETURN_IF_ERROR(node.Read("max_waiters", &osm.max_waiters));
+  if (osm.max_waiters < 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(node.path(), ".max_waiters: must not be negative (0: never wait)"));
+  }
   std::string while_loading = kWhileLoadingNames[static_cast<int>(hivt->while_osm_loading)];
   HIVT_RETURN_IF_ERROR(node.Read("while_loading", &while_loading));
   for (int i = 0; i < 3; ++i) {
@@ -455,6 +460,7 @@ std::string ToYaml(const ServerConfig& config) {
       "    memory_budget_mb: %d\n"
       "    preload: %s\n"
       "    reload_on_change: %s\n"
+      "    max_waiters: %d\n"
       "    while_loading: %s\n",
       config.listen_address, config.metrics_listen_address,
       absl::ToDoubleSeconds(config.drain_timeout), config.max_message_bytes,
@@ -472,7 +478,7 @@ std::string ToYaml(const ServerConfig& config) {
       config.maps.hd_map_dir, config.maps.hd_memory_budget_mb, OsmRegionsYaml(config.maps.osm),
       static_cast<int>(config.maps.osm.memory_budget_bytes >> 20),
       config.maps.osm.preload ? "true" : "false",
-      config.maps.osm.reload_on_change ? "true" : "false",
+      config.maps.osm.reload_on_change ? "true" : "false", config.maps.osm.max_waiters,
       kWhileLoadingNames[static_cast<int>(config.predictor.hivt.while_osm_loading)]);
 }
 

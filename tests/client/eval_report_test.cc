@@ -1,6 +1,6 @@
 // EvalReport: what each agent counts towards (groups by category, its class and "all"), metrics
-// per horizon from the first steps only, the CSV round trip and its errors, and the chart's
-// content per label.
+// per horizon from the first steps of the 6 s best mode, the CSV round trip and its errors, and
+// the chart's content per label.
 #include "eval_report.h"
 
 #include <gmock/gmock.h>
@@ -40,6 +40,39 @@ TEST(EvalReportTest, CountsEachAgentInItsGroupsAndClassAtEveryHorizon) {
   EXPECT_DOUBLE_EQ(report.Summary({"all", "all", 6, 40}).min_fde_m, 2.0);
   EXPECT_DOUBLE_EQ(report.Summary({"all", "vehicle", 6, 60}).min_fde_m, 1.0);
   EXPECT_DOUBLE_EQ(report.Summary({"all", "all", 6, 60}).miss_rate, 0.5);
+}
+
+// Spec 12: every horizon follows the mode that is best at 6 s. Mode 0 is exact for 3 s and
+// then leaves the truth (10 m off at 6 s); mode 1 runs 1 m beside it throughout. At 3 s mode 0
+// would be best, but the 6 s best is mode 1, so the 3 s row reads 1 m, not 0 m.
+TEST(EvalReportTest, EveryHorizonScoresTheBestModeAtSixSeconds) {
+  std::vector<std::array<double, 2>> truth;
+  scene::AgentForecast forecast;
+  forecast.modes.resize(6);
+  const double probabilities[] = {0.5, 0.3, 0.05, 0.05, 0.05, 0.05};
+  for (int k = 0; k < 6; ++k) forecast.modes[k].probability = probabilities[k];
+  for (int t = 1; t <= scene::kFutureSteps; ++t) {
+    const double x = static_cast<double>(t);
+    truth.push_back({x, 0.0});
+    const double drift = t <= 30 ? 0.0 : 10.0 * (t - 30) / 30.0;
+    forecast.modes[0].points_m.push_back({x, drift});
+    forecast.modes[1].points_m.push_back({x, 1.0});
+    for (int k = 2; k < 6; ++k) forecast.modes[k].points_m.push_back({x, 50.0});
+  }
+  EvalReport report;
+  report.Add(forecast, truth, scene::ObjectType::kVehicle, 3);
+  const scene::MetricSummary at_3s = report.Summary({"all", "all", 6, 30});
+  EXPECT_DOUBLE_EQ(at_3s.min_fde_m, 1.0) << "the 6 s best mode's error at 3 s";
+  EXPECT_DOUBLE_EQ(at_3s.min_ade_m, 1.0);
+  EXPECT_DOUBLE_EQ(at_3s.miss_rate, 0.0);
+  EXPECT_DOUBLE_EQ(at_3s.brier_min_fde_m, 1.0 + 0.7 * 0.7);
+  const scene::MetricSummary at_6s = report.Summary({"all", "all", 6, 60});
+  EXPECT_DOUBLE_EQ(at_6s.min_fde_m, 1.0);
+  EXPECT_DOUBLE_EQ(at_6s.brier_min_fde_m, 1.0 + 0.7 * 0.7);
+  // k = 1 is mode 0 at every horizon: exact until 3 s, 10 m off at 6 s.
+  EXPECT_DOUBLE_EQ(report.Summary({"all", "all", 1, 30}).min_fde_m, 0.0);
+  EXPECT_DOUBLE_EQ(report.Summary({"all", "all", 1, 60}).min_fde_m, 10.0);
+  EXPECT_DOUBLE_EQ(report.Summary({"all", "all", 1, 60}).miss_rate, 1.0);
 }
 
 TEST(EvalReportTest, CsvRowsReadBack) {

@@ -56,6 +56,7 @@ TEST(ServerConfigTest, PrintedConfigParsesBackToTheSameValues) {
   original.batching.max_batch_delay = absl::Microseconds(2500);
   original.batching.fairness_window = absl::Milliseconds(750);
   original.batching.max_queued_bytes = int64_t{300} << 20;
+  original.maps.osm.max_waiters = 3;
   absl::StatusOr<ServerConfig> round_trip = ParseServerConfig(ToYaml(original), "printed");
   ASSERT_TRUE(round_trip.ok()) << round_trip.status();
   EXPECT_EQ(ToYaml(*round_trip), ToYaml(original));
