@@ -2,23 +2,28 @@
 # Trains the default weights of models/ (HiVT-64 with class input for map source hd, osm, none):
 #   scripts/train-defaults.sh data            draws the synthetic scenes (once; kept when present)
 #   scripts/train-defaults.sh run hd|osm|none trains one model; rerun to resume from its checkpoint
-#   scripts/train-defaults.sh export          copies each run's latest weights and card to models/
-# Training scenes: synthetic traffic on the real HD maps and OSM regions (hivt-synth-traffic) plus
-# the real training split below, repeated so that real agents weigh in. Validation: the held-out
-# real scenes only. Needs the shared data (HIVT_SHARED_DIR, default ../shared).
+#   scripts/train-defaults.sh export          copies each run's best weights (by the validation
+#                                             logs) and card to models/
+# Training scenes: synthetic traffic (hivt-synth-traffic) on the HD maps of the training logs and
+# on OSM regions away from the validation and test logs, plus every window of the training logs,
+# repeated so that real agents weigh in. Validation: the validation logs (they choose the best
+# weights). Test: never read here; hivt-train only checks that no log is in two splits. The
+# split is by log (models/split-{train,validation,test}.txt, scripts/splits.py). Needs the shared
+# data (HIVT_SHARED_DIR, default ../shared).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 shared=${HIVT_SHARED_DIR:-../shared}
 work=${HIVT_TRAIN_DIR:-build/train-defaults}
 
-# The real split (models/split-real-*.txt, paths under the shared directory): the held-out set
-# contains the four bundled scenes of data/scenes (the demo's evaluation).
-read_split() { grep -v '^\s*#' "models/split-real-$1.txt" | grep -v '^\s*$' | sed "s|^|$shared/|"; }
-mapfile -t real_train < <(read_split train)
-mapfile -t real_heldout < <(read_split heldout)
+python3 scripts/splits.py check  # exit 2 naming a log in two splits
+split_scenes() { python3 scripts/splits.py scenes "$@" --shared "$shared"; }
+mapfile -t real_train < <(split_scenes train)
+mapfile -t train_maps < <(split_scenes train --first-window)  # one HD map per training log
+mapfile -t real_test < <(split_scenes test)
 real_repeats=10
-osm_regions=(ATX=data/osm/austin_downtown_2020-03.osm.pbf MIA=data/osm/mia_edgewater.navmap.osm
-             PIT=data/osm/pit_bloomfield.navmap.osm)
+# OSM regions holding none of the validation and test logs' streets: austin_downtown (the Austin
+# test scenario) and mia_edgewater (the Miami test log) stay out.
+osm_regions=(PIT=data/osm/pit_bloomfield.navmap.osm)
 hd_scenes_per_map=600
 osm_scenes_per_region=300
 
@@ -32,19 +37,26 @@ build() {
 
 draw_data() {
   local seed=1
-  # One HD map per log: the held-out scenes' maps are the training scenes' (same logs).
-  for dir in "${real_heldout[@]:0:4}"; do
-    local log city
-    log=$(basename "$dir" | cut -c1-8)
-    case "$log" in 0a1e6f0a) city=ATX ;; 3b3570b4) city=MIA ;; *) city=PIT ;; esac
-    if [ ! -e "$work/synthetic/hd/$log.done" ]; then
+  # One HD map per training log; each scene's meta.json names the log whose map it was drawn on.
+  for dir in "${train_maps[@]}"; do
+    local log short
+    log=$(python3 scripts/splits.py log "$dir")
+    short=${log:0:8}
+    if [ ! -e "$work/synthetic/hd/$short.done" ]; then
       "$bin/tools/synth/hivt-synth-traffic" --hd-map "$(ls "$dir"/log_map_archive_*.json)" \
-        --city "$city" --out "$work/synthetic/hd" --prefix "hd_$log" \
+        --out "$work/synthetic/hd" --prefix "hd_$short" \
         --scenes "$hd_scenes_per_map" --seed "$seed"
-      touch "$work/synthetic/hd/$log.done"
+      for scene in "$work/synthetic/hd/hd_${short}_"*/; do
+        printf '{"log": "%s", "drawn_on": "HD map of %s"}\n' "$log" "$log" >"$scene/meta.json"
+      done
+      touch "$work/synthetic/hd/$short.done"
     fi
     seed=$((seed + 1))
   done
+  # The validation scenes as hivt-train reads them (nuScenes: scenario_as_pit.csv).
+  mapfile -t val_scenes < <(split_scenes validation)
+  python3 scripts/accuracy_report.py prepare --scenes-only --out "$work/validation" \
+    "${val_scenes[@]}"
   for region in "${osm_regions[@]}"; do
     local city=${region%%=*} file=${region#*=}
     if [ ! -e "$work/synthetic/osm/$city.done" ]; then
@@ -77,21 +89,24 @@ run_model() {
   local resume=()
   [ -e "$out/last/trainer.json" ] && resume=(--resume)
   "$bin/tools/train/hivt-train" --map-source "$source" "${osm_flags[@]}" \
-    --train "${train[@]}" --val "${real_heldout[@]}" --out "$out" "${resume[@]}" \
+    --train "${train[@]}" --val "$work/validation/scenes" --test "${real_test[@]}" \
+    --out "$out" "${resume[@]}" \
     --embed-dim 64 --map-radius "$radius" --epochs 60 --cosine-epochs 60 --max-steps-per-epoch 200 --batch-size 8 \
     --lr 1e-3 --location-loss l1 --weight-decay 1e-4 --clip-grad-norm 5 --select-by vehicles \
     --seed 2022 \
     --threads "${HIVT_TRAIN_THREADS:-1}"
 }
 
-# The latest checkpoint of each run (not the best epoch: the held-out scenes that would pick it
-# are the ones the numbers are reported on) with its card, into models/.
+# The best checkpoint of each run (chosen on the validation logs; the latest where a run has no
+# validation scene: OSM, whose validation logs no OSM region covers) with its card, into models/.
 export_models() {
   for source in hd osm none; do
-    local run="$work/runs/$source" dir="models/hivt64-${source/none/nomap}"
-    [ -e "$run/last/weights.pt" ] || { echo "no checkpoint in $run" >&2; exit 1; }
+    local run="$work/runs/$source" dir="models/hivt64-${source/none/nomap}" weights
+    weights="$run/best_weights.pt"
+    [ -e "$weights" ] || weights="$run/last/weights.pt"
+    [ -e "$weights" ] || { echo "no checkpoint in $run" >&2; exit 1; }
     mkdir -p "$dir"
-    cp "$run/last/weights.pt" "$dir/weights.pt"
+    cp "$weights" "$dir/weights.pt"
     cp "$run/card.json" "$dir/card.json"
     cp "$run/metrics.csv" "$dir/metrics.csv"
   done

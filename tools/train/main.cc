@@ -1,7 +1,9 @@
 // hivt-train: trains HiVT on scene directories (scenario.csv + log_map_archive_*.json, the
 // format hivt-client and hivt-inspect read) with map source HD, OSM or none; checkpoints every
 // epoch, resumes, validates on held-out scenes and keeps the best weights with a model card.
-// Exit 0 when every epoch ran, 1 on failure, 2 on usage errors.
+// The splits go by log, never by window: a log whose scenes appear in two of --train, --val and
+// --test is refused. Exit 0 when every epoch ran, 1 on failure, 2 on usage errors (a log in two
+// splits included).
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -10,10 +12,15 @@
 #include <limits>
 #include <map>
 #include <memory>
+#include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
 #include <CLI/CLI.hpp>
+#include <absl/strings/ascii.h>
+#include <absl/strings/match.h>
+#include <absl/strings/str_cat.h>
 #include <absl/strings/str_format.h>
 #include <absl/strings/str_split.h>
 #include <nlohmann/json.hpp>
@@ -33,6 +40,7 @@ constexpr int kExitUsage = 2;
 struct Flags {
   std::vector<std::filesystem::path> train_dirs;
   std::vector<std::filesystem::path> val_dirs;
+  std::vector<std::filesystem::path> test_dirs;  // only checked against the other two
   std::string map_source = "hd";
   std::vector<std::string> osm_files;  // CITY=FILE
   double map_radius_m = 100.0;
@@ -61,6 +69,82 @@ std::vector<std::filesystem::path> SceneDirs(const std::vector<std::filesystem::
     dirs.insert(dirs.end(), below.begin(), below.end());
   }
   return dirs;
+}
+
+// The log named by a scene directory's own files and name: meta.json's "log" (written for
+// synthetic scenes: the log whose map they were drawn on), else its "scene" (nuScenes), else the
+// directory's name without a window suffix `_sNNN` / `_wNNN` (an AV2 sensor window or a nuScenes
+// window; an AV2 scenario is its own log).
+std::string LogOfDirectory(const std::filesystem::path& dir) {
+  std::ifstream in(dir / "meta.json");
+  if (in) {
+    const nlohmann::json meta = nlohmann::json::parse(in, nullptr, /*allow_exceptions=*/false);
+    for (const char* key : {"log", "scene"}) {
+      if (meta.is_object() && meta.contains(key) && meta[key].is_string() &&
+          !meta[key].get<std::string>().empty()) {
+        return meta[key].get<std::string>();
+      }
+    }
+  }
+  std::filesystem::path normal = dir.lexically_normal();
+  if (normal.filename().empty()) normal = normal.parent_path();
+  std::string name = normal.filename().string();
+  const size_t mark = name.rfind('_');
+  const bool window = mark != std::string::npos && mark + 2 < name.size() &&
+                      (name[mark + 1] == 's' || name[mark + 1] == 'w') &&
+                      std::all_of(name.begin() + static_cast<std::ptrdiff_t>(mark + 2), name.end(),
+                                  [](char c) { return absl::ascii_isdigit(c); });
+  if (window) name.resize(mark);
+  return name;
+}
+
+// The log a scene comes from, which decides its split (models/split-*.txt). A scene without
+// meta.json whose map archive is a link (hivt-synth-traffic links the map it drew on) belongs to
+// the log of the directory the link points into; otherwise LogOfDirectory.
+std::string LogOfScene(const std::filesystem::path& dir) {
+  std::error_code error;
+  if (!std::filesystem::exists(dir / "meta.json", error)) {
+    for (const auto& entry : std::filesystem::directory_iterator(dir, error)) {
+      const std::string name = entry.path().filename().string();
+      if (!absl::StartsWith(name, "log_map_archive_") || !absl::EndsWith(name, ".json") ||
+          !entry.is_symlink(error)) {
+        continue;
+      }
+      const std::filesystem::path target = std::filesystem::canonical(entry.path(), error);
+      if (!error) return LogOfDirectory(target.parent_path());
+    }
+  }
+  return LogOfDirectory(dir);
+}
+
+struct SplitScenes {
+  const char* flag;
+  std::vector<std::filesystem::path> dirs;
+};
+
+// Every log in at most one split; otherwise a message naming the first log found in two, and one
+// scene of it in each.
+std::optional<std::string> LogInTwoSplits(const std::vector<SplitScenes>& splits) {
+  std::map<std::string, std::pair<const char*, std::filesystem::path>> first;  // by log
+  for (const SplitScenes& split : splits) {
+    for (const std::filesystem::path& dir : split.dirs) {
+      const std::string log = LogOfScene(dir);
+      const auto [it, inserted] = first.try_emplace(log, split.flag, dir);
+      if (!inserted && it->second.first != split.flag) {
+        return absl::StrCat("log ", log, ": scenes in ", it->second.first, " (",
+                            it->second.second.string(), ") and ", split.flag, " (", dir.string(),
+                            "); a log, with all its windows and the scenes drawn on its map, "
+                            "belongs to one split");
+      }
+    }
+  }
+  return std::nullopt;
+}
+
+nlohmann::json SortedLogs(const std::vector<std::filesystem::path>& dirs) {
+  std::set<std::string> logs;
+  for (const std::filesystem::path& dir : dirs) logs.insert(LogOfScene(dir));
+  return nlohmann::json(std::vector<std::string>(logs.begin(), logs.end()));
 }
 
 absl::StatusOr<std::vector<hivt::training::TrainingScene>> LoadScenes(
@@ -216,6 +300,13 @@ int Run(const Flags& flags) {
     }
     osm_by_city[parts[0]] = parts[1];
   }
+  const std::vector<SplitScenes> splits = {{"--train", SceneDirs(flags.train_dirs)},
+                                           {"--val", SceneDirs(flags.val_dirs)},
+                                           {"--test", SceneDirs(flags.test_dirs)}};
+  if (const std::optional<std::string> shared = LogInTwoSplits(splits)) {
+    std::cerr << "error: " << *shared << "\n";
+    return kExitUsage;
+  }
   int train_uncovered = 0, val_uncovered = 0;
   absl::StatusOr<std::vector<hivt::training::TrainingScene>> train =
       LoadScenes(flags.train_dirs, flags, osm_by_city, &train_uncovered);
@@ -290,8 +381,11 @@ int Run(const Flags& flags) {
       {"data",
        {{"map_source", flags.map_source},
         {"map_radius_m", flags.map_radius_m},
-        {"left_out_uncovered_by_osm",
-         {{"train", train_uncovered}, {"validation", val_uncovered}}}}},
+        {"left_out_uncovered_by_osm", {{"train", train_uncovered}, {"validation", val_uncovered}}},
+        {"logs",
+         {{"train", SortedLogs(splits[0].dirs)},
+          {"validation", SortedLogs(splits[1].dirs)},
+          {"test", SortedLogs(splits[2].dirs)}}}}},
   };
   // The split as loaded: each scene's name is its directory's.
   for (const auto& [key, scenes] : {std::pair{"train", &*train}, {"validation", &*val}}) {
@@ -380,7 +474,11 @@ int main(int argc, char** argv) {
   app.add_option("--train", flags.train_dirs,
                  "scene directories, or directories whose subdirectories are scenes")
       ->required();
-  app.add_option("--val", flags.val_dirs, "held-out scene directories (validated every epoch)");
+  app.add_option("--val", flags.val_dirs,
+                 "validation scene directories (validated every epoch; pick the best weights)");
+  app.add_option("--test", flags.test_dirs,
+                 "test scene directories: never read, only checked to share no log with --train "
+                 "and --val (their logs go into the card)");
   app.add_option("--map-source", flags.map_source, "hd, osm or none")
       ->check(CLI::IsMember({"hd", "osm", "none"}));
   app.add_option("--osm", flags.osm_files, "CITY=FILE: the OSM extract of a city (map source osm)");
