@@ -17,7 +17,10 @@ server:
     key_file: ""                     # tls, mtls: its PEM private key
     client_ca_file: ""               # mtls: PEM CAs the client certificates must chain to
 limits:
-  max_scenes_per_request: 64         # more gives INVALID_ARGUMENT naming the limit
+  # The answer must fit server.max_message_bytes: a forecast agent costs 6 modes x 60 points x
+  # 38 B = 13.7 kB, the largest bundled scene (94 agents, all 79 forecastable forecast) answers
+  # 1.09 MB, and 16 MiB / 1.09 MB = 15.4. Larger answers are refused up front with their size.
+  max_scenes_per_request: 15         # more gives INVALID_ARGUMENT naming the limit
   max_agents_per_scene: 256          # more gives INVALID_ARGUMENT naming the limit
   max_lane_segments_per_scene: 16384 # lane segments in the receptive field (hivt); the same
 batching:                          # one dynamic batcher per model and device
@@ -25,8 +28,10 @@ batching:                          # one dynamic batcher per model and device
   max_batch_agents: 4096             # agents (model nodes) per forward; a larger scene runs alone
   max_batch_lane_segments: 65536     # lane segments (map vectors) per forward
   max_batch_delay_ms: 2              # how long the oldest queued scene waits for company
+  fairness_window_ms: 1000           # EDF, but a scene is served as if due at most this after queueing
   max_queued_scenes: 512             # admitted, unanswered scenes; beyond: RESOURCE_EXHAUSTED
   max_queued_agents: 65536           # the same bound in agents (memory); retry-after-ms trailer
+  max_queued_mb: 512                 # the same bound in bytes of queued input (inline maps included)
   workers: 1                         # batches running at once per model and device
   prepare_threads: 2                 # CPU threads for map lookup and features (Prepare)
   intra_op_threads: 0                # libtorch threads per worker; 0: cores / workers
@@ -67,4 +72,5 @@ maps:
     memory_budget_mb: 1024           # loaded regions; least recently used evicted beyond
     preload: false                   # true: load every region at start (in the background)
     reload_on_change: true           # a changed file is reloaded; requests keep their version
+    max_waiters: 1                   # prepare threads that may wait for a load; others: "loading"
     while_loading: wait              # wait (until the request's deadline), unavailable, fallback

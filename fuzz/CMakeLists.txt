@@ -54,9 +54,18 @@ hivt_add_fuzzer(predict_request_fuzzer
   DEPS hivt::service hivt::features hivt::map hivt::proto
   SEEDS ${hivt_predict_seeds}
   FIXTURE predict_seeds)
+hivt_add_fuzzer(predict_bytes_fuzzer
+  SOURCES predict_bytes_fuzzer.cc
+  DEPS hivt::service hivt::proto gRPC::grpc++
+  SEEDS ${hivt_predict_seeds}
+  FIXTURE predict_seeds)
 hivt_add_fuzzer(hd_map_json_fuzzer
   SOURCES hd_map_json_fuzzer.cc
   DEPS hivt::map
+  SEEDS ${CMAKE_CURRENT_SOURCE_DIR}/seeds/hd_map_json_fuzzer ${hivt_seed_hd_maps})
+hivt_add_fuzzer(hd_map_prepare_fuzzer
+  SOURCES hd_map_prepare_fuzzer.cc
+  DEPS hivt::features hivt::map hivt::scene hivt::common
   SEEDS ${CMAKE_CURRENT_SOURCE_DIR}/seeds/hd_map_json_fuzzer ${hivt_seed_hd_maps})
 hivt_add_fuzzer(osm_xml_fuzzer
   SOURCES osm_file_fuzzer.cc

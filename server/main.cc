@@ -9,6 +9,7 @@
 #include <CLI/CLI.hpp>
 #include <absl/strings/str_cat.h>
 #include <absl/strings/str_split.h>
+#include <absl/synchronization/notification.h>
 #include <absl/time/clock.h>
 #include <fcntl.h>
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
@@ -34,9 +35,18 @@
 
 namespace {
 
+// The name under which grpc.health.v1 reports the prediction service.
+constexpr char kPredictionServiceName[] = "hivt.v1.PredictionService";
+
 constexpr int kExitOk = 0;
 constexpr int kExitFailure = 1;
 constexpr int kExitUsage = 2;
+// The drain was cut short: drain_timeout_s passed with a batch or a map load still running (every
+// call had its answer, UNAVAILABLE for those still outstanding), or a second SIGTERM/SIGINT
+// came (the process exits at once; open calls get no answer).
+constexpr int kExitDrainCut = 3;
+// Written to the stop-signal pipe by the server itself: stop watching for a second signal.
+constexpr unsigned char kStopWatching = 0;
 
 struct Flags {
   std::string config_path;
@@ -69,7 +79,7 @@ absl::Status InstallStopSignalPipe() {
   return absl::OkStatus();
 }
 
-// Blocks until SIGTERM or SIGINT arrives; returns which.
+// Blocks until SIGTERM or SIGINT arrives; returns which (or kStopWatching).
 int WaitForStopSignal() {
   unsigned char byte = 0;
   for (;;) {
@@ -103,6 +113,14 @@ std::string HostOf(const std::string& address) {
 std::string PortOf(const std::string& address) {
   const size_t colon = address.rfind(':');
   return colon == std::string::npos ? "" : address.substr(colon + 1);
+}
+
+// Ends the process now: no destructor runs, so no thread still inside a batch or a map load is
+// waited for. The log is flushed first.
+[[noreturn]] void ExitNow(int code) {
+  spdlog::default_logger()->flush();
+  std::fflush(nullptr);
+  _exit(code);
 }
 
 int Run(const Flags& flags) {
@@ -218,6 +236,15 @@ int Run(const Flags& flags) {
     predictor_holder = std::make_unique<hivt::serving::ConstantVelocityPredictor>();
   }
   hivt::serving::Predictor& predictor = *predictor_holder;
+  // Each loaded model runs once before the port opens, so health turns SERVING only for a model
+  // that answers, and the first caller does not pay for lazy initialisation.
+  const absl::Time warm_up_started = absl::Now();
+  if (absl::Status warm = predictor.WarmUp(); !warm.ok()) {
+    spdlog::error("warm_up_failed predictor={} status={}", predictor.Info().name, warm.ToString());
+    return kExitFailure;
+  }
+  spdlog::info("warm_up_done predictor={} seconds={:.3f}", predictor.Info().name,
+               absl::ToDoubleSeconds(absl::Now() - warm_up_started));
   if (config.batching.workers * intra_op_threads > cores) {
     spdlog::warn("batching_oversubscribed workers={} intra_op_threads={} cores={}",
                  config.batching.workers, intra_op_threads, cores);
@@ -229,7 +256,7 @@ int Run(const Flags& flags) {
       predictor, config.batching, prepare_pool, batch_pool, clock,
       metrics.ForBatcher(predictor.Info().name, predictor.Info().device));
   hivt::service::PredictionServiceImpl prediction_service(batcher, predictor.Info(), config.limits,
-                                                          metrics);
+                                                          metrics, config.max_message_bytes);
   hivt::service::ModelServiceImpl model_service({&predictor.Info()}, metrics);
   hivt::serving::ThreadPoolScheduler region_loads("region-load", 1);
   hivt::service::MapServiceImpl map_service(osm_regions.get(), region_loads, metrics);
@@ -258,7 +285,9 @@ int Run(const Flags& flags) {
     return kExitFailure;
   }
   grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService();
+  // "" (the server) and the prediction service by name; each OSM city as its region allows.
   health->SetServingStatus(true);
+  health->SetServingStatus(kPredictionServiceName, true);
   region_health.Attach(health, osm_cities);
   spdlog::info(
       "server_started listen={}:{} metrics={} predictor={} workers={} intra_op_threads={} "
@@ -271,26 +300,55 @@ int Run(const Flags& flags) {
   const int signal_number = WaitForStopSignal();
   spdlog::info("shutdown_started signal={} drain_timeout_s={}", signal_number,
                absl::ToDoubleSeconds(config.drain_timeout));
-  health->SetServingStatus(false);
   const absl::Time drain_deadline = absl::Now() + config.drain_timeout;
+  // A second SIGTERM or SIGINT ends the drain at once.
+  std::thread second_signal([] {
+    const int second = WaitForStopSignal();
+    if (second == kStopWatching) return;
+    spdlog::warn("shutdown_forced signal={} exit_code={}", second, kExitDrainCut);
+    ExitNow(kExitDrainCut);
+  });
   // gRPC's Shutdown cancels calls its transport holds that no handler thread has taken yet; the
   // callers sent those before the signal and would see CANCELLED, which they do not retry. So
-  // first the batcher turns new work away with UNAVAILABLE, and for a moment (a tenth of the
-  // drain, at most a second) handlers still take what has arrived: in-flight calls run on,
-  // new ones are answered UNAVAILABLE and their callers go elsewhere.
+  // first the batcher turns new work away with UNAVAILABLE (health then reads NOT_SERVING), and
+  // for a moment (a tenth of the drain, at most a second) handlers still take what has arrived:
+  // in-flight calls run on, new ones are answered UNAVAILABLE and their callers go elsewhere.
   batcher.BeginDrain();
+  health->SetServingStatus(false);
   absl::SleepFor(std::min(absl::Seconds(1), config.drain_timeout / 10));
-  // gRPC's Shutdown waits for in-flight calls, which finish on batcher threads; draining the
-  // batcher alongside it answers anything still queued at the deadline with UNAVAILABLE.
+  // The batcher answers what is still outstanding a little before the drain deadline
+  // (UNAVAILABLE), so that those answers are sent before gRPC's Shutdown cancels whatever is
+  // left at the deadline itself; Shutdown returns once every call is done.
+  const absl::Time answer_by =
+      drain_deadline - std::min(absl::Milliseconds(500), config.drain_timeout / 10);
   std::thread grpc_shutdown([&] { server->Shutdown(absl::ToChronoTime(drain_deadline)); });
-  batcher.Drain(drain_deadline);
+  batcher.Drain(answer_by);
   grpc_shutdown.join();
   server->Wait();
-  // Every request is answered; finish the batches still running, then the pools go before the
-  // batcher they call into.
-  batch_pool.Stop();
-  prepare_pool.Stop();
-  region_loads.Stop();
+  // Every call is answered. A batch (or a prepare waiting on a map) may still be running; the
+  // pools are stopped within what is left of the drain, and past it the process exits without
+  // waiting for them (nothing is left to answer or to save).
+  absl::Notification stopped;
+  // A prepare thread waiting for an OSM load would hold prepare_pool.Stop() until its call's
+  // deadline: the cache ends such waits first.
+  if (osm_regions != nullptr) osm_regions->Shutdown();
+  std::thread stop_pools([&] {
+    batch_pool.Stop();
+    prepare_pool.Stop();
+    region_loads.Stop();
+    stopped.Notify();
+  });
+  if (!stopped.WaitForNotificationWithDeadline(drain_deadline)) {
+    spdlog::warn(
+        "shutdown_cut drain_timeout_s={} reason=\"work still running at the drain "
+        "deadline; every call was answered\" exit_code={}",
+        absl::ToDoubleSeconds(config.drain_timeout), kExitDrainCut);
+    ExitNow(kExitDrainCut);
+  }
+  stop_pools.join();
+  const unsigned char stop_watching = kStopWatching;
+  (void)!write(stop_pipe[1], &stop_watching, 1);
+  second_signal.join();
   osm_regions.reset();  // its loader reports to the health service, which goes with the server
   spdlog::info("shutdown_done");
   return kExitOk;
@@ -315,6 +373,11 @@ int main(int argc, char** argv) {
                  "trained weights)")
       ->check(CLI::IsMember({"hivt", "constant_velocity"}));
   app.add_flag("--print-config", flags.print_config, "Print the effective config and exit");
+  app.footer(
+      "Exit codes: 0 stopped after a full drain; 1 failed to start (config, model, warm-up, "
+      "listen); 2 usage; 3 the drain was cut short: server.drain_timeout_s passed with work "
+      "still running (every call was answered, UNAVAILABLE if unfinished), or a second "
+      "SIGTERM/SIGINT came (exit at once).");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& error) {

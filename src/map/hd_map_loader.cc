@@ -4,6 +4,7 @@
 #include <cmath>
 #include <fstream>
 #include <iterator>
+#include <limits>
 #include <utility>
 
 #include <absl/strings/numbers.h>
@@ -19,8 +20,59 @@ namespace {
 
 using Json = nlohmann::json;
 
+// Echoed input (JSON tokens, lane keys) is cut at kMaxEchoBytes, on a UTF-8 character boundary,
+// then marked "…": a status message travels in a gRPC header, whose size clients cap.
+constexpr size_t kMaxEchoBytes = 512;
+
+std::string Capped(absl::string_view text) {
+  if (text.size() <= kMaxEchoBytes) return std::string(text);
+  size_t end = kMaxEchoBytes;
+  while (end > 0 && (static_cast<unsigned char>(text[end]) & 0xC0) == 0x80) --end;
+  return absl::StrCat(text.substr(0, end), "…");
+}
+
 absl::Status Invalid(absl::string_view field, absl::string_view what) {
-  return InvalidArgument(ErrorReason::kInvalidMap, field, what);
+  return InvalidArgument(ErrorReason::kInvalidMap, Capped(field), Capped(what));
+}
+
+// Before any DOM is built: the text's size, and its nesting depth, in one pass that skips strings
+// (a DOM of 14 MB of "[" took ~1 GB and ~11 s of a thread, release build).
+absl::Status CheckJsonShape(absl::string_view json, const HdMapOptions& options) {
+  if (json.size() > options.max_json_bytes) {
+    return Invalid("(map json)", absl::StrCat(json.size(), " bytes exceed the limit of ",
+                                              options.max_json_bytes, " bytes"));
+  }
+  int depth = 0;
+  for (size_t i = 0; i < json.size(); ++i) {
+    switch (json[i]) {
+      case '"':
+        // To the closing quote: the next '"' after an even run of backslashes.
+        for (;;) {
+          const size_t quote = json.find('"', i + 1);
+          if (quote == absl::string_view::npos) return absl::OkStatus();  // the parser's to report
+          size_t backslashes = 0;
+          while (json[quote - 1 - backslashes] == '\\') ++backslashes;
+          i = quote;
+          if (backslashes % 2 == 0) break;
+        }
+        break;
+      case '[':
+      case '{':
+        if (++depth > options.max_json_depth) {
+          return Invalid("(map json)",
+                         absl::StrCat("arrays and objects nest deeper than ",
+                                      options.max_json_depth, " levels (at byte ", i, ")"));
+        }
+        break;
+      case ']':
+      case '}':
+        if (depth > 0) --depth;  // unbalanced text is the parser's to report
+        break;
+      default:
+        break;
+    }
+  }
+  return absl::OkStatus();
 }
 
 absl::StatusOr<double> ReadCoordinate(const Json& point, const char* name, const std::string& field,
@@ -33,7 +85,15 @@ absl::StatusOr<double> ReadCoordinate(const Json& point, const char* name, const
   }
   if (!it->is_number()) return Invalid(absl::StrCat(field, ".", name), "expected a number");
   const double value = it->get<double>();
-  if (!std::isfinite(value)) return Invalid(absl::StrCat(field, ".", name), "not finite");
+  // Any finite value within the bound is a position, subnormal ones included.
+  if (!std::isfinite(value)) {
+    return Invalid(absl::StrCat(field, ".", name), "not finite");
+  }
+  if (std::abs(value) > kMaxMapCoordinateM) {
+    return Invalid(absl::StrCat(field, ".", name),
+                   absl::StrCat(value, " m is beyond the city frame's bound of |", name,
+                                "| <= ", kMaxMapCoordinateM, " m"));
+  }
   return value;
 }
 
@@ -163,7 +223,10 @@ double Distance(const Point3& a, const Point3& b) {
   const double dx = b.x_m - a.x_m;
   const double dy = b.y_m - a.y_m;
   const double dz = b.z_m - a.z_m;
-  return std::sqrt(dx * dx + dy * dy + dz * dz);
+  const double squared = dx * dx + dy * dy + dz * dz;
+  // Distinct points closer than ~1e-154 m would square to (nearly) zero: hypot scales instead.
+  if (squared < std::numeric_limits<double>::min()) return std::hypot(dx, dy, dz);
+  return std::sqrt(squared);
 }
 
 bool SamePoint(const Point3& a, const Point3& b) {
@@ -176,6 +239,9 @@ absl::Status HdMapOptions::Validate() const {
   if (centerline_points < 2) {
     return InvalidArgument(ErrorReason::kInvalidMap, "hd_map.centerline_points",
                            "must be at least 2");
+  }
+  if (max_json_depth < 1) {
+    return InvalidArgument(ErrorReason::kInvalidMap, "hd_map.max_json_depth", "must be at least 1");
   }
   return index.Validate();
 }
@@ -226,7 +292,9 @@ std::vector<Point3> ResampleBoundary(absl::Span<const Point3> boundary, int num_
     const auto upper = std::upper_bound(cumulative.begin(), cumulative.end(), s);
     const size_t j = std::clamp<ptrdiff_t>(std::distance(cumulative.begin(), upper) - 1, 0,
                                            static_cast<ptrdiff_t>(num_segments) - 1);
-    const double t = (s - cumulative[j]) / fraction[j];
+    // A piece too short to hold a fraction of the total (below ~1e-308 of it) starts and ends
+    // at the same resampled point.
+    const double t = fraction[j] > 0.0 ? (s - cumulative[j]) / fraction[j] : 0.0;
     const Point3& a = distinct[j];
     const Point3& b = distinct[j + 1];
     resampled.push_back(Point3{a.x_m + t * (b.x_m - a.x_m), a.y_m + t * (b.y_m - a.y_m),
@@ -248,6 +316,7 @@ std::vector<Point2> LaneCenterline(absl::Span<const Point3> left_boundary,
 
 absl::StatusOr<HdMap> ParseHdMapJson(absl::string_view json, const HdMapOptions& options) {
   HIVT_RETURN_IF_ERROR(options.Validate());
+  HIVT_RETURN_IF_ERROR(CheckJsonShape(json, options));
   Json root;
   try {
     root = Json::parse(json.begin(), json.end());

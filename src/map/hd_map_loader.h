@@ -42,10 +42,17 @@ struct HdLaneSegment {
   std::optional<int64_t> right_neighbor_id;
 };
 
+// |x|, |y| and |z| of a map point (city frame, metres): an AV2 city frame spans tens of kilometres.
+inline constexpr double kMaxMapCoordinateM = 1e6;
+
 struct HdMapOptions {
   int centerline_points =
       10;  // preprocessing.md 1 `centerline_points`; what the model was trained on
   LaneIndexOptions index;
+  // Checked before the JSON is parsed: an AV2 archive nests 5 levels and weighs ~0.1-1 MB, while
+  // its parsed form costs many times its text. Inline maps are bounded by the message size too.
+  int max_json_depth = 64;
+  size_t max_json_bytes = size_t{32} << 20;
   absl::Status Validate() const;
 };
 
@@ -61,7 +68,9 @@ struct HdMap {
 
 // Parses an AV2 log map archive held in memory (maps arrive inline in requests). Drivable areas and
 // pedestrian crossings are not read: HiVT has no input for them. Fails with INVALID_ARGUMENT
-// (reason invalid_map) naming the JSON path of the first bad field.
+// (reason invalid_map) naming the JSON path of the first bad field: text over
+// options.max_json_bytes or nested deeper than options.max_json_depth (both before parsing), a
+// coordinate that is not finite or beyond kMaxMapCoordinateM. Echoed input is cut at 512 bytes.
 absl::StatusOr<HdMap> ParseHdMapJson(absl::string_view json, const HdMapOptions& options = {});
 
 // Reads and parses a log_map_archive_*.json file; NOT_FOUND when it cannot be read, otherwise as

@@ -145,7 +145,7 @@ absl::StatusOr<HdMapStore::Inserted> HdMapStore::Insert(absl::string_view json,
   std::string key = map_id.empty() ? KeyOfDigest(digest) : std::string(map_id);
   auto pinned_conflict = [&key] {
     return MakeError(absl::StatusCode::kFailedPrecondition, ErrorReason::kInvalidMap,
-                     absl::StrCat("hd_map_id: \"", key,
+                     absl::StrCat("hd_map.log_map_id: \"", key,
                                   "\" is a preloaded map; an inline map may not replace it"));
   };
   {
@@ -170,9 +170,8 @@ absl::StatusOr<HdMapStore::Inserted> HdMapStore::Insert(absl::string_view json,
   if (entry.bytes > options_.memory_budget_bytes - pinned_bytes_) {
     return MakeError(
         absl::StatusCode::kResourceExhausted, ErrorReason::kInvalidMap,
-        absl::StrCat("hd_map_json: the parsed map takes ", entry.bytes,
-                     " bytes; the map budget has ", options_.memory_budget_bytes - pinned_bytes_,
-                     " bytes for inline maps"));
+        absl::StrCat("the parsed map takes ", entry.bytes, " bytes; the map budget has ",
+                     options_.memory_budget_bytes - pinned_bytes_, " bytes for inline maps"));
   }
   // Another request may have stored this id while we parsed.
   if (const auto it = entries_.find(key); it != entries_.end()) {

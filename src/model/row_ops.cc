@@ -115,7 +115,9 @@ __attribute__((target("avx2,fma"))) void NormalizeAvx2(const RowBlock& block, bo
           _mm256_mul_ps(_mm256_mul_ps(_mm256_sub_ps(_mm256_loadu_ps(x + j), mean), inverse_std),
                         _mm256_loadu_ps(weight + j));
       __m256 value = _mm256_add_ps(scaled, _mm256_loadu_ps(bias + j));
-      if (relu) value = _mm256_max_ps(value, zero);
+      // maxps returns its second operand when either is NaN: zero first, so that a NaN passes
+      // through as from ATen's relu (and the scalar loop) instead of turning into 0.
+      if (relu) value = _mm256_max_ps(zero, value);
       _mm256_storeu_ps(y + j, value);
     }
   }

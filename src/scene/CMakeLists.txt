@@ -4,6 +4,8 @@ hivt_add_library(scene
   SOURCES scene_input.cc scenario_csv.cc validation.cc forecast_metrics.cc
   PUBLIC_DEPS hivt::common
   PRIVATE_DEPS Csv::Csv)
+# The rules validation and preprocessing share (reference agent, forecast selection, bounds).
+target_sources(hivt_scene PRIVATE rules.cc)
 
 # hivt::features: scene -> HiVT input tensors (preprocessing.md), batching and decoding.
 hivt_add_library(features

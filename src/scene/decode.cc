@@ -11,6 +11,7 @@
 #include <absl/strings/str_join.h>
 
 #include "common/error_reason.h"
+#include "scene/rules.h"
 
 namespace hivt::scene {
 namespace {
@@ -25,16 +26,13 @@ absl::Status Mismatch(absl::string_view what) {
 }
 
 bool Selected(const SceneNode& node, AgentSelection selection) {
-  if (!node.predict) return false;
-  switch (selection) {
-    case AgentSelection::kAll:
-      return true;
-    case AgentSelection::kScored:
-      return node.role == AgentRole::kFocal || node.role == AgentRole::kScored;
-    case AgentSelection::kFocal:
-      return node.role == AgentRole::kFocal;
-  }
-  return false;
+  return node.predict && SelectionIncludes(selection, node.role);
+}
+
+bool AllFinite(const double* values, int64_t count) {
+  bool finite = true;
+  for (int64_t i = 0; i < count; ++i) finite &= std::isfinite(values[i]);
+  return finite;
 }
 
 }  // namespace
@@ -64,12 +62,22 @@ absl::StatusOr<SceneForecast> DecodeScene(const SceneMeta& meta, const at::Tenso
   const at::Tensor logits = pi.to(at::kCPU, at::kDouble).contiguous();
   const double* loc = locs.data_ptr<double>();
   const double* logit = logits.data_ptr<double>();
+  if (!AllFinite(loc, locs.numel()) || !AllFinite(logit, logits.numel())) {
+    return MakeError(absl::StatusCode::kInternal, ErrorReason::kInternal,
+                     "decode: the forward produced non-finite values for this scene");
+  }
 
+  // Forecasts follow the request's agent order (node 0, the reference agent, may be any of them).
+  std::vector<int64_t> request_order(n);
+  std::iota(request_order.begin(), request_order.end(), 0);
+  std::stable_sort(request_order.begin(), request_order.end(), [&](int64_t a, int64_t b) {
+    return meta.nodes[a].input_index < meta.nodes[b].input_index;
+  });
   SceneForecast forecast;
   forecast.scene_id = meta.scene_id;
   std::vector<int> ranked(num_model_modes);
   std::vector<double> prob(num_model_modes);
-  for (int64_t i = 0; i < n; ++i) {
+  for (const int64_t i : request_order) {
     const SceneNode& node = meta.nodes[i];
     if (!Selected(node, meta.selection)) {
       forecast.not_forecast_track_ids.push_back(node.track_id);
@@ -118,9 +126,9 @@ absl::StatusOr<SceneForecast> DecodeScene(const SceneMeta& meta, const at::Tenso
   return forecast;
 }
 
-absl::StatusOr<std::vector<SceneForecast>> DecodeBatch(const SceneBatch& batch,
-                                                       const at::Tensor& y_hat,
-                                                       const at::Tensor& pi) {
+absl::StatusOr<std::vector<absl::StatusOr<SceneForecast>>> DecodeEachScene(const SceneBatch& batch,
+                                                                           const at::Tensor& y_hat,
+                                                                           const at::Tensor& pi) {
   const at::Tensor ptr = batch.input.ptr.to(at::kCPU).contiguous();
   if (ptr.numel() != static_cast<int64_t>(batch.scenes.size()) + 1) {
     return Mismatch("batch.ptr does not match its scenes");
@@ -130,13 +138,26 @@ absl::StatusOr<std::vector<SceneForecast>> DecodeBatch(const SceneBatch& batch,
     return Mismatch(absl::StrCat("y_hat ", Shape(y_hat), " and pi ", Shape(pi), " for a batch of ",
                                  total, " nodes"));
   }
-  std::vector<SceneForecast> forecasts;
+  std::vector<absl::StatusOr<SceneForecast>> forecasts;
   forecasts.reserve(batch.scenes.size());
   for (size_t b = 0; b < batch.scenes.size(); ++b) {
     const int64_t begin = ptr.data_ptr<int64_t>()[b];
     const int64_t end = ptr.data_ptr<int64_t>()[b + 1];
-    absl::StatusOr<SceneForecast> forecast =
-        DecodeScene(batch.scenes[b], y_hat.slice(1, begin, end), pi.slice(0, begin, end));
+    forecasts.push_back(
+        DecodeScene(batch.scenes[b], y_hat.slice(1, begin, end), pi.slice(0, begin, end)));
+  }
+  return forecasts;
+}
+
+absl::StatusOr<std::vector<SceneForecast>> DecodeBatch(const SceneBatch& batch,
+                                                       const at::Tensor& y_hat,
+                                                       const at::Tensor& pi) {
+  absl::StatusOr<std::vector<absl::StatusOr<SceneForecast>>> each =
+      DecodeEachScene(batch, y_hat, pi);
+  if (!each.ok()) return each.status();
+  std::vector<SceneForecast> forecasts;
+  forecasts.reserve(each->size());
+  for (absl::StatusOr<SceneForecast>& forecast : *each) {
     if (!forecast.ok()) return forecast.status();
     forecasts.push_back(*std::move(forecast));
   }

@@ -13,6 +13,7 @@
 #include "common/error_reason.h"
 #include "common/status_macros.h"
 #include "scene/frame.h"
+#include "scene/rules.h"
 
 namespace hivt::scene {
 namespace {
@@ -35,14 +36,6 @@ struct Slot {
 struct NodeHistory {
   std::array<Slot, kH> slots;
 };
-
-bool IsObservedNow(const AgentInput& agent) {
-  return !agent.history.empty() && agent.history.back().valid;
-}
-
-bool IsAv(const AgentInput& agent) {
-  return agent.role == AgentRole::kAv || agent.track_id == "AV";
-}
 
 absl::Status CheckAgent(const AgentInput& agent, size_t a) {
   if (agent.history.size() > static_cast<size_t>(kH)) {
@@ -95,27 +88,17 @@ absl::Status CheckTruth(const SceneInput& scene, const GroundTruth& truth) {
   return absl::OkStatus();
 }
 
-// preprocessing.md 2.1: role focal, else the ego vehicle, else the first agent observed now.
+// preprocessing.md 2.1 by the rule validation uses (scene/rules.h).
 absl::StatusOr<size_t> FindReference(const SceneInput& scene) {
-  std::optional<size_t> reference;
-  for (size_t a = 0; a < scene.agents.size() && !reference; ++a) {
-    if (scene.agents[a].role == AgentRole::kFocal) reference = a;
+  const int reference = ReferenceAgentIndex(scene);
+  if (reference >= 0) return static_cast<size_t>(reference);
+  for (size_t a = 0; a < scene.agents.size(); ++a) {
+    if (scene.agents[a].role == AgentRole::kFocal) {
+      return InvalidArgument(ErrorReason::kInvalidHistory, absl::StrCat("agents[", a, "].states"),
+                             "the focal agent, which defines the scene frame, is not observed now");
+    }
   }
-  for (size_t a = 0; a < scene.agents.size() && !reference; ++a) {
-    if (IsAv(scene.agents[a])) reference = a;
-  }
-  for (size_t a = 0; a < scene.agents.size() && !reference; ++a) {
-    if (IsObservedNow(scene.agents[a])) reference = a;
-  }
-  if (!reference) {
-    return InvalidArgument(ErrorReason::kInvalidScene, "agents", "no agent is observed now");
-  }
-  if (!IsObservedNow(scene.agents[*reference])) {
-    return InvalidArgument(ErrorReason::kInvalidHistory,
-                           absl::StrCat("agents[", *reference, "].states"),
-                           "the reference agent is not observed now");
-  }
-  return *reference;
+  return InvalidArgument(ErrorReason::kInvalidScene, "agents", "no agent is observed now");
 }
 
 NodeHistory RightAligned(const AgentInput& agent) {
@@ -143,10 +126,6 @@ std::pair<double, HeadingSource> CityHeading(const NodeHistory& history, const A
   return {0.0, HeadingSource::kDefault};
 }
 
-bool IsForecastClass(ObjectType type) {
-  return static_cast<int>(type) <= static_cast<int>(ObjectType::kBus);
-}
-
 const auto kFloat32 = at::TensorOptions().dtype(at::kFloat);
 const auto kInt64 = at::TensorOptions().dtype(at::kLong);
 const auto kBool = at::TensorOptions().dtype(at::kBool);
@@ -161,7 +140,7 @@ void SelectNodes(const SceneInput& scene, size_t reference, EncodedScene& encode
   std::vector<size_t> order = {reference};
   for (size_t a = 0; a < scene.agents.size(); ++a) {
     if (a == reference) continue;
-    if (IsObservedNow(scene.agents[a])) {
+    if (IsValidNow(scene.agents[a])) {
       order.push_back(a);
     } else {
       encoded.meta.dropped_track_ids.push_back(scene.agents[a].track_id);
@@ -178,13 +157,13 @@ void SelectNodes(const SceneInput& scene, size_t reference, EncodedScene& encode
     node.object_type = agent.object_type;
     node.role = agent.role;
     for (const Slot& slot : histories.back().slots) node.num_valid_history += slot.valid ? 1 : 0;
-    node.predict = node.num_valid_history >= 2 && IsForecastClass(agent.object_type);
+    node.predict = IsForecastable(agent);
     double heading_rad = 0.0;
     std::tie(heading_rad, node.heading_source) = CityHeading(histories.back(), agent);
     city_heading.push_back(heading_rad);
     node.x_city_m = histories.back().slots[kNow].x;
     node.y_city_m = histories.back().slots[kNow].y;
-    if (IsAv(agent) && encoded.av_index < 0) encoded.av_index = static_cast<int64_t>(i);
+    if (IsEgo(agent) && encoded.av_index < 0) encoded.av_index = static_cast<int64_t>(i);
     encoded.meta.nodes.push_back(std::move(node));
   }
 }
@@ -297,10 +276,12 @@ bool StrictlyWithin(double dx, double dy, double radius_m) {
 
 // 7.4 / 7.5: the segments whose start point is strictly within map_radius of a node now, and their
 // lane-actor pairs, decided in the scene frame. A first pass marks the pairs of every candidate
-// segment so that the tensors are allocated once at their final size.
-void BuildLaneTensors(const map::LaneIndex* lanes, const SceneFrame& frame,
-                      const std::vector<Vec2>& now_scene, double map_radius_m,
-                      EncodedScene& encoded) {
+// segment so that the tensors are allocated once at their final size; it stops at the first
+// segment over options.max_lane_segments, before any tensor of lanes x agents exists.
+absl::Status BuildLaneTensors(const map::LaneIndex* lanes, const SceneFrame& frame,
+                              const std::vector<Vec2>& now_scene, const PreprocessOptions& options,
+                              EncodedScene& encoded) {
+  const double map_radius_m = options.map_radius_m;
   const int64_t n = encoded.num_nodes;
   const int64_t words = (n + 63) / 64;
   std::vector<int32_t> candidates;
@@ -328,7 +309,16 @@ void BuildLaneTensors(const map::LaneIndex* lanes, const SceneFrame& frame,
         kept = true;
       }
     }
-    if (kept) encoded.lane_segments.push_back(candidates[c]);
+    if (!kept) continue;
+    if (options.max_lane_segments > 0 &&
+        encoded.lane_segments.size() >= static_cast<size_t>(options.max_lane_segments)) {
+      return InvalidArgument(
+          ErrorReason::kInvalidMap, options.map_field,
+          absl::StrCat("lane segments within ", map_radius_m, " m of the agents exceed ",
+                       "limits.max_lane_segments_per_scene (", options.max_lane_segments,
+                       "); the map has ", candidates.size(), " candidates near them"));
+    }
+    encoded.lane_segments.push_back(candidates[c]);
   }
 
   const int64_t num_lanes = static_cast<int64_t>(encoded.lane_segments.size());
@@ -368,6 +358,7 @@ void BuildLaneTensors(const map::LaneIndex* lanes, const SceneFrame& frame,
     }
     ++lane;
   }
+  return absl::OkStatus();
 }
 
 }  // namespace
@@ -376,6 +367,10 @@ absl::Status PreprocessOptions::Validate() const {
   if (!(map_radius_m > 0.0) || !std::isfinite(map_radius_m)) {
     return InvalidArgument(ErrorReason::kInvalidScene, "preprocess.map_radius_m",
                            "must be positive and finite");
+  }
+  if (max_lane_segments < 0) {
+    return InvalidArgument(ErrorReason::kInvalidScene, "preprocess.max_lane_segments",
+                           "must not be negative (0: no limit)");
   }
   return absl::OkStatus();
 }
@@ -401,7 +396,7 @@ absl::StatusOr<EncodedScene> PreprocessScene(const SceneInput& scene, const map:
   const SceneFrame frame = SetSceneFrame(city_heading, encoded);
   const std::vector<Vec2> now_scene = BuildAgentTensors(histories, frame, truth, encoded);
   encoded.input.edge_index = FullEdgeIndex(encoded.num_nodes);
-  BuildLaneTensors(lanes, frame, now_scene, options.map_radius_m, encoded);
+  HIVT_RETURN_IF_ERROR(BuildLaneTensors(lanes, frame, now_scene, options, encoded));
   return encoded;
 }
 

@@ -23,6 +23,11 @@ struct PreprocessOptions {
   // Lane segment selection and lane-actor pairs (7.4, 7.5): 100 m default, 125 m recommended for
   // OSM maps; must equal what the model was trained with.
   double map_radius_m = 100.0;
+  // Lane segments within map_radius_m that one scene may bring (0: no limit): the lane-actor
+  // pairs grow with segments x agents, so a scene over it fails before its pairs are built.
+  int max_lane_segments = 0;
+  // The field path that errors about the scene's lanes name (e.g. "hd_map.av2_map_json").
+  std::string map_field = "map";
   absl::Status Validate() const;
 };
 
@@ -89,10 +94,12 @@ struct EncodedScene {
 };
 
 // Builds the scene's tensors. `lanes` holds the map's segments in the city frame (nullptr or empty:
-// no map, 7.6). The reference agent is the one with role kFocal, else the ego vehicle (role kAv or
-// track "AV"), else the first agent observed now (2.1). INVALID_ARGUMENT naming the field for
-// input preprocessing cannot use: more than 50 history slots, a non-finite valid position or
-// heading, no agent observed now, a reference agent not observed now, or ground truth of the
+// no map, 7.6). The reference agent is scene::ReferenceAgentIndex's (scene/rules.h, the rule
+// validation uses): the focal agent, else the first ego vehicle observed now, else the first agent
+// observed now. INVALID_ARGUMENT naming the field (relative to the scene) for input preprocessing
+// cannot use: more than 50 history slots, a non-finite valid position or heading, no agent
+// observed now, a focal agent not observed now, more lane segments than
+// options.max_lane_segments (reason invalid_map, naming options.map_field), or ground truth of the
 // wrong size.
 absl::StatusOr<EncodedScene> PreprocessScene(const SceneInput& scene, const map::LaneIndex* lanes,
                                              const PreprocessOptions& options,

@@ -8,24 +8,30 @@
 
 #include "common/error_reason.h"
 #include "common/status_macros.h"
+#include "scene/rules.h"
 
 namespace hivt::scene {
 namespace {
 
-bool ValidNow(const AgentInput& agent) {
-  return !agent.history.empty() && agent.history.back().valid;
-}
+// What is wrong with a valid state: the first field that is not finite or a position beyond
+// kMaxCityCoordinateM, or null. Field paths and messages are built only on failure: a request
+// holds thousands of states.
+struct BadField {
+  const char* field = nullptr;
+  double value = 0.0;
+  bool out_of_range = false;  // finite, but beyond kMaxCityCoordinateM
+};
 
-// The first field of a valid state that is not finite, or null. Field paths are built only on
-// failure: a request holds thousands of states.
-const char* NonFiniteField(const AgentState& state) {
-  if (!state.valid) return nullptr;
-  if (!std::isfinite(state.x_m)) return "x";
-  if (!std::isfinite(state.y_m)) return "y";
-  if (state.heading_rad && !std::isfinite(*state.heading_rad)) return "heading_rad";
-  if (state.velocity_x_mps && !std::isfinite(*state.velocity_x_mps)) return "velocity_x_mps";
-  if (state.velocity_y_mps && !std::isfinite(*state.velocity_y_mps)) return "velocity_y_mps";
-  return nullptr;
+BadField CheckState(const AgentState& state) {
+  if (!state.valid) return {};
+  if (!std::isfinite(state.x_m)) return {"x", state.x_m};
+  if (!std::isfinite(state.y_m)) return {"y", state.y_m};
+  if (state.heading_rad && !std::isfinite(*state.heading_rad)) return {"heading_rad", 0.0};
+  if (state.velocity_x_mps && !std::isfinite(*state.velocity_x_mps)) return {"velocity_x_mps"};
+  if (state.velocity_y_mps && !std::isfinite(*state.velocity_y_mps)) return {"velocity_y_mps"};
+  if (std::abs(state.x_m) > kMaxCityCoordinateM) return {"x", state.x_m, true};
+  if (std::abs(state.y_m) > kMaxCityCoordinateM) return {"y", state.y_m, true};
+  return {};
 }
 
 absl::Status ValidateAgent(const AgentInput& agent, const std::string& field,
@@ -45,9 +51,12 @@ absl::Status ValidateAgent(const AgentInput& agent, const std::string& field,
   bool any_valid = false;
   for (size_t t = 0; t < agent.history.size(); ++t) {
     any_valid = any_valid || agent.history[t].valid;
-    if (const char* bad = NonFiniteField(agent.history[t])) {
-      return InvalidArgument(ErrorReason::kInvalidHistory,
-                             absl::StrCat(field, ".states[", t, "].", bad), "not finite");
+    if (const BadField bad = CheckState(agent.history[t]); bad.field != nullptr) {
+      return InvalidArgument(
+          ErrorReason::kInvalidHistory, absl::StrCat(field, ".states[", t, "].", bad.field),
+          bad.out_of_range ? absl::StrCat(bad.value, " m is beyond the city frame's bound of |",
+                                          bad.field, "| <= ", kMaxCityCoordinateM, " m")
+                           : "not finite");
     }
   }
   if (!any_valid) {
@@ -69,43 +78,6 @@ absl::Status ValidationLimits::Validate() const {
     return absl::InvalidArgumentError("limits: id lengths must be at least 1 byte");
   }
   return absl::OkStatus();
-}
-
-int ReferenceAgentIndex(const SceneInput& scene) {
-  const int n = static_cast<int>(scene.agents.size());
-  for (int i = 0; i < n; ++i) {
-    if (scene.agents[i].role == AgentRole::kFocal) return ValidNow(scene.agents[i]) ? i : -1;
-  }
-  for (int i = 0; i < n; ++i) {
-    if (scene.agents[i].role == AgentRole::kAv && ValidNow(scene.agents[i])) return i;
-  }
-  for (int i = 0; i < n; ++i) {
-    if (ValidNow(scene.agents[i])) return i;
-  }
-  return -1;
-}
-
-bool IsForecastable(const AgentInput& agent) {
-  if (!ValidNow(agent) ||
-      static_cast<int>(agent.object_type) > static_cast<int>(ObjectType::kBus)) {
-    return false;
-  }
-  int valid_states = 0;
-  for (const AgentState& state : agent.history) valid_states += state.valid ? 1 : 0;
-  return valid_states >= 2;
-}
-
-std::vector<int> SelectedAgents(const SceneInput& scene) {
-  std::vector<int> selected;
-  for (int i = 0; i < static_cast<int>(scene.agents.size()); ++i) {
-    const AgentInput& agent = scene.agents[i];
-    if (!IsForecastable(agent)) continue;
-    const bool scored = agent.role == AgentRole::kFocal || agent.role == AgentRole::kScored;
-    if (scene.predict == AgentSelection::kScored && !scored) continue;
-    if (scene.predict == AgentSelection::kFocal && agent.role != AgentRole::kFocal) continue;
-    selected.push_back(i);
-  }
-  return selected;
 }
 
 absl::Status ValidateScene(const SceneInput& scene, absl::string_view field,

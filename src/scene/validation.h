@@ -1,5 +1,6 @@
 // Request validation: every rule a scene must meet before any work is done, each failure an
-// INVALID_ARGUMENT naming the field ("scenes[2].agents[14].states[49].x: not finite").
+// INVALID_ARGUMENT naming the field ("scenes[2].agents[14].states[49].x: not finite"). The
+// reference-agent and forecast rules are those of scene/rules.h, which preprocessing shares.
 #pragma once
 
 #include <vector>
@@ -7,13 +8,16 @@
 #include <absl/status/status.h>
 #include <absl/strings/string_view.h>
 
+#include "scene/rules.h"  // ReferenceAgentIndex, IsForecastable, SelectedAgents
 #include "scene/scene_input.h"
 
 namespace hivt::scene {
 
 struct ValidationLimits {
-  int max_scenes_per_request = 64;  // a request is one planner cycle, not a bulk job
-  int max_agents_per_scene = 256;   // AV2 scenes have < 150 tracks; bounds the O(N²) edges
+  // A request is one planner cycle, not a bulk job; 15 of the largest bundled scenes (94 agents,
+  // all forecast: 1.09 MB of answer each) fit the 16 MiB message limit.
+  int max_scenes_per_request = 15;
+  int max_agents_per_scene = 256;  // AV2 scenes have < 150 tracks; bounds the O(N²) edges
   int max_track_id_bytes = 64;
   int max_scene_id_bytes = 128;
   absl::Status Validate() const;
@@ -25,16 +29,5 @@ absl::Status ValidateScene(const SceneInput& scene, absl::string_view field,
 
 // Checks the scene count, then every scene in order; the first failure is returned.
 absl::Status ValidateScenes(const std::vector<SceneInput>& scenes, const ValidationLimits& limits);
-
-// The agent that defines the scene frame: the focal agent, else the ego vehicle, else the first
-// agent valid now. -1 when none qualifies (ValidateScene rejects such scenes).
-int ReferenceAgentIndex(const SceneInput& scene);
-
-// An agent gets a forecast when it is valid now, has at least two valid states and is of a
-// forecast type (vehicle, pedestrian, motorcyclist, cyclist, bus): preprocessing.md section 4.
-bool IsForecastable(const AgentInput& agent);
-
-// Indices of the agents to forecast under scene.predict, in request order.
-std::vector<int> SelectedAgents(const SceneInput& scene);
 
 }  // namespace hivt::scene

@@ -1,6 +1,6 @@
 # hivt::service: gRPC callback services over the core; generated types end here.
 hivt_add_library(service
-  SOURCES grpc_status.cc proto_convert.cc services.cc wgs84_frame.cc
+  SOURCES grpc_status.cc predict_admission.cc proto_convert.cc services.cc wgs84_frame.cc
   PUBLIC_DEPS hivt::proto hivt::serving hivt::map hivt::scene hivt::geo gRPC::grpc++
   PRIVATE_DEPS spdlog::spdlog absl::str_format)
 

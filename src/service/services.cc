@@ -1,10 +1,12 @@
 #include "service/services.h"
 
 #include <atomic>
+#include <chrono>
 
 #include <absl/strings/str_cat.h>
 #include <absl/time/clock.h>
 #include <google/protobuf/arena.h>
+#include <grpcpp/support/proto_buffer_writer.h>
 #include <spdlog/spdlog.h>
 
 #include "common/error_reason.h"
@@ -17,62 +19,112 @@ namespace {
 // The trailing-metadata key of the retry hint sent with RESOURCE_EXHAUSTED (milliseconds).
 constexpr char kRetryAfterKey[] = "retry-after-ms";
 
+void LogFailure(serving::Method method, const absl::Status& status) {
+  if (!status.ok()) {
+    spdlog::debug("request_failed method={} status={}", std::string(serving::MethodName(method)),
+                  CapMessage(status.ToString()));
+  }
+}
+
 // Finishes `reactor` with `status` and records the call.
 grpc::ServerUnaryReactor* FinishWith(
     grpc::ServerUnaryReactor* reactor, serving::Metrics& metrics, serving::Method method,
     absl::Time started, const absl::Status& status,
     serving::MapSourceLabel map_source = serving::MapSourceLabel::kNone) {
   metrics.RecordRequest(method, status, absl::ToDoubleSeconds(absl::Now() - started), map_source);
-  if (!status.ok()) {
-    spdlog::debug("request_failed method={} status={}", std::string(serving::MethodName(method)),
-                  status.ToString());
-  }
+  LogFailure(method, status);
   reactor->Finish(ToGrpcStatus(status));
   return reactor;
+}
+
+// Each call's request, and then its response, on a protobuf arena: a request is thousands of
+// small agent-state messages and a response thousands of trajectory points. Blocks of 64 KiB
+// to start with: a real scene's request is tens to hundreds of KiB.
+google::protobuf::ArenaOptions CallArenaOptions() {
+  google::protobuf::ArenaOptions options;
+  options.start_block_size = 64 << 10;
+  options.max_block_size = 1 << 20;
+  return options;
+}
+
+// Whether the call's deadline has passed (within the slack of gRPC's deadline timer).
+bool DeadlinePassed(const grpc::CallbackServerContext& context) {
+  return std::chrono::system_clock::now() + std::chrono::milliseconds(10) >= context.deadline();
+}
+
+absl::Status DeadlineExpired() {
+  return MakeError(absl::StatusCode::kDeadlineExceeded, ErrorReason::kDeadlineExceeded,
+                   "the call's deadline passed before its answer");
 }
 
 }  // namespace
 
 // One Predict call. Cancellation reaches the batcher through OnCancel; gRPC deletes nothing of
-// ours, so the reactor deletes itself in OnDone, the last reaction.
+// ours, so the reactor deletes itself in OnDone, the last reaction, after counting the call.
 class PredictionServiceImpl::PredictReactor final : public grpc::ServerUnaryReactor {
  public:
   PredictReactor(PredictionServiceImpl& service, grpc::CallbackServerContext* context,
-                 v1::PredictResponse* response)
-      : service_(service), context_(context), response_(response) {}
+                 grpc::ByteBuffer* response)
+      : service_(service), context_(context), response_(response), started_(absl::Now()) {}
 
-  void Start(const v1::PredictRequest& request) {
-    const absl::Time started = absl::Now();
-    absl::StatusOr<std::vector<scene::SceneInput>> scenes = FromProto(request, &frames_);
-    absl::Status valid =
-        scenes.ok() ? scene::ValidateScenes(*scenes, service_.limits_) : scenes.status();
-    serving::Metrics& metrics = service_.metrics_;
-    if (!valid.ok()) {
-      FinishWith(this, metrics, serving::Method::kPredict, started, valid,
-                 serving::MapSourceLabel::kUnknown);
+  void Start(const grpc::ByteBuffer& request) {
+    absl::StatusOr<AdmittedRequest> admitted = Admit(request);
+    if (!admitted.ok()) {
+      Complete(admitted.status(), serving::MapSourceLabel::kUnknown);
       return;
     }
-    metrics.RecordPredictScenes(static_cast<int>(scenes->size()));
-    for (const scene::SceneInput& input : *scenes) {
+    serving::Metrics& metrics = service_.metrics_;
+    metrics.RecordPredictScenes(static_cast<int>(admitted->scenes.size()));
+    for (const scene::SceneInput& input : admitted->scenes) {
       metrics.RecordSceneAgents(static_cast<int>(input.agents.size()));
     }
-    const double validate_s = absl::ToDoubleSeconds(absl::Now() - started);
+    frames_ = std::move(admitted->frames);
+    const double validate_s = absl::ToDoubleSeconds(absl::Now() - started_);
     ticket_ = service_.batcher_.Submit(
-        *std::move(scenes), absl::FromChrono(context_->deadline()),
-        [this, started, validate_s](absl::StatusOr<std::vector<scene::SceneForecast>> result) {
-          Answer(started, validate_s, std::move(result));
+        std::move(admitted->scenes), absl::FromChrono(context_->deadline()),
+        [this, validate_s](absl::StatusOr<std::vector<scene::SceneForecast>> result) {
+          Answer(validate_s, std::move(result));
         });
   }
 
-  void OnCancel() override { service_.batcher_.Cancel(ticket_.load()); }
-  void OnDone() override { delete this; }
+  void OnCancel() override {
+    // gRPC cancels a call whose deadline passes as it cancels one its client gave up on.
+    if (DeadlinePassed(*context_)) deadline_expired_ = true;
+    service_.batcher_.Cancel(ticket_.load());
+  }
+
+  void OnDone() override {
+    absl::Status status = status_;
+    // The status the caller got: an answer the transport did not deliver (the client went, or
+    // its deadline passed first) is no answer.
+    if (context_->IsCancelled() && (status.ok() || status.code() == absl::StatusCode::kCancelled)) {
+      if (deadline_expired_ || DeadlinePassed(*context_)) {
+        status = DeadlineExpired();
+      } else if (status.ok()) {
+        status = absl::CancelledError("the call ended before its answer was delivered");
+      }
+    }
+    service_.metrics_.RecordRequest(serving::Method::kPredict, status, answered_s_, map_source_);
+    delete this;
+  }
 
  private:
-  void Answer(absl::Time started, double validate_s,
-              absl::StatusOr<std::vector<scene::SceneForecast>> result) {
+  // Decodes, checks and converts the request; the message and its arena are gone on return
+  // (queued scenes hold their own copies).
+  absl::StatusOr<AdmittedRequest> Admit(const grpc::ByteBuffer& bytes) {
+    google::protobuf::Arena arena(CallArenaOptions());
+    auto* request = google::protobuf::Arena::CreateMessage<v1::PredictRequest>(&arena);
+    if (absl::Status parsed = ParsePredictRequest(bytes, request); !parsed.ok()) return parsed;
+    return AdmitPredictRequest(*request, service_.admission_);
+  }
+
+  void Answer(double validate_s, absl::StatusOr<std::vector<scene::SceneForecast>> result) {
     serving::Metrics& metrics = service_.metrics_;
     serving::MapSourceLabel map_source = serving::MapSourceLabel::kUnknown;
     absl::Status status = result.status();
+    if (status.code() == absl::StatusCode::kCancelled && deadline_expired_) {
+      status = DeadlineExpired();
+    }
     if (status.ok() && result->size() != frames_.size()) {
       status =
           MakeError(absl::StatusCode::kInternal, ErrorReason::kInternal,
@@ -80,10 +132,12 @@ class PredictionServiceImpl::PredictReactor final : public grpc::ServerUnaryReac
     }
     if (status.ok()) {
       map_source = serving::MapSourceLabelOf(*result);
-      response_->set_model_name(service_.model_.name);
-      response_->set_model_version(service_.model_.version);
-      response_->set_model_trained(service_.model_.trained);
-      const double total_s = absl::ToDoubleSeconds(absl::Now() - started);
+      google::protobuf::Arena arena(CallArenaOptions());
+      auto* response = google::protobuf::Arena::CreateMessage<v1::PredictResponse>(&arena);
+      response->set_model_name(service_.model_.name);
+      response->set_model_version(service_.model_.version);
+      response->set_model_trained(service_.model_.trained);
+      const double total_s = absl::ToDoubleSeconds(absl::Now() - started_);
       for (size_t i = 0; i < result->size() && status.ok(); ++i) {
         scene::SceneForecast& forecast = (*result)[i];
         forecast.timings.validate_s = validate_s;
@@ -91,63 +145,67 @@ class PredictionServiceImpl::PredictReactor final : public grpc::ServerUnaryReac
         metrics.RecordStages(forecast.timings);
         metrics.RecordSceneLanes(forecast.map_source_used, forecast.lane_segments);
         // In the scene's own frame (a WGS84 scene: through this thread's CityFrame).
-        status = ToProto(forecast, frames_[i], response_->add_scenes());
+        status = ToProto(forecast, frames_[i], response->add_scenes());
+      }
+      // The estimate at admission is an upper bound; this is the exact size, so gRPC never
+      // fails the send for it.
+      if (status.ok()) {
+        status = CheckResponseBytes(static_cast<int64_t>(response->ByteSizeLong()),
+                                    service_.admission_.max_message_bytes, false);
+      }
+      if (status.ok()) {
+        bool own_buffer = false;
+        const grpc::Status encoded = grpc::SerializationTraits<v1::PredictResponse>::Serialize(
+            *response, response_, &own_buffer);
+        if (!encoded.ok()) {
+          status = MakeError(absl::StatusCode::kInternal, ErrorReason::kInternal,
+                             absl::StrCat("encoding the answer: ", encoded.error_message()));
+        }
       }
     } else if (std::optional<absl::Duration> retry = serving::RetryAfterOf(status)) {
       context_->AddTrailingMetadata(kRetryAfterKey,
                                     std::to_string(absl::ToInt64Milliseconds(*retry)));
     }
-    FinishWith(this, metrics, serving::Method::kPredict, started, status, map_source);
+    Complete(status, map_source);
+  }
+
+  // Answers the call; OnDone counts it.
+  void Complete(const absl::Status& status, serving::MapSourceLabel map_source) {
+    status_ = status;
+    map_source_ = map_source;
+    answered_s_ = absl::ToDoubleSeconds(absl::Now() - started_);
+    LogFailure(serving::Method::kPredict, status);
+    Finish(ToGrpcStatus(status));
   }
 
   PredictionServiceImpl& service_;
   grpc::CallbackServerContext* context_;
-  v1::PredictResponse* response_;
+  grpc::ByteBuffer* response_;
+  const absl::Time started_;
   // Each scene's frame, for its answer; written in Start, read in Answer.
   std::vector<ResponseFrame> frames_;
   // Set before the reactor is returned to gRPC, read by OnCancel on a gRPC thread.
   std::atomic<serving::DynamicBatcher::Ticket> ticket_{serving::DynamicBatcher::kNoTicket};
+  // Set by OnCancel when the call's deadline had passed.
+  std::atomic<bool> deadline_expired_{false};
+  // What the call was answered with; written before Finish, read in OnDone.
+  absl::Status status_;
+  serving::MapSourceLabel map_source_ = serving::MapSourceLabel::kUnknown;
+  double answered_s_ = 0.0;
 };
 
 PredictionServiceImpl::PredictionServiceImpl(serving::DynamicBatcher& batcher,
                                              const serving::PredictorInfo& model,
                                              const scene::ValidationLimits& limits,
-                                             serving::Metrics& metrics)
-    : batcher_(batcher), model_(model), limits_(limits), metrics_(metrics) {
-  SetMessageAllocatorFor_Predict(&arena_allocator_);
-}
-
-namespace {
-
-class ArenaMessages final : public grpc::MessageHolder<v1::PredictRequest, v1::PredictResponse> {
- public:
-  ArenaMessages() : arena_(ArenaOptions()) {
-    set_request(google::protobuf::Arena::CreateMessage<v1::PredictRequest>(&arena_));
-    set_response(google::protobuf::Arena::CreateMessage<v1::PredictResponse>(&arena_));
-  }
-  void Release() override { delete this; }
-
- private:
-  // Blocks of 64 KiB to start with: a real scene's request is tens to hundreds of KiB.
-  static google::protobuf::ArenaOptions ArenaOptions() {
-    google::protobuf::ArenaOptions options;
-    options.start_block_size = 64 << 10;
-    options.max_block_size = 1 << 20;
-    return options;
-  }
-  google::protobuf::Arena arena_;
-};
-
-}  // namespace
-
-grpc::MessageHolder<v1::PredictRequest, v1::PredictResponse>*
-PredictionServiceImpl::ArenaAllocator::AllocateMessages() {
-  return new ArenaMessages();
-}
+                                             serving::Metrics& metrics, int64_t max_message_bytes)
+    : batcher_(batcher),
+      model_(model),
+      admission_{limits, max_message_bytes, {model.name, model.version}},
+      metrics_(metrics) {}
 
 grpc::ServerUnaryReactor* PredictionServiceImpl::Predict(grpc::CallbackServerContext* context,
-                                                         const v1::PredictRequest* request,
-                                                         v1::PredictResponse* response) {
+                                                         const grpc::ByteBuffer* request,
+                                                         grpc::ByteBuffer* response) {
   auto* reactor = new PredictReactor(*this, context, response);
   reactor->Start(*request);
   return reactor;

@@ -2,17 +2,19 @@
 // no callback thread ever blocks on a model.
 #pragma once
 
+#include <cstdint>
 #include <map>
 #include <string>
 #include <vector>
 
 #include <grpcpp/health_check_service_interface.h>
-#include <grpcpp/support/message_allocator.h>
+#include <grpcpp/support/byte_buffer.h>
 
 #include "common/mutex.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "map/region_cache.h"
 #include "scene/validation.h"
+#include "service/predict_admission.h"
 #include "serving/dynamic_batcher.h"
 #include "serving/metrics.h"
 #include "serving/predictor.h"
@@ -22,28 +24,30 @@ namespace hivt::service {
 
 // Thread-safe; stateless beyond its collaborators. A client's cancellation takes its queued
 // scenes out of the batcher; RESOURCE_EXHAUSTED carries `retry-after-ms` in trailing metadata.
-class PredictionServiceImpl final : public v1::PredictionService::CallbackService {
+//
+// Predict is a raw method: the service decodes the request bytes itself (onto a per-call
+// arena), so bytes that are no PredictRequest are answered INVALID_ARGUMENT and counted like
+// any other bad request, and it encodes the answer itself, so an answer over
+// `max_message_bytes` (refused up front from an estimate, checked again exactly) is never
+// handed to gRPC. Every call is counted once, when it is done, with the status the caller got:
+// an answer the transport could not deliver is counted CANCELLED, or DEADLINE_EXCEEDED when
+// the caller's deadline had passed.
+class PredictionServiceImpl final
+    : public v1::PredictionService::WithRawCallbackMethod_Predict<v1::PredictionService::Service> {
  public:
   PredictionServiceImpl(serving::DynamicBatcher& batcher, const serving::PredictorInfo& model,
-                        const scene::ValidationLimits& limits, serving::Metrics& metrics);
+                        const scene::ValidationLimits& limits, serving::Metrics& metrics,
+                        int64_t max_message_bytes);
 
   grpc::ServerUnaryReactor* Predict(grpc::CallbackServerContext* context,
-                                    const v1::PredictRequest* request,
-                                    v1::PredictResponse* response) override;
+                                    const grpc::ByteBuffer* request,
+                                    grpc::ByteBuffer* response) override;
 
  private:
   class PredictReactor;
-  // Each call's request and response on one protobuf arena: a request is thousands of small
-  // agent-state messages and a response thousands of trajectory points.
-  class ArenaAllocator final
-      : public grpc::MessageAllocator<v1::PredictRequest, v1::PredictResponse> {
-   public:
-    grpc::MessageHolder<v1::PredictRequest, v1::PredictResponse>* AllocateMessages() override;
-  };
-  ArenaAllocator arena_allocator_;
   serving::DynamicBatcher& batcher_;
   const serving::PredictorInfo& model_;
-  const scene::ValidationLimits limits_;
+  const AdmissionLimits admission_;
   serving::Metrics& metrics_;
 };
 

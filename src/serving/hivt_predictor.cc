@@ -1,14 +1,19 @@
 #include "serving/hivt_predictor.h"
 
+#include <algorithm>
+#include <exception>
 #include <utility>
 
 #include <absl/strings/str_cat.h>
+#include <absl/strings/strip.h>
 #include <absl/time/clock.h>
 
 #include "common/error_reason.h"
 #include "common/sha256.h"
 #include "common/status_macros.h"
 #include "map/hd_map_store.h"
+#include "map/lane_index.h"
+#include "map/lane_polyline.h"
 #include "map/region_cache.h"
 #include "model/hivt_model.h"
 #include "scene/batching.h"
@@ -77,6 +82,54 @@ std::string OsmVersion(const map::OsmRegion& region) {
 
 std::string Join(const std::string& a, const std::string& b) {
   return a.empty() ? b : absl::StrCat(a, "; ", b);
+}
+
+// A status message without the "<reason>: " prefix MakeError gave it.
+absl::string_view Detail(const absl::Status& status) {
+  return absl::StripPrefix(status.message(), absl::StrCat(ErrorReasonName(ReasonOf(status)), ": "));
+}
+
+// The scene field (relative to the scene) that names the map a scene brings or asks for.
+std::string MapField(const scene::SceneInput& scene, scene::MapSource source) {
+  if (source == scene::MapSource::kHd) {
+    return scene.hd_map_json.empty() ? "hd_map.log_map_id" : "hd_map.av2_map_json";
+  }
+  return "map_source";
+}
+
+// The warm-up scene: four vehicles 3.5 m apart driving east at 10 m/s for 5 s, the first focal;
+// with lanes, one straight lane under each of them.
+scene::SceneInput WarmUpScene() {
+  scene::SceneInput scene;
+  scene.scene_id = "warm-up";
+  scene.map_source = scene::MapSource::kNone;
+  for (int a = 0; a < 4; ++a) {
+    scene::AgentInput agent;
+    agent.track_id = absl::StrCat("warm-up-", a);
+    agent.object_type = scene::ObjectType::kVehicle;
+    agent.role = a == 0 ? scene::AgentRole::kFocal : scene::AgentRole::kOther;
+    for (int t = 0; t < scene::kHistorySteps; ++t) {
+      scene::AgentState state;
+      state.valid = true;
+      state.x_m = 1.0 * t + 2.0 * a;
+      state.y_m = 3.5 * a;
+      agent.history.push_back(state);
+    }
+    scene.agents.push_back(std::move(agent));
+  }
+  return scene;
+}
+
+absl::StatusOr<map::LaneIndex> WarmUpLanes() {
+  std::vector<map::LanePolyline> lanes;
+  for (int a = 0; a < 4; ++a) {
+    map::LanePolyline lane;
+    lane.id = a + 1;
+    for (int k = 0; k < 10; ++k) lane.points_city_m.push_back({-20.0 + 10.0 * k, 3.5 * a});
+    lane.segment_is_intersection.assign(lane.points_city_m.size() - 1, 0);
+    lanes.push_back(std::move(lane));
+  }
+  return map::LaneIndex::Build(lanes);
 }
 
 }  // namespace
@@ -208,7 +261,7 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
                hd.status().code() == absl::StatusCode::kResourceExhausted) {
       return MakeError(
           hd.status().code(), ErrorReason::kInvalidMap,
-          absl::StrCat("scene ", scene.scene_id, ": hd_map.av2_map_json: ", hd.status().message()));
+          absl::StrCat(MapField(scene, scene::MapSource::kHd), ": ", Detail(hd.status())));
     } else if (scene.map_source == scene::MapSource::kHd) {
       missing = absl::StrCat("HD map unavailable: ", hd.status().message());
     }
@@ -230,7 +283,7 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
     } else if (osm.status().code() == absl::StatusCode::kUnavailable &&
                options_.while_osm_loading != WhileOsmLoading::kFallback) {
       return MakeError(absl::StatusCode::kUnavailable, ErrorReason::kMapUnavailable,
-                       absl::StrCat("scene ", scene.scene_id, ": ", osm.status().message()));
+                       absl::StrCat("map_source: ", Detail(osm.status())));
     } else if (scene.map_source == scene::MapSource::kOsm) {
       missing = Join(missing, absl::StrCat("OSM region unavailable: ", osm.status().message()));
     }
@@ -238,8 +291,10 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
   const bool requested_missing = !found && (scene.map_source == scene::MapSource::kHd ||
                                             scene.map_source == scene::MapSource::kOsm);
   if (requested_missing && options_.on_missing_map == MissingMapPolicy::kFailedPrecondition) {
-    return MakeError(absl::StatusCode::kFailedPrecondition, ErrorReason::kMapUnavailable,
-                     absl::StrCat("scene ", scene.scene_id, ": ", missing));
+    return MakeError(
+        absl::StatusCode::kFailedPrecondition, ErrorReason::kMapUnavailable,
+        absl::StrCat(scene.map_source == scene::MapSource::kHd ? "hd_map" : "map_source", ": ",
+                     missing));
   }
   if (requested_missing || (found && resolved.source != scene.map_source &&
                             scene.map_source != scene::MapSource::kAuto)) {
@@ -252,15 +307,10 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
   scene::PreprocessOptions preprocess;
   preprocess.map_radius_m =
       resolved.source == scene::MapSource::kOsm ? options_.OsmMapRadius() : options_.map_radius_m;
+  preprocess.max_lane_segments = options_.max_lane_segments_per_scene;
+  preprocess.map_field = MapField(scene, resolved.source);
   HIVT_ASSIGN_OR_RETURN(scene::EncodedScene encoded,
                         scene::PreprocessScene(scene, resolved.lanes, preprocess));
-  if (encoded.lane_segments.size() > static_cast<size_t>(options_.max_lane_segments_per_scene)) {
-    return MakeError(absl::StatusCode::kInvalidArgument, ErrorReason::kInvalidMap,
-                     absl::StrCat("scene ", scene.scene_id, ": ", encoded.lane_segments.size(),
-                                  " lane segments within ", preprocess.map_radius_m,
-                                  " m exceed limits.max_lane_segments_per_scene (",
-                                  options_.max_lane_segments_per_scene, ")"));
-  }
   auto prepared = std::make_unique<PreparedHivtScene>();
   prepared->encoded = std::move(encoded);
   prepared->map_source_used = resolved.source;
@@ -275,20 +325,34 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
 
 absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunBatch(
     std::vector<std::unique_ptr<PreparedScene>> scenes) {
-  absl::StatusOr<std::vector<scene::SceneForecast>> forecasts = RunModels(scenes);
-  if (forecasts.ok()) return forecasts;
-  if (options_.on_missing_map != MissingMapPolicy::kFallback) {
-    return MakeError(absl::StatusCode::kInternal, ErrorReason::kInternal,
-                     absl::StrCat("HiVT could not forecast: ", forecasts.status().message()));
+  std::vector<absl::StatusOr<scene::SceneForecast>> results = RunModels(scenes);
+  std::vector<size_t> failed;
+  for (size_t i = 0; i < results.size(); ++i) {
+    if (!results[i].ok()) failed.push_back(i);
   }
-  return RunConstantVelocity(scenes, forecasts.status());
+  if (!failed.empty()) {
+    if (options_.on_missing_map != MissingMapPolicy::kFallback) {
+      return MakeError(
+          absl::StatusCode::kInternal, ErrorReason::kInternal,
+          absl::StrCat("HiVT could not forecast: ", Detail(results[failed.front()].status())));
+    }
+    HIVT_RETURN_IF_ERROR(RunConstantVelocity(scenes, failed, results));
+  }
+  std::vector<scene::SceneForecast> forecasts;
+  forecasts.reserve(results.size());
+  for (absl::StatusOr<scene::SceneForecast>& result : results) {
+    forecasts.push_back(*std::move(result));
+  }
+  return forecasts;
 }
 
 // One forward per model: the batch's scenes grouped by the model of their map source, answered in
-// the batch's order.
-absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunModels(
+// the batch's order. A forward that fails fails the scenes of its group; a scene whose output is
+// not finite fails alone (scenes share no edge, so the others' outputs stand).
+std::vector<absl::StatusOr<scene::SceneForecast>> HivtPredictor::RunModels(
     std::vector<std::unique_ptr<PreparedScene>>& scenes) {
-  std::vector<scene::SceneForecast> forecasts(scenes.size());
+  std::vector<absl::StatusOr<scene::SceneForecast>> results(
+      scenes.size(), absl::InternalError("scene not forecast"));
   std::vector<bool> done(scenes.size(), false);
   for (size_t first = 0; first < scenes.size(); ++first) {
     if (done[first]) continue;
@@ -307,14 +371,17 @@ absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunModels(
         done[i] = true;
       }
     }
-    HIVT_ASSIGN_OR_RETURN(std::vector<scene::SceneForecast> answered,
-                          RunModel(*model, std::move(group)));
-    for (size_t j = 0; j < members.size(); ++j) forecasts[members[j]] = std::move(answered[j]);
+    absl::StatusOr<std::vector<absl::StatusOr<scene::SceneForecast>>> answered =
+        RunModel(*model, std::move(group));
+    for (size_t j = 0; j < members.size(); ++j) {
+      results[members[j]] = answered.ok() ? std::move((*answered)[j])
+                                          : absl::StatusOr<scene::SceneForecast>(answered.status());
+    }
   }
-  return forecasts;
+  return results;
 }
 
-absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunModel(
+absl::StatusOr<std::vector<absl::StatusOr<scene::SceneForecast>>> HivtPredictor::RunModel(
     const model::HivtModel& model, std::vector<PreparedScene*> scenes) {
   std::vector<scene::EncodedScene> encoded;
   encoded.reserve(scenes.size());
@@ -327,17 +394,16 @@ absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunModel(
   const absl::Time model_start = absl::Now();
   HIVT_ASSIGN_OR_RETURN(scene::SceneBatch batch, scene::CollateScenes(encoded));
   HIVT_ASSIGN_OR_RETURN(model::HivtOutput output, model.Forward(batch.input));
-  if (!output.y_hat.isfinite().all().item<bool>() || !output.pi.isfinite().all().item<bool>()) {
-    return absl::InternalError("the forward produced non-finite values");
-  }
   const double model_s = SecondsSince(model_start);
   const absl::Time decode_start = absl::Now();
-  HIVT_ASSIGN_OR_RETURN(std::vector<scene::SceneForecast> forecasts,
-                        scene::DecodeBatch(batch, output.y_hat, output.pi));
+  // Decoding checks each scene's slice of the output for non-finite values.
+  HIVT_ASSIGN_OR_RETURN(std::vector<absl::StatusOr<scene::SceneForecast>> forecasts,
+                        scene::DecodeEachScene(batch, output.y_hat, output.pi));
   const double postprocess_s = SecondsSince(decode_start);
   for (size_t i = 0; i < forecasts.size(); ++i) {
+    if (!forecasts[i].ok()) continue;
     const auto& prepared = static_cast<const PreparedHivtScene&>(*scenes[i]);
-    scene::SceneForecast& forecast = forecasts[i];
+    scene::SceneForecast& forecast = *forecasts[i];
     forecast.map_source_used = prepared.map_source_used;
     forecast.map_version = prepared.map_version;
     forecast.lane_segments = lane_segments[i];
@@ -350,32 +416,77 @@ absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunModel(
   return forecasts;
 }
 
-absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunConstantVelocity(
-    std::vector<std::unique_ptr<PreparedScene>>& scenes, const absl::Status& model_error) {
+absl::Status HivtPredictor::RunConstantVelocity(
+    std::vector<std::unique_ptr<PreparedScene>>& scenes, const std::vector<size_t>& failed,
+    std::vector<absl::StatusOr<scene::SceneForecast>>& results) {
   std::vector<std::unique_ptr<PreparedScene>> fallback;
-  fallback.reserve(scenes.size());
-  for (std::unique_ptr<PreparedScene>& prepared : scenes) {
+  fallback.reserve(failed.size());
+  for (const size_t i : failed) {
     HIVT_ASSIGN_OR_RETURN(
         std::unique_ptr<PreparedScene> constant_velocity,
-        constant_velocity_.Prepare(static_cast<PreparedHivtScene&>(*prepared).fallback_input,
+        constant_velocity_.Prepare(static_cast<PreparedHivtScene&>(*scenes[i]).fallback_input,
                                    absl::InfiniteFuture()));
     fallback.push_back(std::move(constant_velocity));
   }
   HIVT_ASSIGN_OR_RETURN(std::vector<scene::SceneForecast> forecasts,
                         constant_velocity_.RunBatch(std::move(fallback)));
-  const std::string reason =
-      absl::StrCat("HiVT could not forecast (", model_error.message(), "); used constant velocity");
-  for (size_t i = 0; i < forecasts.size(); ++i) {
+  for (size_t j = 0; j < failed.size(); ++j) {
+    const size_t i = failed[j];
     const PreparedScene& prepared = *scenes[i];
-    scene::SceneForecast& forecast = forecasts[i];
+    scene::SceneForecast& forecast = forecasts[j];
     forecast.map_source_used = scene::MapSource::kNone;
     forecast.fallback = true;
-    forecast.fallback_reason = reason;
+    forecast.fallback_reason = absl::StrCat(
+        "HiVT could not forecast (", Detail(results[i].status()), "); used constant velocity");
     const double model_s = forecast.timings.model_s;
     forecast.timings = prepared.timings;
     forecast.timings.model_s = model_s;
+    results[i] = std::move(forecast);
   }
-  return forecasts;
+  return absl::OkStatus();
+}
+
+absl::Status HivtPredictor::WarmUp() {
+  try {
+    const scene::SceneInput scene = WarmUpScene();
+    HIVT_ASSIGN_OR_RETURN(const map::LaneIndex lanes, WarmUpLanes());
+    std::vector<const model::HivtModel*> warmed;
+    for (size_t source = 0; source < models_.size(); ++source) {
+      const model::HivtModel* model = models_[source].get();
+      if (model == nullptr || std::find(warmed.begin(), warmed.end(), model) != warmed.end()) {
+        continue;
+      }
+      warmed.push_back(model);
+      const auto map_source = static_cast<scene::MapSource>(source);
+      scene::PreprocessOptions preprocess;
+      preprocess.map_radius_m =
+          map_source == scene::MapSource::kOsm ? options_.OsmMapRadius() : options_.map_radius_m;
+      const auto failure = [&](const absl::Status& status) {
+        return MakeError(
+            absl::StatusCode::kInternal, ErrorReason::kInternal,
+            absl::StrCat("warm-up forward of the model for map source ",
+                         std::string(scene::MapSourceName(map_source)), ": ", Detail(status)));
+      };
+      // A model first used for scenes without a map sees none; the others see a few lanes.
+      absl::StatusOr<scene::EncodedScene> encoded = scene::PreprocessScene(
+          scene, map_source == scene::MapSource::kNone ? nullptr : &lanes, preprocess);
+      if (!encoded.ok()) return failure(encoded.status());
+      std::vector<scene::EncodedScene> one;
+      one.push_back(*std::move(encoded));
+      absl::StatusOr<scene::SceneBatch> batch = scene::CollateScenes(one);
+      if (!batch.ok()) return failure(batch.status());
+      absl::StatusOr<model::HivtOutput> output = model->Forward(batch->input);
+      if (!output.ok()) return failure(output.status());
+      absl::StatusOr<std::vector<absl::StatusOr<scene::SceneForecast>>> decoded =
+          scene::DecodeEachScene(*batch, output->y_hat, output->pi);
+      if (!decoded.ok()) return failure(decoded.status());
+      if (!decoded->front().ok()) return failure(decoded->front().status());
+    }
+    return absl::OkStatus();
+  } catch (const std::exception& e) {
+    return MakeError(absl::StatusCode::kInternal, ErrorReason::kInternal,
+                     absl::StrCat("warm-up forward: ", e.what()));
+  }
 }
 
 }  // namespace hivt::serving

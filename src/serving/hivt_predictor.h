@@ -1,14 +1,16 @@
 // HivtPredictor: HiVT behind the Predictor interface. Prepare resolves the scene's map (HD store,
 // OSM region or none; the fallback ladder when the requested one is missing) and builds the
 // scene's tensors; RunBatch collates prepared scenes into one forward and decodes the forecasts
-// back to the city frame. When the forward fails or its output is not finite (corrupt weights, a
-// device error), the ladder's last rung answers with constant velocity.
+// back to the city frame. When the forward fails or a scene's output is not finite (corrupt
+// weights, a device error, a scene beyond float32), the ladder's last rung answers those scenes
+// with constant velocity; the other scenes of the batch keep their HiVT forecasts.
 #pragma once
 
 #include <array>
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <absl/status/statusor.h>
 #include <absl/time/time.h>
@@ -86,6 +88,10 @@ class HivtPredictor final : public Predictor {
                                                          absl::Time deadline) override;
   absl::StatusOr<std::vector<scene::SceneForecast>> RunBatch(
       std::vector<std::unique_ptr<PreparedScene>> scenes) override;
+  // One forward of each distinct loaded model on a small synthetic scene (four straight tracks,
+  // a few in-memory lanes for map models; no map is loaded). INTERNAL naming the model when a
+  // forward fails or its output is not finite.
+  absl::Status WarmUp() override;
 
  private:
   // The model for each map source used (HD, OSM, none); sources whose weights are the same
@@ -98,12 +104,16 @@ class HivtPredictor final : public Predictor {
   const HivtPredictorOptions options_;
   map::HdMapStore& hd_maps_;
   const OsmRegionLookup osm_regions_;
-  absl::StatusOr<std::vector<scene::SceneForecast>> RunModels(
+  // One result per scene, in order.
+  std::vector<absl::StatusOr<scene::SceneForecast>> RunModels(
       std::vector<std::unique_ptr<PreparedScene>>& scenes);
-  absl::StatusOr<std::vector<scene::SceneForecast>> RunModel(const model::HivtModel& model,
-                                                             std::vector<PreparedScene*> scenes);
-  absl::StatusOr<std::vector<scene::SceneForecast>> RunConstantVelocity(
-      std::vector<std::unique_ptr<PreparedScene>>& scenes, const absl::Status& model_error);
+  absl::StatusOr<std::vector<absl::StatusOr<scene::SceneForecast>>> RunModel(
+      const model::HivtModel& model, std::vector<PreparedScene*> scenes);
+  // Replaces the failed results (scene indices `failed`) by constant-velocity forecasts flagged
+  // fallback, each naming its scene's error.
+  absl::Status RunConstantVelocity(std::vector<std::unique_ptr<PreparedScene>>& scenes,
+                                   const std::vector<size_t>& failed,
+                                   std::vector<absl::StatusOr<scene::SceneForecast>>& results);
 
   const ModelsBySource models_;
   const PredictorInfo info_;

@@ -9,6 +9,7 @@
 #include <utility>
 #include <vector>
 
+#include <absl/status/status.h>
 #include <absl/status/statusor.h>
 #include <absl/time/time.h>
 
@@ -57,6 +58,11 @@ class Predictor {
   // model and postprocess timings; keeps those of Prepare.
   virtual absl::StatusOr<std::vector<scene::SceneForecast>> RunBatch(
       std::vector<std::unique_ptr<PreparedScene>> scenes) = 0;
+
+  // Readies the model before the server reports SERVING (e.g. one forward of each loaded model on
+  // a synthetic scene, so that the first caller does not pay for lazy initialisation). An error
+  // means the model cannot answer.
+  virtual absl::Status WarmUp() { return absl::OkStatus(); }
 
   // Prepare every scene (no deadline), then one RunBatch.
   absl::StatusOr<std::vector<scene::SceneForecast>> Predict(

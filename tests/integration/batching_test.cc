@@ -122,6 +122,8 @@ TEST_F(BatchingTest, ConcurrentCallsShareForwardPasses) {
     ASSERT_TRUE(call->status.ok()) << call->status.error_message();
     EXPECT_EQ(call->response.scenes_size(), 1);
   }
+  // A call is counted once it is done, which may be a moment after its client has the status.
+  WaitForMetric(R"(hivt_predict_duration_seconds_count{map_source="none"})", 6.0);
   const std::string metrics = Metrics();
   EXPECT_EQ(ValueOf(metrics, R"(hivt_batch_scenes_count{device="cpu",model="constant-velocity"})"),
             1.0)
@@ -180,6 +182,39 @@ TEST_F(BatchingTest, ARequestOverMaxMessageBytesIsRefusedWithItsSize) {
   const v1::PredictRequest small = RequestOf(1);
   ASSERT_LT(small.ByteSizeLong(), 1048576u);
   EXPECT_TRUE(stub_->Predict(&small_context, small, &response).ok());
+}
+
+// An answer larger than max_message_bytes is refused before any work, with its size, and
+// counted as refused: gRPC would fail the send after the whole forward, and the call used to be
+// counted OK.
+TEST_F(BatchingTest, AnAnswerOverMaxMessageBytesIsRefusedUpFrontAndCountedAsRefused) {
+  StartWith("server:\n  max_message_bytes: 1048576\n");
+  // The bundled scene answers about 0.3 MB with every agent forecast: four are over 1 MiB.
+  v1::PredictRequest request = RequestOf(4);
+  ASSERT_LT(request.ByteSizeLong(), 1048576u);
+  grpc::ClientContext context;
+  SetDeadline(&context, std::chrono::seconds(30));
+  v1::PredictResponse response;
+  const grpc::Status status = stub_->Predict(&context, request, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << status.error_message();
+  EXPECT_NE(status.error_message().find("the answer would be about 1."), std::string::npos)
+      << status.error_message();
+  EXPECT_NE(status.error_message().find("over server.max_message_bytes 1048576"), std::string::npos)
+      << status.error_message();
+  // Three fit and are answered.
+  grpc::ClientContext fits_context;
+  SetDeadline(&fits_context, std::chrono::seconds(30));
+  const grpc::Status fits = stub_->Predict(&fits_context, RequestOf(3), &response);
+  EXPECT_TRUE(fits.ok()) << fits.error_message();
+  WaitForMetric(R"(hivt_request_duration_seconds_count{method="Predict"})", 2.0);
+  const std::string metrics = Metrics();
+  EXPECT_EQ(ValueOf(metrics, R"(hivt_requests_total{code="INVALID_ARGUMENT",method="Predict"})"),
+            1.0)
+      << metrics;
+  EXPECT_EQ(ValueOf(metrics, R"(hivt_requests_total{code="OK",method="Predict"})"), 1.0);
+  EXPECT_EQ(ValueOf(metrics, R"(hivt_batch_scenes_sum{device="cpu",model="constant-velocity"})"),
+            3.0)
+      << "the refused request reached the model";
 }
 
 TEST_F(BatchingTest, AFullQueueAnswersResourceExhaustedWithARetryHint) {

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <fstream>
 #include <map>
+#include <string>
 
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
@@ -132,6 +133,20 @@ TEST_F(HivtServerTest, AnInlineMapThatDoesNotParseIsInvalidArgument) {
   request.mutable_scenes(0)->mutable_hd_map()->set_av2_map_json("{\"lane_segments\": [");
   v1::PredictResponse response;
   EXPECT_EQ(Call(request, &response).error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+}
+
+// An error that quotes the caller's input quotes a bounded part of it: an 8 MB bad token would
+// otherwise become an 8 MB grpc-message, over a default client's metadata limit, and the caller
+// would see RESOURCE_EXHAUSTED instead of INVALID_ARGUMENT.
+TEST_F(HivtServerTest, AnUnboundedBadTokenInAnInlineMapGivesABoundedMessage) {
+  v1::PredictRequest request = Request(v1::MAP_SOURCE_HD, /*inline_map=*/false);
+  request.mutable_scenes(0)->mutable_hd_map()->set_av2_map_json("{\"lane_segments\": " +
+                                                                std::string(8 << 20, 't'));
+  v1::PredictResponse response;
+  const grpc::Status status = Call(request, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << status.error_message();
+  EXPECT_LE(status.error_message().size(), 512u + 3u);
+  EXPECT_EQ(status.error_message().rfind("invalid_map: ", 0), 0u) << status.error_message();
 }
 
 }  // namespace

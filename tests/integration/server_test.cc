@@ -2,6 +2,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <fstream>
 #include <limits>
 #include <regex>
 #include <set>
@@ -9,6 +10,9 @@
 #include <thread>
 #include <vector>
 
+#include <absl/synchronization/notification.h>
+#include <absl/time/clock.h>
+#include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -41,6 +45,14 @@ v1::PredictRequest RealSceneRequest() {
   return request;
 }
 
+// The value of one series in Prometheus text, or -1 when absent.
+double ValueOf(const std::string& metrics, const std::string& series) {
+  std::smatch match;
+  const std::regex pattern(std::regex_replace(series, std::regex(R"([{}])"), R"(\$&)") +
+                           R"( (\S+))");
+  return std::regex_search(metrics, match, pattern) ? std::stod(match[1]) : -1.0;
+}
+
 // hivt-server on its embedded defaults (the bundled trained HiVT-64).
 class ServerTest : public ::testing::Test {
  protected:
@@ -56,6 +68,19 @@ class ServerTest : public ::testing::Test {
 
   static void SetDeadline(grpc::ClientContext* context) {
     context->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+  }
+
+  std::string Metrics() {
+    absl::StatusOr<std::string> metrics = testing::HttpGet(server_->metrics_address(), "/metrics");
+    EXPECT_TRUE(metrics.ok()) << metrics.status();
+    return metrics.ok() ? *metrics : "";
+  }
+  // Polls /metrics until `series` reads at least `value`, for at most a minute.
+  void WaitForMetric(const std::string& series, double value) {
+    const absl::Time give_up = absl::Now() + absl::Seconds(60);
+    while (ValueOf(Metrics(), series) < value && absl::Now() < give_up) {
+      std::this_thread::yield();
+    }
   }
 
   std::vector<std::string> server_args_;
@@ -91,13 +116,18 @@ TEST_F(ServerTest, PredictReturnsRankedFiniteForecastsForARealScene) {
             request.scenes(0).agents_size());
 }
 
-TEST_F(ServerTest, HealthIsServing) {
+TEST_F(ServerTest, HealthIsServingForTheServerAndThePredictionService) {
   auto stub = grpc::health::v1::Health::NewStub(channel_);
-  grpc::health::v1::HealthCheckResponse response;
-  grpc::ClientContext context;
-  SetDeadline(&context);
-  ASSERT_TRUE(stub->Check(&context, {}, &response).ok());
-  EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
+  for (const char* service : {"", "hivt.v1.PredictionService"}) {
+    grpc::health::v1::HealthCheckRequest request;
+    request.set_service(service);
+    grpc::health::v1::HealthCheckResponse response;
+    grpc::ClientContext context;
+    SetDeadline(&context);
+    const grpc::Status status = stub->Check(&context, request, &response);
+    ASSERT_TRUE(status.ok()) << "'" << service << "': " << status.error_message();
+    EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING) << service;
+  }
 }
 
 TEST_F(ServerTest, ReflectionListsTheServices) {
@@ -262,14 +292,11 @@ TEST_F(ServerTest, MetricsCountRequestsByMethodAndCode) {
   ASSERT_EQ(stub->Predict(&context, empty, &response).error_code(),
             grpc::StatusCode::INVALID_ARGUMENT);
 
+  // A call is counted once it is done, which may be a moment after its client has the status.
+  WaitForMetric(R"(hivt_request_duration_seconds_count{method="Predict"})", 4.0);
   absl::StatusOr<std::string> metrics = testing::HttpGet(server_->metrics_address(), "/metrics");
   ASSERT_TRUE(metrics.ok()) << metrics.status();
-  auto value_of = [&](const std::string& series) {
-    std::smatch match;
-    const std::regex pattern(std::regex_replace(series, std::regex(R"([{}])"), R"(\$&)") +
-                             R"( (\S+))");
-    return std::regex_search(*metrics, match, pattern) ? std::stod(match[1]) : -1.0;
-  };
+  auto value_of = [&](const std::string& series) { return ValueOf(*metrics, series); };
   EXPECT_EQ(value_of(R"(hivt_requests_total{code="OK",method="Predict"})"), 3.0) << *metrics;
   EXPECT_EQ(value_of(R"(hivt_requests_total{code="INVALID_ARGUMENT",method="Predict"})"), 1.0);
   EXPECT_EQ(value_of(R"(hivt_request_failures_total{reason="invalid_request"})"), 1.0);
@@ -277,7 +304,7 @@ TEST_F(ServerTest, MetricsCountRequestsByMethodAndCode) {
   EXPECT_EQ(value_of("hivt_request_scenes_count"), 3.0);
 }
 
-// On constant velocity: the drain is what is checked, and 4 x 16 HiVT scenes in flight can
+// On constant velocity: the drain is what is checked, and 4 x 15 HiVT scenes in flight can
 // outlast the 10 s drain timeout on a loaded ASan build.
 TEST_F(ExactServerTest, SigtermFinishesInFlightCallsAndExitsZero) {
   // Callers keep heavy requests in flight; SIGTERM arrives after the first answer. Every call
@@ -285,7 +312,7 @@ TEST_F(ExactServerTest, SigtermFinishesInFlightCallsAndExitsZero) {
   // also be cancelled by gRPC's shutdown), at least one call that was running when the signal
   // came completes OK, and the server exits 0.
   v1::PredictRequest heavy;
-  for (int i = 0; i < 16; ++i) *heavy.add_scenes() = RealSceneRequest().scenes(0);
+  for (int i = 0; i < 15; ++i) *heavy.add_scenes() = RealSceneRequest().scenes(0);
   std::atomic<bool> first_answer{false};
   std::atomic<int64_t> signal_at_ns{std::numeric_limits<int64_t>::max()};
   std::atomic<int> in_flight_completed{0};
@@ -334,6 +361,199 @@ TEST_F(ExactServerTest, SigtermFinishesInFlightCallsAndExitsZero) {
   EXPECT_EQ(exit_code, 0);
   EXPECT_EQ(unexpected.load(), 0) << "a call failed with something other than UNAVAILABLE";
   EXPECT_GE(in_flight_completed.load(), 1) << "no call in flight at SIGTERM completed";
+}
+
+// Request bytes that are no PredictRequest reach the handler, which answers INVALID_ARGUMENT
+// with a reason and counts them (gRPC's own decoding would answer without a message, uncounted).
+TEST_F(ExactServerTest, UndecodableRequestBytesAreInvalidArgumentAndCounted) {
+  grpc::GenericStub stub(channel_);
+  const std::string valid = RealSceneRequest().SerializeAsString();
+  const std::vector<std::string> undecodable = {
+      std::string("\xff\xff\xff\xff\xff\xff", 6), valid.substr(0, valid.size() / 3),
+      std::string("\x00\x01", 2), std::string(10000, '\x0b'),
+      std::string("\x0a\x04\x0a\x02\xff\xfe", 6)};
+  for (const std::string& bytes : undecodable) {
+    grpc::Slice slice(bytes);
+    grpc::ByteBuffer request(&slice, 1);
+    grpc::ByteBuffer response;
+    grpc::ClientContext context;
+    SetDeadline(&context);
+    absl::Notification done;
+    grpc::Status status;
+    stub.UnaryCall(&context, "/hivt.v1.PredictionService/Predict", grpc::StubOptions(), &request,
+                   &response, [&](grpc::Status got) {
+                     status = std::move(got);
+                     done.Notify();
+                   });
+    ASSERT_TRUE(done.WaitForNotificationWithTimeout(absl::Seconds(60)));
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << status.error_message();
+    EXPECT_EQ(status.error_message().rfind("invalid_request: request: ", 0), 0u)
+        << status.error_message();
+  }
+  const std::string series = R"(hivt_requests_total{code="INVALID_ARGUMENT",method="Predict"})";
+  WaitForMetric(series, undecodable.size());
+  const std::string metrics = Metrics();
+  EXPECT_EQ(ValueOf(metrics, series), static_cast<double>(undecodable.size())) << metrics;
+  EXPECT_EQ(ValueOf(metrics, R"(hivt_request_failures_total{reason="invalid_request"})"),
+            static_cast<double>(undecodable.size()));
+}
+
+// The largest bundled scene, without a map, `scenes` times; only the focal agent is answered
+// (a small answer), though the model runs over every agent.
+v1::PredictRequest HeavyRequest(int scenes) {
+  const std::filesystem::path dir =
+      SourceDir() / "data/scenes/3bffdcff-c3a7-38b6-a0f2-64196d130958_s000";
+  absl::StatusOr<scene::ScenarioFile> scenario = scene::ReadScenarioCsv(dir / "scenario.csv");
+  EXPECT_TRUE(scenario.ok()) << scenario.status();
+  client::SceneRequestOptions options;
+  options.map_source = v1::MAP_SOURCE_NONE;
+  absl::StatusOr<v1::Scene> scene = client::SceneFromScenario(*scenario, options);
+  EXPECT_TRUE(scene.ok()) << scene.status();
+  scene->set_predict_agents(v1::AGENT_SELECTION_FOCAL);
+  v1::PredictRequest request;
+  for (int i = 0; i < scenes; ++i) *request.add_scenes() = *scene;
+  return request;
+}
+
+// One asynchronous Predict; `done` is notified with its status.
+struct AsyncCall {
+  grpc::ClientContext context;
+  v1::PredictResponse response;
+  grpc::Status status;
+  absl::Notification done;
+};
+
+// hivt-server (the bundled HiVT-64) with a drain of `drain_timeout_s` and one batch at a time.
+class DrainServerTest : public ServerTest {
+ protected:
+  explicit DrainServerTest(double drain_timeout_s, const std::string& predictor = "hivt") {
+    const std::string path = ::testing::TempDir() + "/drain_" +
+                             ::testing::UnitTest::GetInstance()->current_test_info()->name() +
+                             ".yaml";
+    std::ofstream(path) << "server:\n  drain_timeout_s: " << drain_timeout_s
+                        << "\nbatching:\n  workers: 1\n  max_batch_scenes: 8\n";
+    server_args_ = {"--config", path, "--predictor", predictor};
+  }
+
+  void StartCall(const v1::PredictRequest& request, AsyncCall* call) {
+    if (stub_ == nullptr) stub_ = v1::PredictionService::NewStub(channel_);
+    SetDeadline(&call->context);
+    stub_->async()->Predict(&call->context, &request, &call->response, [call](grpc::Status status) {
+      call->status = std::move(status);
+      call->done.Notify();
+    });
+  }
+
+  // Polls grpc.health.v1 until the server stops reporting SERVING (it has begun its drain).
+  void WaitUntilNotServing() {
+    auto health = grpc::health::v1::Health::NewStub(channel_);
+    const absl::Time give_up = absl::Now() + absl::Seconds(60);
+    while (absl::Now() < give_up) {
+      grpc::health::v1::HealthCheckResponse response;
+      grpc::ClientContext context;
+      SetDeadline(&context);
+      const grpc::Status status = health->Check(&context, {}, &response);
+      if (!status.ok() || response.status() != grpc::health::v1::HealthCheckResponse::SERVING) {
+        return;
+      }
+      std::this_thread::yield();
+    }
+    ADD_FAILURE() << "still SERVING a minute after the signal";
+  }
+
+  std::unique_ptr<v1::PredictionService::Stub> stub_;
+};
+
+class ShortDrainServerTest : public DrainServerTest {
+ protected:
+  ShortDrainServerTest() : DrainServerTest(kDrainTimeoutS) {}
+  static constexpr double kDrainTimeoutS = 2.0;
+};
+
+// HiVT batches of the largest bundled scene outlast a 2 s drain: what is still queued or running
+// at the deadline is answered UNAVAILABLE, nothing is left unanswered or CANCELLED, and the
+// process exits at the deadline (code 3: work was cut) instead of waiting for the batch.
+TEST_F(ShortDrainServerTest, AtTheDrainDeadlineOutstandingCallsGetUnavailableAndTheServerExits) {
+  const v1::PredictRequest request = HeavyRequest(8);
+  std::vector<std::unique_ptr<AsyncCall>> calls;
+  for (int i = 0; i < 4; ++i) {
+    calls.push_back(std::make_unique<AsyncCall>());
+    StartCall(request, calls.back().get());
+  }
+  // Work is queued behind the running batch before the signal.
+  const std::string queued = R"(hivt_queued_scenes{device="cpu",model="hivt-64-av2-small"})";
+  WaitForMetric(queued, 1.0);
+  ASSERT_GE(ValueOf(Metrics(), queued), 1.0) << Metrics();
+  const absl::Time signalled = absl::Now();
+  ASSERT_EQ(kill(server_->pid(), SIGTERM), 0);
+  const int exit_code = server_->SignalAndWait(0);
+  const absl::Duration drain = absl::Now() - signalled;
+  int unavailable = 0;
+  for (auto& call : calls) {
+    ASSERT_TRUE(call->done.WaitForNotificationWithTimeout(absl::Seconds(60)));
+    if (call->status.ok()) continue;
+    EXPECT_EQ(call->status.error_code(), grpc::StatusCode::UNAVAILABLE)
+        << call->status.error_message();
+    EXPECT_NE(call->status.error_message().find("shutting_down"), std::string::npos)
+        << call->status.error_message();
+    ++unavailable;
+  }
+  EXPECT_GE(unavailable, 1) << "every call finished inside the drain: the deadline was not reached";
+  EXPECT_EQ(exit_code, 3);
+  EXPECT_LT(drain, absl::Seconds(kDrainTimeoutS + 2.0)) << "the drain overran drain_timeout_s";
+}
+
+// While a long drain waits on a batch, a second SIGTERM ends the process at once, code 3.
+class LongDrainServerTest : public DrainServerTest {
+ protected:
+  LongDrainServerTest() : DrainServerTest(60.0) {}
+};
+
+TEST_F(LongDrainServerTest, ASecondSignalEndsTheDrainAtOnce) {
+  const v1::PredictRequest request = HeavyRequest(8);
+  std::vector<std::unique_ptr<AsyncCall>> calls;
+  for (int i = 0; i < 4; ++i) {
+    calls.push_back(std::make_unique<AsyncCall>());
+    StartCall(request, calls.back().get());
+  }
+  const std::string queued = R"(hivt_queued_scenes{device="cpu",model="hivt-64-av2-small"})";
+  WaitForMetric(queued, 1.0);
+  ASSERT_GE(ValueOf(Metrics(), queued), 1.0) << Metrics();
+  ASSERT_EQ(kill(server_->pid(), SIGTERM), 0);
+  WaitUntilNotServing();
+  const absl::Time second = absl::Now();
+  const int exit_code = server_->SignalAndWait(SIGTERM);
+  EXPECT_EQ(exit_code, 3);
+  EXPECT_LT(absl::Now() - second, absl::Seconds(5)) << "the second signal did not end the drain";
+  for (auto& call : calls) {
+    ASSERT_TRUE(call->done.WaitForNotificationWithTimeout(absl::Seconds(60)));
+  }
+}
+
+// In the grace window after SIGTERM (a tenth of the drain, here 1 s) handlers still take calls
+// and answer them UNAVAILABLE, so their callers go to another replica.
+class GraceWindowServerTest : public DrainServerTest {
+ protected:
+  GraceWindowServerTest() : DrainServerTest(10.0, "constant_velocity") {}
+};
+
+TEST_F(GraceWindowServerTest, ACallArrivingInTheGraceWindowGetsUnavailable) {
+  {
+    AsyncCall warm;  // the connection is up before the signal
+    StartCall(RealSceneRequest(), &warm);
+    ASSERT_TRUE(warm.done.WaitForNotificationWithTimeout(absl::Seconds(60)));
+    ASSERT_TRUE(warm.status.ok()) << warm.status.error_message();
+  }
+  ASSERT_EQ(kill(server_->pid(), SIGTERM), 0);
+  WaitUntilNotServing();
+  AsyncCall late;
+  const v1::PredictRequest request = RealSceneRequest();
+  StartCall(request, &late);
+  ASSERT_TRUE(late.done.WaitForNotificationWithTimeout(absl::Seconds(60)));
+  EXPECT_EQ(late.status.error_code(), grpc::StatusCode::UNAVAILABLE) << late.status.error_message();
+  EXPECT_NE(late.status.error_message().find("shutting_down"), std::string::npos)
+      << late.status.error_message();
+  EXPECT_EQ(server_->SignalAndWait(0), 0);
 }
 
 }  // namespace

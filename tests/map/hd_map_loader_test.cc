@@ -9,6 +9,7 @@
 #include <vector>
 
 #include <absl/strings/numbers.h>
+#include <absl/strings/str_cat.h>
 #include <absl/strings/str_split.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -141,6 +142,94 @@ TEST(ParseHdMapJsonTest, NamesTheFieldOfANonNumericCoordinate) {
 TEST(ParseHdMapJsonTest, RejectsAnEmptyBoundary) {
   absl::StatusOr<HdMap> map = ParseHdMapJson(OneLaneJson("[]", R"([{"x": 0, "y": 0, "z": 1}])"));
   EXPECT_THAT(map.status().message(), HasSubstr("left_lane_boundary: empty"));
+}
+
+TEST(ParseHdMapJsonTest, RejectsDeeplyNestedJsonBeforeParsingIt) {
+  // 14 MB of '[': rejected before any DOM exists (a DOM of it takes ~1 GB and seconds).
+  absl::StatusOr<HdMap> map = ParseHdMapJson(std::string(14'000'000, '['));
+  EXPECT_EQ(map.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ReasonOf(map.status()), ErrorReason::kInvalidMap);
+  EXPECT_THAT(map.status().message(),
+              HasSubstr("(map json): arrays and objects nest deeper than 64 levels (at byte 64)"));
+}
+
+TEST(ParseHdMapJsonTest, AcceptsNestingUpToTheLimitAndIgnoresBracketsInStrings) {
+  const auto nested = [](int depth) {  // the root object plus depth - 1 arrays
+    return absl::StrCat(R"({"lane_segments": {}, "deep": )", std::string(depth - 1, '['),
+                        std::string(depth - 1, ']'), "}");
+  };
+  EXPECT_TRUE(ParseHdMapJson(nested(64)).ok()) << ParseHdMapJson(nested(64)).status();
+  EXPECT_THAT(ParseHdMapJson(nested(65)).status().message(), HasSubstr("deeper than 64"));
+  const std::string brackets_in_strings = absl::StrCat(
+      R"({"lane_segments": {}, "note": ")", std::string(100, '['), R"(\"\\[[[", "n": 1})");
+  EXPECT_TRUE(ParseHdMapJson(brackets_in_strings).ok())
+      << ParseHdMapJson(brackets_in_strings).status();
+  HdMapOptions options;
+  options.max_json_depth = 2;
+  EXPECT_FALSE(ParseHdMapJson(nested(3), options).ok());
+}
+
+TEST(ParseHdMapJsonTest, RejectsTextOverTheSizeLimitBeforeParsingIt) {
+  HdMapOptions options;
+  const std::string json = R"({"lane_segments": {}})";
+  options.max_json_bytes = json.size();
+  EXPECT_TRUE(ParseHdMapJson(json, options).ok());
+  options.max_json_bytes = json.size() - 1;
+  absl::StatusOr<HdMap> map = ParseHdMapJson(json, options);
+  EXPECT_EQ(map.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(map.status().message(), HasSubstr("21 bytes exceed the limit of 20 bytes"));
+}
+
+TEST(ParseHdMapJsonTest, AcceptsASubnormalCoordinate) {
+  // Two distinct points 5e-324 m apart: their squared distance underflows to 0.
+  absl::StatusOr<HdMap> map =
+      ParseHdMapJson(OneLaneJson(R"([{"x": 0, "y": 2, "z": 0}, {"x": 5e-324, "y": 2, "z": 0}])",
+                                 R"([{"x": 0, "y": 0, "z": 0}, {"x": 9, "y": 5e-324, "z": 0}])"));
+  ASSERT_TRUE(map.ok()) << map.status();
+  EXPECT_EQ(map->lane_segments[0].left_boundary_city_m[1].x_m, 5e-324);
+  for (const Point2& point : map->centerlines[0].points_city_m) {
+    EXPECT_TRUE(std::isfinite(point.x_m) && std::isfinite(point.y_m));
+  }
+  EXPECT_NEAR(map->centerlines[0].points_city_m.back().x_m, 4.5, 1e-12);
+}
+
+TEST(ResampleBoundaryTest, GivesFinitePointsForAPieceTooShortToHoldAFractionOfTheLength) {
+  // The last piece is 5e-324 m of 10 m: its fraction of the length rounds to 0.
+  const std::vector<Point3> boundary = {{10, 0, 0}, {0, 0, 0}, {5e-324, 0, 0}};
+  const std::vector<Point3> resampled = ResampleBoundary(boundary, 10);
+  ASSERT_EQ(resampled.size(), 10u);
+  for (const Point3& point : resampled) EXPECT_TRUE(std::isfinite(point.x_m)) << point.x_m;
+  EXPECT_NEAR(resampled.back().x_m, 0.0, 1e-12);
+}
+
+TEST(ParseHdMapJsonTest, RejectsACoordinateBeyondTheCityFrameBoundSayingSo) {
+  absl::StatusOr<HdMap> map =
+      ParseHdMapJson(OneLaneJson(R"([{"x": 0, "y": 2, "z": 0}, {"x": 1e300, "y": 2, "z": 0}])",
+                                 R"([{"x": 0, "y": 0, "z": 0}])"));
+  EXPECT_EQ(map.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(map.status().message(),
+              HasSubstr("lane_segments[\"7\"].left_lane_boundary[1].x: 1e+300 m is beyond the "
+                        "city frame's bound of |x| <= 1e+06 m"));
+}
+
+TEST(ParseHdMapJsonTest, CapsTheInputItEchoesAt512Bytes) {
+  // An unterminated 1 MB string: the parser's message quotes the token it read.
+  absl::StatusOr<HdMap> map =
+      ParseHdMapJson(absl::StrCat(R"({"lane_segments": {"1": ")", std::string(1 << 20, 'a')));
+  EXPECT_EQ(map.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_LT(map.status().message().size(), 1200u);
+  EXPECT_THAT(map.status().message(), HasSubstr("aaa…"));
+  // A 1 MB lane key, echoed in the field path.
+  map = ParseHdMapJson(
+      absl::StrCat(R"({"lane_segments": {")", std::string(1 << 20, 'k'), R"(": {}}})"));
+  EXPECT_EQ(map.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_LT(map.status().message().size(), 1200u);
+  EXPECT_THAT(map.status().message(), HasSubstr("kkk…"));
+  // A cut never splits a UTF-8 character: the field is lane_segments["x + 495 'a' + 'é' + ...,
+  // so the 512-byte cut falls between the two bytes of 'é' and moves before it.
+  map = ParseHdMapJson(absl::StrCat(R"({"lane_segments": {"x)", std::string(495, 'a'), "é",
+                                    std::string(100, 'b'), R"(": {}}})"));
+  EXPECT_THAT(map.status().message(), HasSubstr("aaa…"));
 }
 
 TEST(LoadHdMapFileTest, ReportsAMissingFileAsNotFound) {

@@ -145,7 +145,7 @@ TEST(HdMapStoreTest, RejectsAnInlineMapLargerThanTheBudget) {
   std::unique_ptr<HdMapStore> store = StoreWithBudget(BytesOf(LaneJson(1)) - 1);
   absl::StatusOr<HdMapStore::Inserted> inserted = store->Insert(LaneJson(1));
   EXPECT_EQ(inserted.status().code(), absl::StatusCode::kResourceExhausted);
-  EXPECT_THAT(inserted.status().message(), HasSubstr("hd_map_json"));
+  EXPECT_THAT(inserted.status().message(), HasSubstr("the parsed map takes"));
 }
 
 TEST(HdMapStoreTest, EvictsTheLeastRecentlyUsedInlineMapWhenOverBudget) {

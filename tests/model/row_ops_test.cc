@@ -37,6 +37,22 @@ TEST(RowNormTest, FusedRowsEqualLayerNormForAnyWidth) {
   }
 }
 
+TEST(RowNormTest, ReluPassesNanThroughAsAtenDoesForAnyWidth) {
+  c10::InferenceMode guard;
+  for (int64_t dim : {128, 10}) {  // the 8-wide loop and the scalar one
+    SCOPED_TRACE(dim);
+    at::Tensor x = at::randn({3, dim});
+    x[1][2] = INFINITY;  // its row's mean is inf, so every (x - mean) is NaN
+    x[2][0] = NAN;
+    const at::Tensor actual = NormalizeRows(x, at::ones({dim}), at::zeros({dim}), /*relu=*/true);
+    const at::Tensor expected = Reference(x, at::ones({dim}), at::zeros({dim}), /*relu=*/true);
+    EXPECT_TRUE(at::isnan(expected[1]).all().item<bool>());
+    EXPECT_TRUE(at::isnan(actual[1]).all().item<bool>()) << actual[1];
+    EXPECT_TRUE(at::isnan(actual[2]).all().item<bool>()) << actual[2];
+    EXPECT_TRUE(at::isfinite(actual[0]).all().item<bool>());
+  }
+}
+
 TEST(RowNormTest, GroupsTakeTheirOwnAffine) {
   c10::InferenceMode guard;
   at::manual_seed(2);

@@ -6,3 +6,5 @@ hivt_add_test(hivt_scene_test
 hivt_add_test(hivt_features_test
   SOURCES preprocess_test.cc batching_test.cc decode_test.cc features_fixtures.cc
   DEPS hivt::features hivt::model nlohmann_json::nlohmann_json)
+# Validation and preprocessing share scene/rules; the agreement test needs both.
+target_sources(hivt_features_test PRIVATE rules_test.cc)

@@ -3,6 +3,7 @@
 #include "scene/decode.h"
 
 #include <cmath>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -203,6 +204,46 @@ TEST(DecodeSceneTest, ForecastsOnlyTheFocalAgentWhenAskedTo) {
   ASSERT_TRUE(forecast.ok());
   ASSERT_EQ(forecast->agents.size(), 1u);
   EXPECT_EQ(forecast->agents[0].track_id, "a");
+}
+
+TEST(DecodeSceneTest, AnswersAgentsInRequestOrderWhateverTheReferenceNode) {
+  SceneMeta meta = TwoNodeMeta();
+  meta.nodes[0].input_index = 2;  // the reference (node 0) came last in the request
+  meta.nodes[1].input_index = 0;
+  meta.nodes[1].predict = true;
+  absl::StatusOr<SceneForecast> forecast = DecodeScene(meta, Locations(2), at::zeros({2, 6}));
+  ASSERT_TRUE(forecast.ok()) << forecast.status();
+  ASSERT_EQ(forecast->agents.size(), 2u);
+  EXPECT_EQ(forecast->agents[0].track_id, "b");
+  EXPECT_EQ(forecast->agents[1].track_id, "a");
+  // Each keeps its own node's output: a is at (100, 200) heading +y.
+  EXPECT_NEAR(forecast->agents[1].modes[0].points_m[0][1], 201.0, 1e-12);
+}
+
+TEST(DecodeSceneTest, ReportsANonFiniteOutputAsInternal) {
+  at::Tensor y_hat = Locations(2);
+  y_hat[3][1][7][2] = std::nan("");  // a context node's scale: the scene's output is not sound
+  absl::StatusOr<SceneForecast> forecast = DecodeScene(TwoNodeMeta(), y_hat, at::zeros({2, 6}));
+  EXPECT_EQ(forecast.status().code(), absl::StatusCode::kInternal);
+  EXPECT_THAT(forecast.status().message(), ::testing::HasSubstr("non-finite"));
+  at::Tensor pi = at::zeros({2, 6});
+  pi[0][0] = std::numeric_limits<float>::infinity();
+  EXPECT_EQ(DecodeScene(TwoNodeMeta(), Locations(2), pi).status().code(),
+            absl::StatusCode::kInternal);
+}
+
+TEST(DecodeBatchTest, DecodesEachSceneOnItsOwnSoANonFiniteSceneFailsAlone) {
+  SceneBatch batch;
+  batch.scenes = {TwoNodeMeta(), TwoNodeMeta()};
+  batch.input.ptr = at::tensor(std::vector<int64_t>{0, 2, 4});
+  at::Tensor y_hat = Locations(4);
+  y_hat[0][2][0][0] = std::nan("");  // scene 1's first node
+  absl::StatusOr<std::vector<absl::StatusOr<SceneForecast>>> each =
+      DecodeEachScene(batch, y_hat, at::zeros({4, 6}));
+  ASSERT_TRUE(each.ok()) << each.status();
+  ASSERT_EQ(each->size(), 2u);
+  EXPECT_TRUE((*each)[0].ok()) << (*each)[0].status();
+  EXPECT_EQ((*each)[1].status().code(), absl::StatusCode::kInternal);
 }
 
 TEST(DecodeSceneTest, ReportsOutputOfTheWrongShapeAsInternal) {

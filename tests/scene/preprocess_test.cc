@@ -418,6 +418,45 @@ TEST(PreprocessSceneTest, KeepsOnlySegmentsStartingStrictlyWithinTheMapRadius) {
   EXPECT_EQ(Preprocess(scene, &*index, 100.001).lane_segments.size(), 2u);
 }
 
+// A lane-set whose segments all start at the agents: every segment pairs with every agent.
+TEST(PreprocessSceneTest, RejectsMoreLaneSegmentsThanTheLimitBeforeBuildingTheirPairs) {
+  std::vector<map::LanePolyline> lanes;
+  for (int l = 0; l < 100; ++l) {
+    map::LanePolyline lane;
+    lane.id = l;
+    lane.points_city_m.assign(10, {1001, 2000});  // a single-point lane: 9 segments
+    lane.segment_is_intersection.assign(9, 0);
+    lanes.push_back(std::move(lane));
+  }
+  absl::StatusOr<map::LaneIndex> index = map::LaneIndex::Build(lanes);
+  ASSERT_TRUE(index.ok()) << index.status();
+  PreprocessOptions options;
+  options.max_lane_segments = 900;
+  options.map_field = "hd_map.av2_map_json";
+  ASSERT_TRUE(PreprocessScene(TwoAgentScene(), &*index, options).ok()) << "900 segments fit";
+  options.max_lane_segments = 899;
+  absl::StatusOr<EncodedScene> encoded = PreprocessScene(TwoAgentScene(), &*index, options);
+  EXPECT_EQ(encoded.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(ReasonOf(encoded.status()), ErrorReason::kInvalidMap);
+  EXPECT_THAT(std::string(encoded.status().message()),
+              ::testing::StartsWith("invalid_map: hd_map.av2_map_json: lane segments within 100 m "
+                                    "of the agents exceed limits.max_lane_segments_per_scene "
+                                    "(899)"));
+  EXPECT_THAT(encoded.status().message(), ::testing::HasSubstr("900 candidates"));
+}
+
+TEST(PreprocessSceneTest, TakesTheFirstAgentObservedNowWhenTheEgoIsNot) {
+  SceneInput scene = TwoAgentScene();
+  scene.agents[1].role = AgentRole::kOther;
+  scene.agents.push_back(Agent("AV", ObjectType::kVehicle, {{1100, 2000}, {1101, 2000}}));
+  scene.agents.back().role = AgentRole::kAv;
+  EXPECT_EQ(Preprocess(scene).meta.nodes[0].track_id, "AV");
+  scene.agents.back().history.back().valid = false;
+  const EncodedScene encoded = Preprocess(scene);
+  EXPECT_EQ(encoded.meta.nodes[0].track_id, "other");
+  EXPECT_THAT(encoded.meta.dropped_track_ids, ::testing::ElementsAre("AV"));
+}
+
 TEST(PreprocessSceneTest, GivesEmptyLaneTensorsWithoutAMap) {
   const EncodedScene encoded = Preprocess(TwoAgentScene());
   EXPECT_EQ(encoded.input.lane_vectors.sizes(), (std::vector<int64_t>{0, 2}));

@@ -63,6 +63,26 @@ TEST(ValidationTest, RejectsAnInfiniteHeading) {
                 "scenes[0].agents[0].states[3].heading_rad", "not finite");
 }
 
+TEST(ValidationTest, RejectsAFinitePositionBeyondTheCityFrameBoundNamingFieldAndBound) {
+  SceneInput scene = ValidScene();
+  scene.agents[1].history[49].x_m = 1e39;  // finite, but inf once cast to float32
+  const absl::Status status = ValidateScenes({scene}, ValidationLimits());
+  ExpectInvalid(status, "scenes[0].agents[1].states[49].x", "1e+39 m is beyond");
+  EXPECT_NE(status.message().find("|x| <= 1e+06 m"), std::string::npos) << status;
+  scene.agents[1].history[49].x_m = 0.0;
+  scene.agents[1].history[3].y_m = -1e6 - 1.0;
+  ExpectInvalid(ValidateScenes({scene}, ValidationLimits()), "scenes[0].agents[1].states[3].y",
+                "|y| <= 1e+06 m");
+  scene.agents[1].history[3].y_m = -1e6;  // the bound itself is inside
+  EXPECT_TRUE(ValidateScenes({scene}, ValidationLimits()).ok());
+}
+
+TEST(ValidationTest, AcceptsSubnormalCoordinates) {
+  SceneInput scene = ValidScene();
+  scene.agents[1].history[49].x_m = 5e-324;
+  EXPECT_TRUE(ValidateScenes({scene}, ValidationLimits()).ok());
+}
+
 TEST(ValidationTest, IgnoresValuesOfInvalidStates) {
   SceneInput scene = ValidScene();
   scene.agents[1].history[10].valid = false;
@@ -140,6 +160,15 @@ TEST(ValidationTest, ReferenceAgentFallsBackToTheEgoThenTheFirstAgentValidNow) {
   scene.agents[1].role = AgentRole::kOther;
   scene.agents[0].history.back().valid = false;
   EXPECT_EQ(ReferenceAgentIndex(scene), 1);
+}
+
+TEST(ValidationTest, ReferenceAgentSkipsAnEgoNotValidNowAndKnowsTheEgoByTrackId) {
+  SceneInput scene = ValidScene();
+  scene.agents[0].role = AgentRole::kOther;
+  scene.agents.push_back(StraightAgent("AV", 0, 0, 1, 0));
+  EXPECT_EQ(ReferenceAgentIndex(scene), 2) << "track AV is the ego without role kAv";
+  scene.agents[2].history.back().valid = false;
+  EXPECT_EQ(ReferenceAgentIndex(scene), 0) << "an ego not valid now is passed over";
 }
 
 TEST(ValidationTest, ForecastsOnlyMovingTypesWithTwoStatesValidNow) {

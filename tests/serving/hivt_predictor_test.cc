@@ -7,8 +7,12 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <tuple>
 
+#include <absl/strings/match.h>
+#include <absl/strings/str_cat.h>
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 #include <torch/serialize.h>
 
 #include "common/paths.h"
@@ -119,6 +123,153 @@ TEST_F(HivtPredictorTest, RejectsASceneWithMoreLaneSegmentsThanTheLimitNamingIt)
   // The same scene without its map brings no lanes and passes.
   scene_.map_source = scene::MapSource::kNone;
   EXPECT_TRUE(predictor->Prepare(scene_, absl::InfiniteFuture()).ok());
+}
+
+// Peak resident memory of this process so far, in bytes.
+int64_t PeakRssBytes() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<int64_t>(usage.ru_maxrss) * 1024;
+}
+
+// An inline map of 20 000 single-point lanes (~2 MB of JSON, 180 000 segments) under 256 agents:
+// its lane-actor pairs would take ~1 GB; the limit must stop the scene before they exist.
+TEST_F(HivtPredictorTest, RejectsAnInlineMapOverTheLaneLimitBeforeBuildingItsPairs) {
+  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  const double x = scene_.agents[0].history.back().x_m;
+  const double y = scene_.agents[0].history.back().y_m;
+  std::string json = R"({"lane_segments": {)";
+  for (int l = 0; l < 20000; ++l) {
+    const std::string point = absl::StrCat(R"([{"x": )", x, R"(, "y": )", y, R"(, "z": 0}])");
+    absl::StrAppend(&json, l == 0 ? "" : ", ", "\"", l, R"(": {"id": )", l,
+                    R"(, "is_intersection": false, "left_lane_boundary": )", point,
+                    R"(, "right_lane_boundary": )", point, "}");
+  }
+  json += "}}";
+  scene::SceneInput crowded;
+  crowded.scene_id = "crowded";
+  crowded.map_source = scene::MapSource::kHd;
+  crowded.hd_map_json = json;
+  for (int a = 0; a < 256; ++a) {
+    scene::AgentInput agent;
+    agent.track_id = absl::StrCat("a", a);
+    agent.object_type = scene::ObjectType::kVehicle;
+    agent.role = a == 0 ? scene::AgentRole::kFocal : scene::AgentRole::kOther;
+    for (int t = 0; t < 2; ++t) {
+      scene::AgentState state;
+      state.valid = true;
+      state.x_m = x + 0.01 * a + 0.1 * t;
+      state.y_m = y;
+      agent.history.push_back(state);
+    }
+    crowded.agents.push_back(std::move(agent));
+  }
+  // Parse the map first, so that what follows measures the scene's own tensors.
+  ASSERT_TRUE(store_->Insert(json).ok());
+  const int64_t rss_before = PeakRssBytes();
+  absl::StatusOr<std::unique_ptr<PreparedScene>> prepared =
+      predictor->Prepare(crowded, absl::InfiniteFuture());
+  const int64_t rss_growth = PeakRssBytes() - rss_before;
+  ASSERT_EQ(prepared.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_TRUE(absl::StartsWith(prepared.status().message(),
+                               "invalid_map: hd_map.av2_map_json: lane segments within 100 m of "
+                               "the agents exceed limits.max_lane_segments_per_scene (16384)"))
+      << prepared.status();
+  EXPECT_LT(rss_growth, int64_t{200} << 20) << "the pairs were built before the limit was checked";
+}
+
+TEST_F(HivtPredictorTest, NamesTheFieldRelativeToTheSceneWithOneReasonPrefix) {
+  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  scene::SceneInput bad_map = scene_;
+  bad_map.scene_id = "caller-id";
+  bad_map.hd_map_id.clear();
+  bad_map.hd_map_json = R"({"lane_segments": {"3": {"is_intersection": false}}})";
+  absl::Status status = predictor->Prepare(bad_map, absl::InfiniteFuture()).status();
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(status.message(),
+            "invalid_map: hd_map.av2_map_json: lane_segments[\"3\"].left_lane_boundary: missing");
+
+  scene::SceneInput stale_focal = scene_;
+  stale_focal.scene_id = "caller-id";
+  size_t focal = 0;
+  while (stale_focal.agents[focal].role != scene::AgentRole::kFocal) ++focal;
+  stale_focal.agents[focal].history.back().valid = false;
+  status = predictor->Prepare(stale_focal, absl::InfiniteFuture()).status();
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_TRUE(absl::StartsWith(status.message(),
+                               absl::StrCat("invalid_history: agents[", focal, "].states: ")))
+      << status;
+
+  options_.max_lane_segments_per_scene = 10;
+  predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  status = predictor->Prepare(scene_, absl::InfiniteFuture()).status();
+  EXPECT_TRUE(absl::StartsWith(status.message(), "invalid_map: hd_map.log_map_id: lane segments"))
+      << status;
+}
+
+TEST_F(HivtPredictorTest, AnswersAgentsInRequestOrderWhenTheFocalAgentIsNotFirst) {
+  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  // Move the focal agent (node 0 of the model) to the end of the request.
+  const auto focal = std::find_if(scene_.agents.begin(), scene_.agents.end(),
+                                  [](const auto& a) { return a.role == scene::AgentRole::kFocal; });
+  ASSERT_NE(focal, scene_.agents.end());
+  std::rotate(focal, focal + 1, scene_.agents.end());
+  ASSERT_EQ(scene_.agents.back().role, scene::AgentRole::kFocal);
+  absl::StatusOr<std::vector<scene::SceneForecast>> result = predictor->Predict({scene_});
+  ASSERT_TRUE(result.ok()) << result.status();
+  std::vector<std::string> forecast_ids;
+  for (const scene::AgentForecast& agent : (*result)[0].agents) {
+    forecast_ids.push_back(agent.track_id);
+  }
+  std::vector<std::string> request_ids;
+  for (const scene::AgentInput& agent : scene_.agents) {
+    if (std::find(forecast_ids.begin(), forecast_ids.end(), agent.track_id) != forecast_ids.end()) {
+      request_ids.push_back(agent.track_id);
+    }
+  }
+  ASSERT_GT(forecast_ids.size(), 10u);
+  EXPECT_EQ(forecast_ids, request_ids);
+  EXPECT_EQ(forecast_ids.back(), scene_.agents.back().track_id);
+}
+
+// Validation bounds coordinates; Predict does not validate, so a scene past float32 reaches the
+// model here: two vehicles at x = 1e39 m have float32 positions inf, and inf - inf is NaN in the
+// global interactor's relative positions (all pairs of the scene).
+TEST_F(HivtPredictorTest, ANonFiniteSceneFallsBackAloneAndTheRestOfItsBatchKeepsHivt) {
+  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  scene::SceneInput poisoned;
+  poisoned.scene_id = "poisoned";
+  poisoned.map_source = scene::MapSource::kNone;
+  for (const auto& [id, x, y] : {std::tuple<const char*, double, double>{"ref", 1.0, 0.0},
+                                 {"far-1", 1e39, 0.0},
+                                 {"far-2", 1e39, 1.0}}) {
+    scene::AgentInput agent;
+    agent.track_id = id;
+    agent.object_type = scene::ObjectType::kVehicle;
+    agent.role = std::string(id) == "ref" ? scene::AgentRole::kFocal : scene::AgentRole::kOther;
+    for (int t = 0; t < 10; ++t) {
+      scene::AgentState state;
+      state.valid = true;
+      state.x_m = x + t;
+      state.y_m = y;
+      agent.history.push_back(state);
+    }
+    poisoned.agents.push_back(std::move(agent));
+  }
+  absl::StatusOr<std::vector<scene::SceneForecast>> result = predictor->Predict({scene_, poisoned});
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_FALSE((*result)[0].fallback) << (*result)[0].fallback_reason;
+  EXPECT_EQ((*result)[0].map_source_used, scene::MapSource::kHd);
+  EXPECT_TRUE((*result)[1].fallback);
+  EXPECT_NE((*result)[1].fallback_reason.find("non-finite"), std::string::npos)
+      << (*result)[1].fallback_reason;
+  EXPECT_NE((*result)[1].fallback_reason.find("constant velocity"), std::string::npos);
+  EXPECT_EQ((*result)[1].agents.size(), 3u);
 }
 
 TEST_F(HivtPredictorTest, FallsBackToNoMapAndSaysWhyWhenTheHdMapIsMissing) {
@@ -328,6 +479,20 @@ TEST_F(HivtPredictorTest, RejectsAMapRadiusThatDiffersFromTheModels) {
   options_.model.map_radius = 50.0;
   EXPECT_EQ(HivtPredictor::Create(options_, *store_, nullptr).status().code(),
             absl::StatusCode::kInvalidArgument);
+}
+
+TEST_F(HivtPredictorTest, WarmsUpEveryLoadedModel) {
+  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  EXPECT_TRUE(predictor->WarmUp().ok()) << predictor->WarmUp();
+  // Poisoned weights for scenes without a map only: the warm-up reaches that second model too.
+  options_.no_map_weights_path = WritePoisonedWeights(options_.weights_path).string();
+  predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  const absl::Status status = predictor->WarmUp();
+  EXPECT_EQ(status.code(), absl::StatusCode::kInternal);
+  EXPECT_NE(status.message().find("map source none"), std::string::npos) << status;
+  EXPECT_NE(status.message().find("non-finite"), std::string::npos) << status;
 }
 
 }  // namespace
