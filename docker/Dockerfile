@@ -1,6 +1,7 @@
 # syntax=docker/dockerfile:1
 # hivt-server and hivt-client on Debian 12 with Debian's CPU libtorch. From the repository root:
 #   docker build -f docker/Dockerfile -t hivt-serve .
+# or, without a Docker daemon or registry, with podman: scripts/build-image.sh.
 # The build stage holds the whole toolchain (scripts/debian-packages.txt); the final image holds
 # the two binaries, the shared libraries they load (docker/runtime-packages.txt), the config, the
 # trained weights and the bundled sample data, and runs as an unprivileged user. docs/deployment.md has the details.
@@ -31,10 +32,14 @@ RUN apt-get update -q \
     && groupadd --system --gid 10001 hivt \
     && useradd --system --uid 10001 --gid hivt --no-create-home --home-dir /nonexistent \
        --shell /usr/sbin/nologin hivt
+# Nothing writable by the user but /tmp (a tmpfs or an emptyDir at run time): /var/tmp is /tmp,
+# and /run/lock (world-writable in Debian) is for root only.
+RUN rm -rf /var/tmp && ln -s /tmp /var/tmp && chmod 0755 /run/lock
 COPY --from=build /out/ /usr/local/bin/
 # A library missing from runtime-packages.txt fails the image build, not the first start.
 RUN ! ldd /usr/local/bin/hivt-server /usr/local/bin/hivt-client | grep 'not found'
 COPY docker/server.yaml /etc/hivt/server.yaml
+COPY docker/healthcheck.sh /usr/local/bin/hivt-healthcheck
 # The embedded defaults' assets (HIVT_ASSETS_DIR above): the trained weights and the OSM
 # extracts of data/osm. Sample scenes for hivt-client (bench, eval); their HD maps flat in one
 # directory, which hd_map_dir preloads before the server reports SERVING.
@@ -45,8 +50,10 @@ WORKDIR /opt/hivt
 # Numeric, so that Kubernetes' runAsNonRoot can verify it.
 USER 10001:10001
 EXPOSE 50051 9464
+# hivt-client health on the port the server listens on (its --listen, else its config's
+# server.listen): a command line or config that moves the port moves the probe with it.
 HEALTHCHECK --interval=10s --timeout=5s --start-period=60s --retries=3 \
-    CMD ["hivt-client", "health", "--target", "127.0.0.1:50051", "--timeout", "3"]
+    CMD ["hivt-healthcheck", "--timeout", "3"]
 ENTRYPOINT ["hivt-server"]
 # All interfaces, whichever config is mounted over /etc/hivt/server.yaml.
 CMD ["--config", "/etc/hivt/server.yaml", "--listen", "0.0.0.0:50051", \

@@ -18,7 +18,8 @@ services:
     # Longer than server.drain_timeout_s (10 s): `docker compose stop` lets calls finish.
     stop_grace_period: 15s
     healthcheck:
-      test: ["CMD", "hivt-client", "health", "--target", "127.0.0.1:50051", "--timeout", "3"]
+      # The image's HEALTHCHECK command: gRPC health on the port the server listens on.
+      test: ["CMD", "hivt-healthcheck", "--timeout", "3"]
       interval: 5s
       timeout: 5s
       retries: 3

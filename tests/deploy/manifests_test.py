@@ -23,6 +23,8 @@ except ImportError:
 
 GRPC_PORT = 50051
 METRICS_PORT = 9464
+# docker/healthcheck.sh in the images.
+HEALTHCHECK_BINARY = "hivt-healthcheck"
 # Sanitizer runtimes are in the ci build only, never in the release images.
 SANITIZER_LIBRARIES = re.compile(r"^lib(asan|ubsan|tsan|lsan)\.so")
 YAMLLINT_CONFIG = ("{extends: default, rules: {line-length: {max: 100}, "
@@ -197,9 +199,46 @@ def check_dockerfile(checks, name):
                       or effective["server"]["metrics_listen"] != f"0.0.0.0:{METRICS_PORT}"):
         checks.fail(where, f"CMD should listen on 0.0.0.0:{GRPC_PORT} and 0.0.0.0:{METRICS_PORT}")
     health = last.get("HEALTHCHECK", "")
-    if f'"hivt-client", "health", "--target", "127.0.0.1:{GRPC_PORT}"' not in health:
-        checks.fail(where, "HEALTHCHECK should run hivt-client health on the gRPC port")
-    return json.loads(health.partition("CMD")[2].strip() or "[]")
+    health_command = json.loads(health.partition("CMD")[2].strip() or "[]")
+    # The health check follows the port the server serves on: docker/healthcheck.sh, installed
+    # as hivt-healthcheck, reads it from the server's command line or config and runs
+    # hivt-client health there (tests/deploy/image_test.py runs it in the built image).
+    if health_command[:1] != [HEALTHCHECK_BINARY] or \
+            ("docker/healthcheck.sh", f"/usr/local/bin/{HEALTHCHECK_BINARY}") not in copies:
+        checks.fail(where, f"HEALTHCHECK should run {HEALTHCHECK_BINARY} (docker/healthcheck.sh "
+                    f"copied to /usr/local/bin/{HEALTHCHECK_BINARY})")
+    return health_command
+
+
+def check_healthcheck_script(checks):
+    """docker/healthcheck.sh: executable (COPY keeps the mode), valid sh, and it ends in
+    hivt-client health with the address it found and the arguments it was given."""
+    where = "docker/healthcheck.sh"
+    path = checks.path("docker", "healthcheck.sh")
+    if not os.access(path, os.X_OK):
+        checks.fail(where, "not executable: the image would copy it without the x bit")
+    result = checks.run(["sh", "-n", path])
+    if result.returncode != 0:
+        checks.fail(where, f"sh -n: {result.stderr.strip()}")
+    with open(path) as f:
+        script = f.read()
+    if 'exec hivt-client health --target "$host:$port" "$@"' not in script:
+        checks.fail(where, "should exec hivt-client health --target HOST:PORT with its arguments")
+    # Where nothing names an address, the probe uses the server's default port.
+    with tempfile.TemporaryDirectory() as work:
+        fake = os.path.join(work, "hivt-client")
+        with open(fake, "w") as f:
+            f.write('#!/bin/sh\necho "$@"\n')
+        os.chmod(fake, 0o755)
+        env = dict(checks.env, PATH=f"{work}:{os.environ.get('PATH', '')}")
+        for given, want in ((f"0.0.0.0:{GRPC_PORT + 7}", f"127.0.0.1:{GRPC_PORT + 7}"),
+                            ("[::]:7001", "[::1]:7001"), ("127.0.0.2:7002", "127.0.0.2:7002")):
+            env["HIVT_HEALTH_TARGET"] = given
+            out = subprocess.run(["sh", path, "--timeout", "3"], capture_output=True, text=True,
+                                 env=env, timeout=30).stdout.split()
+            if out != ["health", "--target", want, "--timeout", "3"]:
+                checks.fail(where, f"HIVT_HEALTH_TARGET={given}: ran hivt-client {out}, "
+                            f"want health --target {want} --timeout 3")
 
 
 def check_runtime_packages(checks):
@@ -412,7 +451,7 @@ def main():
     steps = [lambda: lint_yaml(checks), lambda: check_prometheus_configs(checks),
              lambda: check_nginx_config(checks), dockerfile,
              lambda: check_dockerfile(checks, "Dockerfile.cuda"),
-             lambda: check_runtime_packages(checks),
+             lambda: check_runtime_packages(checks), lambda: check_healthcheck_script(checks),
              lambda: check_compose(checks, image.get("healthcheck", [])),
              lambda: check_kubernetes(checks, image.get("user", ""))]
     for step in steps:
