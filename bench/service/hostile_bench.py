@@ -197,14 +197,18 @@ def main():
     print(f"server pid {server.pid} on {target}; honest scene: {len(honest.agents)} agents, "
           f"{len(honest.hd_map.av2_map_json)} B inline map")
 
-    def call_honest(timeout=10.0):
+    def timed_call(request, timeout):
+        """(seconds until the answer, status code name) of one Predict."""
         start = time.perf_counter()
         try:
-            stub.Predict(honest_request, timeout=timeout)
+            stub.Predict(request, timeout=timeout)
             code = "OK"
         except grpc.RpcError as e:
             code = e.code().name
         return time.perf_counter() - start, code
+
+    def call_honest(timeout=10.0):
+        return timed_call(honest_request, timeout)
 
     for _ in range(3):
         call_honest()  # warm: the inline map is parsed once, then held by content
@@ -256,13 +260,8 @@ def main():
 
     print("\n## 3. admission after one 16-scene call")
     sixteen = prediction_service_pb2.PredictRequest(scenes=[honest] * 15)
-    start = time.perf_counter()
-    try:
-        stub.Predict(sixteen, timeout=30)
-        code = "OK"
-    except grpc.RpcError as e:
-        code = e.code().name
-    print(f"15-scene call (the request limit): {code} in {time.perf_counter() - start:.3f} s")
+    elapsed, code = timed_call(sixteen, 30)
+    print(f"15-scene call (the request limit): {code} in {elapsed:.3f} s")
     results = [call_honest(timeout=0.489) for _ in range(15)]
     ok = sum(1 for _, c in results if c == "OK")
     print(f"then 15 lone calls with a 489 ms deadline: {ok}/15 OK, "
@@ -275,13 +274,8 @@ def main():
     nine = prediction_service_pb2.PredictRequest(scenes=[honest] * 9)
 
     def call_nine(_):
-        start = time.perf_counter()
-        try:
-            stub.Predict(nine, timeout=3.0)
-            code = "OK"
-        except grpc.RpcError as e:
-            code = e.code().name
-        return code, time.perf_counter() - start
+        elapsed, code = timed_call(nine, 3.0)
+        return code, elapsed
     rejections_before = rejections(metrics_port)
     burst_start = time.perf_counter()
     with concurrent.futures.ThreadPoolExecutor(max_workers=64) as burst:

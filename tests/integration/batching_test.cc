@@ -5,7 +5,6 @@
 #include <atomic>
 #include <chrono>
 #include <fstream>
-#include <regex>
 #include <thread>
 
 #include <absl/synchronization/notification.h>
@@ -44,14 +43,6 @@ v1::PredictRequest RequestOf(int scenes) {
   return request;
 }
 
-// The value of one series in Prometheus text, or -1 when absent.
-double ValueOf(const std::string& metrics, const std::string& series) {
-  std::smatch match;
-  const std::regex pattern(std::regex_replace(series, std::regex(R"([{}])"), R"(\$&)") +
-                           R"( (\S+))");
-  return std::regex_search(metrics, match, pattern) ? std::stod(match[1]) : -1.0;
-}
-
 class BatchingTest : public ::testing::Test {
  protected:
   // Starts the constant-velocity server with config `yaml` (its batching: section).
@@ -70,17 +61,9 @@ class BatchingTest : public ::testing::Test {
                                          grpc::InsecureChannelCredentials(), args);
     stub_ = v1::PredictionService::NewStub(channel_);
   }
-  std::string Metrics() {
-    absl::StatusOr<std::string> metrics = testing::HttpGet(server_->metrics_address(), "/metrics");
-    EXPECT_TRUE(metrics.ok()) << metrics.status();
-    return metrics.ok() ? *metrics : "";
-  }
-  // Polls /metrics until `series` reads `value`, for at most the safety net.
+  std::string Metrics() { return testing::ScrapeMetrics(*server_); }
   void WaitForMetric(const std::string& series, double value) {
-    const absl::Time give_up = absl::Now() + absl::Seconds(60);
-    while (ValueOf(Metrics(), series) != value && absl::Now() < give_up) {
-      std::this_thread::yield();
-    }
+    testing::WaitForMetric(*server_, series, [value](double read) { return read == value; });
   }
   static void SetDeadline(grpc::ClientContext* context, std::chrono::milliseconds in) {
     context->set_deadline(std::chrono::system_clock::now() + in);
@@ -125,12 +108,16 @@ TEST_F(BatchingTest, ConcurrentCallsShareForwardPasses) {
   // A call is counted once it is done, which may be a moment after its client has the status.
   WaitForMetric(R"(hivt_predict_duration_seconds_count{map_source="none"})", 6.0);
   const std::string metrics = Metrics();
-  EXPECT_EQ(ValueOf(metrics, R"(hivt_batch_scenes_count{device="cpu",model="constant-velocity"})"),
+  EXPECT_EQ(testing::MetricValue(
+                metrics, R"(hivt_batch_scenes_count{device="cpu",model="constant-velocity"})"),
             1.0)
       << metrics;
-  EXPECT_EQ(ValueOf(metrics, R"(hivt_batch_scenes_sum{device="cpu",model="constant-velocity"})"),
+  EXPECT_EQ(testing::MetricValue(
+                metrics, R"(hivt_batch_scenes_sum{device="cpu",model="constant-velocity"})"),
             6.0);
-  EXPECT_EQ(ValueOf(metrics, R"(hivt_predict_duration_seconds_count{map_source="none"})"), 6.0);
+  EXPECT_EQ(
+      testing::MetricValue(metrics, R"(hivt_predict_duration_seconds_count{map_source="none"})"),
+      6.0);
 }
 
 TEST_F(BatchingTest, MaxConcurrentStreamsLetsOneConnectionHaveOneCallInFlight) {
@@ -157,10 +144,12 @@ TEST_F(BatchingTest, MaxConcurrentStreamsLetsOneConnectionHaveOneCallInFlight) {
     ASSERT_TRUE(call->status.ok()) << call->status.error_message();
   }
   const std::string metrics = Metrics();
-  EXPECT_EQ(ValueOf(metrics, R"(hivt_batch_scenes_count{device="cpu",model="constant-velocity"})"),
+  EXPECT_EQ(testing::MetricValue(
+                metrics, R"(hivt_batch_scenes_count{device="cpu",model="constant-velocity"})"),
             4.0)
       << metrics;
-  EXPECT_EQ(ValueOf(metrics, R"(hivt_batch_scenes_sum{device="cpu",model="constant-velocity"})"),
+  EXPECT_EQ(testing::MetricValue(
+                metrics, R"(hivt_batch_scenes_sum{device="cpu",model="constant-velocity"})"),
             4.0);
 }
 
@@ -208,11 +197,14 @@ TEST_F(BatchingTest, AnAnswerOverMaxMessageBytesIsRefusedUpFrontAndCountedAsRefu
   EXPECT_TRUE(fits.ok()) << fits.error_message();
   WaitForMetric(R"(hivt_request_duration_seconds_count{method="Predict"})", 2.0);
   const std::string metrics = Metrics();
-  EXPECT_EQ(ValueOf(metrics, R"(hivt_requests_total{code="INVALID_ARGUMENT",method="Predict"})"),
+  EXPECT_EQ(testing::MetricValue(
+                metrics, R"(hivt_requests_total{code="INVALID_ARGUMENT",method="Predict"})"),
             1.0)
       << metrics;
-  EXPECT_EQ(ValueOf(metrics, R"(hivt_requests_total{code="OK",method="Predict"})"), 1.0);
-  EXPECT_EQ(ValueOf(metrics, R"(hivt_batch_scenes_sum{device="cpu",model="constant-velocity"})"),
+  EXPECT_EQ(testing::MetricValue(metrics, R"(hivt_requests_total{code="OK",method="Predict"})"),
+            1.0);
+  EXPECT_EQ(testing::MetricValue(
+                metrics, R"(hivt_batch_scenes_sum{device="cpu",model="constant-velocity"})"),
             3.0)
       << "the refused request reached the model";
 }
@@ -228,7 +220,7 @@ TEST_F(BatchingTest, AFullQueueAnswersResourceExhaustedWithARetryHint) {
   // the next call cannot be queued ahead of it.
   const std::string queued = R"(hivt_queued_scenes{device="cpu",model="constant-velocity"})";
   WaitForMetric(queued, 4.0);
-  ASSERT_EQ(ValueOf(Metrics(), queued), 4.0);
+  ASSERT_EQ(testing::MetricValue(Metrics(), queued), 4.0);
   grpc::ClientContext context;
   SetDeadline(&context, std::chrono::seconds(30));
   v1::PredictResponse response;
@@ -244,8 +236,9 @@ TEST_F(BatchingTest, AFullQueueAnswersResourceExhaustedWithARetryHint) {
   ASSERT_TRUE(filling.done.WaitForNotificationWithTimeout(kSafetyNet));
   EXPECT_TRUE(filling.status.ok()) << filling.status.error_message();
   EXPECT_GE(
-      ValueOf(Metrics(), R"(hivt_batcher_rejections_total{device="cpu",model="constant-velocity",)"
-                         R"(reason="queue_full"})"),
+      testing::MetricValue(
+          Metrics(), R"(hivt_batcher_rejections_total{device="cpu",model="constant-velocity",)"
+                     R"(reason="queue_full"})"),
       1.0);
 }
 
@@ -257,15 +250,15 @@ TEST_F(BatchingTest, ACancelledCallLeavesTheQueue) {
   // Wait until the scene is queued, then cancel; the batch delay is far longer than the test.
   const std::string queued = R"(hivt_queued_scenes{device="cpu",model="constant-velocity"})";
   WaitForMetric(queued, 1.0);
-  ASSERT_EQ(ValueOf(Metrics(), queued), 1.0);
+  ASSERT_EQ(testing::MetricValue(Metrics(), queued), 1.0);
   call.context.TryCancel();
   ASSERT_TRUE(call.done.WaitForNotificationWithTimeout(kSafetyNet));
   EXPECT_EQ(call.status.error_code(), grpc::StatusCode::CANCELLED);
   const std::string cancelled =
       R"(hivt_batcher_rejections_total{device="cpu",model="constant-velocity",reason="cancelled"})";
   WaitForMetric(cancelled, 1.0);
-  EXPECT_EQ(ValueOf(Metrics(), cancelled), 1.0);
-  EXPECT_EQ(ValueOf(Metrics(), queued), 0.0);
+  EXPECT_EQ(testing::MetricValue(Metrics(), cancelled), 1.0);
+  EXPECT_EQ(testing::MetricValue(Metrics(), queued), 0.0);
 }
 
 TEST_F(BatchingTest, SigtermSendsQueuedWorkAndExitsZero) {
@@ -275,7 +268,7 @@ TEST_F(BatchingTest, SigtermSendsQueuedWorkAndExitsZero) {
   StartCall(request, &call);
   const std::string queued = R"(hivt_queued_scenes{device="cpu",model="constant-velocity"})";
   WaitForMetric(queued, 2.0);
-  ASSERT_EQ(ValueOf(Metrics(), queued), 2.0);
+  ASSERT_EQ(testing::MetricValue(Metrics(), queued), 2.0);
   EXPECT_EQ(server_->SignalAndWait(SIGTERM), 0);
   ASSERT_TRUE(call.done.WaitForNotificationWithTimeout(kSafetyNet));
   EXPECT_TRUE(call.status.ok()) << "queued work is sent at once on drain: "

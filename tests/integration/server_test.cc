@@ -4,7 +4,6 @@
 #include <cmath>
 #include <fstream>
 #include <limits>
-#include <regex>
 #include <set>
 #include <string>
 #include <thread>
@@ -45,14 +44,6 @@ v1::PredictRequest RealSceneRequest() {
   return request;
 }
 
-// The value of one series in Prometheus text, or -1 when absent.
-double ValueOf(const std::string& metrics, const std::string& series) {
-  std::smatch match;
-  const std::regex pattern(std::regex_replace(series, std::regex(R"([{}])"), R"(\$&)") +
-                           R"( (\S+))");
-  return std::regex_search(metrics, match, pattern) ? std::stod(match[1]) : -1.0;
-}
-
 // hivt-server on its embedded defaults (the bundled trained HiVT-64).
 class ServerTest : public ::testing::Test {
  protected:
@@ -70,17 +61,9 @@ class ServerTest : public ::testing::Test {
     context->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
   }
 
-  std::string Metrics() {
-    absl::StatusOr<std::string> metrics = testing::HttpGet(server_->metrics_address(), "/metrics");
-    EXPECT_TRUE(metrics.ok()) << metrics.status();
-    return metrics.ok() ? *metrics : "";
-  }
-  // Polls /metrics until `series` reads at least `value`, for at most a minute.
+  std::string Metrics() { return testing::ScrapeMetrics(*server_); }
   void WaitForMetric(const std::string& series, double value) {
-    const absl::Time give_up = absl::Now() + absl::Seconds(60);
-    while (ValueOf(Metrics(), series) < value && absl::Now() < give_up) {
-      std::this_thread::yield();
-    }
+    testing::WaitForMetric(*server_, series, [value](double read) { return read >= value; });
   }
 
   std::vector<std::string> server_args_;
@@ -296,7 +279,7 @@ TEST_F(ServerTest, MetricsCountRequestsByMethodAndCode) {
   WaitForMetric(R"(hivt_request_duration_seconds_count{method="Predict"})", 4.0);
   absl::StatusOr<std::string> metrics = testing::HttpGet(server_->metrics_address(), "/metrics");
   ASSERT_TRUE(metrics.ok()) << metrics.status();
-  auto value_of = [&](const std::string& series) { return ValueOf(*metrics, series); };
+  auto value_of = [&](const std::string& series) { return testing::MetricValue(*metrics, series); };
   EXPECT_EQ(value_of(R"(hivt_requests_total{code="OK",method="Predict"})"), 3.0) << *metrics;
   EXPECT_EQ(value_of(R"(hivt_requests_total{code="INVALID_ARGUMENT",method="Predict"})"), 1.0);
   EXPECT_EQ(value_of(R"(hivt_request_failures_total{reason="invalid_request"})"), 1.0);
@@ -393,9 +376,11 @@ TEST_F(ExactServerTest, UndecodableRequestBytesAreInvalidArgumentAndCounted) {
   const std::string series = R"(hivt_requests_total{code="INVALID_ARGUMENT",method="Predict"})";
   WaitForMetric(series, undecodable.size());
   const std::string metrics = Metrics();
-  EXPECT_EQ(ValueOf(metrics, series), static_cast<double>(undecodable.size())) << metrics;
-  EXPECT_EQ(ValueOf(metrics, R"(hivt_request_failures_total{reason="invalid_request"})"),
-            static_cast<double>(undecodable.size()));
+  EXPECT_EQ(testing::MetricValue(metrics, series), static_cast<double>(undecodable.size()))
+      << metrics;
+  EXPECT_EQ(
+      testing::MetricValue(metrics, R"(hivt_request_failures_total{reason="invalid_request"})"),
+      static_cast<double>(undecodable.size()));
 }
 
 // The largest bundled scene, without a map, `scenes` times; only the focal agent is answered
@@ -461,6 +446,20 @@ class DrainServerTest : public ServerTest {
     ADD_FAILURE() << "still SERVING a minute after the signal";
   }
 
+  // Four calls of 8 heavy scenes, returned once work is queued behind the running batch.
+  std::vector<std::unique_ptr<AsyncCall>> StartCallsQueuedBehindABatch() {
+    const v1::PredictRequest request = HeavyRequest(8);
+    std::vector<std::unique_ptr<AsyncCall>> calls;
+    for (int i = 0; i < 4; ++i) {
+      calls.push_back(std::make_unique<AsyncCall>());
+      StartCall(request, calls.back().get());
+    }
+    const std::string queued = R"(hivt_queued_scenes{device="cpu",model="hivt-64-av2-small"})";
+    WaitForMetric(queued, 1.0);
+    EXPECT_GE(testing::MetricValue(Metrics(), queued), 1.0) << Metrics();
+    return calls;
+  }
+
   std::unique_ptr<v1::PredictionService::Stub> stub_;
 };
 
@@ -474,16 +473,7 @@ class ShortDrainServerTest : public DrainServerTest {
 // at the deadline is answered UNAVAILABLE, nothing is left unanswered or CANCELLED, and the
 // process exits at the deadline (code 3: work was cut) instead of waiting for the batch.
 TEST_F(ShortDrainServerTest, AtTheDrainDeadlineOutstandingCallsGetUnavailableAndTheServerExits) {
-  const v1::PredictRequest request = HeavyRequest(8);
-  std::vector<std::unique_ptr<AsyncCall>> calls;
-  for (int i = 0; i < 4; ++i) {
-    calls.push_back(std::make_unique<AsyncCall>());
-    StartCall(request, calls.back().get());
-  }
-  // Work is queued behind the running batch before the signal.
-  const std::string queued = R"(hivt_queued_scenes{device="cpu",model="hivt-64-av2-small"})";
-  WaitForMetric(queued, 1.0);
-  ASSERT_GE(ValueOf(Metrics(), queued), 1.0) << Metrics();
+  std::vector<std::unique_ptr<AsyncCall>> calls = StartCallsQueuedBehindABatch();
   const absl::Time signalled = absl::Now();
   ASSERT_EQ(kill(server_->pid(), SIGTERM), 0);
   const int exit_code = server_->SignalAndWait(0);
@@ -510,15 +500,7 @@ class LongDrainServerTest : public DrainServerTest {
 };
 
 TEST_F(LongDrainServerTest, ASecondSignalEndsTheDrainAtOnce) {
-  const v1::PredictRequest request = HeavyRequest(8);
-  std::vector<std::unique_ptr<AsyncCall>> calls;
-  for (int i = 0; i < 4; ++i) {
-    calls.push_back(std::make_unique<AsyncCall>());
-    StartCall(request, calls.back().get());
-  }
-  const std::string queued = R"(hivt_queued_scenes{device="cpu",model="hivt-64-av2-small"})";
-  WaitForMetric(queued, 1.0);
-  ASSERT_GE(ValueOf(Metrics(), queued), 1.0) << Metrics();
+  std::vector<std::unique_ptr<AsyncCall>> calls = StartCallsQueuedBehindABatch();
   ASSERT_EQ(kill(server_->pid(), SIGTERM), 0);
   WaitUntilNotServing();
   const absl::Time second = absl::Now();

@@ -14,6 +14,7 @@
 
 #include "common/clock.h"
 #include "common/mutex.h"
+#include "service/request_builders.h"
 #include "service/services.h"
 #include "serving/dynamic_batcher.h"
 #include "serving/metrics.h"
@@ -25,24 +26,6 @@ namespace {
 
 constexpr char kPredictMethod[] = "/hivt.v1.PredictionService/Predict";
 const absl::Duration kSafetyNet = absl::Seconds(60);
-
-v1::PredictRequest OneAgentRequest() {
-  v1::PredictRequest request;
-  v1::Scene* scene = request.add_scenes();
-  scene->set_scene_id("s");
-  scene->set_city(v1::CITY_PITTSBURGH);
-  v1::Agent* agent = scene->add_agents();
-  agent->set_track_id("a");
-  agent->set_object_type(v1::OBJECT_TYPE_VEHICLE);
-  agent->set_role(v1::AGENT_ROLE_FOCAL);
-  for (int t = 0; t < 3; ++t) {
-    v1::AgentState* state = agent->add_states();
-    state->set_valid(true);
-    state->set_x(t);
-    state->set_y(2 * t);
-  }
-  return request;
-}
 
 class PredictServiceTest : public ::testing::Test {
  protected:

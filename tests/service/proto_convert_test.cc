@@ -2,25 +2,15 @@
 
 #include <gtest/gtest.h>
 
+#include "service/request_builders.h"
+
 namespace hivt::service {
 namespace {
 
-v1::PredictRequest OneAgentRequest() {
-  v1::PredictRequest request;
-  v1::Scene* scene = request.add_scenes();
-  scene->set_scene_id("s");
-  scene->set_city(v1::CITY_PITTSBURGH);
-  v1::Agent* agent = scene->add_agents();
-  agent->set_track_id("a");
-  agent->set_object_type(v1::OBJECT_TYPE_PEDESTRIAN);
-  agent->set_role(v1::AGENT_ROLE_FOCAL);
-  for (int t = 0; t < 3; ++t) {
-    v1::AgentState* state = agent->add_states();
-    state->set_valid(true);
-    state->set_x(t);
-    state->set_y(2 * t);
-  }
-  agent->mutable_states(2)->set_heading_rad(0.5);
+// A pedestrian with a heading at its last step.
+v1::PredictRequest OnePedestrianRequest() {
+  v1::PredictRequest request = OneAgentRequest(v1::OBJECT_TYPE_PEDESTRIAN);
+  request.mutable_scenes(0)->mutable_agents(0)->mutable_states(2)->set_heading_rad(0.5);
   return request;
 }
 
@@ -30,7 +20,7 @@ void ExpectInvalid(const absl::Status& status, const std::string& field) {
 }
 
 TEST(ProtoConvertTest, TranslatesEveryField) {
-  absl::StatusOr<std::vector<scene::SceneInput>> scenes = FromProto(OneAgentRequest());
+  absl::StatusOr<std::vector<scene::SceneInput>> scenes = FromProto(OnePedestrianRequest());
   ASSERT_TRUE(scenes.ok()) << scenes.status();
   const scene::SceneInput& scene = (*scenes)[0];
   EXPECT_EQ(scene.city, scene::City::kPittsburgh);
@@ -47,31 +37,31 @@ TEST(ProtoConvertTest, TranslatesEveryField) {
 }
 
 TEST(ProtoConvertTest, RejectsAnUnspecifiedCity) {
-  v1::PredictRequest request = OneAgentRequest();
+  v1::PredictRequest request = OnePedestrianRequest();
   request.mutable_scenes(0)->set_city(v1::CITY_UNSPECIFIED);
   ExpectInvalid(FromProto(request).status(), "scenes[0].city");
 }
 
 TEST(ProtoConvertTest, RejectsAnUnknownCityNumber) {
-  v1::PredictRequest request = OneAgentRequest();
+  v1::PredictRequest request = OnePedestrianRequest();
   request.mutable_scenes(0)->set_city(static_cast<v1::City>(42));
   ExpectInvalid(FromProto(request).status(), "scenes[0].city");
 }
 
 TEST(ProtoConvertTest, RejectsAnUnspecifiedObjectType) {
-  v1::PredictRequest request = OneAgentRequest();
+  v1::PredictRequest request = OnePedestrianRequest();
   request.mutable_scenes(0)->mutable_agents(0)->set_object_type(v1::OBJECT_TYPE_UNSPECIFIED);
   ExpectInvalid(FromProto(request).status(), "scenes[0].agents[0].object_type");
 }
 
 TEST(ProtoConvertTest, RejectsAnUnknownObjectTypeNumber) {
-  v1::PredictRequest request = OneAgentRequest();
+  v1::PredictRequest request = OnePedestrianRequest();
   request.mutable_scenes(0)->mutable_agents(0)->set_object_type(static_cast<v1::ObjectType>(11));
   ExpectInvalid(FromProto(request).status(), "scenes[0].agents[0].object_type");
 }
 
 TEST(ProtoConvertTest, TranslatesWgs84ScenesIntoTheCityFrame) {
-  v1::PredictRequest request = OneAgentRequest();
+  v1::PredictRequest request = OnePedestrianRequest();
   v1::Scene* scene = request.mutable_scenes(0);
   scene->set_frame(v1::COORDINATE_FRAME_WGS84);
   // The Pittsburgh frame's origin, then 0.001 degrees (111 m) north per step.
@@ -97,7 +87,7 @@ TEST(ProtoConvertTest, TranslatesWgs84ScenesIntoTheCityFrame) {
 
 TEST(ProtoConvertTest, CityFrameScenesPassThroughAndAnswerInTheCityFrame) {
   std::vector<ResponseFrame> frames;
-  ASSERT_TRUE(FromProto(OneAgentRequest(), &frames).ok());
+  ASSERT_TRUE(FromProto(OnePedestrianRequest(), &frames).ok());
   ASSERT_EQ(frames.size(), 1u);
   EXPECT_FALSE(frames[0].wgs84);
   scene::SceneForecast forecast;
@@ -114,7 +104,7 @@ TEST(ProtoConvertTest, CityFrameScenesPassThroughAndAnswerInTheCityFrame) {
 }
 
 TEST(ProtoConvertTest, RejectsAnUnknownFrameNumber) {
-  v1::PredictRequest request = OneAgentRequest();
+  v1::PredictRequest request = OnePedestrianRequest();
   request.mutable_scenes(0)->set_frame(static_cast<v1::CoordinateFrame>(7));
   ExpectInvalid(FromProto(request).status(), "scenes[0].frame");
 }

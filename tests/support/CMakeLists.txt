@@ -8,7 +8,7 @@ add_library(hivt_test_support STATIC server_process.cc)
 add_library(hivt::test_support ALIAS hivt_test_support)
 target_include_directories(hivt_test_support PUBLIC ${PROJECT_SOURCE_DIR}/tests)
 target_link_libraries(hivt_test_support PUBLIC absl::status absl::statusor absl::strings
-                      PRIVATE CURL::libcurl)
+                      absl::time GTest::gtest PRIVATE CURL::libcurl)
 target_compile_definitions(hivt_test_support PRIVATE
                            HIVT_SERVER_BINARY="$<TARGET_FILE:hivt-server>")
 add_dependencies(hivt_test_support hivt-server)

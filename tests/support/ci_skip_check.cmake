@@ -2,10 +2,12 @@
 # under CI=true its skipping test fails the binary and names the reason without the
 # "[  SKIPPED ]" marker (ctest would count it as skipped), without CI the binary passes, and every
 # skip is logged to $HIVT_TEST_SKIP_LOG.
-# run_probe(rc text ENV <VAR=value|--unset=VAR>... [ARGS <probe argument>...])
+# run_probe(rc text ENV <VAR=value|--unset=VAR>... [ARGS <probe argument>...]). The probe's
+# deliberate skips never reach the skip log of the suite running this check (scripts/test.sh).
 function(run_probe out_rc out_text)
   cmake_parse_arguments(RUN "" "" "ENV;ARGS" ${ARGN})
-  execute_process(COMMAND ${CMAKE_COMMAND} -E env ${RUN_ENV} ${PROBE} ${RUN_ARGS}
+  execute_process(COMMAND ${CMAKE_COMMAND} -E env --unset=HIVT_TEST_SKIP_LOG ${RUN_ENV} ${PROBE}
+                          ${RUN_ARGS}
                   RESULT_VARIABLE rc OUTPUT_VARIABLE stdout ERROR_VARIABLE stderr)
   set(${out_rc} ${rc} PARENT_SCOPE)
   set(${out_text} "${stdout}${stderr}" PARENT_SCOPE)

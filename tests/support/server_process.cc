@@ -6,7 +6,9 @@
 #include <regex>
 
 #include <absl/strings/str_cat.h>
+#include <absl/time/clock.h>
 #include <curl/curl.h>
+#include <gtest/gtest.h>
 #include <poll.h>
 #include <signal.h>
 #include <sys/wait.h>
@@ -105,6 +107,27 @@ absl::StatusOr<std::string> HttpGet(const std::string& address, const std::strin
     return absl::UnavailableError(absl::StrCat(url, ": ", curl_easy_strerror(code)));
   if (http_status != 200) return absl::UnavailableError(absl::StrCat(url, ": HTTP ", http_status));
   return body;
+}
+
+double MetricValue(const std::string& metrics, const std::string& series) {
+  std::smatch match;
+  const std::regex pattern(std::regex_replace(series, std::regex(R"([{}])"), R"(\$&)") +
+                           R"( (\S+))");
+  return std::regex_search(metrics, match, pattern) ? std::stod(match[1]) : -1.0;
+}
+
+std::string ScrapeMetrics(const ServerProcess& server) {
+  absl::StatusOr<std::string> metrics = HttpGet(server.metrics_address(), "/metrics");
+  EXPECT_TRUE(metrics.ok()) << metrics.status();
+  return metrics.ok() ? *metrics : "";
+}
+
+void WaitForMetric(const ServerProcess& server, const std::string& series,
+                   const std::function<bool(double)>& done) {
+  const absl::Time give_up = absl::Now() + absl::Seconds(60);
+  while (!done(MetricValue(ScrapeMetrics(server), series)) && absl::Now() < give_up) {
+    std::this_thread::yield();
+  }
 }
 
 }  // namespace hivt::testing

@@ -2,6 +2,7 @@
 // ports it bound are read from its startup log line.
 #pragma once
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <thread>
@@ -39,5 +40,16 @@ class ServerProcess {
 
 // GET http://<address><path>; the body, or an error for a transport failure or non-200.
 absl::StatusOr<std::string> HttpGet(const std::string& address, const std::string& path);
+
+// The value of one series (name and labels as printed) in Prometheus text, or -1 when absent.
+double MetricValue(const std::string& metrics, const std::string& series);
+
+// The server's /metrics page; "" (and a failed expectation) when it cannot be read.
+std::string ScrapeMetrics(const ServerProcess& server);
+
+// Polls the server's /metrics until `done` holds for the value of `series`, for at most a
+// minute: a call is counted a moment after its client has the status.
+void WaitForMetric(const ServerProcess& server, const std::string& series,
+                   const std::function<bool(double)>& done);
 
 }  // namespace hivt::testing
