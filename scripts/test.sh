@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The README's test command: installs dependencies, builds the ci preset (Debug, ASan+UBSan,
 # warnings as errors), runs the layering, format and no-sleep checks, then every test (the
-# 10-minute soak included), then the concurrent parts again under ThreadSanitizer.
+# 10-minute soak included), then the concurrent parts again under ThreadSanitizer, then the
+# Docker image (built with podman, started and checked).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -48,3 +49,7 @@ cmake --build --preset tsan -j "$(nproc)" --target hivt_serving_test hivt_map_te
 export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:${TSAN_OPTIONS:-}"
 build/tsan/tests/serving/hivt_serving_test
 build/tsan/tests/map/hivt_map_test --gtest_filter='RegionCache*:HdMapStore*:LaneIndex*'
+
+# The image: built or reused with podman, started from its own filesystem and checked, also as
+# two replicas behind nginx (docs/deployment.md).
+scripts/test-image.sh
