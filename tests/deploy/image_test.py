@@ -45,7 +45,6 @@ COMPILER_PACKAGES = re.compile(
     r"(-[0-9.]+)?(-x86-64-linux-gnu)?$")
 COMPILER_BINARIES = ("cc", "c++", "gcc", "g++", "clang", "clang++", "ld", "as", "cpp")
 START_TIMEOUT_S = 120.0
-STOP_TIMEOUT_S = 30.0
 HEALTH_TIMEOUT_S = 120.0
 
 # PID 1 of the new mount and PID namespaces, as root: the run-time mounts over the read-only
@@ -235,14 +234,8 @@ class Container:
         if self.pid() is None:
             raise Failure(f"{self.name}: no entrypoint process to stop")
         os.kill(self.pid(), signal.SIGTERM)
-        try:
-            code = self.process.wait(timeout=STOP_TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            raise Failure(f"{self.name} did not stop within {STOP_TIMEOUT_S:.0f} s of SIGTERM")
-        self.process.expected_exit = True
         # unshare and the init exit with the entrypoint's status.
-        if code != 0:
-            raise Failure(f"{self.name} exited {code} after SIGTERM:\n{lb.tail(self.log)}")
+        lb.expect_drained(self.name, self.process, self.log)
 
 
 class ImageDeployment(lb.Deployment):

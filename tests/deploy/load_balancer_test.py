@@ -61,6 +61,17 @@ def http_get(url, timeout=5.0):
         return answer.read().decode()
 
 
+def expect_drained(name, process, log):
+    """Waits for `process`, just sent SIGTERM, to drain and exit 0."""
+    try:
+        code = process.wait(timeout=STOP_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        raise Failure(f"{name} did not stop within {STOP_TIMEOUT_S:.0f} s of SIGTERM")
+    process.expected_exit = True
+    if code != 0:
+        raise Failure(f"{name} exited {code} after SIGTERM:\n{tail(log)}")
+
+
 def tail(path, lines=25):
     try:
         with open(path, errors="replace") as f:
@@ -453,13 +464,7 @@ def run(args, work):
         check_prometheus_sees_death(deployment, prometheus, victim, survivor)
 
         survivor.process.send_signal(signal.SIGTERM)
-        try:
-            code = survivor.process.wait(timeout=STOP_TIMEOUT_S)
-        except subprocess.TimeoutExpired:
-            raise Failure(f"{survivor.name} did not stop within {STOP_TIMEOUT_S:.0f} s of SIGTERM")
-        survivor.process.expected_exit = True
-        if code != 0:
-            raise Failure(f"{survivor.name} exited {code} after SIGTERM:\n{tail(survivor.log)}")
+        expect_drained(survivor.name, survivor.process, survivor.log)
         print(f"{survivor.name} drained and exited 0 on SIGTERM")
     except (Failure, Stopped, subprocess.TimeoutExpired, OSError):
         deployment.dump_logs()

@@ -13,6 +13,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include "bundled_scenes.h"
 #include "common/paths.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "scene/scenario_csv.h"
@@ -24,17 +25,7 @@ namespace {
 
 using testing::ServerProcess;
 
-v1::Scene RealScene() {
-  const std::filesystem::path dir =
-      SourceDir() / "data/scenes/0a1e6f0a-1817-4a98-b02e-db8c9327d151";
-  absl::StatusOr<scene::ScenarioFile> scenario = scene::ReadScenarioCsv(dir / "scenario.csv");
-  EXPECT_TRUE(scenario.ok()) << scenario.status();
-  client::SceneRequestOptions options;
-  options.map_source = v1::MAP_SOURCE_NONE;
-  absl::StatusOr<v1::Scene> scene = client::SceneFromScenario(*scenario, options);
-  EXPECT_TRUE(scene.ok()) << scene.status();
-  return *scene;
-}
+v1::Scene RealScene() { return BundledSceneWithoutMap("0a1e6f0a-1817-4a98-b02e-db8c9327d151"); }
 
 v1::PredictRequest RequestOf(int scenes) {
   v1::PredictRequest request;

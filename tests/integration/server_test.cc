@@ -16,6 +16,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include "bundled_scenes.h"
 #include "common/paths.h"
 #include "geo/city_frame.h"
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -386,17 +387,10 @@ TEST_F(ExactServerTest, UndecodableRequestBytesAreInvalidArgumentAndCounted) {
 // The largest bundled scene, without a map, `scenes` times; only the focal agent is answered
 // (a small answer), though the model runs over every agent.
 v1::PredictRequest HeavyRequest(int scenes) {
-  const std::filesystem::path dir =
-      SourceDir() / "data/scenes/3bffdcff-c3a7-38b6-a0f2-64196d130958_s000";
-  absl::StatusOr<scene::ScenarioFile> scenario = scene::ReadScenarioCsv(dir / "scenario.csv");
-  EXPECT_TRUE(scenario.ok()) << scenario.status();
-  client::SceneRequestOptions options;
-  options.map_source = v1::MAP_SOURCE_NONE;
-  absl::StatusOr<v1::Scene> scene = client::SceneFromScenario(*scenario, options);
-  EXPECT_TRUE(scene.ok()) << scene.status();
-  scene->set_predict_agents(v1::AGENT_SELECTION_FOCAL);
+  v1::Scene scene = BundledSceneWithoutMap("3bffdcff-c3a7-38b6-a0f2-64196d130958_s000");
+  scene.set_predict_agents(v1::AGENT_SELECTION_FOCAL);
   v1::PredictRequest request;
-  for (int i = 0; i < scenes; ++i) *request.add_scenes() = *scene;
+  for (int i = 0; i < scenes; ++i) *request.add_scenes() = scene;
   return request;
 }
 
