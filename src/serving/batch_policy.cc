@@ -128,7 +128,7 @@ QueuedScene BatchPolicy::Remove(Queue::iterator it) {
   return scene;
 }
 
-BatchPolicy::Prefix BatchPolicy::NextPrefix() {
+BatchPolicy::Prefix BatchPolicy::NextPrefix() const {
   Prefix prefix;
   int lanes = 0;
   prefix.end = queue_.begin();
@@ -210,8 +210,7 @@ std::optional<absl::Time> BatchPolicy::NextDecisionTime(absl::Time now) const {
     }
   };
   consider(*enqueue_times_.begin() + options_.max_batch_delay);
-  // NextPrefix does not change the queue; it is non-const only to hand out an iterator.
-  const Prefix prefix = const_cast<BatchPolicy*>(this)->NextPrefix();
+  const Prefix prefix = NextPrefix();
   consider(prefix.earliest_deadline - cost_.Estimate(1, prefix.agents) - options_.max_batch_delay);
   for (const auto& [key, scene] : queue_) consider(ExpiryPoint(scene));
   return next;

@@ -144,13 +144,13 @@ class BatchPolicy {
   using Queue = std::map<Key, QueuedScene>;
   // The batch that would go now: a prefix of the queue in key order.
   struct Prefix {
-    Queue::iterator end;
+    Queue::const_iterator end;
     int scenes = 0;
     int agents = 0;
     bool full = false;
     absl::Time earliest_deadline = absl::InfiniteFuture();
   };
-  Prefix NextPrefix();
+  Prefix NextPrefix() const;
   bool Expired(const QueuedScene& scene, absl::Time now) const;
   absl::Time ExpiryPoint(const QueuedScene& scene) const;
   QueuedScene Remove(Queue::iterator it);
