@@ -2,6 +2,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <exception>
 
 #include <absl/strings/str_cat.h>
 #include <absl/time/clock.h>
@@ -50,6 +51,11 @@ google::protobuf::ArenaOptions CallArenaOptions() {
 // Whether the call's deadline has passed (within the slack of gRPC's deadline timer).
 bool DeadlinePassed(const grpc::CallbackServerContext& context) {
   return std::chrono::system_clock::now() + std::chrono::milliseconds(10) >= context.deadline();
+}
+
+absl::Status InternalFromException(absl::string_view stage, const std::exception& e) {
+  return MakeError(absl::StatusCode::kInternal, ErrorReason::kInternal,
+                   absl::StrCat(stage, " failed: ", e.what()));
 }
 
 absl::Status DeadlineExpired() {
@@ -111,14 +117,29 @@ class PredictionServiceImpl::PredictReactor final : public grpc::ServerUnaryReac
  private:
   // Decodes, checks and converts the request; the message and its arena are gone on return
   // (queued scenes hold their own copies).
+  // On a gRPC callback thread: an exception (allocation) becomes this call's INTERNAL.
   absl::StatusOr<AdmittedRequest> Admit(const grpc::ByteBuffer& bytes) {
-    google::protobuf::Arena arena(CallArenaOptions());
-    auto* request = google::protobuf::Arena::CreateMessage<v1::PredictRequest>(&arena);
-    if (absl::Status parsed = ParsePredictRequest(bytes, request); !parsed.ok()) return parsed;
-    return AdmitPredictRequest(*request, service_.admission_);
+    try {
+      google::protobuf::Arena arena(CallArenaOptions());
+      auto* request = google::protobuf::Arena::CreateMessage<v1::PredictRequest>(&arena);
+      if (absl::Status parsed = ParsePredictRequest(bytes, request); !parsed.ok()) return parsed;
+      return AdmitPredictRequest(*request, service_.admission_);
+    } catch (const std::exception& e) {
+      return InternalFromException("admitting the request", e);
+    }
   }
 
+  // An exception here (allocation, frame conversion) must still finish the call, or it would
+  // hang until its deadline and never be counted.
   void Answer(double validate_s, absl::StatusOr<std::vector<scene::SceneForecast>> result) {
+    try {
+      BuildAnswer(validate_s, std::move(result));
+    } catch (const std::exception& e) {
+      Complete(InternalFromException("building the answer", e), serving::MapSourceLabel::kUnknown);
+    }
+  }
+
+  void BuildAnswer(double validate_s, absl::StatusOr<std::vector<scene::SceneForecast>> result) {
     serving::Metrics& metrics = service_.metrics_;
     serving::MapSourceLabel map_source = serving::MapSourceLabel::kUnknown;
     absl::Status status = result.status();
