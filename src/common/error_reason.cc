@@ -87,6 +87,16 @@ absl::Status WithParentField(const absl::Status& status, absl::string_view paren
   return prefixed;
 }
 
+std::string CapMessage(absl::string_view message, size_t max_bytes) {
+  if (message.size() <= max_bytes) return std::string(message);
+  size_t end = max_bytes;
+  // Back off over continuation bytes (10xxxxxx) so that no character is split.
+  while (end > 0 && (static_cast<unsigned char>(message[end]) & 0xC0) == 0x80) --end;
+  std::string capped(message.substr(0, end));
+  capped += "\xE2\x80\xA6";  // U+2026 HORIZONTAL ELLIPSIS
+  return capped;
+}
+
 ErrorReason ReasonOf(const absl::Status& status) {
   absl::optional<absl::Cord> payload = status.GetPayload(kPayloadUrl);
   if (!payload.has_value()) return ErrorReason::kUnknown;

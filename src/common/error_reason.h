@@ -2,6 +2,9 @@
 // absl::Status as a payload; it prefixes the message and labels the failure metric.
 #pragma once
 
+#include <cstddef>
+#include <string>
+
 #include <absl/status/status.h>
 #include <absl/strings/string_view.h>
 
@@ -36,6 +39,15 @@ absl::Status InvalidArgument(ErrorReason reason, absl::string_view field, absl::
 // "invalid_map: scenes[3].hd_map.lanes[2]: x"; a message that names no field gets "scenes[3]: ".
 // Code and payloads are kept; OK stays OK.
 absl::Status WithParentField(const absl::Status& status, absl::string_view parent);
+
+// The most bytes of message text a status carries to the caller. Messages may quote the
+// caller's input (a bad JSON token, an id); an unbounded one would exceed the client's metadata
+// limit and arrive as RESOURCE_EXHAUSTED instead of the real status.
+inline constexpr size_t kMaxStatusMessageBytes = 512;
+
+// `message` cut to at most `max_bytes` bytes on a UTF-8 character boundary, then "…" when
+// anything was cut. The start (the reason prefix and the field path) is always kept.
+std::string CapMessage(absl::string_view message, size_t max_bytes = kMaxStatusMessageBytes);
 
 // The reason attached by MakeError, or kUnknown for OK / foreign statuses.
 ErrorReason ReasonOf(const absl::Status& status);

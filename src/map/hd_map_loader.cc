@@ -20,19 +20,10 @@ namespace {
 
 using Json = nlohmann::json;
 
-// Echoed input (JSON tokens, lane keys) is cut at kMaxEchoBytes, on a UTF-8 character boundary,
-// then marked "…": a status message travels in a gRPC header, whose size clients cap.
-constexpr size_t kMaxEchoBytes = 512;
-
-std::string Capped(absl::string_view text) {
-  if (text.size() <= kMaxEchoBytes) return std::string(text);
-  size_t end = kMaxEchoBytes;
-  while (end > 0 && (static_cast<unsigned char>(text[end]) & 0xC0) == 0x80) --end;
-  return absl::StrCat(text.substr(0, end), "…");
-}
-
+// Echoed input (JSON tokens, lane keys) is capped: a status message travels in a gRPC header,
+// whose size clients cap.
 absl::Status Invalid(absl::string_view field, absl::string_view what) {
-  return InvalidArgument(ErrorReason::kInvalidMap, Capped(field), Capped(what));
+  return InvalidArgument(ErrorReason::kInvalidMap, CapMessage(field), CapMessage(what));
 }
 
 // Before any DOM is built: the text's size, and its nesting depth, in one pass that skips strings
