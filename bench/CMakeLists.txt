@@ -1,7 +1,2 @@
-# Google Benchmark binaries, one folder per library they measure.
-file(GLOB hivt_bench_dirs LIST_DIRECTORIES true CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*)
-foreach(dir ${hivt_bench_dirs})
-  if(EXISTS ${dir}/CMakeLists.txt)
-    add_subdirectory(${dir})
-  endif()
-endforeach()
+# Google Benchmark binaries, one folder per library they measure; a new one is added to this list.
+hivt_add_subdirectories(model osm preprocess service)

@@ -19,8 +19,11 @@
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
+#include "common/status_macros.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "scene/scenario_csv.h"
+#include "scene/scene_dir.h"
+#include "scene/scene_input.h"
 #include "scene_request.h"
 
 namespace hivt::client {
@@ -211,36 +214,25 @@ v1::AgentSelection ParseSelection(const std::string& name) {
   return v1::AGENT_SELECTION_ALL;
 }
 
-v1::MapSource ParseMapSource(const std::string& name) {
-  if (name == "hd") return v1::MAP_SOURCE_HD;
-  if (name == "osm") return v1::MAP_SOURCE_OSM;
-  if (name == "auto") return v1::MAP_SOURCE_AUTO;
-  return v1::MAP_SOURCE_NONE;
-}
-
 // One request per scene found, each with scenes_per_request scenes (cycling through them).
 absl::StatusOr<std::vector<v1::PredictRequest>> LoadRequests(const BenchOptions& options) {
-  std::vector<fs::path> dirs;
-  for (const auto& entry : fs::recursive_directory_iterator(options.scenes_dir)) {
-    if (entry.is_regular_file() && entry.path().filename() == "scenario.csv") {
-      dirs.push_back(entry.path().parent_path());
-    }
-  }
-  std::sort(dirs.begin(), dirs.end());
+  HIVT_ASSIGN_OR_RETURN(const std::vector<fs::path> dirs, scene::FindSceneDirs(options.scenes_dir));
   if (dirs.empty()) {
     return absl::NotFoundError(options.scenes_dir + ": no scenario.csv below");
   }
   std::vector<v1::Scene> scenes;
   for (const fs::path& dir : dirs) {
-    absl::StatusOr<scene::ScenarioFile> scenario = scene::ReadScenarioCsv(dir / "scenario.csv");
-    if (!scenario.ok()) return scenario.status();
+    HIVT_ASSIGN_OR_RETURN(const scene::SceneDir scene_dir, scene::ReadSceneDir(dir));
     SceneRequestOptions request_options;
-    request_options.map_source = ParseMapSource(options.map_source);
-    if (options.map_source == "hd") request_options.map_json = FindMapJson(dir);
-    absl::StatusOr<v1::Scene> scene = SceneFromScenario(*scenario, request_options);
-    if (!scene.ok()) return scene.status();
-    scene->set_predict_agents(ParseSelection(options.predict));
-    scenes.push_back(*std::move(scene));
+    request_options.map_source =
+        MapSourceToProto(*scene::MapSourceFromName(options.map_source));  // checked by CLI11
+    if (request_options.map_source == v1::MAP_SOURCE_HD) {
+      request_options.map_json = scene_dir.hd_map_file;
+    }
+    HIVT_ASSIGN_OR_RETURN(v1::Scene request_scene,
+                          SceneFromScenario(scene_dir.scenario, request_options));
+    request_scene.set_predict_agents(ParseSelection(options.predict));
+    scenes.push_back(std::move(request_scene));
   }
   std::vector<v1::PredictRequest> requests(scenes.size());
   for (size_t r = 0; r < requests.size(); ++r) {

@@ -98,8 +98,9 @@ void EvalReport::Add(const scene::AgentForecast& ranked,
   if (truth.empty()) return;
   for (int k : kModeCounts) {
     if (k > static_cast<int>(ranked.modes.size())) continue;
-    // One best mode for every horizon: the best-endpoint mode over the whole future (spec 12:
-    // per-horizon curves follow |P[r*, t] - G[t]| of the same mode).
+    // One best mode for every horizon: the best-endpoint mode over the whole future
+    // (docs/spec/preprocessing.md 12: per-horizon curves follow |P[r*, t] - G[t]| of the same
+    // mode).
     const scene::AgentScore full = scene::ScoreAgent(ranked, truth, k);
     for (int seconds : kHorizonSeconds) {
       const size_t steps = static_cast<size_t>(seconds * kHorizonStepsPerSecond);

@@ -35,8 +35,8 @@ class EvalReport {
   // Scores one forecast agent against its complete future (one point per future step) at
   // horizons 1-6 s and k = 1 and 6, in every group and class it belongs to. Every horizon scores
   // the same mode, the best of the top k at the last step of `truth` (6 s for a complete future,
-  // spec 12): a horizon's min_fde_m is that mode's error at the horizon, its min_ade_m the mean
-  // error up to it, not a new best mode per horizon.
+  // docs/spec/preprocessing.md 12): a horizon's min_fde_m is that mode's error at the horizon, its
+  // min_ade_m the mean error up to it, not a new best mode per horizon.
   void Add(const scene::AgentForecast& ranked, const std::vector<std::array<double, 2>>& truth,
            scene::ObjectType type, int object_category);
   scene::MetricSummary Summary(const EvalKey& key) const;

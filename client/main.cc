@@ -26,6 +26,8 @@
 #include "map/hd_map_loader.h"
 #include "scene/forecast_metrics.h"
 #include "scene/scenario_csv.h"
+#include "scene/scene_dir.h"
+#include "scene/scene_input.h"
 #include "scene_request.h"
 #include "svg_writer.h"
 
@@ -66,11 +68,9 @@ struct ChartOptions {
   std::string svg_path;
 };
 
-v1::MapSource ParseMapSource(const std::string& name) {
-  if (name == "hd") return v1::MAP_SOURCE_HD;
-  if (name == "osm") return v1::MAP_SOURCE_OSM;
-  if (name == "none") return v1::MAP_SOURCE_NONE;
-  return v1::MAP_SOURCE_AUTO;
+// A --map-source name (checked by CLI11) as the wire enum.
+v1::MapSource MapSourceOfFlag(const std::string& name) {
+  return hivt::client::MapSourceToProto(*hivt::scene::MapSourceFromName(name));
 }
 
 // Exits with a usage error when a TLS file cannot be read: nothing can be sent without it.
@@ -194,7 +194,7 @@ int RunRegions(const CommonOptions& options, const std::string& load_city) {
       return kExitUsage;
     }
     v1::LoadRegionRequest request;
-    request.set_city(static_cast<v1::City>(static_cast<int>(*city) + 1));
+    request.set_city(hivt::client::CityToProto(*city));
     v1::Region region;
     const grpc::Status status = stub->LoadRegion(&context, request, &region);
     if (!status.ok()) return FailRpc("LoadRegion", status);
@@ -249,7 +249,7 @@ int RunPredict(const CommonOptions& options, const PredictOptions& predict) {
     return kExitFailure;
   }
   hivt::client::SceneRequestOptions request_options;
-  request_options.map_source = ParseMapSource(predict.map_source);
+  request_options.map_source = MapSourceOfFlag(predict.map_source);
   if (!predict.map_path.empty()) request_options.map_json = predict.map_path;
   request_options.horizon_steps = predict.horizon_steps;
   request_options.num_modes = predict.num_modes;
@@ -331,15 +331,12 @@ double Percentile(std::vector<double> values, double q) {
 }
 
 int RunEval(const CommonOptions& options, const EvalOptions& eval) {
-  std::vector<fs::path> scene_dirs;
-  for (const auto& entry : fs::recursive_directory_iterator(
-           eval.scenes_dir, fs::directory_options::follow_directory_symlink)) {
-    if (entry.is_regular_file() && entry.path().filename() == "scenario.csv") {
-      scene_dirs.push_back(entry.path().parent_path());
-    }
+  absl::StatusOr<std::vector<fs::path>> scene_dirs = hivt::scene::FindSceneDirs(eval.scenes_dir);
+  if (!scene_dirs.ok()) {
+    std::fprintf(stderr, "error: %s\n", scene_dirs.status().ToString().c_str());
+    return kExitFailure;
   }
-  std::sort(scene_dirs.begin(), scene_dirs.end());
-  if (scene_dirs.empty()) {
+  if (scene_dirs->empty()) {
     std::fprintf(stderr, "error: no scenario.csv under %s\n", eval.scenes_dir.c_str());
     return kExitFailure;
   }
@@ -348,19 +345,19 @@ int RunEval(const CommonOptions& options, const EvalOptions& eval) {
   std::vector<double> latencies_ms;
   std::string model_name;
   std::map<std::string, int> map_used;
-  for (const fs::path& dir : scene_dirs) {
-    absl::StatusOr<hivt::scene::ScenarioFile> scenario =
-        hivt::scene::ReadScenarioCsv(dir / "scenario.csv");
-    if (!scenario.ok()) {
-      std::fprintf(stderr, "error: %s\n", scenario.status().ToString().c_str());
+  for (const fs::path& dir : *scene_dirs) {
+    absl::StatusOr<hivt::scene::SceneDir> scene_dir = hivt::scene::ReadSceneDir(dir);
+    if (!scene_dir.ok()) {
+      std::fprintf(stderr, "error: %s\n", scene_dir.status().ToString().c_str());
       return kExitFailure;
     }
+    const hivt::scene::ScenarioFile& scenario = scene_dir->scenario;
     hivt::client::SceneRequestOptions request_options;
-    request_options.map_source = ParseMapSource(eval.map_source);
+    request_options.map_source = MapSourceOfFlag(eval.map_source);
     if (request_options.map_source != v1::MAP_SOURCE_NONE) {
-      request_options.map_json = hivt::client::FindMapJson(dir);
+      request_options.map_json = scene_dir->hd_map_file;
     }
-    absl::StatusOr<v1::Scene> scene = hivt::client::SceneFromScenario(*scenario, request_options);
+    absl::StatusOr<v1::Scene> scene = hivt::client::SceneFromScenario(scenario, request_options);
     if (!scene.ok()) {
       std::fprintf(stderr, "error: %s\n", scene.status().ToString().c_str());
       return kExitFailure;
@@ -378,7 +375,7 @@ int RunEval(const CommonOptions& options, const EvalOptions& eval) {
     if (!status.ok()) return FailRpc("Predict", status);
     model_name = response.model_name();
     ++map_used[v1::MapSource_Name(response.scenes(0).map_source_used())];
-    ScoreScene(*scenario, response.scenes(0), &report);
+    ScoreScene(scenario, response.scenes(0), &report);
   }
   if (!eval.csv_path.empty()) {
     const std::string label = eval.label.empty() ? eval.map_source : eval.label;
@@ -404,7 +401,7 @@ int RunEval(const CommonOptions& options, const EvalOptions& eval) {
     nlohmann::json out;
     out["model"] = model_name;
     out["map_source"] = eval.map_source;
-    out["scenes"] = scene_dirs.size();
+    out["scenes"] = scene_dirs->size();
     out["map_source_used"] = map_used;
     for (const auto& group : kGroups) {
       const hivt::scene::MetricSummary s = report.Summary(group.key);
@@ -422,7 +419,7 @@ int RunEval(const CommonOptions& options, const EvalOptions& eval) {
     return kExitOk;
   }
   std::printf("model %s  map source %s  scenes %zu\n", model_name.c_str(), eval.map_source.c_str(),
-              scene_dirs.size());
+              scene_dirs->size());
   std::printf("%-14s %6s %9s %9s %7s %13s\n", "group", "count", "minADE", "minFDE", "MR@2m",
               "brier-minFDE");
   for (const auto& group : kGroups) {

@@ -3,15 +3,11 @@
 #include <fstream>
 #include <sstream>
 
-#include <absl/strings/match.h>
+#include <absl/strings/ascii.h>
 #include <absl/strings/str_cat.h>
 
 namespace hivt::client {
 namespace {
-
-v1::City CityToProto(scene::City city) {
-  return static_cast<v1::City>(static_cast<int>(city) + v1::CITY_AUSTIN);
-}
 
 v1::AgentRole RoleToProto(scene::AgentRole role) {
   switch (role) {
@@ -68,15 +64,17 @@ absl::StatusOr<v1::Scene> SceneFromScenario(const scene::ScenarioFile& scenario,
   return out;
 }
 
-std::optional<std::filesystem::path> FindMapJson(const std::filesystem::path& dir) {
-  std::optional<std::filesystem::path> found;
-  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
-    const std::string name = entry.path().filename().string();
-    if (absl::StartsWith(name, "log_map_archive_") && absl::EndsWith(name, ".json")) {
-      if (!found || entry.path() < *found) found = entry.path();
-    }
-  }
-  return found;
+v1::City CityToProto(scene::City city) {
+  return static_cast<v1::City>(static_cast<int>(city) + v1::CITY_AUSTIN);
+}
+
+v1::MapSource MapSourceToProto(scene::MapSource source) {
+  // By name rather than by a second table: the wire name is MAP_SOURCE_ and the core's name.
+  v1::MapSource wire = v1::MAP_SOURCE_UNSPECIFIED;
+  v1::MapSource_Parse(
+      absl::StrCat("MAP_SOURCE_", absl::AsciiStrToUpper(std::string(scene::MapSourceName(source)))),
+      &wire);
+  return wire;
 }
 
 }  // namespace hivt::client

@@ -10,12 +10,13 @@
 
 #include "hivt/v1/prediction_service.pb.h"
 #include "scene/scenario_csv.h"
+#include "scene/scene_input.h"
 
 namespace hivt::client {
 
 struct SceneRequestOptions {
   v1::MapSource map_source = v1::MAP_SOURCE_AUTO;
-  std::optional<std::filesystem::path> map_json;  // inline this AV2 map archive
+  std::optional<std::filesystem::path> map_json;  // inline this AV2 map archive (scene_dir.h)
   int horizon_steps = 60;
   int num_modes = 6;
 };
@@ -24,7 +25,8 @@ struct SceneRequestOptions {
 absl::StatusOr<v1::Scene> SceneFromScenario(const scene::ScenarioFile& scenario,
                                             const SceneRequestOptions& options);
 
-// The first log_map_archive_*.json in `dir`, if any.
-std::optional<std::filesystem::path> FindMapJson(const std::filesystem::path& dir);
+// The wire values of the core's city and map source.
+v1::City CityToProto(scene::City city);
+v1::MapSource MapSourceToProto(scene::MapSource source);
 
 }  // namespace hivt::client

@@ -1,14 +1,11 @@
 # hivt-server serving HiVT-128 with the official-format fixture weights of ../shared (random,
 # untrained: responses say model_trained=false) and the bundled OpenStreetMap extracts.
-# Relative paths resolve against this file's directory. Needs the shared fixtures checkout.
+# Relative paths resolve against this file's directory. Needs the shared fixtures checkout:
+# models/hivt128-fixture links the fixture's card (tests/fixtures/cards) and its shared weights.
 predictor:
   kind: hivt
-  name: hivt-128-fixture
-  weights: "../../shared/fixtures/hivt/c_hivt128_av2_single/weights.pt"
-  trained: false
-  map_radius_m: 100
-  model:
-    embed_dim: 128
+  models:
+    hd: models/hivt128-fixture  # left out, osm and none: this model serves every map source
 maps:
   hd_map_dir: "../data/scenes/0a1e6f0a-1817-4a98-b02e-db8c9327d151"
   osm:

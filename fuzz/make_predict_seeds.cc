@@ -12,6 +12,7 @@
 
 #include "hivt/v1/prediction_service.pb.h"
 #include "scene/scenario_csv.h"
+#include "scene/scene_dir.h"
 #include "scene_request.h"
 
 namespace {
@@ -58,7 +59,7 @@ int main(int argc, char** argv) {
     ++written;
     if (written == 1 && max_agents == 0) {
       options.map_source = hivt::v1::MAP_SOURCE_HD;
-      options.map_json = hivt::client::FindMapJson(entry.path());
+      options.map_json = hivt::scene::FindHdMapFile(entry.path()).value();
       absl::StatusOr<hivt::v1::Scene> with_map =
           hivt::client::SceneFromScenario(*scenario, options);
       if (!with_map.ok()) return 1;

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# The README's test command: installs dependencies, builds the ci preset (Debug, ASan+UBSan,
-# warnings as errors), runs the layering, format and no-sleep checks, then every test (the
-# 10-minute soak included), then the concurrent parts again under ThreadSanitizer, then the
-# Docker image (built with podman, started and checked).
+# The README's test command: installs dependencies, runs the layering, format and no-sleep checks,
+# builds the lock-annotated libraries with clang (-Wthread-safety) and runs clang-tidy on the
+# changed files, builds the ci preset (Debug, ASan+UBSan, warnings as errors), then runs every
+# test (the 10-minute soak included), then the concurrent parts again under ThreadSanitizer, then
+# the Docker image (built with podman, started and checked).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -19,6 +20,26 @@ if git grep -n 'sleep_for' -- tests/ ; then
   echo "tests must not sleep to synchronise (use absl::Notification, FakeClock)"
   exit 1
 fi
+
+# The lock annotations (ABSL_GUARDED_BY, ABSL_EXCLUSIVE_LOCKS_REQUIRED) are checked by clang's
+# -Wthread-safety only, as errors: the clang preset builds the libraries of the annotated classes
+# and the torch-free test binaries. The other tests that lock live in binaries that need libtorch
+# or hivt-server, which this stage does not build: they are compiled with -fsyntax-only, by their
+# own compile commands. The generated headers are built for these and for clang-tidy.
+cmake --preset clang >/dev/null
+cmake --build --preset clang -j "$(nproc)" --target hivt_map hivt_serving hivt_service \
+  hivt_serving_test hivt_map_test hivt_reflection_proto
+/usr/bin/python3 - build/clang/compile_commands.json tests/service/predict_service_test.cc \
+    tests/integration/fault_test.cc tests/soak/soak_test.cc <<'EOF'
+import json, os, shlex, subprocess, sys
+commands = {os.path.realpath(e["file"]): e for e in json.load(open(sys.argv[1]))}
+for name in sys.argv[2:]:
+    entry = commands[os.path.realpath(name)]
+    subprocess.run(shlex.split(entry["command"]) + ["-fsyntax-only"], cwd=entry["directory"],
+                   check=True)
+EOF
+# clang-tidy on the .cc files this change touches, with the clang build's compile commands.
+scripts/clang-tidy.sh
 
 cmake --preset ci
 cmake --build --preset ci -j "$(nproc)"

@@ -93,7 +93,7 @@ run_model() {
     --out "$out" "${resume[@]}" \
     --embed-dim 64 --map-radius "$radius" --epochs 60 --cosine-epochs 60 --max-steps-per-epoch 200 --batch-size 8 \
     --lr 1e-3 --location-loss l1 --weight-decay 1e-4 --clip-grad-norm 5 --select-by vehicles \
-    --seed 2022 \
+    --seed 2022 --name "hivt64-${source/none/nomap}" --commit "$(git rev-parse --short HEAD)" \
     --threads "${HIVT_TRAIN_THREADS:-1}"
 }
 
@@ -109,6 +109,15 @@ export_models() {
     cp "$weights" "$dir/weights.pt"
     cp "$run/card.json" "$dir/card.json"
     cp "$run/metrics.csv" "$dir/metrics.csv"
+    # The card names the digest of the weights exported (the latest ones where no best exists).
+    /usr/bin/python3 - "$dir" <<'PY'
+import hashlib, json, pathlib, sys
+d = pathlib.Path(sys.argv[1])
+card = json.loads((d / "card.json").read_text())
+card["weights"] = {"file": "weights.pt",
+                   "sha256": hashlib.sha256((d / "weights.pt").read_bytes()).hexdigest()}
+(d / "card.json").write_text(json.dumps(card, indent=2) + "\n")
+PY
   done
 }
 

@@ -1,7 +1,2 @@
-# Operator and developer tools, one folder each (hivt-model-check, hivt-inspect, ...).
-file(GLOB hivt_tool_dirs LIST_DIRECTORIES true CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*)
-foreach(dir ${hivt_tool_dirs})
-  if(EXISTS ${dir}/CMakeLists.txt)
-    add_subdirectory(${dir})
-  endif()
-endforeach()
+# Operator and developer tools, one folder each; a new one is added to this list.
+hivt_add_subdirectories(inspect model_check synth train)

@@ -1,6 +1,7 @@
 // model_bench: HiVT forward time on realistic synthetic scenes per model, scene size, batch size
 // and intra-op thread count, with the achieved GFLOP/s (FLOPs counted as in
-// docs/performance.md) next to a plain 1024x1024 torch::mm on the same libtorch and threads.
+// docs/performance.md) next to a plain 1024x1024 torch::mm on the same libtorch and threads. A
+// batch is a span of scenes given to HivtModel::ForwardScenes, as the server runs it.
 // Prints, never asserts. --dump_scenes=DIR writes the batched inputs (input.pt layout) so that
 // bench/model/official_forward.py can time the official model on the very same inputs.
 // --profile=MODEL/SCENE/BATCH/THREADS prints libtorch's per-operator self time for that forward.
@@ -30,6 +31,7 @@
 
 #include "model/batching.h"
 #include "model/hivt_model.h"
+#include "model/runtime.h"
 #include "model/threads.h"
 #include "model/weights.h"
 
@@ -182,10 +184,23 @@ HivtInput MakeScene(const HivtOptions& options, const SceneSpec& spec, uint64_t 
   return scene;
 }
 
-HivtInput MakeBatch(const HivtOptions& options, const SceneSpec& spec, int batch) {
+std::vector<HivtInput> MakeScenes(const HivtOptions& options, const SceneSpec& spec, int batch) {
   std::vector<HivtInput> scenes;
   for (int s = 0; s < batch; ++s) scenes.push_back(MakeScene(options, spec, 1000 + s));
-  return *BatchInputs(scenes);
+  return scenes;
+}
+
+// The scenes as one graph, as the official model takes a batch.
+HivtInput MakeBatch(const HivtOptions& options, const SceneSpec& spec, int batch) {
+  return *BatchInputs(MakeScenes(options, spec, batch));
+}
+
+// An error of the first scene that failed, or OK.
+absl::Status FirstError(const std::vector<absl::StatusOr<HivtOutput>>& outputs) {
+  for (const absl::StatusOr<HivtOutput>& output : outputs) {
+    if (!output.ok()) return output.status();
+  }
+  return absl::OkStatus();
 }
 
 // Matmul FLOPs (2 per multiply-add) of our forward, from the graph sizes. Element-wise work,
@@ -268,7 +283,8 @@ void BM_Forward(benchmark::State& state, const BenchContext& context, const Mode
     state.SkipWithError(model.status().ToString().c_str());
     return;
   }
-  const HivtInput input = MakeBatch(options, scene_spec, batch);
+  const std::vector<HivtInput> scenes = MakeScenes(options, scene_spec, batch);
+  const HivtInput input = *BatchInputs(scenes);  // one graph: its edges give the FLOP count
   absl::StatusOr<HivtOutput> probe = (*model)->ForwardWithIntermediates(input);
   if (!probe.ok()) {
     state.SkipWithError(probe.status().ToString().c_str());
@@ -279,13 +295,16 @@ void BM_Forward(benchmark::State& state, const BenchContext& context, const Mode
   };
   const double flops = ForwardFlops(options, input.x.size(0), edges("aa_edge_index"),
                                     edges("al_edge_index"), edges("global_edge_index"));
-  (void)(*model)->Forward(input);  // warm-up
+  if (const absl::Status warm_up = FirstError((*model)->ForwardScenes(scenes)); !warm_up.ok()) {
+    state.SkipWithError(warm_up.ToString().c_str());
+    return;
+  }
   double seconds = 0;
   for (auto _ : state) {
     const auto start = std::chrono::steady_clock::now();
-    absl::StatusOr<HivtOutput> output = (*model)->Forward(input);
+    std::vector<absl::StatusOr<HivtOutput>> outputs = (*model)->ForwardScenes(scenes);
     seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    benchmark::DoNotOptimize(output);
+    benchmark::DoNotOptimize(outputs);
   }
   const double gflops = flops * static_cast<double>(state.iterations()) / seconds * 1e-9;
   const double gemm = context.gemm_gflops.at(threads);
@@ -382,8 +401,8 @@ int PrintOpProfile(const std::string& spec) {
     std::fprintf(stderr, "%s\n", model.status().ToString().c_str());
     return 1;
   }
-  const HivtInput input = MakeBatch(model_spec->options, *scene_spec, batch);
-  for (int i = 0; i < 3; ++i) (void)(*model)->Forward(input);  // warm-up
+  const std::vector<HivtInput> scenes = MakeScenes(model_spec->options, *scene_spec, batch);
+  for (int i = 0; i < 3; ++i) (void)(*model)->ForwardScenes(scenes);  // warm-up
 
   namespace profiler = torch::autograd::profiler;
   constexpr int kForwards = 20;
@@ -391,7 +410,7 @@ int PrintOpProfile(const std::string& spec) {
       torch::profiler::impl::ProfilerState::CPU, /*report_input_shapes=*/false,
       /*profile_memory=*/false));
   const auto start = std::chrono::steady_clock::now();
-  for (int i = 0; i < kForwards; ++i) (void)(*model)->Forward(input);
+  for (int i = 0; i < kForwards; ++i) (void)(*model)->ForwardScenes(scenes);
   const double wall_us =
       std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - start).count();
   const profiler::thread_event_lists events = profiler::disableProfilerLegacy();
@@ -451,6 +470,7 @@ int PrintOpProfile(const std::string& spec) {
 
 int main(int argc, char** argv) {
   using hivt::model::BenchContext;
+  hivt::model::ConfigureRuntime(1);  // each benchmark then sets its own thread count
   std::vector<char*> args;
   for (int i = 0; i < argc; ++i) {
     if (std::strncmp(argv[i], "--dump_scenes=", 14) == 0) {

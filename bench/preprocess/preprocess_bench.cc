@@ -13,13 +13,13 @@
 #include <vector>
 
 #include <ATen/ATen.h>
-#include <ATen/Parallel.h>
 #include <benchmark/benchmark.h>
 
 #include "common/paths.h"
 #include "map/hd_map_loader.h"
 #include "model/hivt_model.h"
 #include "model/parity.h"
+#include "model/runtime.h"
 #include "scene/decode.h"
 #include "scene/preprocess.h"
 #include "scene/scenario_csv.h"
@@ -157,7 +157,7 @@ void BM_Decode(benchmark::State& state, const RealScene* scene) {
 }  // namespace hivt::scene
 
 int main(int argc, char** argv) {
-  at::set_num_threads(1);  // the server runs features on a CPU pool, one scene per thread
+  hivt::model::ConfigureRuntime(1);  // the server runs features on a pool, one scene per thread
   benchmark::Initialize(&argc, argv);
   const std::vector<std::unique_ptr<hivt::scene::RealScene>> scenes = hivt::scene::LoadRealScenes();
   if (scenes.empty()) {

@@ -4,6 +4,7 @@
 #include <absl/strings/cord.h>
 #include <absl/strings/match.h>
 #include <absl/strings/str_cat.h>
+#include <absl/strings/strip.h>
 
 namespace hivt {
 namespace {
@@ -104,6 +105,10 @@ ErrorReason ReasonOf(const absl::Status& status) {
     if (*payload == ErrorReasonName(reason)) return reason;
   }
   return ErrorReason::kUnknown;
+}
+
+absl::string_view StatusDetail(const absl::Status& status) {
+  return absl::StripPrefix(status.message(), absl::StrCat(ErrorReasonName(ReasonOf(status)), ": "));
 }
 
 }  // namespace hivt

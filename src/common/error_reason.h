@@ -52,4 +52,8 @@ std::string CapMessage(absl::string_view message, size_t max_bytes = kMaxStatusM
 // The reason attached by MakeError, or kUnknown for OK / foreign statuses.
 ErrorReason ReasonOf(const absl::Status& status);
 
+// The status message without the "<reason>: " prefix MakeError gave it (for a message that is
+// wrapped into another error of the same or another reason).
+absl::string_view StatusDetail(const absl::Status& status);
+
 }  // namespace hivt

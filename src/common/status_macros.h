@@ -19,7 +19,10 @@
 // `HIVT_ASSIGN_OR_RETURN(T value, Expr());` declares/assigns `value` or returns the error.
 #define HIVT_ASSIGN_OR_RETURN(lhs, expr) \
   HIVT_ASSIGN_OR_RETURN_IMPL(HIVT_STATUS_CONCAT(hivt_statusor_, __LINE__), lhs, expr)
+// `statusor` names a variable and `lhs` may be a declaration: neither can be parenthesised.
+// NOLINTBEGIN(bugprone-macro-parentheses)
 #define HIVT_ASSIGN_OR_RETURN_IMPL(statusor, lhs, expr)    \
   auto statusor = (expr);                                  \
   if (!statusor.ok()) return std::move(statusor).status(); \
   lhs = *std::move(statusor)
+// NOLINTEND(bugprone-macro-parentheses)

@@ -1,6 +1,6 @@
 # HD map (AV2 JSON) sources; OSM (libosmium) sources. Both produce map::LanePolyline.
 set(hivt_map_hd_sources hd_map_loader.cc lane_polyline.cc lane_index.cc hd_map_store.cc)
-set(hivt_map_osm_sources osm_loader.cc osm_lanes.cc region_cache.cc)
+set(hivt_map_osm_sources osm_loader.cc osm_lanes.cc osm_region.cc region_cache.cc)
 hivt_add_library(map
   SOURCES ${hivt_map_hd_sources} ${hivt_map_osm_sources}
   PUBLIC_DEPS hivt::geo hivt::common

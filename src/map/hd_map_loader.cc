@@ -9,7 +9,6 @@
 
 #include <absl/strings/numbers.h>
 #include <absl/strings/str_cat.h>
-#include <absl/strings/strip.h>
 #include <nlohmann/json.hpp>
 
 #include "common/error_reason.h"
@@ -328,10 +327,8 @@ absl::StatusOr<HdMap> LoadHdMapFile(const std::filesystem::path& path,
   absl::StatusOr<HdMap> map = ParseHdMapJson(bytes, options);
   if (!map.ok()) {
     // Keep the reason and say which file: "invalid_map: <path>: <field>: <what>".
-    const ErrorReason reason = ReasonOf(map.status());
-    const absl::string_view detail =
-        absl::StripPrefix(map.status().message(), absl::StrCat(ErrorReasonName(reason), ": "));
-    return MakeError(map.status().code(), reason, absl::StrCat(path.string(), ": ", detail));
+    return MakeError(map.status().code(), ReasonOf(map.status()),
+                     absl::StrCat(path.string(), ": ", StatusDetail(map.status())));
   }
   return map;
 }

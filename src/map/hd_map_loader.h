@@ -1,5 +1,6 @@
 // HD map loading: an Argoverse 2 log map archive (JSON) -> lane segments with their boundaries and
-// topology, the 10-point centerlines of preprocessing.md 7.1 as LanePolylines, and a LaneIndex.
+// topology, the 10-point centerlines of docs/spec/preprocessing.md 7.1 as LanePolylines, and a
+// LaneIndex.
 #pragma once
 
 #include <cstddef>
@@ -25,8 +26,8 @@ struct Point3 {
   double z_m = 0.0;
 };
 
-// AV2 `lane_type`. Every type enters the model (preprocessing.md 7.1); kOther keeps a map with a
-// newer type usable.
+// AV2 `lane_type`. Every type enters the model (docs/spec/preprocessing.md 7.1); kOther keeps a map
+// with a newer type usable.
 enum class LaneType { kVehicle, kBike, kBus, kOther };
 
 // One entry of the archive's `lane_segments`, as given (boundaries unresampled).
@@ -47,7 +48,7 @@ inline constexpr double kMaxMapCoordinateM = 1e6;
 
 struct HdMapOptions {
   int centerline_points =
-      10;  // preprocessing.md 1 `centerline_points`; what the model was trained on
+      10;  // docs/spec/preprocessing.md 1 `centerline_points`; what the model was trained on
   LaneIndexOptions index;
   // Checked before the JSON is parsed: an AV2 archive nests 5 levels and weighs ~0.1-1 MB, while
   // its parsed form costs many times its text. Inline maps are bounded by the message size too.
@@ -78,12 +79,12 @@ absl::StatusOr<HdMap> ParseHdMapJson(absl::string_view json, const HdMapOptions&
 absl::StatusOr<HdMap> LoadHdMapFile(const std::filesystem::path& path,
                                     const HdMapOptions& options = {});
 
-// preprocessing.md 7.1 step 1-2: drops exact consecutive repeats, then resamples to `num_points`
-// points equally spaced in 3D arc length (K copies of a single distinct point). Requires a
-// non-empty boundary and num_points >= 2.
+// docs/spec/preprocessing.md 7.1 step 1-2: drops exact consecutive repeats, then resamples to
+// `num_points` points equally spaced in 3D arc length (K copies of a single distinct point).
+// Requires a non-empty boundary and num_points >= 2.
 std::vector<Point3> ResampleBoundary(absl::Span<const Point3> boundary, int num_points);
 
-// preprocessing.md 7.1: the mean of both resampled boundaries, x and y.
+// docs/spec/preprocessing.md 7.1: the mean of both resampled boundaries, x and y.
 std::vector<Point2> LaneCenterline(absl::Span<const Point3> left_boundary,
                                    absl::Span<const Point3> right_boundary, int num_points);
 

@@ -7,18 +7,16 @@
 #include <utility>
 #include <vector>
 
-#include <absl/strings/match.h>
 #include <absl/strings/str_cat.h>
 
 #include "common/error_reason.h"
 #include "common/sha256.h"
 #include "common/status_macros.h"
+#include "map/log_map_archive.h"
 
 namespace hivt::map {
 namespace {
 
-constexpr absl::string_view kArchivePrefix = "log_map_archive_";
-constexpr absl::string_view kArchiveSuffix = ".json";
 constexpr absl::string_view kCitySeparator = "____";
 
 // Content keys use a cryptographic digest (Sha256Hex), because they come from callers: one who
@@ -31,8 +29,9 @@ std::string KeyOfDigest(absl::string_view hex_digest) {
 // "log_map_archive_<log id>.json" (motion forecasting) or
 // "log_map_archive_<log id>____<city>_city_<n>.json" (sensor logs) -> <log id>.
 std::string LogIdOfArchive(absl::string_view file_name) {
-  absl::string_view id = file_name.substr(
-      kArchivePrefix.size(), file_name.size() - kArchivePrefix.size() - kArchiveSuffix.size());
+  absl::string_view id =
+      file_name.substr(kLogMapArchivePrefix.size(), file_name.size() - kLogMapArchivePrefix.size() -
+                                                        kLogMapArchiveSuffix.size());
   return std::string(id.substr(0, id.find(kCitySeparator)));
 }
 
@@ -64,8 +63,7 @@ absl::Status HdMapStore::PreloadDirectory(const std::filesystem::path& dir) {
   for (; it != std::filesystem::directory_iterator(); it.increment(error)) {
     if (error) break;
     const std::string name = it->path().filename().string();
-    if (absl::StartsWith(name, kArchivePrefix) && absl::EndsWith(name, kArchiveSuffix) &&
-        it->is_regular_file()) {
+    if (IsLogMapArchiveName(name) && it->is_regular_file()) {
       files.push_back(it->path());
     }
   }

@@ -18,7 +18,7 @@
 
 namespace hivt::map {
 
-// One directed lane segment (preprocessing.md 7): from `start` to `end`, city frame.
+// One directed lane segment (docs/spec/preprocessing.md 7): from `start` to `end`, city frame.
 struct LaneSegment {
   int64_t polyline_id = 0;  // HD: lane segment id; OSM: way id
   int segment_index = 0;    // along its source polyline (LanePolyline::first_segment_index + k)
@@ -41,10 +41,10 @@ class LaneIndex {
   // An index over no segments (a map without lanes, or map source NONE).
   LaneIndex() = default;
 
-  // Segments are ordered by polyline id, then segment index (preprocessing.md 7.2 / 7.4), whatever
-  // the order of `polylines`. Fails on invalid options, non-finite points, a polyline whose piece
-  // or flag counts do not match its edges, or two segments with the same (polyline id, segment
-  // index).
+  // Segments are ordered by polyline id, then segment index (docs/spec/preprocessing.md 7.2 / 7.4),
+  // whatever the order of `polylines`. Fails on invalid options, non-finite points, a polyline
+  // whose piece or flag counts do not match its edges, or two segments with the same (polyline id,
+  // segment index).
   static absl::StatusOr<LaneIndex> Build(absl::Span<const LanePolyline> polylines,
                                          const LaneIndexOptions& options = {});
 

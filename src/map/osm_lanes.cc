@@ -26,7 +26,7 @@ class MarkerLookup {
               [](const Point2& a, const Point2& b) { return a.x_m < b.x_m; });
   }
 
-  // Inclusive: spec section 7 flags a point "<= 10 m" from a marker.
+  // Inclusive: docs/spec/osm_map.md section 7 flags a point "<= 10 m" from a marker.
   bool AnyWithin(const Point2& point) const {
     auto it = std::lower_bound(points_.begin(), points_.end(), point.x_m - radius_m_,
                                [](const Point2& p, double x_m) { return p.x_m < x_m; });

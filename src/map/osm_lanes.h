@@ -1,4 +1,4 @@
-// OSM lane features (spec/osm_map.md sections 3-8): road ways -> city-frame polylines cut into
+// OSM lane features (docs/spec/osm_map.md sections 3-8): road ways -> city-frame polylines cut into
 // segments of at most 1.5 m, with is_intersection per segment from the file's marker nodes.
 #pragma once
 
@@ -22,7 +22,8 @@ struct OsmMarker {
 };
 
 struct OsmLaneOptions {
-  // Upper bound on the resampled spacing: about the mean AV2 centerline segment (spec section 5).
+  // Upper bound on the resampled spacing: about the mean AV2 centerline segment
+  // (docs/spec/osm_map.md section 5).
   double spacing_m = 1.5;
   // A segment start within this distance of a marker (inclusive) is an intersection (section 7).
   double marker_radius_m = 10.0;

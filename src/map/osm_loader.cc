@@ -33,7 +33,7 @@
 namespace hivt::map {
 namespace {
 
-// spec/osm_map.md section 2.
+// docs/spec/osm_map.md section 2.
 constexpr const char* kRoadHighways[] = {
     "motorway",      "trunk",        "primary",        "secondary",
     "tertiary",      "unclassified", "residential",    "motorway_link",

@@ -1,6 +1,7 @@
 // OSM reading (libosmium): the road ways of one .osm / .osm.bz2 / .osm.gz / .osm.pbf file with
 // their node locations resolved, and its marker nodes. Which ways are roads, their direction and
-// the marker tags follow spec/osm_map.md sections 2, 6 and 7; geometry is built in osm_lanes.h.
+// the marker tags follow docs/spec/osm_map.md sections 2, 6 and 7; geometry is built in
+// osm_lanes.h.
 #pragma once
 
 #include <cmath>
@@ -14,7 +15,8 @@
 
 namespace hivt::map {
 
-// Traffic direction of a road way relative to its digitisation order (spec section 6).
+// Traffic direction of a road way relative to its digitisation order (docs/spec/osm_map.md section
+// 6).
 enum class OsmDirection : uint8_t {
   kTwoWay,   // emitted once, in digitisation order
   kForward,  // oneway=yes|true|1, junction=roundabout|circular, highway=motorway
@@ -46,13 +48,13 @@ struct OsmMarkerNode {
 // second (and copies the first).
 struct OsmLoadReport {
   std::string file;
-  std::string source_sha256;          // lower-case hex digest of exactly the bytes parsed
-  int64_t num_nodes = 0;              // node objects in the file
-  int64_t num_ways = 0;               // way objects in the file
-  int64_t num_road_ways = 0;          // ways that are roads (spec section 2), distinct ids
+  std::string source_sha256;  // lower-case hex digest of exactly the bytes parsed
+  int64_t num_nodes = 0;      // node objects in the file
+  int64_t num_ways = 0;       // way objects in the file
+  int64_t num_road_ways = 0;  // ways that are roads (docs/spec/osm_map.md section 2), distinct ids
   int64_t num_missing_node_refs = 0;  // references of road ways to nodes absent from the file
   int64_t num_kept_nodes = 0;         // distinct nodes referenced by road ways and present
-  int64_t num_markers = 0;            // marker nodes (spec section 7)
+  int64_t num_markers = 0;            // marker nodes (docs/spec/osm_map.md section 7)
 
   int64_t num_polylines = 0;  // way runs with at least two distinct positions
   int64_t num_points = 0;     // resampled points over all polylines

@@ -12,35 +12,6 @@
 #include "geo/city_frame.h"
 
 namespace hivt::map {
-namespace {
-
-// The loaded region, or why not. Runs on the loader thread, outside the lock.
-absl::StatusOr<std::shared_ptr<const OsmRegion>> LoadRegion(const RegionConfig& config,
-                                                            const std::string& city_code,
-                                                            int64_t version,
-                                                            const RegionCacheOptions& options) {
-  const absl::Time start = absl::Now();
-  HIVT_ASSIGN_OR_RETURN(std::unique_ptr<geo::CityFrame> frame, geo::CityFrame::Create(city_code));
-  auto region = std::make_shared<OsmRegion>();
-  region->city_code = city_code;
-  region->source_path = config.osm_path;
-  region->version = version;
-  {
-    HIVT_ASSIGN_OR_RETURN(OsmLanes lanes, LoadOsmLanes(config.osm_path, *frame, options.lanes));
-    HIVT_ASSIGN_OR_RETURN(region->index, LaneIndex::Build(lanes.polylines, options.index));
-    region->source_sha256 = lanes.report.source_sha256;
-    region->report = std::move(lanes.report);
-  }
-  region->resident_bytes = static_cast<int64_t>(
-      sizeof(OsmRegion) + region->city_code.capacity() + region->source_sha256.capacity() +
-      region->source_path.native().capacity() + region->report.file.capacity() +
-      region->report.source_sha256.capacity() + region->index.ApproximateBytes() -
-      sizeof(LaneIndex));
-  region->load_seconds = absl::ToDoubleSeconds(absl::Now() - start);
-  return std::shared_ptr<const OsmRegion>(std::move(region));
-}
-
-}  // namespace
 
 absl::string_view RegionStateName(RegionState state) {
   switch (state) {
@@ -63,8 +34,7 @@ absl::Status RegionCacheOptions::Validate() const {
   if (max_waiters < 0) {
     return absl::InvalidArgumentError("regions.max_waiters: must not be negative");
   }
-  HIVT_RETURN_IF_ERROR(lanes.Validate());
-  return index.Validate();
+  return region.Validate();
 }
 
 RegionCache::RegionCache(const RegionCacheOptions& options, RegionCacheObserver* observer)
@@ -148,8 +118,9 @@ void RegionCache::LoaderLoop() {
       mtime = std::filesystem::last_write_time(config.osm_path, error);
       size = std::filesystem::file_size(config.osm_path, error);
     }
+    // Outside the lock.
     absl::StatusOr<std::shared_ptr<const OsmRegion>> loaded =
-        LoadRegion(config, code, version, options_);
+        LoadOsmRegion(config.osm_path, code, options_.region, version);
     if (options_.test_hooks.before_publish) options_.test_hooks.before_publish(code);
     hivt::MutexLock lock(&mu_);
     Slot& slot = slots_[code];

@@ -16,8 +16,7 @@
 #include <absl/time/time.h>
 
 #include "common/mutex.h"
-#include "map/lane_index.h"
-#include "map/osm_lanes.h"
+#include "map/osm_region.h"
 
 namespace hivt::map {
 
@@ -44,22 +43,9 @@ struct RegionCacheOptions {
   // prepare threads: the ones beyond get "still loading" UNAVAILABLE at once instead of tying up
   // the pool that every other scene needs. 0: never wait.
   int max_waiters = 1;
-  OsmLaneOptions lanes;
-  LaneIndexOptions index;
+  OsmRegionOptions region;  // how each file is read; the tools read theirs with the same
   RegionCacheTestHooks test_hooks;
   absl::Status Validate() const;
-};
-
-struct OsmRegion {
-  std::string city_code;
-  std::filesystem::path source_path;
-  std::string source_sha256;
-  int64_t version = 0;  // 1 for the first load of a city, +1 per reload
-  // What the load found; the polylines themselves are not kept, the index holds their geometry.
-  OsmLoadReport report;
-  LaneIndex index;
-  double load_seconds = 0.0;
-  int64_t resident_bytes = 0;
 };
 
 enum class RegionState { kAbsent, kLoading, kReady, kFailed };

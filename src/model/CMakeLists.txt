@@ -13,8 +13,10 @@ hivt_add_library(model
     hivt_options.cc
     local_encoder.cc
     memory.cc
+    model_card.cc
     parity.cc
     row_ops.cc
+    runtime.cc
     sequential_layers.cc
     step_graph.cc
     tensor_dict.cc

@@ -7,8 +7,6 @@
 #include <absl/strings/str_cat.h>
 #include <c10/util/Exception.h>
 
-#include "model/step_graph.h"
-
 namespace hivt::model {
 namespace {
 
@@ -71,49 +69,6 @@ absl::StatusOr<HivtInput> BatchInputs(const std::vector<HivtInput>& scenes) {
     return absl::InvalidArgumentError(
         absl::StrCat("scenes: cannot be batched: ", e.what_without_backtrace()));
   }
-}
-
-HivtInput SliceScenes(const HivtInput& batch, int64_t first_scene, int64_t end_scene) {
-  const at::Tensor offsets = batch.ptr.to(at::kCPU, at::kLong);
-  const int64_t first_agent = offsets[first_scene].item<int64_t>();
-  const int64_t end_agent = offsets[end_scene].item<int64_t>();
-  const int64_t agents = end_agent - first_agent;
-  const auto rows = [&](const at::Tensor& tensor) {
-    return tensor.defined() ? tensor.narrow(0, first_agent, agents) : tensor;
-  };
-  const auto pairs_in_range = [&](const at::Tensor& index) {
-    return TargetsIn(index, AgentRange{first_agent, end_agent}).nonzero().squeeze(1);
-  };
-  HivtInput slice = batch;
-  slice.x = rows(batch.x);
-  slice.positions = rows(batch.positions);
-  slice.padding_mask = rows(batch.padding_mask);
-  slice.bos_mask = rows(batch.bos_mask);
-  slice.rotate_angles = rows(batch.rotate_angles);
-  slice.agent_type = rows(batch.agent_type);
-  slice.y = rows(batch.y);
-  slice.edge_index =
-      batch.edge_index.index_select(1, pairs_in_range(batch.edge_index)) - first_agent;
-  const at::Tensor lane_pairs = pairs_in_range(batch.lane_actor_index);
-  slice.lane_actor_index =
-      batch.lane_actor_index.index_select(1, lane_pairs) -
-      at::tensor({int64_t{0}, first_agent}, batch.lane_actor_index.options()).view({2, 1});
-  slice.lane_actor_vectors = batch.lane_actor_vectors.index_select(0, lane_pairs);
-  slice.ptr = batch.ptr.narrow(0, first_scene, end_scene - first_scene + 1) - first_agent;
-  return slice;
-}
-
-std::vector<HivtOutput> SplitOutput(const HivtOutput& output, const at::Tensor& ptr) {
-  std::vector<HivtOutput> scenes;
-  const at::Tensor offsets = ptr.to(at::kCPU, at::kLong).contiguous();
-  const int64_t* data = offsets.data_ptr<int64_t>();
-  for (int64_t s = 0; s + 1 < offsets.size(0); ++s) {
-    HivtOutput scene;
-    scene.y_hat = output.y_hat.narrow(1, data[s], data[s + 1] - data[s]);
-    scene.pi = output.pi.narrow(0, data[s], data[s + 1] - data[s]);
-    scenes.push_back(std::move(scene));
-  }
-  return scenes;
 }
 
 }  // namespace hivt::model

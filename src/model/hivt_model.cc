@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <string>
+#include <tuple>
 #include <utility>
 #include <vector>
 
@@ -17,8 +18,6 @@
 #include "common/status_macros.h"
 #include "model/batching.h"
 #include "model/hivt.h"
-#include "model/memory.h"
-#include "model/threads.h"
 #include "model/weights.h"
 
 namespace hivt::model {
@@ -26,10 +25,6 @@ namespace {
 
 absl::Status InvalidInput(absl::string_view field, absl::string_view what) {
   return absl::InvalidArgumentError(absl::StrCat("input.", field, ": ", what));
-}
-
-std::string Shape(const at::Tensor& tensor) {
-  return absl::StrCat("[", absl::StrJoin(tensor.sizes(), ", "), "]");
 }
 
 // `tensor` is defined, of `dtype`, with `dims` dimensions whose sizes match `sizes` where
@@ -79,41 +74,36 @@ absl::Status CheckCategorical(absl::string_view field, const at::Tensor& tensor,
   return CheckRange(field, tensor.to(at::kLong), limit);
 }
 
-// Scene boundaries [0, s1, ..., B] cutting the batch into at most `threads` groups of whole
-// scenes with about equal agent counts; empty when the batch should run as one forward (one
-// thread, one scene, no valid `ptr`, or agent pairs that cross a scene boundary).
-std::vector<int64_t> SceneGroups(const HivtInput& input, int threads) {
-  if (threads < 2 || !input.ptr.defined() || input.ptr.dim() != 1 || input.ptr.size(0) < 3) {
-    return {};
-  }
-  const at::Tensor ptr = input.ptr.to(at::kCPU, at::kLong).contiguous();
-  const int64_t* offsets = ptr.data_ptr<int64_t>();
-  const int64_t scenes = ptr.size(0) - 1;
-  const int64_t agents = input.x.size(0);
-  if (offsets[0] != 0 || offsets[scenes] != agents) return {};
-  for (int64_t s = 0; s < scenes; ++s) {
-    if (offsets[s + 1] < offsets[s]) return {};
-  }
-  const int64_t num_groups = std::min<int64_t>(threads, scenes);
-  std::vector<int64_t> groups{0};
-  for (int64_t g = 1; g < num_groups; ++g) {
-    const int64_t share = agents * g / num_groups;
-    int64_t scene = groups.back() + 1;
-    while (scene < scenes - (num_groups - g) && offsets[scene] < share) ++scene;
+// Cuts scenes of `agents` agents each into at most `max_groups` runs of whole scenes with about
+// equal agent counts: the index of each run's first scene, then agents.size().
+std::vector<size_t> SceneGroups(const std::vector<int64_t>& agents, int max_groups) {
+  const size_t num_groups = std::min<size_t>(std::max(max_groups, 1), agents.size());
+  std::vector<int64_t> offsets{0};
+  for (const int64_t count : agents) offsets.push_back(offsets.back() + count);
+  const int64_t total = offsets.back();
+  std::vector<size_t> groups{0};
+  for (size_t g = 1; g < num_groups; ++g) {
+    const int64_t share = total * static_cast<int64_t>(g) / static_cast<int64_t>(num_groups);
+    size_t scene = groups.back() + 1;
+    while (scene < agents.size() - (num_groups - g) && offsets[scene] < share) ++scene;
     groups.push_back(scene);
   }
-  groups.push_back(scenes);
-  // Every agent pair must stay inside one group, or a slice would lose it.
-  std::vector<int64_t> boundaries;
-  for (size_t g = 1; g + 1 < groups.size(); ++g) boundaries.push_back(offsets[groups[g]]);
-  const at::Tensor cuts = at::tensor(boundaries, at::kLong).to(input.edge_index.device());
-  const at::Tensor group_of_source =
-      at::bucketize(input.edge_index.select(0, 0), cuts, /*out_int32=*/false, /*right=*/true);
-  const at::Tensor group_of_target =
-      at::bucketize(input.edge_index.select(0, 1), cuts, /*out_int32=*/false, /*right=*/true);
-  if (!at::equal(group_of_source, group_of_target)) return {};
+  groups.push_back(agents.size());
   return groups;
 }
+
+// What the forward reads of `scene`, to batch: the history steps of positions and padding_mask
+// (which may hold the future too), not the training target y. Scenes with and without future
+// steps then batch together, and a group copies no more than its forward reads.
+HivtInput ForwardFields(const HivtInput& scene, int64_t steps) {
+  HivtInput fields = scene;
+  fields.positions = scene.positions.narrow(1, 0, steps);
+  fields.padding_mask = scene.padding_mask.narrow(1, 0, steps);
+  fields.y = at::Tensor();
+  return fields;
+}
+
+bool AllFinite(const at::Tensor& tensor) { return at::isfinite(tensor).all().item<bool>(); }
 
 HivtInput ToDevice(const HivtInput& input, const at::Device& device) {
   const auto move = [&device](const at::Tensor& tensor) {
@@ -141,6 +131,13 @@ HivtInput ToDevice(const HivtInput& input, const at::Device& device) {
 }  // namespace
 
 struct HivtModel::Impl {
+  // y_hat and pi of `input` (validated) on the CPU, and the intermediates when asked for.
+  // Not const: HiVTImpl::forward is not, although it only reads the weights.
+  std::pair<at::Tensor, at::Tensor> Forward(const HivtInput& input, TensorDict* intermediates) {
+    auto [y_hat, pi] = module->forward(ToDevice(input, device), intermediates);
+    return {y_hat.cpu(), pi.cpu()};
+  }
+
   at::Device device{at::kCPU};
   HiVT module{nullptr};
 };
@@ -218,8 +215,6 @@ absl::StatusOr<std::unique_ptr<HivtModel>> HivtModel::Create(const HivtOptions& 
     impl->module->eval();
     impl->module->to(impl->device);
     impl->module->Pack();
-    if (options.intra_op_threads > 0) SetIntraOpThreads(options.intra_op_threads);
-    KeepFreedMemoryForReuse();
     return std::unique_ptr<HivtModel>(new HivtModel(options, std::move(impl)));
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("model: ", e.what_without_backtrace()));
@@ -238,42 +233,96 @@ absl::StatusOr<HivtOutput> HivtModel::Run(const HivtInput& input, bool with_inte
   try {
     c10::InferenceMode guard;
     HIVT_RETURN_IF_ERROR(ValidateInput(input, options_));
-    const HivtInput on_device = ToDevice(input, impl_->device);
     HivtOutput output;
-    const std::vector<int64_t> groups = with_intermediates || !impl_->device.is_cpu()
-                                            ? std::vector<int64_t>{}
-                                            : SceneGroups(on_device, at::get_num_threads());
-    if (groups.size() > 2) {
-      // One group of whole scenes per thread, each forward on its own thread: the batch's
-      // scenes are independent graphs, and one thread per forward keeps every operation's
-      // work in one core's cache instead of splitting small operations across cores.
-      const int64_t num_groups = static_cast<int64_t>(groups.size()) - 1;
-      std::vector<std::pair<at::Tensor, at::Tensor>> parts(num_groups);
-      at::parallel_for(0, num_groups, 1, [&](int64_t begin, int64_t end) {
-        c10::InferenceMode worker_guard;
-        for (int64_t g = begin; g < end; ++g) {
-          parts[g] =
-              impl_->module->forward(SliceScenes(on_device, groups[g], groups[g + 1]), nullptr);
-        }
-      });
-      std::vector<at::Tensor> y_hats, pis;
-      for (const auto& [y_hat, pi] : parts) {
-        y_hats.push_back(y_hat);
-        pis.push_back(pi);
-      }
-      output.y_hat = at::cat(y_hats, 1);
-      output.pi = at::cat(pis, 0);
-      return output;
-    }
-    auto [y_hat, pi] =
-        impl_->module->forward(on_device, with_intermediates ? &output.intermediates : nullptr);
-    output.y_hat = y_hat.cpu();
-    output.pi = pi.cpu();
+    std::tie(output.y_hat, output.pi) =
+        impl_->Forward(input, with_intermediates ? &output.intermediates : nullptr);
     for (auto& [name, tensor] : output.intermediates) tensor = tensor.cpu();
     return output;
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("model forward: ", e.what_without_backtrace()));
   }
+}
+
+std::vector<absl::StatusOr<HivtOutput>> HivtModel::ForwardScenes(
+    absl::Span<const HivtInput> scenes) const {
+  c10::InferenceMode guard;
+  std::vector<absl::StatusOr<HivtOutput>> results(scenes.size());
+  std::vector<size_t> valid;  // the scenes that go forward, in order
+  std::vector<int64_t> agents;
+  for (size_t s = 0; s < scenes.size(); ++s) {
+    absl::Status status;
+    try {
+      status = ValidateInput(scenes[s], options_);
+    } catch (const c10::Error& e) {
+      status = absl::InvalidArgumentError(absl::StrCat("input: ", e.what_without_backtrace()));
+    }
+    if (!status.ok()) {
+      results[s] = std::move(status);
+      continue;
+    }
+    valid.push_back(s);
+    agents.push_back(scenes[s].x.size(0));
+  }
+  if (valid.empty()) return results;
+
+  // One group of whole scenes per thread, each forward on a thread of its own: scenes are
+  // independent graphs, and one thread per forward keeps each operation's work in one core's
+  // cache instead of splitting small operations across cores.
+  const std::vector<size_t> groups =
+      SceneGroups(agents, impl_->device.is_cpu() ? at::get_num_threads() : 1);
+  const int64_t num_groups = static_cast<int64_t>(groups.size()) - 1;
+  std::vector<absl::StatusOr<std::pair<at::Tensor, at::Tensor>>> outputs(num_groups);
+  const auto run_group = [&](int64_t g) {
+    try {
+      c10::InferenceMode worker_guard;  // per thread
+      if (groups[g + 1] - groups[g] == 1) {
+        outputs[g] = impl_->Forward(scenes[valid[groups[g]]], nullptr);
+        return;
+      }
+      std::vector<HivtInput> members;
+      for (size_t v = groups[g]; v < groups[g + 1]; ++v) {
+        members.push_back(ForwardFields(scenes[valid[v]], options_.historical_steps));
+      }
+      absl::StatusOr<HivtInput> input = BatchInputs(members);
+      if (!input.ok()) {
+        outputs[g] = absl::InternalError(absl::StrCat("model forward: ", input.status().message()));
+        return;
+      }
+      outputs[g] = impl_->Forward(*input, nullptr);
+    } catch (const c10::Error& e) {
+      outputs[g] = absl::InternalError(absl::StrCat("model forward: ", e.what_without_backtrace()));
+    }
+  };
+  if (num_groups == 1) {
+    run_group(0);
+  } else {
+    at::parallel_for(0, num_groups, 1, [&](int64_t begin, int64_t end) {
+      for (int64_t g = begin; g < end; ++g) run_group(g);
+    });
+  }
+
+  // Each scene's rows of its group's output, in the group's order.
+  for (int64_t g = 0; g < num_groups; ++g) {
+    int64_t first_agent = 0;
+    for (size_t v = groups[g]; v < groups[g + 1]; ++v) {
+      absl::StatusOr<HivtOutput>& result = results[valid[v]];
+      if (!outputs[g].ok()) {
+        result = outputs[g].status();
+        continue;
+      }
+      const auto& [y_hat, pi] = *outputs[g];
+      HivtOutput output;
+      output.y_hat = y_hat.narrow(1, first_agent, agents[v]);
+      output.pi = pi.narrow(0, first_agent, agents[v]);
+      first_agent += agents[v];
+      if (AllFinite(output.y_hat) && AllFinite(output.pi)) {
+        result = std::move(output);
+      } else {
+        result = absl::InternalError("model forward: non-finite output for this scene");
+      }
+    }
+  }
+  return results;
 }
 
 }  // namespace hivt::model

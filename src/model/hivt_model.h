@@ -4,9 +4,11 @@
 
 #include <filesystem>
 #include <memory>
+#include <vector>
 
 #include <absl/status/status.h>
 #include <absl/status/statusor.h>
+#include <absl/types/span.h>
 
 #include "model/hivt_input.h"
 #include "model/hivt_options.h"
@@ -15,13 +17,14 @@
 
 namespace hivt::model {
 
-// Immutable once created; Forward() may run on several threads at once (it only reads the
-// weights). Inputs may be on any device; outputs are on the CPU.
+// Immutable once created; the forwards may run on several threads at once (they only read the
+// weights). Inputs may be on any device; outputs are on the CPU. Creating one changes no
+// process-wide setting: mains apply those with ConfigureRuntime (model/runtime.h).
 class HivtModel {
  public:
-  // Validates `options`, builds the model, loads `weights_path` (a torch.save'd dict of the
-  // official state_dict), and sets the intra-op thread count. Any missing, unexpected or
-  // mis-shaped weight fails with every offender named.
+  // Validates `options`, builds the model and loads `weights_path` (a torch.save'd dict of the
+  // official state_dict). Any missing, unexpected or mis-shaped weight fails with every offender
+  // named.
   static absl::StatusOr<std::unique_ptr<HivtModel>> Create(
       const HivtOptions& options, const std::filesystem::path& weights_path);
   static absl::StatusOr<std::unique_ptr<HivtModel>> Create(const HivtOptions& options,
@@ -30,7 +33,19 @@ class HivtModel {
   HivtModel(const HivtModel&) = delete;
   HivtModel& operator=(const HivtModel&) = delete;
 
-  // INVALID_ARGUMENT naming the field when the input does not match the options.
+  // One output per element of `scenes`, in order; each element is one scene's input as
+  // PreprocessScene makes it (or scenes batched into one input, kept together). Scenes share no
+  // edge, so each result is that scene's forward alone up to float summation order, and a scene
+  // fails alone: INVALID_ARGUMENT naming the field when its input does not match the options,
+  // INTERNAL "non-finite output" when its y_hat or pi holds NaN or infinity. On the CPU with
+  // several intra-op threads, whole scenes run in up to at::get_num_threads() groups of about
+  // equal agent counts, one forward per group on a thread of its own; a group whose forward
+  // fails fails its scenes (INTERNAL naming the error).
+  std::vector<absl::StatusOr<HivtOutput>> ForwardScenes(absl::Span<const HivtInput> scenes) const;
+
+  // One forward of `input` (one scene, or several batched with BatchInputs) with libtorch's
+  // intra-op threads. INVALID_ARGUMENT naming the field when the input does not match the
+  // options.
   absl::StatusOr<HivtOutput> Forward(const HivtInput& input) const;
   // Forward() plus the reference's intermediates (for parity checks; slower).
   absl::StatusOr<HivtOutput> ForwardWithIntermediates(const HivtInput& input) const;

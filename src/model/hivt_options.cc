@@ -41,7 +41,6 @@ absl::Status HivtOptions::Validate() const {
   if (!IsDeviceName(device)) {
     return Invalid("device", absl::StrCat("'", device, "' is not cpu, cuda or cuda:<index>"));
   }
-  if (intra_op_threads < 0) return Invalid("intra_op_threads", "must be 0 (default) or positive");
   if (max_edges_per_pass < 1) return Invalid("max_edges_per_pass", "must be positive");
   if (max_local_rows_per_pass < 1) {
     return Invalid("max_local_rows_per_pass", "must be positive");

@@ -22,12 +22,14 @@ struct HivtOptions {
   int64_t num_temporal_layers = 4;
   int64_t num_global_layers = 3;
   double local_radius = 50.0;  // metres: agent-agent edges kept per step when strictly closer
-  double map_radius = 50.0;    // metres: lane-actor pairs kept when strictly closer (spec 7.5);
-                               // the official model uses local_radius here, so both default to 50
+  double map_radius =
+      50.0;  // metres: lane-actor pairs kept when strictly closer (docs/spec/preprocessing.md 7.5);
+             // the official model uses local_radius here, so both default to 50
   // true: the agent-agent encoder runs many history steps per pass (up to max_edges_per_pass
   // edges); false: one step per pass, as the official per-step loop. Results are identical.
   bool parallel = true;
-  bool class_input = false;  // AV2 class embedding added to the centre embedding (spec 5)
+  bool class_input =
+      false;  // AV2 class embedding added to the centre embedding (docs/spec/preprocessing.md 5)
   int64_t num_classes = 10;  // AV2 object types: rows of local_encoder.aa_encoder.type_embed
   // Dropout probability where the reference has nn.Dropout (attention weights, after each output
   // projection and in the feed-forward blocks); active only in training mode.
@@ -35,7 +37,6 @@ struct HivtOptions {
 
   // Execution.
   std::string device = "cpu";  // "cpu", "cuda" or "cuda:<index>"
-  int intra_op_threads = 0;    // at::set_num_threads() at load (process-wide); 0 keeps the default
   // Edges whose messages one attention pass holds at once. Bounds the working set (about
   // 2*D floats per edge) so that large batches stay in cache and memory stays flat.
   int64_t max_edges_per_pass = 8192;

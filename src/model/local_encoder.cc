@@ -78,7 +78,8 @@ at::Tensor AAEncoderImpl::forward(const at::Tensor& x, const StepGraph& graph,
   if (frames_of_targets.defined()) center_in = RotateVectors(center_in, frames_of_targets);
   at::Tensor center = at::where(bos_mask.narrow(0, targets.first, num_agents).t().unsqueeze(-1),
                                 bos_token_.unsqueeze(1), center_embed_(center_in.contiguous()));
-  // Class input (spec 5): after the BOS substitution, so every step carries the class.
+  // Class input (docs/spec/preprocessing.md 5): after the BOS substitution, so every step carries
+  // the class.
   if (options_.class_input) {
     center = center + type_embed_(agent_type.narrow(0, targets.first, num_agents));
   }
@@ -331,7 +332,7 @@ void LocalEncoderImpl::Pack() {
 at::Tensor LocalEncoderImpl::forward(const HivtInput& input, const at::Tensor& rotate_mat,
                                      TensorDict* intermediates) {
   const int64_t num_agents = input.x.size(0);
-  // The lane encoder's own radius filter, with map_radius (spec 7.5).
+  // The lane encoder's own radius filter, with map_radius (docs/spec/preprocessing.md 7.5).
   const at::Tensor lane_pairs_in_radius =
       at::linalg_vector_norm(input.lane_actor_vectors, 2, {-1}).lt(options_.map_radius);
   if (intermediates != nullptr) {

@@ -5,7 +5,6 @@
 
 #include <ATen/ATen.h>
 #include <absl/strings/str_cat.h>
-#include <absl/strings/str_join.h>
 #include <absl/strings/string_view.h>
 #include <c10/core/InferenceMode.h>
 #include <c10/util/Exception.h>
@@ -15,10 +14,6 @@
 
 namespace hivt::model {
 namespace {
-
-std::string Shape(const at::Tensor& tensor) {
-  return absl::StrCat("[", absl::StrJoin(tensor.sizes(), ", "), "]");
-}
 
 const at::Tensor* FindOutput(const HivtOutput& output, absl::string_view name) {
   if (name == "y_hat") return &output.y_hat;

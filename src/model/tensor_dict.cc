@@ -8,6 +8,7 @@
 #include <ATen/core/Dict.h>
 #include <absl/status/status.h>
 #include <absl/strings/str_cat.h>
+#include <absl/strings/str_join.h>
 #include <c10/util/Exception.h>
 #include <torch/serialize.h>
 
@@ -62,6 +63,10 @@ const at::Tensor* FindTensor(const TensorDict& dict, absl::string_view name) {
     if (key == name) return &tensor;
   }
   return nullptr;
+}
+
+std::string Shape(const at::Tensor& tensor) {
+  return absl::StrCat("[", absl::StrJoin(tensor.sizes(), ", "), "]");
 }
 
 }  // namespace hivt::model

@@ -27,4 +27,7 @@ absl::Status SaveTensorDict(const TensorDict& dict, const std::filesystem::path&
 // The tensor named `name`, or nullptr.
 const at::Tensor* FindTensor(const TensorDict& dict, absl::string_view name);
 
+// The sizes of `tensor` as messages show them: "[6, 8, 30, 4]".
+std::string Shape(const at::Tensor& tensor);
+
 }  // namespace hivt::model

@@ -8,31 +8,17 @@
 
 #include <ATen/ATen.h>
 #include <absl/strings/str_cat.h>
-#include <absl/strings/str_join.h>
 
 #include "common/error_reason.h"
+#include "model/tensor_dict.h"
 #include "scene/rules.h"
 
 namespace hivt::scene {
 namespace {
 
-std::string Shape(const at::Tensor& tensor) {
-  return absl::StrCat("[", absl::StrJoin(tensor.sizes(), ", "), "]");
-}
-
 absl::Status Mismatch(absl::string_view what) {
   return MakeError(absl::StatusCode::kInternal, ErrorReason::kInternal,
                    absl::StrCat("decode: ", what));
-}
-
-bool Selected(const SceneNode& node, AgentSelection selection) {
-  return node.predict && SelectionIncludes(selection, node.role);
-}
-
-bool AllFinite(const double* values, int64_t count) {
-  bool finite = true;
-  for (int64_t i = 0; i < count; ++i) finite &= std::isfinite(values[i]);
-  return finite;
 }
 
 }  // namespace
@@ -41,14 +27,14 @@ absl::StatusOr<SceneForecast> DecodeScene(const SceneMeta& meta, const at::Tenso
                                           const at::Tensor& pi) {
   const int64_t n = static_cast<int64_t>(meta.nodes.size());
   if (y_hat.dim() != 4 || y_hat.size(1) != n || y_hat.size(3) != 4) {
-    return Mismatch(
-        absl::StrCat("y_hat of shape ", Shape(y_hat), " for ", n, " nodes; expected [F, N, H, 4]"));
+    return Mismatch(absl::StrCat("y_hat of shape ", model::Shape(y_hat), " for ", n,
+                                 " nodes; expected [F, N, H, 4]"));
   }
   const int64_t num_model_modes = y_hat.size(0);
   const int64_t model_horizon = y_hat.size(2);
   if (pi.dim() != 2 || pi.size(0) != n || pi.size(1) != num_model_modes) {
-    return Mismatch(
-        absl::StrCat("pi of shape ", Shape(pi), "; expected [", n, ", ", num_model_modes, "]"));
+    return Mismatch(absl::StrCat("pi of shape ", model::Shape(pi), "; expected [", n, ", ",
+                                 num_model_modes, "]"));
   }
   if (meta.num_modes < 1 || meta.num_modes > num_model_modes) {
     return Mismatch(absl::StrCat("scene asks for ", meta.num_modes, " modes; the model gives ",
@@ -62,10 +48,6 @@ absl::StatusOr<SceneForecast> DecodeScene(const SceneMeta& meta, const at::Tenso
   const at::Tensor logits = pi.to(at::kCPU, at::kDouble).contiguous();
   const double* loc = locs.data_ptr<double>();
   const double* logit = logits.data_ptr<double>();
-  if (!AllFinite(loc, locs.numel()) || !AllFinite(logit, logits.numel())) {
-    return MakeError(absl::StatusCode::kInternal, ErrorReason::kInternal,
-                     "decode: the forward produced non-finite values for this scene");
-  }
 
   // Forecasts follow the request's agent order (node 0, the reference agent, may be any of them).
   std::vector<int64_t> request_order(n);
@@ -79,7 +61,7 @@ absl::StatusOr<SceneForecast> DecodeScene(const SceneMeta& meta, const at::Tenso
   std::vector<double> prob(num_model_modes);
   for (const int64_t i : request_order) {
     const SceneNode& node = meta.nodes[i];
-    if (!Selected(node, meta.selection)) {
+    if (!node.selected) {
       forecast.not_forecast_track_ids.push_back(node.track_id);
       continue;
     }
@@ -124,44 +106,6 @@ absl::StatusOr<SceneForecast> DecodeScene(const SceneMeta& meta, const at::Tenso
                                          meta.dropped_track_ids.begin(),
                                          meta.dropped_track_ids.end());
   return forecast;
-}
-
-absl::StatusOr<std::vector<absl::StatusOr<SceneForecast>>> DecodeEachScene(const SceneBatch& batch,
-                                                                           const at::Tensor& y_hat,
-                                                                           const at::Tensor& pi) {
-  const at::Tensor ptr = batch.input.ptr.to(at::kCPU).contiguous();
-  if (ptr.numel() != static_cast<int64_t>(batch.scenes.size()) + 1) {
-    return Mismatch("batch.ptr does not match its scenes");
-  }
-  const int64_t total = ptr.data_ptr<int64_t>()[batch.scenes.size()];
-  if (y_hat.dim() != 4 || y_hat.size(1) != total || pi.dim() != 2 || pi.size(0) != total) {
-    return Mismatch(absl::StrCat("y_hat ", Shape(y_hat), " and pi ", Shape(pi), " for a batch of ",
-                                 total, " nodes"));
-  }
-  std::vector<absl::StatusOr<SceneForecast>> forecasts;
-  forecasts.reserve(batch.scenes.size());
-  for (size_t b = 0; b < batch.scenes.size(); ++b) {
-    const int64_t begin = ptr.data_ptr<int64_t>()[b];
-    const int64_t end = ptr.data_ptr<int64_t>()[b + 1];
-    forecasts.push_back(
-        DecodeScene(batch.scenes[b], y_hat.slice(1, begin, end), pi.slice(0, begin, end)));
-  }
-  return forecasts;
-}
-
-absl::StatusOr<std::vector<SceneForecast>> DecodeBatch(const SceneBatch& batch,
-                                                       const at::Tensor& y_hat,
-                                                       const at::Tensor& pi) {
-  absl::StatusOr<std::vector<absl::StatusOr<SceneForecast>>> each =
-      DecodeEachScene(batch, y_hat, pi);
-  if (!each.ok()) return each.status();
-  std::vector<SceneForecast> forecasts;
-  forecasts.reserve(each->size());
-  for (absl::StatusOr<SceneForecast>& forecast : *each) {
-    if (!forecast.ok()) return forecast.status();
-    forecasts.push_back(*std::move(forecast));
-  }
-  return forecasts;
 }
 
 }  // namespace hivt::scene

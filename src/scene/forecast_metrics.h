@@ -1,4 +1,4 @@
-// Forecast metrics of preprocessing.md section 12: minADE_k, minFDE_k, miss rate and
+// Forecast metrics of docs/spec/preprocessing.md section 12: minADE_k, minFDE_k, miss rate and
 // brier-minFDE_k of one agent's ranked modes against its ground truth, and their means.
 #pragma once
 

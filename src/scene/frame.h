@@ -1,5 +1,5 @@
-// SceneFrame: the city <-> scene frame transform of preprocessing.md 0 and 3.3, in float64, and the
-// angle wrap both preprocessing and decoding use.
+// SceneFrame: the city <-> scene frame transform of docs/spec/preprocessing.md 0 and 3.3, in
+// float64, and the angle wrap both preprocessing and decoding use.
 #pragma once
 
 #include <cmath>
@@ -11,7 +11,7 @@ struct Vec2 {
   double y = 0.0;
 };
 
-// wrap(a) = a - 2 pi floor((a + pi) / 2 pi), into [-pi, pi) (preprocessing.md 0).
+// wrap(a) = a - 2 pi floor((a + pi) / 2 pi), into [-pi, pi) (docs/spec/preprocessing.md 0).
 inline double WrapAngle(double angle_rad) {
   constexpr double kTwoPi = 2.0 * M_PI;
   return angle_rad - kTwoPi * std::floor((angle_rad + M_PI) / kTwoPi);

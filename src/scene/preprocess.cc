@@ -20,7 +20,6 @@ namespace {
 
 constexpr int kH = kHistorySteps;
 constexpr int kF = kFutureSteps;
-constexpr int kNow = kHistorySteps - 1;
 // The lane index measures in the city frame and the spec in the scene frame; the two differ by
 // rounding only (~1e-12 m at city coordinates of 1e4 m). Candidates come from a slightly larger
 // radius and the spec's test decides in the scene frame.
@@ -36,28 +35,6 @@ struct Slot {
 struct NodeHistory {
   std::array<Slot, kH> slots;
 };
-
-absl::Status CheckAgent(const AgentInput& agent, size_t a) {
-  if (agent.history.size() > static_cast<size_t>(kH)) {
-    return InvalidArgument(ErrorReason::kInvalidHistory, absl::StrCat("agents[", a, "].states"),
-                           absl::StrCat(agent.history.size(), " states; at most ", kH));
-  }
-  for (size_t t = 0; t < agent.history.size(); ++t) {
-    const AgentState& state = agent.history[t];
-    if (!state.valid) continue;
-    if (!std::isfinite(state.x_m) || !std::isfinite(state.y_m)) {
-      return InvalidArgument(ErrorReason::kInvalidHistory,
-                             absl::StrCat("agents[", a, "].states[", t, "]"),
-                             "position not finite");
-    }
-    if (state.heading_rad.has_value() && !std::isfinite(*state.heading_rad)) {
-      return InvalidArgument(ErrorReason::kInvalidHistory,
-                             absl::StrCat("agents[", a, "].states[", t, "].heading_rad"),
-                             "not finite");
-    }
-  }
-  return absl::OkStatus();
-}
 
 absl::Status CheckTruth(const SceneInput& scene, const GroundTruth& truth) {
   if (!truth.futures.empty() && truth.futures.size() != scene.agents.size()) {
@@ -88,7 +65,7 @@ absl::Status CheckTruth(const SceneInput& scene, const GroundTruth& truth) {
   return absl::OkStatus();
 }
 
-// preprocessing.md 2.1 by the rule validation uses (scene/rules.h).
+// docs/spec/preprocessing.md 2.1 by the rule validation uses (scene/rules.h).
 absl::StatusOr<size_t> FindReference(const SceneInput& scene) {
   const int reference = ReferenceAgentIndex(scene);
   if (reference >= 0) return static_cast<size_t>(reference);
@@ -111,10 +88,10 @@ NodeHistory RightAligned(const AgentInput& agent) {
   return history;
 }
 
-// preprocessing.md 3.2, in float64 city coordinates.
+// docs/spec/preprocessing.md 3.2, in float64 city coordinates.
 std::pair<double, HeadingSource> CityHeading(const NodeHistory& history, const AgentInput& agent) {
-  const Slot& now = history.slots[kNow];
-  for (int s = kNow - 1; s >= 0; --s) {
+  const Slot& now = history.slots[kNowStep];
+  for (int s = kNowStep - 1; s >= 0; --s) {
     const Slot& earlier = history.slots[s];
     if (earlier.valid && (earlier.x != now.x || earlier.y != now.y)) {
       return {std::atan2(now.y - earlier.y, now.x - earlier.x), HeadingSource::kDisplacement};
@@ -158,11 +135,12 @@ void SelectNodes(const SceneInput& scene, size_t reference, EncodedScene& encode
     node.role = agent.role;
     for (const Slot& slot : histories.back().slots) node.num_valid_history += slot.valid ? 1 : 0;
     node.predict = IsForecastable(agent);
+    node.selected = IsSelected(agent, scene.predict);
     double heading_rad = 0.0;
     std::tie(heading_rad, node.heading_source) = CityHeading(histories.back(), agent);
     city_heading.push_back(heading_rad);
-    node.x_city_m = histories.back().slots[kNow].x;
-    node.y_city_m = histories.back().slots[kNow].y;
+    node.x_city_m = histories.back().slots[kNowStep].x;
+    node.y_city_m = histories.back().slots[kNowStep].y;
     if (IsEgo(agent) && encoded.av_index < 0) encoded.av_index = static_cast<int64_t>(i);
     encoded.meta.nodes.push_back(std::move(node));
   }
@@ -179,10 +157,6 @@ SceneFrame SetSceneFrame(const std::vector<double>& city_heading, EncodedScene& 
     meta.nodes[i].rotate_angle_rad = WrapAngle(city_heading[i] - frame.theta_rad());
     meta.nodes[i].heading_city_rad = WrapAngle(frame.theta_rad() + meta.nodes[i].rotate_angle_rad);
   }
-  encoded.origin = at::empty({1, 2}, kFloat64);
-  encoded.origin.data_ptr<double>()[0] = meta.origin_x_city_m;
-  encoded.origin.data_ptr<double>()[1] = meta.origin_y_city_m;
-  encoded.theta = at::scalar_tensor(meta.theta_rad, kFloat64);
   return frame;
 }
 
@@ -228,7 +202,7 @@ std::vector<Vec2> BuildAgentTensors(const std::vector<NodeHistory>& histories,
       }
       previous = q;
     }
-    now_scene[i] = previous;  // slot 49 is valid for every node
+    now_scene[i] = previous;  // slot kNowStep is valid for every node
     if (node.predict && !truth.futures.empty()) {
       const std::vector<AgentState>& future = truth.futures[node.input_index];
       for (int k = 0; k < kF; ++k) {
@@ -380,7 +354,7 @@ absl::StatusOr<EncodedScene> PreprocessScene(const SceneInput& scene, const map:
                                              const GroundTruth& truth) {
   HIVT_RETURN_IF_ERROR(options.Validate());
   for (size_t a = 0; a < scene.agents.size(); ++a) {
-    HIVT_RETURN_IF_ERROR(CheckAgent(scene.agents[a], a));
+    HIVT_RETURN_IF_ERROR(CheckHistory(scene.agents[a], absl::StrCat("agents[", a, "]")));
   }
   HIVT_RETURN_IF_ERROR(CheckTruth(scene, truth));
   HIVT_ASSIGN_OR_RETURN(const size_t reference, FindReference(scene));
@@ -389,7 +363,6 @@ absl::StatusOr<EncodedScene> PreprocessScene(const SceneInput& scene, const map:
   encoded.meta.scene_id = scene.scene_id;
   encoded.meta.num_modes = scene.num_modes;
   encoded.meta.horizon_steps = scene.horizon_steps;
-  encoded.meta.selection = scene.predict;
   std::vector<NodeHistory> histories;
   std::vector<double> city_heading;
   SelectNodes(scene, reference, encoded, histories, city_heading);

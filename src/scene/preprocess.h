@@ -1,5 +1,5 @@
-// Scene preprocessing (preprocessing.md 2-8): a SceneInput plus map lane segments -> the HiVT
-// tensors of one scene, with the float64 frame and per-node facts that decoding needs.
+// Scene preprocessing (docs/spec/preprocessing.md 2-8): a SceneInput plus map lane segments -> the
+// HiVT tensors of one scene, with the float64 frame and per-node facts that decoding needs.
 #pragma once
 
 #include <cstdint>
@@ -17,8 +17,8 @@
 
 namespace hivt::scene {
 
-// The served model's preprocessing parameters (preprocessing.md 1). The local radius and the class
-// input switch act inside the model only (6.2, 5), so they are model options, not these.
+// The served model's preprocessing parameters (docs/spec/preprocessing.md 1). The local radius and
+// the class input switch act inside the model only (6.2, 5), so they are model options, not these.
 struct PreprocessOptions {
   // Lane segment selection and lane-actor pairs (7.4, 7.5): 100 m default, 125 m recommended for
   // OSM maps; must equal what the model was trained with.
@@ -38,7 +38,8 @@ struct GroundTruth {
   absl::Span<const int> object_categories;            // AV2 object_category, or empty
 };
 
-// How a node's city-frame heading was found (preprocessing.md 3.2); the values are the fixtures'.
+// How a node's city-frame heading was found (docs/spec/preprocessing.md 3.2); the values are the
+// fixtures'.
 enum class HeadingSource {
   kDisplacement = 1,  // towards p[49] from the latest earlier position that differs from it
   kInputHeading = 2,  // the agent's heading at slot 49
@@ -51,7 +52,8 @@ struct SceneNode {
   ObjectType object_type = ObjectType::kUnknown;
   AgentRole role = AgentRole::kOther;
   int num_valid_history = 0;
-  bool predict = false;  // predict_mask: >= 2 valid history slots and class 0-4
+  bool predict = false;   // predict_mask: IsForecastable (>= 2 valid history slots, class 0-4)
+  bool selected = false;  // answered with a forecast: IsSelected under the scene's selection
   HeadingSource heading_source = HeadingSource::kDefault;
   double rotate_angle_rad = 0.0;  // float64 value of rotate_angles[i]
   double heading_city_rad = 0.0;  // wrap(theta + rotate_angle): the node's agent frame (10.1)
@@ -69,11 +71,10 @@ struct SceneMeta {
   std::vector<std::string> dropped_track_ids;  // agents not observed now, input order
   int num_modes = kMaxModes;                   // requested by the scene (10.4)
   int horizon_steps = kFutureSteps;
-  AgentSelection selection = AgentSelection::kAll;
 };
 
-// The tensor set of preprocessing.md 8 for one scene (CPU tensors): the model's inputs under their
-// official names, and what the model does not read.
+// The tensor set of docs/spec/preprocessing.md 8 for one scene (CPU tensors): the model's inputs
+// under their official names, and what the model does not read.
 struct EncodedScene {
   SceneMeta meta;
   // x, positions [N, 50, 2]; y [N, 60, 2]; padding_mask [N, 110]; bos_mask [N, 50]; rotate_angles,
@@ -84,8 +85,6 @@ struct EncodedScene {
   at::Tensor predict_mask;    // [N] bool
   at::Tensor agent_category;  // [N] int64, -1 unknown
   at::Tensor lane_positions;  // [L, 2] float32: segment start points (for checks)
-  at::Tensor origin;          // [1, 2] float64
-  at::Tensor theta;           // [] float64
   int64_t num_nodes = 0;
   int64_t agent_index = 0;  // the reference node
   int64_t av_index = -1;    // node of the ego vehicle, -1 when absent or not observed now
@@ -97,8 +96,8 @@ struct EncodedScene {
 // no map, 7.6). The reference agent is scene::ReferenceAgentIndex's (scene/rules.h, the rule
 // validation uses): the focal agent, else the first ego vehicle observed now, else the first agent
 // observed now. INVALID_ARGUMENT naming the field (relative to the scene) for input preprocessing
-// cannot use: more than 50 history slots, a non-finite valid position or heading, no agent
-// observed now, a focal agent not observed now, more lane segments than
+// cannot use: a history scene::CheckHistory refuses (as validation does), no agent observed
+// now, a focal agent not observed now, more lane segments than
 // options.max_lane_segments (reason invalid_map, naming options.map_field), or ground truth of the
 // wrong size.
 absl::StatusOr<EncodedScene> PreprocessScene(const SceneInput& scene, const map::LaneIndex* lanes,

@@ -1,5 +1,6 @@
 // ReadScenarioCsv: an Argoverse 2 scenario.csv (one row per track and time step 0-109) as a
-// SceneInput with 50-slot histories plus the ground-truth future, per preprocessing.md 2.3.
+// SceneInput with 50-slot histories plus the ground-truth future, per
+// docs/spec/preprocessing.md 2.3.
 #pragma once
 
 #include <filesystem>

@@ -5,7 +5,10 @@
 namespace hivt::scene {
 namespace {
 
-constexpr std::pair<ObjectType, std::string_view> kObjectTypeNames[] = {
+template <typename Enum>
+using NamedValue = std::pair<Enum, std::string_view>;
+
+constexpr NamedValue<ObjectType> kObjectTypeNames[] = {
     {ObjectType::kVehicle, "vehicle"},
     {ObjectType::kPedestrian, "pedestrian"},
     {ObjectType::kMotorcyclist, "motorcyclist"},
@@ -16,6 +19,13 @@ constexpr std::pair<ObjectType, std::string_view> kObjectTypeNames[] = {
     {ObjectType::kConstruction, "construction"},
     {ObjectType::kRiderlessBicycle, "riderless_bicycle"},
     {ObjectType::kUnknown, "unknown"},
+};
+
+constexpr NamedValue<MapSource> kMapSourceNames[] = {
+    {MapSource::kHd, "hd"},
+    {MapSource::kOsm, "osm"},
+    {MapSource::kNone, "none"},
+    {MapSource::kAuto, "auto"},
 };
 
 struct CityNames {
@@ -29,20 +39,31 @@ constexpr CityNames kCityNames[] = {
     {City::kPittsburgh, "PIT", "pittsburgh"}, {City::kWashingtonDc, "WDC", "washington-dc"},
 };
 
+template <typename Enum, size_t N>
+std::string_view NameIn(const NamedValue<Enum> (&table)[N], Enum value,
+                        std::string_view otherwise) {
+  for (const auto& [entry, name] : table) {
+    if (entry == value) return name;
+  }
+  return otherwise;
+}
+
+template <typename Enum, size_t N>
+std::optional<Enum> ValueIn(const NamedValue<Enum> (&table)[N], std::string_view name) {
+  for (const auto& [entry, entry_name] : table) {
+    if (entry_name == name) return entry;
+  }
+  return std::nullopt;
+}
+
 }  // namespace
 
 std::string_view ObjectTypeName(ObjectType type) {
-  for (const auto& [value, name] : kObjectTypeNames) {
-    if (value == type) return name;
-  }
-  return "unknown";
+  return NameIn(kObjectTypeNames, type, "unknown");
 }
 
 std::optional<ObjectType> ObjectTypeFromName(std::string_view name) {
-  for (const auto& [value, type_name] : kObjectTypeNames) {
-    if (type_name == name) return value;
-  }
-  return std::nullopt;
+  return ValueIn(kObjectTypeNames, name);
 }
 
 std::string_view CityCode(City city) { return kCityNames[static_cast<int>(city)].code; }
@@ -55,18 +76,10 @@ std::optional<City> CityFromCodeOrName(std::string_view code_or_name) {
   return std::nullopt;
 }
 
-std::string_view MapSourceName(MapSource source) {
-  switch (source) {
-    case MapSource::kHd:
-      return "hd";
-    case MapSource::kOsm:
-      return "osm";
-    case MapSource::kNone:
-      return "none";
-    case MapSource::kAuto:
-      return "auto";
-  }
-  return "none";
+std::string_view MapSourceName(MapSource source) { return NameIn(kMapSourceNames, source, "none"); }
+
+std::optional<MapSource> MapSourceFromName(std::string_view name) {
+  return ValueIn(kMapSourceNames, name);
 }
 
 }  // namespace hivt::scene

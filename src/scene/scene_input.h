@@ -11,15 +11,17 @@
 
 namespace hivt::scene {
 
-inline constexpr int kHistorySteps = 50;  // 5 s at 10 Hz; the last slot is "now"
-inline constexpr int kFutureSteps = 60;   // 6 s at 10 Hz
+inline constexpr int kHistorySteps = 50;            // 5 s at 10 Hz; the last slot is "now"
+inline constexpr int kNowStep = kHistorySteps - 1;  // "now": the last history slot (49)
+inline constexpr int kFutureSteps = 60;             // 6 s at 10 Hz
 inline constexpr int kMaxModes = 6;
 
 // The six Argoverse 2 cities, each with its own city frame.
 enum class City { kAustin, kDearborn, kMiami, kPaloAlto, kPittsburgh, kWashingtonDc };
 inline constexpr int kNumCities = 6;
 
-// The AV2 object types; the enum value is the model's class input index (preprocessing.md 2.2).
+// The AV2 object types; the enum value is the model's class input index
+// (docs/spec/preprocessing.md 2.2).
 enum class ObjectType {
   kVehicle = 0,
   kPedestrian = 1,
@@ -55,7 +57,7 @@ struct AgentInput {
   std::string track_id;
   ObjectType object_type = ObjectType::kUnknown;
   AgentRole role = AgentRole::kOther;
-  // At most kHistorySteps states at 10 Hz, right-aligned: history.back() is "now" (slot 49).
+  // At most kHistorySteps states at 10 Hz, right-aligned: history.back() is "now" (kNowStep).
   std::vector<AgentState> history;
 };
 
@@ -94,8 +96,16 @@ struct StageTimings {
   double total_s = 0.0;
 };
 
+// The model whose trajectories a forecast holds, as GetModelInfo lists it.
+struct ModelRef {
+  std::string name;
+  std::string version;
+  bool trained = false;
+};
+
 struct SceneForecast {
   std::string scene_id;
+  ModelRef model;
   MapSource map_source_used = MapSource::kNone;
   bool fallback = false;
   std::string fallback_reason;
@@ -113,6 +123,8 @@ std::optional<ObjectType> ObjectTypeFromName(std::string_view name);
 std::string_view CityCode(City city);
 std::string_view CityName(City city);
 std::optional<City> CityFromCodeOrName(std::string_view code_or_name);
+// "hd", "osm", "none", "auto" and back; nullopt for any other name.
 std::string_view MapSourceName(MapSource source);
+std::optional<MapSource> MapSourceFromName(std::string_view name);
 
 }  // namespace hivt::scene

@@ -1,6 +1,5 @@
 #include "scene/validation.h"
 
-#include <cmath>
 #include <string_view>
 #include <unordered_set>
 
@@ -13,27 +12,6 @@
 namespace hivt::scene {
 namespace {
 
-// What is wrong with a valid state: the first field that is not finite or a position beyond
-// kMaxCityCoordinateM, or null. Field paths and messages are built only on failure: a request
-// holds thousands of states.
-struct BadField {
-  const char* field = nullptr;
-  double value = 0.0;
-  bool out_of_range = false;  // finite, but beyond kMaxCityCoordinateM
-};
-
-BadField CheckState(const AgentState& state) {
-  if (!state.valid) return {};
-  if (!std::isfinite(state.x_m)) return {"x", state.x_m};
-  if (!std::isfinite(state.y_m)) return {"y", state.y_m};
-  if (state.heading_rad && !std::isfinite(*state.heading_rad)) return {"heading_rad", 0.0};
-  if (state.velocity_x_mps && !std::isfinite(*state.velocity_x_mps)) return {"velocity_x_mps"};
-  if (state.velocity_y_mps && !std::isfinite(*state.velocity_y_mps)) return {"velocity_y_mps"};
-  if (std::abs(state.x_m) > kMaxCityCoordinateM) return {"x", state.x_m, true};
-  if (std::abs(state.y_m) > kMaxCityCoordinateM) return {"y", state.y_m, true};
-  return {};
-}
-
 absl::Status ValidateAgent(const AgentInput& agent, const std::string& field,
                            const ValidationLimits& limits) {
   if (agent.track_id.empty()) {
@@ -43,22 +21,9 @@ absl::Status ValidateAgent(const AgentInput& agent, const std::string& field,
     return InvalidArgument(ErrorReason::kInvalidAgent, field + ".track_id",
                            absl::StrCat("longer than ", limits.max_track_id_bytes, " bytes"));
   }
-  if (static_cast<int>(agent.history.size()) > kHistorySteps) {
-    return InvalidArgument(
-        ErrorReason::kInvalidHistory, field + ".states",
-        absl::StrCat(agent.history.size(), " states, at most ", kHistorySteps, " (5 s at 10 Hz)"));
-  }
+  HIVT_RETURN_IF_ERROR(CheckHistory(agent, field));
   bool any_valid = false;
-  for (size_t t = 0; t < agent.history.size(); ++t) {
-    any_valid = any_valid || agent.history[t].valid;
-    if (const BadField bad = CheckState(agent.history[t]); bad.field != nullptr) {
-      return InvalidArgument(
-          ErrorReason::kInvalidHistory, absl::StrCat(field, ".states[", t, "].", bad.field),
-          bad.out_of_range ? absl::StrCat(bad.value, " m is beyond the city frame's bound of |",
-                                          bad.field, "| <= ", kMaxCityCoordinateM, " m")
-                           : "not finite");
-    }
-  }
+  for (const AgentState& state : agent.history) any_valid = any_valid || state.valid;
   if (!any_valid) {
     return InvalidArgument(ErrorReason::kInvalidHistory, field + ".states", "no valid state");
   }

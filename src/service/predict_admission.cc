@@ -40,6 +40,8 @@ constexpr int64_t kMapVersionAllowance = 96;
 // SceneForecast.fallback_reason: a sentence naming the missing map (and its id) or the model's
 // error.
 constexpr int64_t kFallbackReasonAllowance = 256;
+// SceneForecast.model: a model's name and version (a card's, or the baseline's).
+constexpr int64_t kModelRefAllowance = 160;
 
 int64_t SceneResponseBytes(const scene::SceneInput& scene) {
   const int64_t trajectory =
@@ -50,7 +52,8 @@ int64_t SceneResponseBytes(const scene::SceneInput& scene) {
       StringField(scene.scene_id.size()) + 2 * kSmallVarintField +
       LengthDelimited(kTimingsPayload) +
       LengthDelimited(kMapVersionAllowance + static_cast<int64_t>(scene.hd_map_id.size())) +
-      LengthDelimited(kFallbackReasonAllowance + static_cast<int64_t>(scene.hd_map_id.size()));
+      LengthDelimited(kFallbackReasonAllowance + static_cast<int64_t>(scene.hd_map_id.size())) +
+      LengthDelimited(kModelRefAllowance);
   for (size_t i = 0; i < scene.agents.size(); ++i) {
     const std::string& track_id = scene.agents[i].track_id;
     if (forecast[i]) {

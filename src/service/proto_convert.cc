@@ -173,6 +173,12 @@ void ToProto(const scene::SceneForecast& forecast, v1::SceneForecast* out) {
   out->set_fallback(forecast.fallback);
   out->set_fallback_reason(forecast.fallback_reason);
   out->set_map_version(forecast.map_version);
+  if (!forecast.model.name.empty()) {
+    v1::ModelRef* model = out->mutable_model();
+    model->set_name(forecast.model.name);
+    model->set_version(forecast.model.version);
+    model->set_trained(forecast.model.trained);
+  }
   for (const scene::AgentForecast& agent : forecast.agents) {
     v1::AgentForecast* agent_out = out->add_agents();
     agent_out->set_track_id(agent.track_id);
@@ -219,6 +225,7 @@ void ToProto(const serving::PredictorInfo& info, bool is_default, v1::ModelInfo*
   out->set_weights_path(info.weights_path);
   out->set_weights_sha256(info.weights_sha256);
   out->set_is_default(is_default);
+  for (const scene::MapSource source : info.map_sources) out->add_map_sources(ToProto(source));
 }
 
 absl::StatusOr<scene::City> CityFromProto(v1::City city, const std::string& field) {

@@ -13,6 +13,7 @@
 #include "common/error_reason.h"
 #include "service/grpc_status.h"
 #include "service/proto_convert.h"
+#include "serving/constant_velocity_predictor.h"
 
 namespace hivt::service {
 namespace {
@@ -61,6 +62,28 @@ absl::Status InternalFromException(absl::string_view stage, const std::exception
 absl::Status DeadlineExpired() {
   return MakeError(absl::StatusCode::kDeadlineExceeded, ErrorReason::kDeadlineExceeded,
                    "the call's deadline passed before its answer");
+}
+
+// The model a response names (docs/api.md section 8): the one chosen for scenes[0]'s map source,
+// which is the default model when scenes[0] fell back to the baseline because its model failed;
+// trained only when every scene's model is.
+scene::ModelRef ResponseModel(const std::vector<scene::SceneForecast>& forecasts,
+                              const serving::PredictorInfo& default_model) {
+  scene::ModelRef chosen{default_model.name, default_model.version, default_model.trained};
+  const scene::SceneForecast& first = forecasts.front();
+  const bool baseline_for_failure = first.fallback &&
+                                    default_model.kind != serving::kConstantVelocityKind &&
+                                    first.model.name == serving::kConstantVelocityName;
+  if (!first.model.name.empty() && !baseline_for_failure) {
+    chosen.name = first.model.name;
+    chosen.version = first.model.version;
+  }
+  chosen.trained = true;
+  for (const scene::SceneForecast& forecast : forecasts) {
+    chosen.trained = chosen.trained &&
+                     (forecast.model.name.empty() ? default_model.trained : forecast.model.trained);
+  }
+  return chosen;
 }
 
 }  // namespace
@@ -155,9 +178,10 @@ class PredictionServiceImpl::PredictReactor final : public grpc::ServerUnaryReac
       map_source = serving::MapSourceLabelOf(*result);
       google::protobuf::Arena arena(CallArenaOptions());
       auto* response = google::protobuf::Arena::CreateMessage<v1::PredictResponse>(&arena);
-      response->set_model_name(service_.model_.name);
-      response->set_model_version(service_.model_.version);
-      response->set_model_trained(service_.model_.trained);
+      const scene::ModelRef chosen = ResponseModel(*result, service_.model_);
+      response->set_model_name(chosen.name);
+      response->set_model_version(chosen.version);
+      response->set_model_trained(chosen.trained);
       const double total_s = absl::ToDoubleSeconds(absl::Now() - started_);
       for (size_t i = 0; i < result->size() && status.ok(); ++i) {
         scene::SceneForecast& forecast = (*result)[i];

@@ -29,6 +29,12 @@ absl::StatusOr<std::string> ReadPem(const std::filesystem::path& path, const cha
 
 }  // namespace
 
+const char* TransportSecurityName(TransportSecurity mode) {
+  return mode == TransportSecurity::kTls         ? "tls"
+         : mode == TransportSecurity::kMutualTls ? "mtls"
+                                                 : "plaintext";
+}
+
 absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> MakeServerCredentials(
     const ServerTlsFiles& files) {
   absl::StatusOr<std::string> cert = ReadPem(files.cert_file, "certificate");
@@ -44,6 +50,19 @@ absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> MakeServerCredentials(
     options.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;
   }
   return grpc::SslServerCredentials(options);
+}
+
+absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> ListenCredentials(const TlsConfig& tls) {
+  switch (tls.mode) {
+    case TransportSecurity::kUnset:
+    case TransportSecurity::kPlaintext:
+      return grpc::InsecureServerCredentials();
+    case TransportSecurity::kTls:
+      return MakeServerCredentials({tls.cert_file, tls.key_file, {}});
+    case TransportSecurity::kMutualTls:
+      return MakeServerCredentials({tls.cert_file, tls.key_file, tls.client_ca_file});
+  }
+  return absl::InternalError("unknown transport security mode");
 }
 
 absl::StatusOr<std::shared_ptr<grpc::ChannelCredentials>> MakeChannelCredentials(

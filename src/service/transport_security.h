@@ -5,12 +5,31 @@
 
 #include <filesystem>
 #include <memory>
+#include <string>
 
 #include <absl/status/statusor.h>
 #include <grpcpp/security/credentials.h>
 #include <grpcpp/security/server_credentials.h>
 
 namespace hivt::service {
+
+// How the gRPC port is secured (server.tls).
+enum class TransportSecurity {
+  kUnset,      // plaintext, allowed only on a loopback address: never exposed by omission
+  kPlaintext,  // plaintext, deliberately (e.g. behind a TLS-terminating proxy)
+  kTls,
+  kMutualTls,  // clients must present a certificate signed by client_ca_file
+};
+
+// "plaintext" (also for kUnset: that is what it serves), "tls" or "mtls", as server.tls.mode reads.
+const char* TransportSecurityName(TransportSecurity mode);
+
+struct TlsConfig {
+  TransportSecurity mode = TransportSecurity::kUnset;
+  std::string cert_file;       // PEM certificate chain of the server
+  std::string key_file;        // PEM private key
+  std::string client_ca_file;  // mtls: PEM CAs the client certificates must chain to
+};
 
 struct ServerTlsFiles {
   std::filesystem::path cert_file;       // the server's certificate chain
@@ -22,6 +41,10 @@ struct ServerTlsFiles {
 // against it is refused during the handshake.
 absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> MakeServerCredentials(
     const ServerTlsFiles& files);
+
+// The credentials the gRPC port listens with under `tls`: insecure for plaintext (set or not),
+// else MakeServerCredentials of its files.
+absl::StatusOr<std::shared_ptr<grpc::ServerCredentials>> ListenCredentials(const TlsConfig& tls);
 
 struct ChannelTlsFiles {
   std::filesystem::path ca_file;    // CAs that the server's certificate must chain to

@@ -1,8 +1,8 @@
-# hivt::serving: predictors, the dynamic batcher and its policy and schedulers, metrics and the
-# server config. Headers are free of libtorch and gRPC.
+# hivt::serving: predictors, the dynamic batcher and its policy and schedulers, the map resolver
+# and metrics. Headers are free of libtorch and gRPC.
 hivt_add_library(serving
-  SOURCES batch_policy.cc constant_velocity_predictor.cc dynamic_batcher.cc metrics.cc
-          predictor.cc scheduler.cc server_config.cc
+  SOURCES batch_policy.cc constant_velocity_predictor.cc dynamic_batcher.cc map_resolver.cc
+          metrics.cc predictor.cc scheduler.cc
   PUBLIC_DEPS hivt::scene hivt::map hivt::common absl::synchronization absl::time Threads::Threads
   PRIVATE_DEPS prometheus-cpp::core absl::str_format spdlog::spdlog)
 

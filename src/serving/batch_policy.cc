@@ -29,8 +29,7 @@ absl::Status BatcherOptions::Validate() const {
         at_least_one(max_batch_lane_segments, "batching.max_batch_lane_segments"),
         at_least_one(max_queued_scenes, "batching.max_queued_scenes"),
         at_least_one(max_queued_agents, "batching.max_queued_agents"),
-        at_least_one(workers, "batching.workers"),
-        at_least_one(prepare_threads, "batching.prepare_threads")}) {
+        at_least_one(workers, "batching.workers")}) {
     if (!status.ok()) return status;
   }
   if (max_batch_delay < absl::ZeroDuration()) {
@@ -42,15 +41,7 @@ absl::Status BatcherOptions::Validate() const {
   if (fairness_window <= absl::ZeroDuration()) {
     return absl::InvalidArgumentError("batching.fairness_window_ms: must be positive");
   }
-  if (intra_op_threads < 0) {
-    return absl::InvalidArgumentError("batching.intra_op_threads: must not be negative");
-  }
   return absl::OkStatus();
-}
-
-int BatcherOptions::IntraOpThreads(int cores) const {
-  if (intra_op_threads > 0) return intra_op_threads;
-  return std::max(1, cores / workers);
 }
 
 void BatchCostModel::Observe(int agents, absl::Duration duration) {
@@ -130,10 +121,12 @@ QueuedScene BatchPolicy::Remove(Queue::iterator it) {
 
 BatchPolicy::Prefix BatchPolicy::NextPrefix() const {
   Prefix prefix;
+  if (queue_.empty()) return prefix;
+  const int model_key = queue_.begin()->second.model_key;
   int lanes = 0;
-  prefix.end = queue_.begin();
-  for (; prefix.end != queue_.end(); ++prefix.end) {
-    const QueuedScene& scene = prefix.end->second;
+  for (auto it = queue_.begin(); it != queue_.end(); ++it) {
+    const QueuedScene& scene = it->second;
+    if (scene.model_key != model_key) continue;
     const bool fits = prefix.scenes + 1 <= options_.max_batch_scenes &&
                       prefix.agents + scene.cost.agents <= options_.max_batch_agents &&
                       lanes + scene.cost.lane_segments <= options_.max_batch_lane_segments;
@@ -141,13 +134,13 @@ BatchPolicy::Prefix BatchPolicy::NextPrefix() const {
       prefix.full = true;
       break;
     }
+    prefix.members.push_back(it);
     ++prefix.scenes;
     prefix.agents += scene.cost.agents;
     lanes += scene.cost.lane_segments;
     prefix.earliest_deadline = std::min(prefix.earliest_deadline, scene.deadline);
     if (prefix.scenes == options_.max_batch_scenes) {
       prefix.full = true;
-      ++prefix.end;
       break;
     }
   }
@@ -163,7 +156,9 @@ std::optional<std::vector<QueuedScene>> BatchPolicy::TakeBatch(absl::Time now) {
   if (!(prefix.full || waited || urgent || flushing_)) return std::nullopt;
   std::vector<QueuedScene> batch;
   batch.reserve(prefix.scenes);
-  while (queue_.begin() != prefix.end) batch.push_back(Remove(queue_.begin()));
+  for (const Queue::const_iterator member : prefix.members) {
+    batch.push_back(Remove(queue_.erase(member, member)));
+  }
   return batch;
 }
 

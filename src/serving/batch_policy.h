@@ -40,14 +40,9 @@ struct BatcherOptions {
   // says it cannot make its deadline: the estimate may be stale, and a refused call would never
   // refresh it.
   absl::Duration stale_estimate_after = absl::Seconds(1);
-  int workers = 1;          // batches running at once per model and device
-  int prepare_threads = 2;  // CPU threads for Prepare (map lookup, features)
-  // libtorch intra-op threads per worker; 0 picks cores / workers, so workers × threads ≤ cores.
-  int intra_op_threads = 0;
+  int workers = 1;  // batches running at once per model and device
 
   absl::Status Validate() const;
-  // The intra-op thread count to configure on a machine with `cores` cores.
-  int IntraOpThreads(int cores) const;
 };
 
 // The time a batch takes, fitted from the batches that ran: a fixed part per batch plus a part
@@ -75,6 +70,7 @@ struct QueuedScene {
   uint64_t request_id = 0;
   int index = 0;             // position of the scene in its request
   SceneCost cost;            // from PreparedScene::Cost()
+  int model_key = 0;         // from PreparedScene::ModelKey(): a batch holds one key
   int queued_agents = 0;     // what admission counted for this scene (its input agents)
   int64_t queued_bytes = 0;  // what admission counted for this scene (its input's size)
   absl::Time deadline = absl::InfiniteFuture();
@@ -98,8 +94,9 @@ class BatchPolicy {
   // Queues a reserved, prepared scene. Every Take* below returns the room of what it takes.
   void Add(QueuedScene scene);
 
-  // The next batch in earliest-deadline-first order, when one is ready at `now`: it is full
-  // (the next scene does not fit), the oldest scene has waited max_batch_delay, waiting longer
+  // The next batch in earliest-deadline-first order, of the most urgent scene's model key (scenes
+  // of other keys wait for their own batch), when one is ready at `now`: it is full (the next
+  // scene of that key does not fit), the oldest scene has waited max_batch_delay, waiting longer
   // would make the earliest deadline unreachable, or the policy is flushing.
   std::optional<std::vector<QueuedScene>> TakeBatch(absl::Time now);
   // Scenes whose deadline has passed, or falls before the end of a batch of that scene alone
@@ -142,9 +139,10 @@ class BatchPolicy {
     }
   };
   using Queue = std::map<Key, QueuedScene>;
-  // The batch that would go now: a prefix of the queue in key order.
+  // The batch that would go now: the first scenes in queue order that share the first scene's
+  // model key.
   struct Prefix {
-    Queue::const_iterator end;
+    std::vector<Queue::const_iterator> members;
     int scenes = 0;
     int agents = 0;
     bool full = false;

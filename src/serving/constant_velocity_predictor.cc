@@ -3,7 +3,7 @@
 #include <cmath>
 #include <utility>
 
-#include "scene/validation.h"
+#include "scene/rules.h"
 
 namespace hivt::serving {
 namespace {
@@ -97,15 +97,11 @@ scene::SceneForecast ForecastScene(const scene::SceneInput& input) {
     forecast.fallback = true;
     forecast.fallback_reason = "the constant-velocity predictor uses no map";
   }
-  const std::vector<int> selected = scene::SelectedAgents(input);
-  size_t next = 0;
-  for (int i = 0; i < static_cast<int>(input.agents.size()); ++i) {
-    if (next < selected.size() && selected[next] == i) {
-      forecast.agents.push_back(
-          ForecastAgent(input.agents[i], input.horizon_steps, input.num_modes));
-      ++next;
+  for (const scene::AgentInput& agent : input.agents) {
+    if (scene::IsSelected(agent, input.predict)) {
+      forecast.agents.push_back(ForecastAgent(agent, input.horizon_steps, input.num_modes));
     } else {
-      forecast.not_forecast_track_ids.push_back(input.agents[i].track_id);
+      forecast.not_forecast_track_ids.push_back(agent.track_id);
     }
   }
   return forecast;
@@ -114,9 +110,9 @@ scene::SceneForecast ForecastScene(const scene::SceneInput& input) {
 }  // namespace
 
 ConstantVelocityPredictor::ConstantVelocityPredictor() {
-  info_.name = "constant-velocity";
+  info_.name = kConstantVelocityName;
   info_.version = "1";
-  info_.kind = "constant_velocity";
+  info_.kind = kConstantVelocityKind;
   info_.device = "cpu";
   info_.trained = false;
   info_.config = {{"velocity_window_steps", std::to_string(kVelocityWindowSteps)},
@@ -138,6 +134,7 @@ absl::StatusOr<std::vector<scene::SceneForecast>> ConstantVelocityPredictor::Run
     // Only scenes from Prepare above reach here, so the downcast is safe.
     forecasts.push_back(std::move(static_cast<PreparedForecast&>(*prepared).forecast));
     forecasts.back().timings = prepared->timings;
+    forecasts.back().model = {info_.name, info_.version, info_.trained};
   }
   return forecasts;
 }

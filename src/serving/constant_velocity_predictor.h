@@ -6,6 +6,10 @@
 
 namespace hivt::serving {
 
+// The baseline's name and kind, as GetModelInfo lists it and forecasts name it.
+inline constexpr char kConstantVelocityName[] = "constant-velocity";
+inline constexpr char kConstantVelocityKind[] = "constant_velocity";
+
 // Mode r of the fan (most probable first): speed factor, yaw rate in rad per step, and the
 // probability reported for it. For K < 6 the first K are returned, probabilities renormalised.
 //   0: ×1.0, 0      1: ×1.0, +0.01   2: ×1.0, -0.01   3: ×0.6, 0   4: ×1.4, 0   5: ×0 (stop)

@@ -231,6 +231,7 @@ void DynamicBatcher::PrepareScene(
       queued.request_id = ticket;
       queued.index = index;
       queued.cost = (*prepared)->Cost();
+      queued.model_key = (*prepared)->ModelKey();
       queued.queued_agents = AgentsOf(input);
       queued.queued_bytes = InputBytes(input);
       queued.deadline = found->second.deadline;

@@ -5,22 +5,32 @@
 #include <utility>
 
 #include <absl/strings/str_cat.h>
-#include <absl/strings/strip.h>
 #include <absl/time/clock.h>
+#include <absl/types/span.h>
 
 #include "common/error_reason.h"
 #include "common/sha256.h"
 #include "common/status_macros.h"
-#include "map/hd_map_store.h"
 #include "map/lane_index.h"
 #include "map/lane_polyline.h"
-#include "map/region_cache.h"
 #include "model/hivt_model.h"
-#include "scene/batching.h"
 #include "scene/decode.h"
 #include "scene/preprocess.h"
 
 namespace hivt::serving {
+
+// One loaded model: its card (from its directory, or stated by the deprecated config keys), its
+// weights and the map sources whose scenes it serves.
+struct HivtPredictor::LoadedModel {
+  std::shared_ptr<const model::HivtModel> model;
+  model::ModelCard card;
+  std::filesystem::path weights;
+  std::string weights_sha256;
+  int key = 0;  // PreparedScene::ModelKey of its scenes: its index in models_
+  std::vector<scene::MapSource> sources;
+  scene::ModelRef Ref() const { return {card.name, card.version, card.trained}; }
+};
+
 namespace {
 
 double SecondsSince(absl::Time start) { return absl::ToDoubleSeconds(absl::Now() - start); }
@@ -31,6 +41,8 @@ class PreparedHivtScene final : public PreparedScene {
   SceneCost Cost() const override {
     return {static_cast<int>(encoded.num_nodes), static_cast<int>(encoded.lane_segments.size())};
   }
+  int ModelKey() const override { return model_key; }
+  int model_key = 0;
   scene::EncodedScene encoded;
   scene::MapSource map_source_used = scene::MapSource::kNone;
   std::string map_version;
@@ -43,58 +55,83 @@ class PreparedHivtScene final : public PreparedScene {
 };
 
 scene::SceneInput WithoutInlineMap(const scene::SceneInput& scene) {
-  scene::SceneInput copy;
-  copy.scene_id = scene.scene_id;
-  copy.city = scene.city;
-  copy.map_source = scene.map_source;
-  copy.agents = scene.agents;
-  copy.hd_map_id = scene.hd_map_id;
-  copy.horizon_steps = scene.horizon_steps;
-  copy.num_modes = scene.num_modes;
-  copy.predict = scene.predict;
+  scene::SceneInput copy = scene;
+  copy.hd_map_json.clear();
+  copy.hd_map_json.shrink_to_fit();
   return copy;
 }
 
-// The lanes a scene gets: the map source used, its index, and why a requested one was skipped.
-struct ResolvedMap {
-  scene::MapSource source = scene::MapSource::kNone;
-  const map::LaneIndex* lanes = nullptr;
-  std::shared_ptr<const void> keep_alive;
-  std::string version;
-  std::string fallback_reason;
-};
-
-// The scene's inline map (parsed once, then cached by content) or the one the store holds.
-absl::StatusOr<map::HdMapStore::Inserted> LookupHdMap(const scene::SceneInput& scene,
-                                                      map::HdMapStore& store) {
-  if (!scene.hd_map_json.empty()) return store.Insert(scene.hd_map_json, scene.hd_map_id);
-  if (!scene.hd_map_id.empty()) {
-    HIVT_ASSIGN_OR_RETURN(std::shared_ptr<const map::HdMap> map, store.Get(scene.hd_map_id));
-    return map::HdMapStore::Inserted{scene.hd_map_id, std::move(map)};
+const char* SourceKey(scene::MapSource source) {
+  switch (source) {
+    case scene::MapSource::kHd:
+      return "hd";
+    case scene::MapSource::kOsm:
+      return "osm";
+    default:
+      return "none";
   }
-  return absl::NotFoundError("the scene carries no HD map");
 }
 
-std::string OsmVersion(const map::OsmRegion& region) {
-  return absl::StrCat("osm:", region.city_code, "@", region.version,
-                      " sha256:", region.source_sha256.substr(0, 12));
+// A model's card and weights: opened from its directory, or as the deprecated keys state them.
+absl::StatusOr<model::ModelDirectory> OpenModelSource(const ModelSource& source) {
+  if (!source.stated_card) return model::OpenModelDirectory(source.dir);
+  model::ModelDirectory stated;
+  stated.card = *source.stated_card;
+  stated.weights = source.stated_weights;
+  HIVT_ASSIGN_OR_RETURN(stated.weights_sha256, FileSha256Hex(source.stated_weights));
+  return stated;
 }
 
-std::string Join(const std::string& a, const std::string& b) {
-  return a.empty() ? b : absl::StrCat(a, "; ", b);
-}
-
-// A status message without the "<reason>: " prefix MakeError gave it.
-absl::string_view Detail(const absl::Status& status) {
-  return absl::StripPrefix(status.message(), absl::StrCat(ErrorReasonName(ReasonOf(status)), ": "));
-}
-
-// The scene field (relative to the scene) that names the map a scene brings or asks for.
-std::string MapField(const scene::SceneInput& scene, scene::MapSource source) {
-  if (source == scene::MapSource::kHd) {
-    return scene.hd_map_json.empty() ? "hd_map.log_map_id" : "hd_map.av2_map_json";
+// What preprocessing produces must be what the model was trained on.
+absl::Status CheckFitsPreprocessing(const model::ModelCard& card) {
+  if (card.model.historical_steps != scene::kHistorySteps) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("model.historical_steps is ", card.model.historical_steps,
+                     ", preprocessing gives ", scene::kHistorySteps, " steps"));
   }
-  return "map_source";
+  if (card.model.future_steps < scene::kFutureSteps) {
+    return absl::FailedPreconditionError(
+        absl::StrCat("model.future_steps is ", card.model.future_steps, ", scenes may ask for ",
+                     scene::kFutureSteps));
+  }
+  if (card.model.num_modes < scene::kMaxModes) {
+    return absl::FailedPreconditionError(absl::StrCat("model.num_modes is ", card.model.num_modes,
+                                                      ", scenes may ask for ", scene::kMaxModes));
+  }
+  return absl::OkStatus();
+}
+
+PredictorInfo DescribeModel(const HivtPredictor::LoadedModel& loaded, const std::string& device) {
+  PredictorInfo info;
+  info.name = loaded.card.name;
+  info.version = loaded.card.version;
+  info.kind = "hivt";
+  info.device = device;
+  info.trained = loaded.card.trained;
+  info.weights_path = loaded.weights.string();
+  info.weights_sha256 = loaded.weights_sha256;
+  for (const scene::MapSource source : loaded.sources) info.map_sources.push_back(source);
+  const model::HivtOptions& m = loaded.card.model;
+  info.config = {{"embed_dim", absl::StrCat(m.embed_dim)},
+                 {"historical_steps", absl::StrCat(m.historical_steps)},
+                 {"future_steps", absl::StrCat(m.future_steps)},
+                 {"num_modes", absl::StrCat(m.num_modes)},
+                 {"num_heads", absl::StrCat(m.num_heads)},
+                 {"num_temporal_layers", absl::StrCat(m.num_temporal_layers)},
+                 {"num_global_layers", absl::StrCat(m.num_global_layers)},
+                 {"local_radius", absl::StrCat(m.local_radius)},
+                 {"map_radius", absl::StrCat(m.map_radius)},
+                 {"parallel", m.parallel ? "true" : "false"},
+                 {"class_input", m.class_input ? "true" : "false"},
+                 {"trained_for_map_source", loaded.card.map_source},
+                 {"commit", loaded.card.commit}};
+  info.preprocessing = {
+      {"spec", "docs/spec/preprocessing.md 1.0"},
+      {"origin_agent", "focal, else AV, else first agent observed now"},
+      {"heading_source", "last distinct displacement, else input heading, else 0"},
+      {"map_radius_m", absl::StrCat(m.map_radius)},
+      {"class_input", m.class_input ? "true" : "false"}};
+  return info;
 }
 
 // The warm-up scene: four vehicles 3.5 m apart driving east at 10 m/s for 5 s, the first focal;
@@ -135,183 +172,117 @@ absl::StatusOr<map::LaneIndex> WarmUpLanes() {
 }  // namespace
 
 absl::Status HivtPredictorOptions::Validate() const {
-  HIVT_RETURN_IF_ERROR(model.Validate());
-  if (weights_path.empty()) return absl::InvalidArgumentError("weights: a path is required");
-  if (!(map_radius_m > 0.0)) return absl::InvalidArgumentError("map_radius_m: must be positive");
-  if (!(osm_map_radius_m >= 0.0)) {
-    return absl::InvalidArgumentError("osm_map_radius_m: must not be negative (0: map_radius_m)");
+  for (const auto& [key, source] :
+       {std::pair{"hd", &hd}, {"osm", osm ? &*osm : nullptr}, {"none", none ? &*none : nullptr}}) {
+    if (source == nullptr) continue;
+    if (source->stated_card ? source->stated_weights.empty() : source->dir.empty()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("models.", key, ": a model directory is required"));
+    }
   }
   if (max_lane_segments_per_scene < 1) {
-    return absl::InvalidArgumentError("limits.max_lane_segments_per_scene: must be at least 1");
-  }
-  if (model.map_radius != map_radius_m) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "config.map_radius (", model.map_radius, ") must equal the preprocessing map radius (",
-        map_radius_m, "): the lane-actor pairs are cut at one radius (preprocessing.md 7.5)"));
+    return absl::InvalidArgumentError("max_lane_segments_per_scene: must be at least 1");
   }
   return absl::OkStatus();
 }
 
-HivtPredictor::HivtPredictor(const HivtPredictorOptions& options, map::HdMapStore& hd_maps,
-                             OsmRegionLookup osm_regions, ModelsBySource models, PredictorInfo info)
-    : options_(options),
-      hd_maps_(hd_maps),
-      osm_regions_(std::move(osm_regions)),
-      models_(std::move(models)),
-      info_(std::move(info)) {}
+HivtPredictor::HivtPredictor(const HivtPredictorOptions& options, const MapResolver& maps,
+                             std::vector<std::shared_ptr<const LoadedModel>> models,
+                             std::vector<PredictorInfo> infos)
+    : options_(options), maps_(maps), models_(std::move(models)), infos_(std::move(infos)) {}
 
 HivtPredictor::~HivtPredictor() = default;
 
 absl::StatusOr<std::unique_ptr<HivtPredictor>> HivtPredictor::Create(
-    const HivtPredictorOptions& options, map::HdMapStore& hd_maps, OsmRegionLookup osm_regions) {
+    const HivtPredictorOptions& options, const MapResolver& maps) {
   HIVT_RETURN_IF_ERROR(options.Validate());
-  HIVT_ASSIGN_OR_RETURN(std::string weights_sha256, FileSha256Hex(options.weights_path));
-  HIVT_ASSIGN_OR_RETURN(std::unique_ptr<model::HivtModel> hd_model,
-                        model::HivtModel::Create(options.model, options.weights_path));
-  ModelsBySource models;
-  models[static_cast<size_t>(scene::MapSource::kHd)] = std::move(hd_model);
-  // Per source: the config key, its weights and, once loaded, their digest for GetModelInfo.
-  struct SourceWeights {
-    scene::MapSource source;
-    const char* key;
-    const std::string& path;
-  };
-  std::vector<std::pair<std::string, std::string>> source_weights_info;
-  const bool osm_radius_differs = options.OsmMapRadius() != options.map_radius_m;
-  for (const SourceWeights& weights :
-       {SourceWeights{scene::MapSource::kOsm, "osm_weights", options.osm_weights_path},
-        SourceWeights{scene::MapSource::kNone, "no_map_weights", options.no_map_weights_path}}) {
-    std::shared_ptr<const model::HivtModel>& slot = models[static_cast<size_t>(weights.source)];
-    const bool own_radius = weights.source == scene::MapSource::kOsm && osm_radius_differs;
-    const std::string& path = weights.path.empty() ? options.weights_path : weights.path;
-    if (path == options.weights_path && !own_radius) {
-      slot = models[static_cast<size_t>(scene::MapSource::kHd)];
+  std::vector<std::shared_ptr<LoadedModel>> loaded;
+  // The hd model first: it is the default, and serves the sources that name no model of their own.
+  for (const scene::MapSource source :
+       {scene::MapSource::kHd, scene::MapSource::kOsm, scene::MapSource::kNone}) {
+    const std::optional<ModelSource>& own = source == scene::MapSource::kOsm    ? options.osm
+                                            : source == scene::MapSource::kNone ? options.none
+                                                                                : std::nullopt;
+    const ModelSource& wanted = source == scene::MapSource::kHd || !own ? options.hd : *own;
+    const auto failure = [source](const absl::Status& status) {
+      return absl::Status(status.code(),
+                          absl::StrCat("models.", SourceKey(source), ": ", status.message()));
+    };
+    absl::StatusOr<model::ModelDirectory> opened = OpenModelSource(wanted);
+    if (!opened.ok()) return failure(opened.status());
+    if (absl::Status fits = CheckFitsPreprocessing(opened->card); !fits.ok()) {
+      return failure(
+          absl::Status(fits.code(), absl::StrCat(opened->weights.string(), ": ", fits.message())));
+    }
+    // Sources naming the same weights at the same receptive field share one model.
+    const auto same = std::find_if(loaded.begin(), loaded.end(), [&](const auto& model) {
+      return model->weights_sha256 == opened->weights_sha256 &&
+             model->card.model.map_radius == opened->card.model.map_radius &&
+             model->card.name == opened->card.name;
+    });
+    if (same != loaded.end()) {
+      (*same)->sources.push_back(source);
       continue;
     }
-    // The lane-actor pairs inside the model are cut at the radius its scenes were selected with.
-    model::HivtOptions model_options = options.model;
-    if (own_radius) model_options.map_radius = options.OsmMapRadius();
-    absl::StatusOr<std::string> sha256 = FileSha256Hex(path);
+    model::HivtOptions model_options = opened->card.model;
+    model_options.device = options.device;
     absl::StatusOr<std::unique_ptr<model::HivtModel>> model =
-        sha256.ok() ? model::HivtModel::Create(model_options, path)
-                    : absl::StatusOr<std::unique_ptr<model::HivtModel>>(sha256.status());
-    if (!model.ok()) {
-      return absl::Status(model.status().code(),
-                          absl::StrCat(weights.key, ": ", model.status().message()));
-    }
-    slot = *std::move(model);
-    if (path == options.weights_path) continue;  // the same weights at the OSM radius
-    source_weights_info.emplace_back(weights.key, weights.path);
-    source_weights_info.emplace_back(absl::StrCat(weights.key, "_sha256"), *std::move(sha256));
+        model::HivtModel::Create(model_options, opened->weights);
+    if (!model.ok()) return failure(model.status());
+    auto entry = std::make_shared<LoadedModel>();
+    entry->model = *std::move(model);
+    entry->card = std::move(opened->card);
+    entry->weights = std::move(opened->weights);
+    entry->weights_sha256 = std::move(opened->weights_sha256);
+    entry->key = static_cast<int>(loaded.size());
+    entry->sources.push_back(source);
+    loaded.push_back(std::move(entry));
   }
-  PredictorInfo info;
-  info.name = options.name;
-  info.version = options.version;
-  info.kind = "hivt";
-  info.device = options.model.device;
-  info.trained = options.trained;
-  info.weights_path = options.weights_path;
-  info.weights_sha256 = std::move(weights_sha256);
-  const model::HivtOptions& m = options.model;
-  info.config = {{"embed_dim", absl::StrCat(m.embed_dim)},
-                 {"historical_steps", absl::StrCat(m.historical_steps)},
-                 {"future_steps", absl::StrCat(m.future_steps)},
-                 {"num_modes", absl::StrCat(m.num_modes)},
-                 {"num_heads", absl::StrCat(m.num_heads)},
-                 {"num_temporal_layers", absl::StrCat(m.num_temporal_layers)},
-                 {"num_global_layers", absl::StrCat(m.num_global_layers)},
-                 {"local_radius", absl::StrCat(m.local_radius)},
-                 {"map_radius", absl::StrCat(m.map_radius)},
-                 {"parallel", m.parallel ? "true" : "false"},
-                 {"class_input", m.class_input ? "true" : "false"},
-                 {"intra_op_threads", absl::StrCat(m.intra_op_threads)}};
-  info.config.insert(info.config.end(), source_weights_info.begin(), source_weights_info.end());
-  info.preprocessing = {
-      {"spec", "preprocessing.md 1.0"},
-      {"origin_agent", "focal, else AV, else first agent observed now"},
-      {"heading_source", "last distinct displacement, else input heading, else 0"},
-      {"map_radius_m", absl::StrCat(options.map_radius_m)},
-      {"osm_map_radius_m", absl::StrCat(options.OsmMapRadius())},
-      {"class_input", m.class_input ? "true" : "false"},
-      {"missing_map", options.on_missing_map == MissingMapPolicy::kFallback
-                          ? "fallback HD -> OSM -> none"
-                          : "FAILED_PRECONDITION"}};
-  return std::unique_ptr<HivtPredictor>(new HivtPredictor(options, hd_maps, std::move(osm_regions),
-                                                          std::move(models), std::move(info)));
+  std::vector<PredictorInfo> infos;
+  std::vector<std::shared_ptr<const LoadedModel>> models;
+  for (const std::shared_ptr<LoadedModel>& model : loaded) {
+    infos.push_back(DescribeModel(*model, options.device));
+    models.push_back(model);
+  }
+  return std::unique_ptr<HivtPredictor>(
+      new HivtPredictor(options, maps, std::move(models), std::move(infos)));
+}
+
+std::vector<const PredictorInfo*> HivtPredictor::Models() const {
+  std::vector<const PredictorInfo*> models;
+  for (const PredictorInfo& info : infos_) models.push_back(&info);
+  if (options_.on_model_failure == OnModelFailure::kConstantVelocity) {
+    models.push_back(&constant_velocity_.Info());
+  }
+  return models;
+}
+
+const HivtPredictor::LoadedModel& HivtPredictor::ModelFor(scene::MapSource source) const {
+  for (const std::shared_ptr<const LoadedModel>& model : models_) {
+    if (std::find(model->sources.begin(), model->sources.end(), source) != model->sources.end()) {
+      return *model;
+    }
+  }
+  return *models_.front();  // every source has a model (Create); the hd one is the default
 }
 
 absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
     const scene::SceneInput& scene, absl::Time deadline) {
   const absl::Time start = absl::Now();
-  ResolvedMap resolved;
-  const bool wants_hd =
-      scene.map_source == scene::MapSource::kHd || scene.map_source == scene::MapSource::kAuto;
-  const bool wants_osm = scene.map_source != scene::MapSource::kNone;
-  std::string missing;  // why the better rungs were not taken
-  bool found = false;
-  if (wants_hd) {
-    absl::StatusOr<map::HdMapStore::Inserted> hd = LookupHdMap(scene, hd_maps_);
-    if (hd.ok()) {
-      resolved.source = scene::MapSource::kHd;
-      resolved.lanes = &hd->map->index;
-      resolved.keep_alive = hd->map;
-      resolved.version = absl::StrCat("hd:", hd->map_id);
-      found = true;
-    } else if (hd.status().code() == absl::StatusCode::kInvalidArgument ||
-               hd.status().code() == absl::StatusCode::kResourceExhausted) {
-      return MakeError(
-          hd.status().code(), ErrorReason::kInvalidMap,
-          absl::StrCat(MapField(scene, scene::MapSource::kHd), ": ", Detail(hd.status())));
-    } else if (scene.map_source == scene::MapSource::kHd) {
-      missing = absl::StrCat("HD map unavailable: ", hd.status().message());
-    }
-  }
-  if (!found && wants_osm &&
-      (scene.map_source != scene::MapSource::kHd ||
-       options_.on_missing_map == MissingMapPolicy::kFallback)) {
-    const absl::Time wait_until =
-        options_.while_osm_loading == WhileOsmLoading::kWait ? deadline : absl::InfinitePast();
-    absl::StatusOr<std::shared_ptr<const map::OsmRegion>> osm =
-        osm_regions_ ? osm_regions_(scene.city, wait_until)
-                     : absl::NotFoundError("no OSM regions are configured");
-    if (osm.ok()) {
-      resolved.source = scene::MapSource::kOsm;
-      resolved.lanes = &(*osm)->index;
-      resolved.version = OsmVersion(**osm);
-      resolved.keep_alive = *osm;
-      found = true;
-    } else if (osm.status().code() == absl::StatusCode::kUnavailable &&
-               options_.while_osm_loading != WhileOsmLoading::kFallback) {
-      return MakeError(absl::StatusCode::kUnavailable, ErrorReason::kMapUnavailable,
-                       absl::StrCat("map_source: ", Detail(osm.status())));
-    } else if (scene.map_source == scene::MapSource::kOsm) {
-      missing = Join(missing, absl::StrCat("OSM region unavailable: ", osm.status().message()));
-    }
-  }
-  const bool requested_missing = !found && (scene.map_source == scene::MapSource::kHd ||
-                                            scene.map_source == scene::MapSource::kOsm);
-  if (requested_missing && options_.on_missing_map == MissingMapPolicy::kFailedPrecondition) {
-    return MakeError(
-        absl::StatusCode::kFailedPrecondition, ErrorReason::kMapUnavailable,
-        absl::StrCat(scene.map_source == scene::MapSource::kHd ? "hd_map" : "map_source", ": ",
-                     missing));
-  }
-  if (requested_missing || (found && resolved.source != scene.map_source &&
-                            scene.map_source != scene::MapSource::kAuto)) {
-    resolved.fallback_reason =
-        absl::StrCat(missing, "; used ", std::string(scene::MapSourceName(resolved.source)));
-  }
+  HIVT_ASSIGN_OR_RETURN(ResolvedMap resolved, maps_.Resolve(scene, deadline));
   const double map_lookup_s = SecondsSince(start);
 
   const absl::Time features_start = absl::Now();
+  const LoadedModel& model = ModelFor(resolved.source);
   scene::PreprocessOptions preprocess;
-  preprocess.map_radius_m =
-      resolved.source == scene::MapSource::kOsm ? options_.OsmMapRadius() : options_.map_radius_m;
+  // The lane-actor pairs inside the model are cut at the radius its scenes were selected with.
+  preprocess.map_radius_m = model.card.model.map_radius;
   preprocess.max_lane_segments = options_.max_lane_segments_per_scene;
   preprocess.map_field = MapField(scene, resolved.source);
   HIVT_ASSIGN_OR_RETURN(scene::EncodedScene encoded,
                         scene::PreprocessScene(scene, resolved.lanes, preprocess));
   auto prepared = std::make_unique<PreparedHivtScene>();
+  prepared->model_key = model.key;
   prepared->encoded = std::move(encoded);
   prepared->map_source_used = resolved.source;
   prepared->map_version = std::move(resolved.version);
@@ -325,16 +296,38 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
 
 absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunBatch(
     std::vector<std::unique_ptr<PreparedScene>> scenes) {
-  std::vector<absl::StatusOr<scene::SceneForecast>> results = RunModels(scenes);
+  if (scenes.empty()) return std::vector<scene::SceneForecast>{};
+  // The batcher cuts batches per model key; a caller that mixes keys gets one forward per key.
+  std::vector<absl::StatusOr<scene::SceneForecast>> results(
+      scenes.size(), absl::InternalError("scene not forecast"));
+  std::vector<bool> done(scenes.size(), false);
+  for (size_t first = 0; first < scenes.size(); ++first) {
+    if (done[first]) continue;
+    const int key = scenes[first]->ModelKey();
+    std::vector<size_t> members;
+    std::vector<std::unique_ptr<PreparedScene>> group;
+    for (size_t i = first; i < scenes.size(); ++i) {
+      if (!done[i] && scenes[i]->ModelKey() == key) {
+        members.push_back(i);
+        group.push_back(std::move(scenes[i]));
+        done[i] = true;
+      }
+    }
+    std::vector<absl::StatusOr<scene::SceneForecast>> answered = RunModel(*models_[key], group);
+    for (size_t j = 0; j < members.size(); ++j) {
+      results[members[j]] = std::move(answered[j]);
+      scenes[members[j]] = std::move(group[j]);
+    }
+  }
   std::vector<size_t> failed;
   for (size_t i = 0; i < results.size(); ++i) {
     if (!results[i].ok()) failed.push_back(i);
   }
   if (!failed.empty()) {
-    if (options_.on_missing_map != MissingMapPolicy::kFallback) {
-      return MakeError(
-          absl::StatusCode::kInternal, ErrorReason::kInternal,
-          absl::StrCat("HiVT could not forecast: ", Detail(results[failed.front()].status())));
+    if (options_.on_model_failure == OnModelFailure::kFail) {
+      return MakeError(absl::StatusCode::kInternal, ErrorReason::kInternal,
+                       absl::StrCat("HiVT could not forecast: ",
+                                    StatusDetail(results[failed.front()].status())));
     }
     HIVT_RETURN_IF_ERROR(RunConstantVelocity(scenes, failed, results));
   }
@@ -346,72 +339,44 @@ absl::StatusOr<std::vector<scene::SceneForecast>> HivtPredictor::RunBatch(
   return forecasts;
 }
 
-// One forward per model: the batch's scenes grouped by the model of their map source, answered in
-// the batch's order. A forward that fails fails the scenes of its group; a scene whose output is
-// not finite fails alone (scenes share no edge, so the others' outputs stand).
-std::vector<absl::StatusOr<scene::SceneForecast>> HivtPredictor::RunModels(
-    std::vector<std::unique_ptr<PreparedScene>>& scenes) {
-  std::vector<absl::StatusOr<scene::SceneForecast>> results(
-      scenes.size(), absl::InternalError("scene not forecast"));
-  std::vector<bool> done(scenes.size(), false);
-  for (size_t first = 0; first < scenes.size(); ++first) {
-    if (done[first]) continue;
-    const auto model_of = [this](const PreparedScene& prepared) {
-      // Only scenes from this predictor's Prepare reach here.
-      const auto source = static_cast<const PreparedHivtScene&>(prepared).map_source_used;
-      return models_[static_cast<size_t>(source)].get();
-    };
-    const model::HivtModel* model = model_of(*scenes[first]);
-    std::vector<size_t> members;
-    std::vector<PreparedScene*> group;
-    for (size_t i = first; i < scenes.size(); ++i) {
-      if (!done[i] && model_of(*scenes[i]) == model) {
-        members.push_back(i);
-        group.push_back(scenes[i].get());
-        done[i] = true;
-      }
-    }
-    absl::StatusOr<std::vector<absl::StatusOr<scene::SceneForecast>>> answered =
-        RunModel(*model, std::move(group));
-    for (size_t j = 0; j < members.size(); ++j) {
-      results[members[j]] = answered.ok() ? std::move((*answered)[j])
-                                          : absl::StatusOr<scene::SceneForecast>(answered.status());
-    }
-  }
-  return results;
-}
-
-absl::StatusOr<std::vector<absl::StatusOr<scene::SceneForecast>>> HivtPredictor::RunModel(
-    const model::HivtModel& model, std::vector<PreparedScene*> scenes) {
-  std::vector<scene::EncodedScene> encoded;
-  encoded.reserve(scenes.size());
-  std::vector<int> lane_segments;
-  lane_segments.reserve(scenes.size());
-  for (PreparedScene* prepared : scenes) {
-    lane_segments.push_back(prepared->Cost().lane_segments);
-    encoded.push_back(std::move(static_cast<PreparedHivtScene&>(*prepared).encoded));
+// One forward of `model` over its scenes, each scene's output decoded on its own: a forward that
+// fails fails them all; a scene whose output is not finite fails alone (scenes share no edge).
+std::vector<absl::StatusOr<scene::SceneForecast>> HivtPredictor::RunModel(
+    const LoadedModel& model, std::vector<std::unique_ptr<PreparedScene>>& scenes) {
+  std::vector<model::HivtInput> inputs;
+  inputs.reserve(scenes.size());
+  for (const std::unique_ptr<PreparedScene>& prepared : scenes) {
+    inputs.push_back(static_cast<const PreparedHivtScene&>(*prepared).encoded.input);
   }
   const absl::Time model_start = absl::Now();
-  HIVT_ASSIGN_OR_RETURN(scene::SceneBatch batch, scene::CollateScenes(encoded));
-  HIVT_ASSIGN_OR_RETURN(model::HivtOutput output, model.Forward(batch.input));
+  std::vector<absl::StatusOr<model::HivtOutput>> outputs = model.model->ForwardScenes(inputs);
   const double model_s = SecondsSince(model_start);
   const absl::Time decode_start = absl::Now();
-  // Decoding checks each scene's slice of the output for non-finite values.
-  HIVT_ASSIGN_OR_RETURN(std::vector<absl::StatusOr<scene::SceneForecast>> forecasts,
-                        scene::DecodeEachScene(batch, output.y_hat, output.pi));
-  const double postprocess_s = SecondsSince(decode_start);
-  for (size_t i = 0; i < forecasts.size(); ++i) {
-    if (!forecasts[i].ok()) continue;
+  std::vector<absl::StatusOr<scene::SceneForecast>> forecasts;
+  forecasts.reserve(scenes.size());
+  for (size_t i = 0; i < scenes.size(); ++i) {
     const auto& prepared = static_cast<const PreparedHivtScene&>(*scenes[i]);
-    scene::SceneForecast& forecast = *forecasts[i];
-    forecast.map_source_used = prepared.map_source_used;
-    forecast.map_version = prepared.map_version;
-    forecast.lane_segments = lane_segments[i];
-    forecast.fallback = !prepared.fallback_reason.empty();
-    forecast.fallback_reason = prepared.fallback_reason;
-    forecast.timings = prepared.timings;
-    forecast.timings.model_s = model_s;
-    forecast.timings.postprocess_s = postprocess_s;
+    if (!outputs[i].ok()) {
+      forecasts.push_back(outputs[i].status());
+      continue;
+    }
+    absl::StatusOr<scene::SceneForecast> forecast =
+        scene::DecodeScene(prepared.encoded.meta, outputs[i]->y_hat, outputs[i]->pi);
+    if (forecast.ok()) {
+      forecast->map_source_used = prepared.map_source_used;
+      forecast->map_version = prepared.map_version;
+      forecast->lane_segments = static_cast<int>(prepared.encoded.lane_segments.size());
+      forecast->fallback = !prepared.fallback_reason.empty();
+      forecast->fallback_reason = prepared.fallback_reason;
+      forecast->model = model.Ref();
+      forecast->timings = prepared.timings;
+      forecast->timings.model_s = model_s;
+    }
+    forecasts.push_back(std::move(forecast));
+  }
+  const double postprocess_s = SecondsSince(decode_start);
+  for (absl::StatusOr<scene::SceneForecast>& forecast : forecasts) {
+    if (forecast.ok()) forecast->timings.postprocess_s = postprocess_s;
   }
   return forecasts;
 }
@@ -436,8 +401,9 @@ absl::Status HivtPredictor::RunConstantVelocity(
     scene::SceneForecast& forecast = forecasts[j];
     forecast.map_source_used = scene::MapSource::kNone;
     forecast.fallback = true;
-    forecast.fallback_reason = absl::StrCat(
-        "HiVT could not forecast (", Detail(results[i].status()), "); used constant velocity");
+    forecast.fallback_reason =
+        absl::StrCat("HiVT could not forecast (", StatusDetail(results[i].status()),
+                     "); used constant velocity");
     const double model_s = forecast.timings.model_s;
     forecast.timings = prepared.timings;
     forecast.timings.model_s = model_s;
@@ -450,37 +416,26 @@ absl::Status HivtPredictor::WarmUp() {
   try {
     const scene::SceneInput scene = WarmUpScene();
     HIVT_ASSIGN_OR_RETURN(const map::LaneIndex lanes, WarmUpLanes());
-    std::vector<const model::HivtModel*> warmed;
-    for (size_t source = 0; source < models_.size(); ++source) {
-      const model::HivtModel* model = models_[source].get();
-      if (model == nullptr || std::find(warmed.begin(), warmed.end(), model) != warmed.end()) {
-        continue;
-      }
-      warmed.push_back(model);
-      const auto map_source = static_cast<scene::MapSource>(source);
-      scene::PreprocessOptions preprocess;
-      preprocess.map_radius_m =
-          map_source == scene::MapSource::kOsm ? options_.OsmMapRadius() : options_.map_radius_m;
+    for (const std::shared_ptr<const LoadedModel>& model : models_) {
+      // A model first used for scenes without a map sees none; the others see a few lanes.
+      const bool with_lanes = model->sources.front() != scene::MapSource::kNone;
       const auto failure = [&](const absl::Status& status) {
         return MakeError(
             absl::StatusCode::kInternal, ErrorReason::kInternal,
-            absl::StrCat("warm-up forward of the model for map source ",
-                         std::string(scene::MapSourceName(map_source)), ": ", Detail(status)));
+            absl::StrCat("warm-up forward of model ", model->card.name, " (",
+                         SourceKey(model->sources.front()), "): ", StatusDetail(status)));
       };
-      // A model first used for scenes without a map sees none; the others see a few lanes.
-      absl::StatusOr<scene::EncodedScene> encoded = scene::PreprocessScene(
-          scene, map_source == scene::MapSource::kNone ? nullptr : &lanes, preprocess);
+      scene::PreprocessOptions preprocess;
+      preprocess.map_radius_m = model->card.model.map_radius;
+      absl::StatusOr<scene::EncodedScene> encoded =
+          scene::PreprocessScene(scene, with_lanes ? &lanes : nullptr, preprocess);
       if (!encoded.ok()) return failure(encoded.status());
-      std::vector<scene::EncodedScene> one;
-      one.push_back(*std::move(encoded));
-      absl::StatusOr<scene::SceneBatch> batch = scene::CollateScenes(one);
-      if (!batch.ok()) return failure(batch.status());
-      absl::StatusOr<model::HivtOutput> output = model->Forward(batch->input);
-      if (!output.ok()) return failure(output.status());
-      absl::StatusOr<std::vector<absl::StatusOr<scene::SceneForecast>>> decoded =
-          scene::DecodeEachScene(*batch, output->y_hat, output->pi);
+      std::vector<absl::StatusOr<model::HivtOutput>> output =
+          model->model->ForwardScenes(absl::MakeConstSpan(&encoded->input, 1));
+      if (!output.front().ok()) return failure(output.front().status());
+      absl::StatusOr<scene::SceneForecast> decoded =
+          scene::DecodeScene(encoded->meta, output.front()->y_hat, output.front()->pi);
       if (!decoded.ok()) return failure(decoded.status());
-      if (!decoded->front().ok()) return failure(decoded->front().status());
     }
     return absl::OkStatus();
   } catch (const std::exception& e) {

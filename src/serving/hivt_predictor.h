@@ -1,89 +1,75 @@
-// HivtPredictor: HiVT behind the Predictor interface. Prepare resolves the scene's map (HD store,
-// OSM region or none; the fallback ladder when the requested one is missing) and builds the
-// scene's tensors; RunBatch collates prepared scenes into one forward and decodes the forecasts
-// back to the city frame. When the forward fails or a scene's output is not finite (corrupt
-// weights, a device error, a scene beyond float32), the ladder's last rung answers those scenes
-// with constant velocity; the other scenes of the batch keep their HiVT forecasts.
+// HivtPredictor: HiVT behind the Predictor interface. Prepare resolves the scene's map through the
+// MapResolver and builds the scene's tensors at the receptive field of the model that serves the
+// map source used; RunBatch runs each model on its scenes and decodes the forecasts back to the
+// city frame. When a forward fails or a scene's output is not finite (corrupt weights, a device
+// error, a scene beyond float32), `on_model_failure` decides: constant velocity answers those
+// scenes, flagged, or the batch fails INTERNAL; the other scenes keep their HiVT forecasts.
 #pragma once
 
-#include <array>
-#include <functional>
+#include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include <absl/status/statusor.h>
 #include <absl/time/time.h>
 
-#include "model/hivt_options.h"
+#include "model/model_card.h"
 #include "serving/constant_velocity_predictor.h"
+#include "serving/map_resolver.h"
 #include "serving/predictor.h"
 
-namespace hivt::map {
-class HdMapStore;
-struct OsmRegion;
-}  // namespace hivt::map
 namespace hivt::model {
 class HivtModel;
 }  // namespace hivt::model
 
 namespace hivt::serving {
 
-// What happens when the scene's requested map cannot be had, or the model cannot answer.
-enum class MissingMapPolicy {
-  kFallback,            // next rung: HD -> OSM -> no map -> constant velocity; flagged
-  kFailedPrecondition,  // FAILED_PRECONDITION naming the missing map (a failed forward: INTERNAL)
+// Where the model for one map source comes from.
+struct ModelSource {
+  std::filesystem::path dir;  // a model directory: card.json + weights.pt (docs/model-card.md)
+  // The deprecated predictor keys (weights, model.*, name, version, trained, radii) describe a
+  // model in the config instead: the card they state and its weights file. Set: `dir` is unused.
+  std::optional<model::ModelCard> stated_card;
+  std::filesystem::path stated_weights;
 };
 
-// What a scene asking for OSM gets while its city's region is still loading.
-enum class WhileOsmLoading {
-  kWait,         // wait for the load until the request's deadline, then UNAVAILABLE
-  kUnavailable,  // UNAVAILABLE at once (retriable)
-  kFallback,     // the next rung at once (no map), flagged
+enum class OnModelFailure {
+  kConstantVelocity,  // the failed scenes get constant velocity, flagged fallback
+  kFail,              // the batch's calls fail INTERNAL naming the error
 };
 
 struct HivtPredictorOptions {
-  std::string name = "hivt";
-  std::string version = "0";
-  std::string weights_path;  // official-format state_dict (torch.save of a dict)
-  // Weights (same architecture) for the scenes that end up with an OSM map or with none, each
-  // trained on its map source's lane features; empty: weights_path serves those scenes too.
-  std::string osm_weights_path;
-  std::string no_map_weights_path;
-  bool trained = false;         // false: fixture or random weights, forecasts are noise
-  model::HivtOptions model;     // architecture, radii, class input, device, threads
-  double map_radius_m = 100.0;  // lane selection radius; the model's map_radius must match
-  // Receptive field of the scenes that use an OSM map (spec osm_map.md: 100-125 m; the sparser
-  // OSM features gain from the wider field); 0: map_radius_m.
-  double osm_map_radius_m = 0.0;
-  double OsmMapRadius() const { return osm_map_radius_m > 0.0 ? osm_map_radius_m : map_radius_m; }
+  // The model of each map source a scene ends up with (predictor.models); osm and none left out:
+  // the hd model serves those scenes too, at its own receptive field.
+  ModelSource hd;
+  std::optional<ModelSource> osm;
+  std::optional<ModelSource> none;
+  std::string device = "cpu";  // "cpu", "cuda" or "cuda:<index>"
+  OnModelFailure on_model_failure = OnModelFailure::kConstantVelocity;
   // Lane segments one scene may bring into the model (limits.max_lane_segments_per_scene): the
   // lane-actor pairs grow with segments x agents. OSM at 1.5 m gives ~2 000-6 000 within 100 m.
   int max_lane_segments_per_scene = 16384;
-  MissingMapPolicy on_missing_map = MissingMapPolicy::kFallback;
-  WhileOsmLoading while_osm_loading = WhileOsmLoading::kWait;
   absl::Status Validate() const;
 };
 
-// The ready OSM region of a city, waiting for a load in progress until `deadline`: NOT_FOUND
-// without a configured region, FAILED_PRECONDITION when it failed to load, UNAVAILABLE while it
-// is still loading (map::RegionCache::Get). The shared pointer keeps the region alive for the
-// request even if the cache evicts or reloads it.
-using OsmRegionLookup = std::function<absl::StatusOr<std::shared_ptr<const map::OsmRegion>>(
-    scene::City city, absl::Time deadline)>;
-
-// Thread-safe: Prepare runs on any thread, RunBatch may run concurrently (the model only reads
-// its weights).
+// Thread-safe: Prepare runs on any thread, RunBatch may run concurrently (the models only read
+// their weights).
 class HivtPredictor final : public Predictor {
  public:
-  // Loads the weights; fails naming every missing, unexpected or mis-shaped parameter.
-  // `hd_maps` must outlive the predictor; `osm_regions` may be empty (no OSM regions).
+  // Opens each model directory (or the stated card) and loads its weights; fails naming the map
+  // source, the file and every missing, unexpected or mis-shaped parameter, or a card that does
+  // not fit preprocessing (history steps). `maps` must outlive the predictor.
   static absl::StatusOr<std::unique_ptr<HivtPredictor>> Create(const HivtPredictorOptions& options,
-                                                               map::HdMapStore& hd_maps,
-                                                               OsmRegionLookup osm_regions);
+                                                               const MapResolver& maps);
   ~HivtPredictor() override;
 
-  const PredictorInfo& Info() const override { return info_; }
+  // The hd model's: the default, named by responses whose first scene it serves.
+  const PredictorInfo& Info() const override { return infos_.front(); }
+  // Every distinct loaded model (with the map sources it serves), then constant velocity when it
+  // answers model failures.
+  std::vector<const PredictorInfo*> Models() const override;
   absl::StatusOr<std::unique_ptr<PreparedScene>> Prepare(const scene::SceneInput& scene,
                                                          absl::Time deadline) override;
   absl::StatusOr<std::vector<scene::SceneForecast>> RunBatch(
@@ -93,30 +79,29 @@ class HivtPredictor final : public Predictor {
   // forward fails or its output is not finite.
   absl::Status WarmUp() override;
 
+  struct LoadedModel;
+
  private:
-  // The model for each map source used (HD, OSM, none); sources whose weights are the same
-  // file share one model.
-  using ModelsBySource = std::array<std::shared_ptr<const model::HivtModel>, 3>;
+  HivtPredictor(const HivtPredictorOptions& options, const MapResolver& maps,
+                std::vector<std::shared_ptr<const LoadedModel>> models,
+                std::vector<PredictorInfo> infos);
 
-  HivtPredictor(const HivtPredictorOptions& options, map::HdMapStore& hd_maps,
-                OsmRegionLookup osm_regions, ModelsBySource models, PredictorInfo info);
-
-  const HivtPredictorOptions options_;
-  map::HdMapStore& hd_maps_;
-  const OsmRegionLookup osm_regions_;
-  // One result per scene, in order.
-  std::vector<absl::StatusOr<scene::SceneForecast>> RunModels(
-      std::vector<std::unique_ptr<PreparedScene>>& scenes);
-  absl::StatusOr<std::vector<absl::StatusOr<scene::SceneForecast>>> RunModel(
-      const model::HivtModel& model, std::vector<PreparedScene*> scenes);
+  // The model serving scenes whose map source used is `source` (kHd, kOsm or kNone).
+  const LoadedModel& ModelFor(scene::MapSource source) const;
+  // Forecasts of one model's scenes, one result per scene, in order.
+  std::vector<absl::StatusOr<scene::SceneForecast>> RunModel(
+      const LoadedModel& model, std::vector<std::unique_ptr<PreparedScene>>& scenes);
   // Replaces the failed results (scene indices `failed`) by constant-velocity forecasts flagged
   // fallback, each naming its scene's error.
   absl::Status RunConstantVelocity(std::vector<std::unique_ptr<PreparedScene>>& scenes,
                                    const std::vector<size_t>& failed,
                                    std::vector<absl::StatusOr<scene::SceneForecast>>& results);
 
-  const ModelsBySource models_;
-  const PredictorInfo info_;
+  const HivtPredictorOptions options_;
+  const MapResolver& maps_;
+  // Distinct models, the hd one first; a model's index is its scenes' ModelKey.
+  const std::vector<std::shared_ptr<const LoadedModel>> models_;
+  const std::vector<PredictorInfo> infos_;  // one per model, in the same order
   ConstantVelocityPredictor constant_velocity_;
 };
 

@@ -27,6 +27,7 @@ struct PredictorInfo {
   std::vector<std::pair<std::string, std::string>> preprocessing;
   std::string weights_path;
   std::string weights_sha256;
+  std::vector<scene::MapSource> map_sources;  // the map sources whose scenes it serves
 };
 
 // What a scene costs in a batch: the batcher's limits are in these units.
@@ -40,6 +41,9 @@ class PreparedScene {
  public:
   virtual ~PreparedScene() = default;
   virtual SceneCost Cost() const = 0;
+  // Scenes of one batch share a key: the model that runs them (a predictor with several models
+  // gives each its own key), so a batch is one forward of one model.
+  virtual int ModelKey() const { return 0; }
   scene::StageTimings timings;  // map lookup and preprocessing, filled by Prepare
 };
 
@@ -47,7 +51,10 @@ class PreparedScene {
 class Predictor {
  public:
   virtual ~Predictor() = default;
+  // The default model: the one a response names unless its first scene used another.
   virtual const PredictorInfo& Info() const = 0;
+  // Every model that may answer (GetModelInfo lists them).
+  virtual std::vector<const PredictorInfo*> Models() const { return {&Info()}; }
 
   // Map lookup and features for one validated scene (scene::ValidateScene passed). `deadline`
   // is the request's (wall clock): how long a map that is still loading may be waited for.

@@ -1,7 +1,7 @@
-// HiVT's training loss (the official training_step; spec/preprocessing.md 11): per node, the mode
-// whose locations are closest to the target summed over the valid steps is the best mode; the loss
-// is the Laplace negative log-likelihood of that mode on the valid steps plus the cross-entropy of
-// the mode logits against softmax(-distance per valid step) over the modes.
+// HiVT's training loss (the official training_step; docs/spec/preprocessing.md 11): per node, the
+// mode whose locations are closest to the target summed over the valid steps is the best mode; the
+// loss is the Laplace negative log-likelihood of that mode on the valid steps plus the
+// cross-entropy of the mode logits against softmax(-distance per valid step) over the modes.
 #pragma once
 
 #include <ATen/core/Tensor.h>

@@ -23,8 +23,6 @@
 
 #include "common/atomic_file.h"
 #include "model/hivt.h"
-#include "model/memory.h"
-#include "model/threads.h"
 #include "model/weights.h"
 #include "scene/batching.h"
 #include "scene/decode.h"
@@ -179,8 +177,6 @@ absl::StatusOr<std::unique_ptr<Trainer>> Trainer::Create(const model::HivtOption
   if (model_options.device != "cpu") {
     return absl::UnimplementedError("training runs on the CPU only (model.device: cpu)");
   }
-  if (model_options.intra_op_threads > 0) model::SetIntraOpThreads(model_options.intra_op_threads);
-  model::KeepFreedMemoryForReuse();
   try {
     model::TensorDict weights;
     if (initial_weights == nullptr) {
@@ -292,14 +288,22 @@ absl::StatusOr<ValidationMetrics> Trainer::Validate(absl::Span<const TrainingSce
       absl::StatusOr<scene::SceneBatch> batch = Collate(scenes, batch_order);
       if (!batch.ok()) return batch.status();
       auto [terms, outputs] = impl.Forward(*batch);
+      const auto& [y_hat, pi] = outputs;
       sums.Add(terms);
-      absl::StatusOr<std::vector<scene::SceneForecast>> forecasts =
-          scene::DecodeBatch(*batch, outputs.first, outputs.second);
-      if (!forecasts.ok()) return forecasts.status();
+      if (!at::isfinite(y_hat).all().item<bool>() || !at::isfinite(pi).all().item<bool>()) {
+        return absl::InternalError(absl::StrCat("validation: non-finite output (scenes ",
+                                                SceneNames(scenes, batch_order), ")"));
+      }
+      int64_t first_node = 0;
       for (size_t b = 0; b < batch_order.size(); ++b) {
         const TrainingScene& truth = scenes[batch_order[b]];
         const scene::SceneMeta& meta = batch->scenes[b];
-        for (const scene::AgentForecast& forecast : (*forecasts)[b].agents) {
+        const int64_t nodes = static_cast<int64_t>(meta.nodes.size());
+        absl::StatusOr<scene::SceneForecast> decoded = scene::DecodeScene(
+            meta, y_hat.narrow(1, first_node, nodes), pi.narrow(0, first_node, nodes));
+        if (!decoded.ok()) return decoded.status();
+        first_node += nodes;
+        for (const scene::AgentForecast& forecast : decoded->agents) {
           const auto node = std::find_if(
               meta.nodes.begin(), meta.nodes.end(),
               [&](const scene::SceneNode& n) { return n.track_id == forecast.track_id; });

@@ -54,7 +54,7 @@ struct TrainerOptions {
   absl::Status Validate() const;
 };
 
-// Losses, and k = 6 metrics per agent group of preprocessing.md 12.
+// Losses, and k = 6 metrics per agent group of docs/spec/preprocessing.md 12.
 struct ValidationMetrics {
   double loss = 0.0;
   double regression = 0.0;
@@ -89,7 +89,8 @@ using ProgressCallback = std::function<void(const StepProgress&)>;
 class Trainer {
  public:
   // Starts from the official initialisation seeded with options.seed, or from `initial_weights`
-  // (an official-format state_dict). Sets libtorch's intra-op threads from model_options.
+  // (an official-format state_dict). Changes no process-wide setting: the program applies its
+  // intra-op threads with model::ConfigureRuntime (model/runtime.h).
   static absl::StatusOr<std::unique_ptr<Trainer>> Create(
       const model::HivtOptions& model_options, const TrainerOptions& options,
       const model::TensorDict* initial_weights = nullptr);

@@ -387,11 +387,14 @@ def check_assets(deployment, image, source_dir, results):
     if container.process.returncode != 0:
         raise Failure(f"hivt-server --print-config exited {container.process.returncode}:\n"
                       f"{printed}")
-    # Every bundled asset path the effective config names (weights and OSM regions).
-    paths = sorted(set(re.findall(r"(/[^\"\s]+\.(?:pt|osm\.pbf|osm))(?=[\"\s]|$)", printed,
-                                  re.M)))
-    weights = [p for p in paths if p.endswith(".pt")]
-    regions = [p for p in paths if not p.endswith(".pt")]
+    # Every bundled asset path the effective config names: the card and weights of each model
+    # directory (predictor.models) and the OSM regions.
+    model_dirs = re.findall(r'^\s+(?:hd|osm|none): "(/[^"]+)"', printed, re.M)
+    paths = sorted({f"{d}/{f}" for d in model_dirs for f in ("card.json", "weights.pt")}
+                   | set(re.findall(r"(/[^\"\s]+\.(?:osm\.pbf|osm))(?=[\"\s]|$)", printed,
+                                    re.M)))
+    weights = [p for p in paths if "/models/" in p]
+    regions = [p for p in paths if "/models/" not in p]
     problems = []
     assets_dirs = {os.path.commonpath([p.split("/models/")[0] for p in weights] or ["?"])}
     assets_dirs |= {p.split("/data/osm/")[0] for p in regions if "/data/osm/" in p}

@@ -14,12 +14,13 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
-#include "common/paths.h"
 #include "inspect/inspect_test_support.h"
+#include "support/fixture_paths.h"
 
 namespace hivt::inspect {
 namespace {
 
+using ::hivt::testing::FixturePath;
 using testing::FreshTempDir;
 using ::testing::HasSubstr;
 using testing::ReadFile;
@@ -61,8 +62,8 @@ class CliTest : public ::testing::Test {
  protected:
   void SetUp() override {
     for (const char* dir : {kAv2Scene, kPitScene}) {
-      if (!std::filesystem::exists(SharedPath(dir))) {
-        GTEST_SKIP() << "shared data missing (set HIVT_SHARED_DIR): " << SharedPath(dir);
+      if (!std::filesystem::exists(FixturePath(dir))) {
+        GTEST_SKIP() << "shared data missing (set HIVT_SHARED_DIR): " << FixturePath(dir);
       }
     }
   }
@@ -82,10 +83,10 @@ TEST_F(CliTest, PrintsHelpAndVersionAndRejectsUsageErrorsWithExitTwo) {
 
 TEST_F(CliTest, PreprocessesASceneDirectoryThatComparesCleanWithItsFixture) {
   const std::filesystem::path fixture =
-      SharedPath("fixtures/preprocess/0a1e6f0a-1817-4a98-b02e-db8c9327d151");
+      FixturePath("fixtures/preprocess/0a1e6f0a-1817-4a98-b02e-db8c9327d151");
   const std::filesystem::path out = FreshTempDir();
   const Result preprocess =
-      RunInspect(absl::StrCat("preprocess --scene ", Q(SharedPath(kAv2Scene)), " --out ", Q(out)));
+      RunInspect(absl::StrCat("preprocess --scene ", Q(FixturePath(kAv2Scene)), " --out ", Q(out)));
   ASSERT_EQ(preprocess.exit_code, 0) << preprocess.err;
   EXPECT_THAT(preprocess.out, HasSubstr("25 nodes"));
   EXPECT_EQ(preprocess.err, "");
@@ -103,8 +104,8 @@ TEST_F(CliTest, ExitsOneAndNamesTheColumnOnAMismatch) {
   // The 125 m variant against the 100 m reference: more lanes and lane-actor pairs.
   const Result compare = RunInspect(absl::StrCat(
       "compare --expected ",
-      Q(SharedPath("fixtures/preprocess/0a1e6f0a-1817-4a98-b02e-db8c9327d151")), " --actual ",
-      Q(SharedPath("fixtures/preprocess/0a1e6f0a-1817-4a98-b02e-db8c9327d151_r125"))));
+      Q(FixturePath("fixtures/preprocess/0a1e6f0a-1817-4a98-b02e-db8c9327d151")), " --actual ",
+      Q(FixturePath("fixtures/preprocess/0a1e6f0a-1817-4a98-b02e-db8c9327d151_r125"))));
   EXPECT_EQ(compare.exit_code, 1);
   EXPECT_THAT(compare.out, HasSubstr("FAIL"));
   EXPECT_THAT(compare.out, HasSubstr("lane_edges"));
@@ -115,14 +116,14 @@ TEST_F(CliTest, WritesOsmLanesThatCompareCleanWithTheFixture) {
   const std::filesystem::path out = FreshTempDir();
   const Result lanes = RunInspect(absl::StrCat(
       "osm-lanes --osm ",
-      Q(SharedPath("data/osm/derived/7fab2350-7eaf-3b7e-a39d-6937a4c1bede.derived.osm")),
-      " --scene ", Q(SharedPath(kPitScene)), " --name derived --out ", Q(out)));
+      Q(FixturePath("data/osm/derived/7fab2350-7eaf-3b7e-a39d-6937a4c1bede.derived.osm")),
+      " --scene ", Q(FixturePath(kPitScene)), " --name derived --out ", Q(out)));
   ASSERT_EQ(lanes.exit_code, 0) << lanes.err;
   EXPECT_TRUE(std::filesystem::exists(out / "lanes_derived.csv"));
   EXPECT_TRUE(std::filesystem::exists(out / "markers_derived.csv"));
   const Result compare = RunInspect(
       absl::StrCat("compare --expected ",
-                   Q(SharedPath("fixtures/osm/7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s000")),
+                   Q(FixturePath("fixtures/osm/7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s000")),
                    " --actual ", Q(out)));
   EXPECT_EQ(compare.exit_code, 0) << compare.out << compare.err;
 }
@@ -130,8 +131,8 @@ TEST_F(CliTest, WritesOsmLanesThatCompareCleanWithTheFixture) {
 TEST_F(CliTest, DrawsAnSvgWithAnOsmMap) {
   const std::filesystem::path svg = FreshTempDir() / "scene.svg";
   const Result result =
-      RunInspect(absl::StrCat("svg --scene ", Q(SharedPath(kPitScene)), " --map-source osm --osm ",
-                              Q(SharedPath("data/osm/navmap/pit_bloomfield.navmap.osm")),
+      RunInspect(absl::StrCat("svg --scene ", Q(FixturePath(kPitScene)), " --map-source osm --osm ",
+                              Q(FixturePath("data/osm/navmap/pit_bloomfield.navmap.osm")),
                               " --map-radius 125 --out ", Q(svg)));
   ASSERT_EQ(result.exit_code, 0) << result.err;
   const std::string text = ReadFile(svg);
@@ -153,7 +154,7 @@ TEST_F(CliTest, ReportsAMissingSceneFileOnOneLine) {
 
 TEST_F(CliTest, ReportsAMissingHdMapOnOneLine) {
   const std::filesystem::path scene = FreshTempDir();
-  std::filesystem::copy(SharedPath(kAv2Scene) / "scenario.csv", scene / "scenario.csv");
+  std::filesystem::copy(FixturePath(kAv2Scene) / "scenario.csv", scene / "scenario.csv");
   const Result result =
       RunInspect(absl::StrCat("preprocess --scene ", Q(scene), " --out ", Q(FreshTempDir())));
   EXPECT_EQ(result.exit_code, 1);
@@ -162,7 +163,7 @@ TEST_F(CliTest, ReportsAMissingHdMapOnOneLine) {
 }
 
 TEST_F(CliTest, ReportsAScenarioColumnThatIsMissingOrNotNumeric) {
-  const std::string original = ReadFile(SharedPath(kAv2Scene) / "scenario.csv");
+  const std::string original = ReadFile(FixturePath(kAv2Scene) / "scenario.csv");
   const std::filesystem::path scene = FreshTempDir();
   WriteFile(scene / "scenario.csv", absl::StrReplaceAll(original, {{"position_y", "pos_y"}}));
   Result result = RunInspect(absl::StrCat("preprocess --scene ", Q(scene),
@@ -190,15 +191,15 @@ TEST_F(CliTest, ReportsAScenarioColumnThatIsMissingOrNotNumeric) {
 
 TEST_F(CliTest, ReportsAnOsmFileThatDoesNotCoverTheScene) {
   // The Miami road graph read into a Pittsburgh scene: no road anywhere near its agents.
-  const std::filesystem::path osm = SharedPath("data/osm/navmap/mia_edgewater.navmap.osm");
+  const std::filesystem::path osm = FixturePath("data/osm/navmap/mia_edgewater.navmap.osm");
   Result result = RunInspect(absl::StrCat("osm-lanes --osm ", Q(osm), " --scene ",
-                                          Q(SharedPath(kPitScene)), " --out ", Q(FreshTempDir())));
+                                          Q(FixturePath(kPitScene)), " --out ", Q(FreshTempDir())));
   EXPECT_EQ(result.exit_code, 1);
   EXPECT_EQ(Lines(result.err), 1) << result.err;
   EXPECT_THAT(result.err, HasSubstr(osm.string()));
   EXPECT_THAT(result.err, HasSubstr("does not cover the scene"));
   result =
-      RunInspect(absl::StrCat("preprocess --scene ", Q(SharedPath(kPitScene)),
+      RunInspect(absl::StrCat("preprocess --scene ", Q(FixturePath(kPitScene)),
                               " --map-source osm --osm ", Q(osm), " --out ", Q(FreshTempDir())));
   EXPECT_EQ(result.exit_code, 1);
   EXPECT_THAT(result.err, HasSubstr("does not cover the scene"));
@@ -206,7 +207,7 @@ TEST_F(CliTest, ReportsAnOsmFileThatDoesNotCoverTheScene) {
 
 TEST_F(CliTest, ReportsACompareInputCellThatIsNotNumeric) {
   const std::filesystem::path fixture =
-      SharedPath("fixtures/preprocess/0a1e6f0a-1817-4a98-b02e-db8c9327d151");
+      FixturePath("fixtures/preprocess/0a1e6f0a-1817-4a98-b02e-db8c9327d151");
   const std::filesystem::path actual = FreshTempDir();
   std::filesystem::copy(fixture, actual, std::filesystem::copy_options::recursive);
   std::string lanes = ReadFile(actual / "lanes.csv");

@@ -12,12 +12,13 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "common/paths.h"
 #include "inspect/inspect_test_support.h"
+#include "support/fixture_paths.h"
 
 namespace hivt::inspect {
 namespace {
 
+using ::hivt::testing::FixturePath;
 using testing::FreshTempDir;
 using ::testing::HasSubstr;
 using testing::ReadFile;
@@ -29,7 +30,7 @@ constexpr const char* kOsmScene = "0a1e6f0a-1817-4a98-b02e-db8c9327d151";
 
 // A copy of a fixture directory to edit.
 std::filesystem::path CopyFixture(const std::string& relative) {
-  const std::filesystem::path source = SharedPath(relative);
+  const std::filesystem::path source = FixturePath(relative);
   const std::filesystem::path copy = FreshTempDir() / "copy";
   std::filesystem::copy(source, copy, std::filesystem::copy_options::recursive);
   std::filesystem::remove(copy / "features.pt");
@@ -68,13 +69,13 @@ class CompareTest : public ::testing::Test {
   void SetUp() override {
     for (const std::string& dir : {std::string("fixtures/preprocess/") + kNearScene,
                                    std::string("fixtures/osm/") + kOsmScene}) {
-      if (!std::filesystem::exists(SharedPath(dir))) {
-        GTEST_SKIP() << "shared fixture missing (set HIVT_SHARED_DIR): " << SharedPath(dir);
+      if (!std::filesystem::exists(FixturePath(dir))) {
+        GTEST_SKIP() << "shared fixture missing (set HIVT_SHARED_DIR): " << FixturePath(dir);
       }
     }
   }
   std::filesystem::path Fixture() const {
-    return SharedPath(std::string("fixtures/preprocess/") + kNearScene);
+    return FixturePath(std::string("fixtures/preprocess/") + kNearScene);
   }
   CompareReport Compare(const std::filesystem::path& expected, const std::filesystem::path& actual,
                         const CompareOptions& options = {}) {
@@ -88,7 +89,7 @@ TEST_F(CompareTest, FindsAFixtureCleanAgainstItself) {
   const CompareReport preprocess = Compare(Fixture(), Fixture());
   EXPECT_TRUE(preprocess.ok()) << FormatReport(preprocess);
   EXPECT_EQ(preprocess.kind, "preprocess");
-  const std::filesystem::path osm = SharedPath(std::string("fixtures/osm/") + kOsmScene);
+  const std::filesystem::path osm = FixturePath(std::string("fixtures/osm/") + kOsmScene);
   const CompareReport lanes = Compare(osm, osm);
   EXPECT_TRUE(lanes.ok()) << FormatReport(lanes);
   EXPECT_EQ(lanes.kind, "osm");
@@ -191,7 +192,7 @@ TEST_F(CompareTest, ExemptsOsmRowsAtTheRadiusOnly) {
 }
 
 TEST_F(CompareTest, ComparesOnlyTheOsmSourcesTheActualDirectoryHolds) {
-  const std::filesystem::path expected = SharedPath(std::string("fixtures/osm/") + kOsmScene);
+  const std::filesystem::path expected = FixturePath(std::string("fixtures/osm/") + kOsmScene);
   const std::filesystem::path actual = FreshTempDir();
   std::filesystem::copy(expected / "lanes_real.csv", actual / "lanes_real.csv");
   std::filesystem::copy(expected / "markers_real.csv", actual / "markers_real.csv");

@@ -9,10 +9,10 @@
 
 namespace hivt::inspect::testing {
 
-// Every scene directory of fixtures/preprocess (batch/ holds no scene of its own).
-const std::vector<std::string>& PreprocessFixtureScenes();
-// Every scene directory of fixtures/osm.
-const std::vector<std::string>& OsmFixtureScenes();
+// The scene directories (those with a meta.json: batch/ is none) of fixtures/preprocess and of
+// fixtures/osm, shared or bundled (support/fixture_paths.h).
+std::vector<std::string> PreprocessFixtureScenes();
+std::vector<std::string> OsmFixtureScenes();
 
 // A fresh, empty directory below the gtest temp dir, named after the running test; each call
 // within one test gives another one.
@@ -21,9 +21,5 @@ std::filesystem::path FreshTempDir();
 nlohmann::json ReadJsonFile(const std::filesystem::path& file);
 std::string ReadFile(const std::filesystem::path& file);
 void WriteFile(const std::filesystem::path& file, const std::string& bytes);
-
-// Directory names below `dir` that hold `marker` (e.g. "meta.json"), sorted.
-std::vector<std::string> SubdirectoriesWith(const std::filesystem::path& dir,
-                                            const std::string& marker);
 
 }  // namespace hivt::inspect::testing

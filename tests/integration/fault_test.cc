@@ -61,7 +61,10 @@ class Outcomes {
   bool AwaitMoreOk(int n, absl::Duration timeout) {
     hivt::MutexLock lock(&mu_);
     const int target = by_code_[grpc::StatusCode::OK] + n;
-    auto reached = [&] { return by_code_[grpc::StatusCode::OK] >= target; };
+    // Await runs the predicate under mu_, where clang's analysis cannot follow it.
+    auto reached = [&]() ABSL_NO_THREAD_SAFETY_ANALYSIS {
+      return by_code_[grpc::StatusCode::OK] >= target;
+    };
     return mu_.AwaitWithDeadline(reached, absl::Now() + timeout);
   }
   std::map<grpc::StatusCode, int> ByCode() {
@@ -153,19 +156,14 @@ double MaxDifference(const v1::SceneForecast& a, const v1::SceneForecast& b) {
   return worst;
 }
 
+// The bundled models (the config names none) on a Pittsburgh scene whose OSM file is replaced.
 TEST(FaultTest, AnOsmFileReplacedWhileServingNeverGivesAHalfLoadedMap) {
-  const fs::path weights = SharedPath("fixtures/hivt/c_hivt128_av2_single/weights.pt");
-  if (!fs::exists(weights)) {
-    GTEST_SKIP() << "HiVT fixture weights not found at " << weights << " (set HIVT_SHARED_DIR)";
-  }
   const fs::path dir = fs::path(::testing::TempDir()) / absl::StrCat("hivt_fault_osm_", getpid());
   fs::create_directories(dir);
   const fs::path live = dir / "pit.osm";
   fs::copy_file(kOsmA, live, fs::copy_options::overwrite_existing);
   const fs::path config = dir / "server.yaml";
-  std::ofstream(config) << "predictor:\n  kind: hivt\n  name: hivt-128-fixture\n  weights: \""
-                        << weights.string()
-                        << "\"\n  map_radius_m: 125\n  model:\n    embed_dim: 128\n"
+  std::ofstream(config) << "predictor:\n  kind: hivt\n"
                            "maps:\n  osm:\n    regions:\n      PIT: \""
                         << live.string() << "\"\n    reload_on_change: true\n";
   absl::StatusOr<std::unique_ptr<ServerProcess>> server =

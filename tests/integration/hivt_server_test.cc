@@ -1,5 +1,5 @@
-// The real hivt-server serving HiVT (official-format fixture weights, untrained) with a real
-// Argoverse 2 scene and its HD map, through a real stub.
+// The real hivt-server serving the bundled HiVT-64 model directories (one per map source) with a
+// real Argoverse 2 scene and its HD map, through a real stub.
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -11,6 +11,7 @@
 #include "common/paths.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "scene/scenario_csv.h"
+#include "scene/scene_dir.h"
 #include "scene_request.h"
 #include "support/forecast_checks.h"
 #include "support/server_process.h"
@@ -24,25 +25,19 @@ const std::filesystem::path kSceneDir =
 class HivtServerTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    const std::filesystem::path weights =
-        SharedPath("fixtures/hivt/c_hivt128_av2_single/weights.pt");
-    if (!std::filesystem::exists(weights)) {
-      GTEST_SKIP() << "HiVT fixture weights not found at " << weights << " (set HIVT_SHARED_DIR)";
-    }
+    const std::filesystem::path models = SourceDir() / "models";
     const std::filesystem::path config =
         std::filesystem::path(::testing::TempDir()) /
         (std::string("hivt_server_") +
          ::testing::UnitTest::GetInstance()->current_test_info()->name() + ".yaml");
     std::ofstream(config) << "predictor:\n"
                              "  kind: hivt\n"
-                             "  name: hivt-128-fixture\n"
-                             "  weights: \""
-                          << weights.string()
+                             "  models:\n"
+                             "    hd: \""
+                          << (models / "hivt64-hd").string() << "\"\n    osm: \""
+                          << (models / "hivt64-osm").string() << "\"\n    none: \""
+                          << (models / "hivt64-nomap").string()
                           << "\"\n"
-                             "  trained: false\n"
-                             "  map_radius_m: 100\n"
-                             "  model:\n"
-                             "    embed_dim: 128\n"
                              "maps:\n"
                              "  hd_map_dir: \""
                           << kSceneDir.string() << "\"\n";
@@ -62,7 +57,7 @@ class HivtServerTest : public ::testing::Test {
     EXPECT_TRUE(scenario.ok()) << scenario.status();
     client::SceneRequestOptions options;
     options.map_source = source;
-    if (inline_map) options.map_json = client::FindMapJson(kSceneDir);
+    if (inline_map) options.map_json = scene::FindHdMapFile(kSceneDir).value();
     absl::StatusOr<v1::Scene> scene = client::SceneFromScenario(*scenario, options);
     EXPECT_TRUE(scene.ok()) << scene.status();
     v1::PredictRequest request;
@@ -85,14 +80,15 @@ TEST_F(HivtServerTest, ForecastsARealSceneWithItsInlineHdMap) {
   v1::PredictResponse response;
   const grpc::Status status = Call(request, &response);
   ASSERT_TRUE(status.ok()) << status.error_message();
-  EXPECT_EQ(response.model_name(), "hivt-128-fixture");
-  EXPECT_FALSE(response.model_trained()) << "fixture weights must be reported as untrained";
+  EXPECT_EQ(response.model_name(), "hivt64-hd");
+  EXPECT_TRUE(response.model_trained());
   const v1::SceneForecast& forecast = response.scenes(0);
   EXPECT_EQ(forecast.map_source_used(), v1::MAP_SOURCE_HD);
   EXPECT_FALSE(forecast.fallback());
+  EXPECT_EQ(forecast.model().name(), "hivt64-hd");
+  EXPECT_EQ(forecast.model().version(), "1");
   ASSERT_GT(forecast.agents_size(), 10);
-  // Untrained weights: the forecasts are noise, but they start near the agents.
-  testing::ExpectRankedFiniteForecasts(request.scenes(0), forecast, 6, 60, 50.0);
+  testing::ExpectRankedFiniteForecasts(request.scenes(0), forecast, 6, 60, 10.0);
   EXPECT_GT(forecast.timings().model_seconds(), 0.0);
   // The Prometheus exposer serves beside libtorch (its threads need room for static TLS).
   absl::StatusOr<std::string> metrics = testing::HttpGet(server_->metrics_address(), "/metrics");
@@ -114,6 +110,39 @@ TEST_F(HivtServerTest, UsesThePreloadedMapByLogIdAndRunsWithoutMap) {
   ASSERT_TRUE(Call(Request(v1::MAP_SOURCE_NONE, false), &no_map).ok());
   EXPECT_EQ(no_map.scenes(0).map_source_used(), v1::MAP_SOURCE_NONE);
   EXPECT_FALSE(no_map.scenes(0).fallback());
+}
+
+// One request, two map sources: each scene is answered by the model of its map source, the
+// response names the model of scenes[0], and GetModelInfo lists every model with its sources.
+TEST_F(HivtServerTest, EachSceneNamesTheModelOfItsMapSource) {
+  v1::PredictRequest request = Request(v1::MAP_SOURCE_NONE, /*inline_map=*/false);
+  *request.add_scenes() = Request(v1::MAP_SOURCE_HD, /*inline_map=*/true).scenes(0);
+  v1::PredictResponse response;
+  const grpc::Status status = Call(request, &response);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  ASSERT_EQ(response.scenes_size(), 2);
+  EXPECT_EQ(response.scenes(0).model().name(), "hivt64-nomap");
+  EXPECT_EQ(response.scenes(1).model().name(), "hivt64-hd");
+  EXPECT_EQ(response.model_name(), "hivt64-nomap") << "the model of scenes[0]";
+  EXPECT_TRUE(response.model_trained());
+
+  auto models = v1::ModelService::NewStub(
+      grpc::CreateChannel(server_->grpc_address(), grpc::InsecureChannelCredentials()));
+  grpc::ClientContext context;
+  v1::GetModelInfoResponse info;
+  ASSERT_TRUE(models->GetModelInfo(&context, v1::GetModelInfoRequest(), &info).ok());
+  std::map<std::string, std::vector<int>> sources;
+  for (const v1::ModelInfo& model : info.models()) {
+    std::vector<int>& listed = sources[model.name()];
+    for (const int source : model.map_sources()) listed.push_back(source);
+  }
+  EXPECT_EQ(sources["hivt64-hd"], std::vector<int>{v1::MAP_SOURCE_HD});
+  EXPECT_EQ(sources["hivt64-osm"], std::vector<int>{v1::MAP_SOURCE_OSM});
+  EXPECT_EQ(sources["hivt64-nomap"], std::vector<int>{v1::MAP_SOURCE_NONE});
+  ASSERT_TRUE(sources.count("constant-velocity")) << "it answers model failures";
+  EXPECT_TRUE(sources["constant-velocity"].empty());
+  EXPECT_EQ(info.models(0).name(), "hivt64-hd");
+  EXPECT_TRUE(info.models(0).is_default());
 }
 
 TEST_F(HivtServerTest, FlagsTheFallbackWhenTheRequestedHdMapIsMissing) {

@@ -139,7 +139,8 @@ TEST_F(OsmServerTest, LoadRegionNamesABadOrUnconfiguredCity) {
 }
 
 // HiVT (official-format fixture weights, untrained) on a real Pittsburgh scene and the real
-// OpenStreetMap extract around it.
+// OpenStreetMap extract around it. The model is described by the deprecated predictor keys
+// (weights, name, map_radius_m, model.*), which must keep serving as they did.
 TEST_F(OsmServerTest, PredictsWithTheOsmRegionOfTheScenesCity) {
   const fs::path weights = SharedPath("fixtures/hivt/c_hivt128_av2_single/weights.pt");
   if (!fs::exists(weights)) {

@@ -91,7 +91,7 @@ TEST_F(ServerTest, PredictReturnsRankedFiniteForecastsForARealScene) {
   const v1::SceneForecast& forecast = response.scenes(0);
   EXPECT_EQ(forecast.scene_id(), "0a1e6f0a-1817-4a98-b02e-db8c9327d151");
   // The embedded defaults serve the bundled trained HiVT-64.
-  EXPECT_EQ(response.model_name(), "hivt-64-av2-small");
+  EXPECT_EQ(response.model_name(), "hivt64-osm") << "AUTO without an HD map: the OSM model";
   EXPECT_TRUE(response.model_trained());
   ASSERT_GT(forecast.agents_size(), 0);
   // Trained: the first point lies within a few metres of the agent's last position.
@@ -448,7 +448,7 @@ class DrainServerTest : public ServerTest {
       calls.push_back(std::make_unique<AsyncCall>());
       StartCall(request, calls.back().get());
     }
-    const std::string queued = R"(hivt_queued_scenes{device="cpu",model="hivt-64-av2-small"})";
+    const std::string queued = R"(hivt_queued_scenes{device="cpu",model="hivt64-hd"})";
     WaitForMetric(queued, 1.0);
     EXPECT_GE(testing::MetricValue(Metrics(), queued), 1.0) << Metrics();
     return calls;

@@ -16,20 +16,22 @@
 #include <nlohmann/json.hpp>
 
 #include "common/error_reason.h"
-#include "common/paths.h"
+#include "support/fixture_paths.h"
 
 namespace hivt::map {
 namespace {
 
 namespace fs = std::filesystem;
+using ::hivt::testing::FixturePath;
+using ::hivt::testing::IsBundledFixture;
 using ::testing::ElementsAre;
 using ::testing::HasSubstr;
 
 constexpr char kAv2Scene[] = "0a1e6f0a-1817-4a98-b02e-db8c9327d151";
 
 fs::path Av2MapPath() {
-  return SharedPath(std::string("data/av2/") + kAv2Scene + "/log_map_archive_" + kAv2Scene +
-                    ".json");
+  return FixturePath(std::string("data/av2/") + kAv2Scene + "/log_map_archive_" + kAv2Scene +
+                     ".json");
 }
 
 // A one-lane archive with the given boundaries, as AV2 writes it.
@@ -259,7 +261,7 @@ TEST(LoadHdMapFileTest, ReadsEveryLaneOfTheAv2ScenarioMapInIdOrder) {
 // Every lane segment row of every fixtures/preprocess/<scene>/lanes.csv, taken back to the city
 // frame with the fixture's origin and theta, must be the loader's centerline segment.
 TEST(LoadHdMapFileTest, CenterlinesMatchTheLanesOfEveryPreprocessFixture) {
-  const fs::path root = SharedPath("fixtures/preprocess");
+  const fs::path root = FixturePath("fixtures/preprocess");
   if (!fs::exists(root)) GTEST_SKIP() << "shared fixtures missing: " << root;
   int scenes = 0;
   for (const fs::directory_entry& dir : fs::directory_iterator(root)) {
@@ -269,7 +271,7 @@ TEST(LoadHdMapFileTest, CenterlinesMatchTheLanesOfEveryPreprocessFixture) {
     if (meta["source"]["map_source"] != "hd") continue;
     const std::string scene = dir.path().filename().string();
     absl::StatusOr<HdMap> map =
-        LoadHdMapFile(SharedDir() / meta["source"]["map"].get<std::string>());
+        LoadHdMapFile(FixturePath(meta["source"]["map"].get<std::string>()));
     ASSERT_TRUE(map.ok()) << scene << ": " << map.status();
     const double ox = meta["origin_city"][0], oy = meta["origin_city"][1];
     const double theta = meta["theta"];
@@ -309,7 +311,9 @@ TEST(LoadHdMapFileTest, CenterlinesMatchTheLanesOfEveryPreprocessFixture) {
     EXPECT_GT(rows, 0) << scene;
     ++scenes;
   }
-  EXPECT_GE(scenes, 15) << "expected every HD fixture scene under " << root;
+  // The shared set has 16 HD scenes, the bundled part 4.
+  EXPECT_GE(scenes, IsBundledFixture("fixtures/preprocess") ? 4 : 15)
+      << "expected every HD fixture scene under " << root;
 }
 
 }  // namespace

@@ -13,11 +13,12 @@
 
 #include "common/error_reason.h"
 #include "common/mutex.h"
-#include "common/paths.h"
+#include "support/fixture_paths.h"
 
 namespace hivt::map {
 namespace {
 
+using ::hivt::testing::FixturePath;
 using ::testing::HasSubstr;
 using ::testing::StartsWith;
 
@@ -48,7 +49,7 @@ std::unique_ptr<HdMapStore> StoreWithBudget(int64_t bytes) {
 }
 
 TEST(HdMapStoreTest, PreloadsEachArchiveOfADirectoryUnderItsLogId) {
-  const std::filesystem::path dir = SharedPath("data/av2/0a1e6f0a-1817-4a98-b02e-db8c9327d151");
+  const std::filesystem::path dir = FixturePath("data/av2/0a1e6f0a-1817-4a98-b02e-db8c9327d151");
   if (!std::filesystem::exists(dir)) GTEST_SKIP() << "shared data missing: " << dir;
   std::unique_ptr<HdMapStore> store = StoreWithBudget(int64_t{64} << 20);
   ASSERT_TRUE(store->PreloadDirectory(dir).ok());
@@ -63,7 +64,7 @@ TEST(HdMapStoreTest, PreloadsEachArchiveOfADirectoryUnderItsLogId) {
 
 TEST(HdMapStoreTest, IdentifiesASensorLogArchiveByItsLogIdWithoutTheCitySuffix) {
   const std::filesystem::path dir =
-      SharedPath("data/av2_sensor/3b3570b4-7b0b-3268-a571-b0889dbf40b6_s000");
+      FixturePath("data/av2_sensor/3b3570b4-7b0b-3268-a571-b0889dbf40b6_s000");
   if (!std::filesystem::exists(dir)) GTEST_SKIP() << "shared data missing: " << dir;
   std::unique_ptr<HdMapStore> store = StoreWithBudget(int64_t{64} << 20);
   ASSERT_TRUE(store->PreloadDirectory(dir).ok());
@@ -76,7 +77,7 @@ TEST(HdMapStoreTest, FailsToPreloadAMissingDirectory) {
 }
 
 TEST(HdMapStoreTest, FailsToPreloadMapsOverTheBudget) {
-  const std::filesystem::path dir = SharedPath("data/av2/0a1e6f0a-1817-4a98-b02e-db8c9327d151");
+  const std::filesystem::path dir = FixturePath("data/av2/0a1e6f0a-1817-4a98-b02e-db8c9327d151");
   if (!std::filesystem::exists(dir)) GTEST_SKIP() << "shared data missing: " << dir;
   std::unique_ptr<HdMapStore> store = StoreWithBudget(1024);
   EXPECT_EQ(store->PreloadDirectory(dir).code(), absl::StatusCode::kResourceExhausted);
@@ -123,7 +124,7 @@ TEST(HdMapStoreTest, ReplacesAnInlineIdSentWithDifferentContent) {
 }
 
 TEST(HdMapStoreTest, RefusesToReplaceAPreloadedMapWithAnInlineOne) {
-  const std::filesystem::path dir = SharedPath("data/av2/0a1e6f0a-1817-4a98-b02e-db8c9327d151");
+  const std::filesystem::path dir = FixturePath("data/av2/0a1e6f0a-1817-4a98-b02e-db8c9327d151");
   if (!std::filesystem::exists(dir)) GTEST_SKIP() << "shared data missing: " << dir;
   std::unique_ptr<HdMapStore> store = StoreWithBudget(int64_t{64} << 20);
   ASSERT_TRUE(store->PreloadDirectory(dir).ok());

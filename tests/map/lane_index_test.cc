@@ -12,12 +12,13 @@
 #include <gtest/gtest.h>
 
 #include "common/error_reason.h"
-#include "common/paths.h"
 #include "map/hd_map_loader.h"
+#include "support/fixture_paths.h"
 
 namespace hivt::map {
 namespace {
 
+using ::hivt::testing::FixturePath;
 using ::testing::ElementsAre;
 
 LanePolyline Polyline(int64_t id, std::vector<Point2> points, int first_segment_index = 0) {
@@ -199,7 +200,7 @@ TEST(LaneIndexTest, RejectsANonPositiveCellSize) {
 
 // The grid is only an accelerator: for any cell size it must return exactly the brute-force set.
 TEST(LaneIndexTest, AgreesWithABruteForceScanOnARealMap) {
-  const std::filesystem::path path = SharedPath(
+  const std::filesystem::path path = FixturePath(
       "data/av2_sensor/3bffdcff-c3a7-38b6-a0f2-64196d130958_s000/"
       "log_map_archive_3bffdcff-c3a7-38b6-a0f2-64196d130958____PIT_city_71109.json");
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "shared data missing: " << path;

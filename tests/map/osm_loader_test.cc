@@ -15,10 +15,12 @@
 #include "common/sha256.h"
 #include "geo/city_frame.h"
 #include "map/osm_test_support.h"
+#include "support/fixture_paths.h"
 
 namespace hivt::map {
 namespace {
 
+using ::hivt::testing::FixturePath;
 using testing::AsciiOsmMap;
 using testing::AsciiWay;
 using ::testing::ElementsAre;
@@ -280,8 +282,8 @@ TEST(OsmLoaderTest, ParsesBytesInEveryFormatAndNamesTheirDigest) {
 
 TEST(OsmLoaderTest, ReadsRealOverpassOutputWithWaysBeforeNodesLikeItsPbf) {
   const std::filesystem::path overpass =
-      SharedPath("data/osm/real/miami_downtown_2024-08.overpass.osm");
-  const std::filesystem::path pbf = SharedPath("data/osm/real/miami_downtown_2024-08.osm.pbf");
+      FixturePath("data/osm/real/miami_downtown_2024-08.overpass.osm");
+  const std::filesystem::path pbf = FixturePath("data/osm/real/miami_downtown_2024-08.osm.pbf");
   if (!std::filesystem::exists(overpass) || !std::filesystem::exists(pbf)) {
     GTEST_SKIP() << "shared data absent: " << overpass << " / " << pbf;
   }

@@ -5,8 +5,6 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <set>
-#include <sstream>
 #include <string>
 #include <utility>
 #include <vector>
@@ -15,13 +13,19 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
-#include "common/paths.h"
+#include "common/csv.h"
 #include "geo/city_frame.h"
 #include "map/lane_index.h"
 #include "map/osm_lanes.h"
+#include "support/fixture_paths.h"
 
 namespace hivt::map {
 namespace {
+
+using ::hivt::testing::FixtureDirectories;
+using ::hivt::testing::FixturePath;
+using ::hivt::testing::HoldsTheFixtureSet;
+using ::hivt::testing::OsmFixtureSceneNames;
 
 // fixtures/osm/README.md "Tolerances": positions and vectors 1e-4 m (the CSVs have 6 decimals;
 // PROJ and float order differ from the Python reference far below that), flags exact, row set
@@ -29,66 +33,24 @@ namespace {
 constexpr double kTolM = 1e-4;
 constexpr double kRadiusM = 125.0;
 constexpr double kHdParityRadiusM = 100.0;
-constexpr int kCurrentStep = 49;
-
-// Every scene of fixtures/osm; EveryFixtureSceneIsListed keeps this in step with the directory.
-constexpr const char* kScenes[] = {
-    "0a1e6f0a-1817-4a98-b02e-db8c9327d151",      "3b3570b4-7b0b-3268-a571-b0889dbf40b6_s000",
-    "3b3570b4-7b0b-3268-a571-b0889dbf40b6_s010", "3b3570b4-7b0b-3268-a571-b0889dbf40b6_s020",
-    "3b3570b4-7b0b-3268-a571-b0889dbf40b6_s030", "3b3570b4-7b0b-3268-a571-b0889dbf40b6_s040",
-    "3bffdcff-c3a7-38b6-a0f2-64196d130958_s000", "3bffdcff-c3a7-38b6-a0f2-64196d130958_s010",
-    "3bffdcff-c3a7-38b6-a0f2-64196d130958_s020", "7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s000",
-    "7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s010", "7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s020",
-    "7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s030", "7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s040",
-};
-
-std::vector<std::string> SplitCsvLine(const std::string& line) {
-  std::vector<std::string> fields;
-  std::stringstream stream(line);
-  for (std::string field; std::getline(stream, field, ',');) fields.push_back(field);
-  return fields;
-}
+constexpr int kCurrentStep = 49;  // scene::kNowStep, which map's tests cannot include
 
 // The rows of a CSV as column name -> text.
 std::vector<std::map<std::string, std::string>> ReadCsv(const std::filesystem::path& file) {
-  std::ifstream in(file);
-  EXPECT_TRUE(in.is_open()) << "cannot read " << file;
-  std::string line;
-  std::getline(in, line);
-  const std::vector<std::string> header = SplitCsvLine(line);
+  absl::StatusOr<CsvTable> table = CsvTable::Read(file);
+  EXPECT_TRUE(table.ok()) << table.status();
   std::vector<std::map<std::string, std::string>> rows;
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    const std::vector<std::string> fields = SplitCsvLine(line);
-    EXPECT_EQ(fields.size(), header.size()) << file << ": " << line;
-    std::map<std::string, std::string> row;
-    for (size_t i = 0; i < std::min(fields.size(), header.size()); ++i) row[header[i]] = fields[i];
-    rows.push_back(std::move(row));
-  }
+  for (size_t r = 0; table.ok() && r < table->num_rows(); ++r) rows.push_back(table->NamedRow(r));
   return rows;
 }
 
-// Agents with a row at the current step (spec section 9). A tiny reader rather than the scene
-// library: map must not depend on scene, not even in its tests.
+// Agents with a row at the current step (spec section 9). The scenario through the CSV reader,
+// not the scene library: map must not depend on scene, not even in its tests.
 std::vector<Point2> AgentsAtCurrentStep(const std::filesystem::path& scenario) {
-  std::ifstream in(scenario);
-  EXPECT_TRUE(in.is_open()) << "cannot read " << scenario;
-  std::string line;
-  std::getline(in, line);
-  const std::vector<std::string> header = SplitCsvLine(line);
-  auto column = [&](const char* name) {
-    const auto it = std::find(header.begin(), header.end(), name);
-    EXPECT_NE(it, header.end()) << scenario << ": no column " << name;
-    return static_cast<size_t>(it - header.begin());
-  };
-  const size_t timestep = column("timestep");
-  const size_t x = column("position_x");
-  const size_t y = column("position_y");
   std::vector<Point2> agents;
-  while (std::getline(in, line)) {
-    const std::vector<std::string> fields = SplitCsvLine(line);
-    if (fields.size() != header.size() || std::stoi(fields[timestep]) != kCurrentStep) continue;
-    agents.push_back(Point2{std::stod(fields[x]), std::stod(fields[y])});
+  for (const auto& row : ReadCsv(scenario)) {
+    if (std::stoi(row.at("timestep")) != kCurrentStep) continue;
+    agents.push_back(Point2{std::stod(row.at("position_x")), std::stod(row.at("position_y"))});
   }
   return agents;
 }
@@ -230,16 +192,16 @@ absl::StatusOr<OsmLanes> LoadLanes(const std::filesystem::path& osm, const std::
   return LoadOsmLanes(osm, **frame);
 }
 
-class OsmParityTest : public ::testing::TestWithParam<const char*> {
+class OsmParityTest : public ::testing::TestWithParam<std::string> {
  protected:
   void SetUp() override {
-    dir_ = SharedPath(std::string("fixtures/osm/") + GetParam());
+    dir_ = FixturePath(std::string("fixtures/osm/") + GetParam());
     if (!std::filesystem::exists(dir_ / "meta.json")) {
       GTEST_SKIP() << "OSM fixtures absent (set HIVT_SHARED_DIR): " << dir_ / "meta.json";
     }
     std::ifstream in(dir_ / "meta.json");
     meta_ = nlohmann::json::parse(in);
-    const std::filesystem::path scenario = SharedPath(meta_.at("scenario").get<std::string>());
+    const std::filesystem::path scenario = FixturePath(meta_.at("scenario").get<std::string>());
     ASSERT_TRUE(std::filesystem::exists(scenario)) << "scene absent: " << scenario;
     agents_ = AgentsAtCurrentStep(scenario);
     ASSERT_EQ(static_cast<int>(agents_.size()), meta_.at("agents_at_current_step").get<int>())
@@ -256,7 +218,7 @@ TEST_P(OsmParityTest, MatchesReferenceLanesAndMarkersForEverySource) {
   ASSERT_FALSE(meta_.at("sources").empty()) << dir_;
   for (const auto& [source, spec] : meta_.at("sources").items()) {
     SCOPED_TRACE("source " + source);
-    const std::filesystem::path osm = SharedPath(spec.at("osm").get<std::string>());
+    const std::filesystem::path osm = FixturePath(spec.at("osm").get<std::string>());
     absl::StatusOr<OsmLanes> lanes = LoadLanes(osm, city);
     ASSERT_TRUE(lanes.ok()) << lanes.status();
 
@@ -300,7 +262,7 @@ TEST_P(OsmParityTest, MatchesReferenceLanesAndMarkersForEverySource) {
     // Other encodings of the same data must give identical output (the Austin PBF).
     if (spec.contains("same_output_for")) {
       for (const auto& other : spec.at("same_output_for")) {
-        const std::filesystem::path other_osm = SharedPath(other.get<std::string>());
+        const std::filesystem::path other_osm = FixturePath(other.get<std::string>());
         SCOPED_TRACE("same_output_for " + other_osm.string());
         absl::StatusOr<OsmLanes> twin = LoadLanes(other_osm, city);
         ASSERT_TRUE(twin.ok()) << twin.status();
@@ -326,22 +288,18 @@ TEST_P(OsmParityTest, MatchesReferenceLanesAndMarkersForEverySource) {
   }
 }
 
-std::string SceneTestName(const ::testing::TestParamInfo<const char*>& info) {
+std::string SceneTestName(const ::testing::TestParamInfo<std::string>& info) {
   std::string name = info.param;
   std::replace(name.begin(), name.end(), '-', '_');
   return name;
 }
 
-INSTANTIATE_TEST_SUITE_P(AllScenes, OsmParityTest, ::testing::ValuesIn(kScenes), SceneTestName);
+INSTANTIATE_TEST_SUITE_P(AllScenes, OsmParityTest,
+                         ::testing::ValuesIn(FixtureDirectories("fixtures/osm", "meta.json")),
+                         SceneTestName);
 
-TEST(OsmParityCoverageTest, EveryFixtureSceneIsListed) {
-  const std::filesystem::path root = SharedPath("fixtures/osm");
-  if (!std::filesystem::exists(root)) GTEST_SKIP() << "OSM fixtures absent: " << root;
-  std::set<std::string> on_disk;
-  for (const auto& entry : std::filesystem::directory_iterator(root)) {
-    if (entry.is_directory()) on_disk.insert(entry.path().filename().string());
-  }
-  EXPECT_EQ(on_disk, std::set<std::string>(std::begin(kScenes), std::end(kScenes))) << root;
+TEST(OsmParityCoverageTest, TheFixtureRootHoldsEveryReferenceSceneOrTheBundledPart) {
+  EXPECT_TRUE(HoldsTheFixtureSet("fixtures/osm", "meta.json", OsmFixtureSceneNames()));
 }
 
 }  // namespace

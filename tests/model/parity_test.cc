@@ -1,25 +1,22 @@
 // Parity of hivt::model with the official PyTorch HiVT on every reference fixture case.
 #include "model/parity.h"
 
-#include <cstdlib>
 #include <filesystem>
 #include <string>
 #include <vector>
 
 #include <ATen/ATen.h>
-#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include "model/fixture_cases.h"
 #include "model/hivt_model.h"
-#include "support/ci_skips.h"
+#include "support/fixture_paths.h"
 
 namespace hivt::model {
 namespace {
 
 using testing::FixtureCase;
 using testing::FixtureCaseNames;
-using testing::FixtureRoot;
 
 // The bound. float32 vs float64 of the reference differ by at most 2.6e-6 (config.json
 // "checks"), so this leaves room for summation order only, not for a wrong term.
@@ -28,22 +25,13 @@ constexpr double kTolerance = 1e-4;
 class ParityTest : public ::testing::TestWithParam<std::string> {};
 
 // Without a single case directory gtest instantiates no ParityTest at all, and nothing skips. So
-// wherever the shared data are meant to be ($HIVT_SHARED_DIR set, or CI, which runs with
-// ../shared) every reference case must be there with the files LoadParityCase reads.
+// the fixture root must hold the cases with the files LoadParityCase reads: every case when it is
+// the shared one (always under CI, which runs with ../shared), else the bundled subset.
 TEST(ParityFixturesTest, FixtureDirectoryIsPresent) {
-  const char* shared_dir = std::getenv("HIVT_SHARED_DIR");
-  const bool configured =
-      (shared_dir != nullptr && *shared_dir != '\0') || ::hivt::testing::RunningInCi();
-  const std::vector<std::string> names = FixtureCaseNames();
-  if (!configured && names.empty()) {
-    GTEST_SKIP() << "no reference fixtures under " << FixtureRoot() << " (set HIVT_SHARED_DIR)";
-  }
-  ASSERT_FALSE(names.empty()) << "no reference fixtures under " << FixtureRoot();
-  for (const char* expected : {"a_hivt64_av1_single", "b_hivt64_av1_batch3", "c_hivt128_av2_single",
-                               "d_hivt128_av2_real"}) {
-    EXPECT_THAT(names, ::testing::Contains(expected)) << "under " << FixtureRoot();
-  }
-  for (const std::string& name : names) {
+  EXPECT_TRUE(::hivt::testing::HoldsTheFixtureSet("fixtures/hivt", "config.json",
+                                                  {"a_hivt64_av1_single", "b_hivt64_av1_batch3",
+                                                   "c_hivt128_av2_single", "d_hivt128_av2_real"}));
+  for (const std::string& name : FixtureCaseNames()) {
     for (const char* file : {"config.json", "input.pt", "output.pt", "weights.pt"}) {
       EXPECT_TRUE(std::filesystem::exists(FixtureCase(name) / file)) << name << "/" << file;
     }

@@ -1,5 +1,5 @@
 hivt_add_test(hivt_scene_test
-  SOURCES validation_test.cc scenario_csv_test.cc forecast_metrics_test.cc
+  SOURCES validation_test.cc scenario_csv_test.cc scene_dir_test.cc forecast_metrics_test.cc
   DEPS hivt::scene nlohmann_json::nlohmann_json)
 
 # hivt_features_test: preprocessing, batching and decoding (hivt::features) against the fixtures.

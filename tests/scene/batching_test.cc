@@ -8,12 +8,14 @@
 #include <ATen/ATen.h>
 #include <gtest/gtest.h>
 
-#include "common/paths.h"
 #include "model/tensor_dict.h"
 #include "scene/features_fixtures.h"
+#include "support/fixture_paths.h"
 
 namespace hivt::scene {
 namespace {
+
+using ::hivt::testing::FixturePath;
 
 // Fixture README: 1e-4 m on float tensors (float32 values up to ~300 m); everything else exact.
 constexpr double kPositionTolM = 1e-4;
@@ -21,7 +23,7 @@ constexpr double kPositionTolM = 1e-4;
 class BatchFixtureTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    const std::filesystem::path path = SharedPath("fixtures/preprocess/batch/batch.pt");
+    const std::filesystem::path path = FixturePath("fixtures/preprocess/batch/batch.pt");
     if (!std::filesystem::exists(path)) return;
     absl::StatusOr<model::TensorDict> expected = model::LoadTensorDict(path);
     ASSERT_TRUE(expected.ok()) << expected.status();
@@ -73,24 +75,21 @@ class BatchFixtureTest : public ::testing::Test {
   static inline model::TensorDict* expected_ = nullptr;
 };
 
-TEST_F(BatchFixtureTest, CountsNodesLanesEdgesAndPairsPerScene) {
+TEST_F(BatchFixtureTest, CountsTheNodesOfEachSceneAndKeepsItsMetadata) {
   ExpectEqual(batch_->input.ptr, "ptr");
-  ExpectEqual(batch_->lane_ptr, "lane_ptr");
-  ExpectEqual(batch_->edge_ptr, "edge_ptr");
-  ExpectEqual(batch_->lane_actor_ptr, "lane_actor_ptr");
-  ExpectEqual(batch_->batch, "batch");
   EXPECT_EQ(static_cast<int64_t>(batch_->scenes.size()), Expected("num_graphs").item<int64_t>());
   EXPECT_EQ(batch_->input.x.size(0), Expected("num_nodes").item<int64_t>());
+  for (size_t b = 0; b < batch_->scenes.size(); ++b) {
+    const at::Tensor& ptr = Expected("ptr");
+    EXPECT_EQ(static_cast<int64_t>(batch_->scenes[b].nodes.size()),
+              (ptr[b + 1] - ptr[b]).item<int64_t>())
+        << "scene " << b;
+  }
 }
 
 TEST_F(BatchFixtureTest, OffsetsEdgeAndLaneActorIndicesByTheSceneOffsets) {
   ExpectEqual(batch_->input.edge_index, "edge_index");
   ExpectEqual(batch_->input.lane_actor_index, "lane_actor_index");
-}
-
-TEST_F(BatchFixtureTest, OffsetsTheReferenceAndEgoNodesAndKeepsAMissingEgoAtMinusOne) {
-  ExpectEqual(batch_->agent_index, "agent_index");
-  ExpectEqual(batch_->av_index, "av_index");
 }
 
 TEST_F(BatchFixtureTest, ConcatenatesTheNodeTensors) {
@@ -101,24 +100,14 @@ TEST_F(BatchFixtureTest, ConcatenatesTheNodeTensors) {
   ExpectEqual(batch_->input.padding_mask, "padding_mask");
   ExpectEqual(batch_->input.bos_mask, "bos_mask");
   ExpectEqual(batch_->input.agent_type, "agent_type");
-  ExpectEqual(batch_->predict_mask, "predict_mask");
-  ExpectEqual(batch_->agent_category, "agent_category");
 }
 
 TEST_F(BatchFixtureTest, ConcatenatesTheLaneTensors) {
   ExpectClose(batch_->input.lane_vectors, "lane_vectors", kPositionTolM);
-  ExpectClose(batch_->lane_positions, "lane_positions", kPositionTolM);
   ExpectClose(batch_->input.lane_actor_vectors, "lane_actor_vectors", kPositionTolM);
   ExpectEqual(batch_->input.is_intersections, "is_intersections");
   ExpectEqual(batch_->input.turn_directions, "turn_directions");
   ExpectEqual(batch_->input.traffic_controls, "traffic_controls");
-}
-
-TEST_F(BatchFixtureTest, StacksTheSceneFramesInFloat64) {
-  // float64 on both sides from the same inputs: 1e-9 is rounding only.
-  ExpectClose(batch_->origin, "origin", 1e-9);
-  ExpectClose(batch_->theta, "theta", 1e-9);
-  EXPECT_EQ(batch_->origin.scalar_type(), at::kDouble);
 }
 
 TEST(CollateScenesTest, RejectsAnEmptyBatch) {

@@ -3,7 +3,6 @@
 #include "scene/decode.h"
 
 #include <cmath>
-#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -12,14 +11,15 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "common/error_reason.h"
-#include "common/paths.h"
 #include "model/tensor_dict.h"
 #include "scene/features_fixtures.h"
 #include "scene/frame.h"
+#include "support/fixture_paths.h"
 
 namespace hivt::scene {
 namespace {
+
+using ::hivt::testing::FixturePath;
 
 constexpr char kAv2Scene[] = "0a1e6f0a-1817-4a98-b02e-db8c9327d151";
 
@@ -27,7 +27,7 @@ constexpr char kAv2Scene[] = "0a1e6f0a-1817-4a98-b02e-db8c9327d151";
 class DecodeFixtureTest : public ::testing::TestWithParam<std::string> {
  protected:
   static void SetUpTestSuite() {
-    if (!std::filesystem::exists(SharedPath("fixtures/metrics"))) return;
+    if (!std::filesystem::exists(FixturePath("fixtures/metrics"))) return;
     absl::StatusOr<std::unique_ptr<testing::FixtureScene>> scene =
         testing::LoadFixtureScene(kAv2Scene);
     ASSERT_TRUE(scene.ok()) << scene.status();
@@ -38,9 +38,11 @@ class DecodeFixtureTest : public ::testing::TestWithParam<std::string> {
     scene_ = nullptr;
   }
   void SetUp() override {
-    if (scene_ == nullptr) GTEST_SKIP() << "shared fixtures missing: " << SharedPath("fixtures");
+    if (scene_ == nullptr) {
+      GTEST_SKIP() << "shared fixtures missing: " << FixturePath("fixtures/metrics");
+    }
     absl::StatusOr<model::TensorDict> predictions =
-        model::LoadTensorDict(SharedPath("fixtures/metrics/" + GetParam() + "/predictions.pt"));
+        model::LoadTensorDict(FixturePath("fixtures/metrics/" + GetParam() + "/predictions.pt"));
     ASSERT_TRUE(predictions.ok()) << predictions.status();
     y_hat_ = *model::FindTensor(*predictions, "y_hat");
     pi_ = *model::FindTensor(*predictions, "pi");
@@ -55,7 +57,7 @@ TEST_P(DecodeFixtureTest, MatchesTheDecodedForecastsOfTheFixture) {
   absl::StatusOr<SceneForecast> forecast = DecodeScene(scene_->encoded.meta, y_hat_, pi_);
   ASSERT_TRUE(forecast.ok()) << forecast.status();
   absl::StatusOr<testing::CsvTable> decoded =
-      testing::ReadCsv(SharedPath("fixtures/metrics/" + GetParam() + "/decoded.csv"));
+      testing::ReadCsv(FixturePath("fixtures/metrics/" + GetParam() + "/decoded.csv"));
   ASSERT_TRUE(decoded.ok()) << decoded.status();
   ASSERT_FALSE(decoded->rows.empty());
   for (size_t row = 0; row < decoded->rows.size(); ++row) {
@@ -113,6 +115,7 @@ SceneMeta TwoNodeMeta() {
   SceneNode a;
   a.track_id = "a";
   a.predict = true;
+  a.selected = true;
   a.role = AgentRole::kFocal;
   a.heading_city_rad = M_PI / 2;
   a.x_city_m = 100;
@@ -120,6 +123,7 @@ SceneMeta TwoNodeMeta() {
   SceneNode b;
   b.track_id = "b";
   b.predict = false;
+  b.selected = false;
   meta.nodes = {a, b};
   meta.dropped_track_ids = {"gone"};
   return meta;
@@ -196,10 +200,10 @@ TEST(DecodeSceneTest, ListsContextAndDroppedAgentsAsNotForecast) {
   EXPECT_THAT(forecast->not_forecast_track_ids, ::testing::ElementsAre("b", "gone"));
 }
 
-TEST(DecodeSceneTest, ForecastsOnlyTheFocalAgentWhenAskedTo) {
+// Preprocessing marks the nodes a selection asks for (scene::IsSelected); decoding answers those.
+TEST(DecodeSceneTest, ForecastsOnlyTheSelectedNodes) {
   SceneMeta meta = TwoNodeMeta();
-  meta.nodes[1].predict = true;
-  meta.selection = AgentSelection::kFocal;
+  meta.nodes[1].predict = true;  // forecastable, but not asked for (e.g. predict_agents: focal)
   absl::StatusOr<SceneForecast> forecast = DecodeScene(meta, Locations(2), at::zeros({2, 6}));
   ASSERT_TRUE(forecast.ok());
   ASSERT_EQ(forecast->agents.size(), 1u);
@@ -211,6 +215,7 @@ TEST(DecodeSceneTest, AnswersAgentsInRequestOrderWhateverTheReferenceNode) {
   meta.nodes[0].input_index = 2;  // the reference (node 0) came last in the request
   meta.nodes[1].input_index = 0;
   meta.nodes[1].predict = true;
+  meta.nodes[1].selected = true;
   absl::StatusOr<SceneForecast> forecast = DecodeScene(meta, Locations(2), at::zeros({2, 6}));
   ASSERT_TRUE(forecast.ok()) << forecast.status();
   ASSERT_EQ(forecast->agents.size(), 2u);
@@ -220,51 +225,22 @@ TEST(DecodeSceneTest, AnswersAgentsInRequestOrderWhateverTheReferenceNode) {
   EXPECT_NEAR(forecast->agents[1].modes[0].points_m[0][1], 201.0, 1e-12);
 }
 
-TEST(DecodeSceneTest, ReportsANonFiniteOutputAsInternal) {
-  at::Tensor y_hat = Locations(2);
-  y_hat[3][1][7][2] = std::nan("");  // a context node's scale: the scene's output is not sound
-  absl::StatusOr<SceneForecast> forecast = DecodeScene(TwoNodeMeta(), y_hat, at::zeros({2, 6}));
-  EXPECT_EQ(forecast.status().code(), absl::StatusCode::kInternal);
-  EXPECT_THAT(forecast.status().message(), ::testing::HasSubstr("non-finite"));
-  at::Tensor pi = at::zeros({2, 6});
-  pi[0][0] = std::numeric_limits<float>::infinity();
-  EXPECT_EQ(DecodeScene(TwoNodeMeta(), Locations(2), pi).status().code(),
-            absl::StatusCode::kInternal);
-}
-
-TEST(DecodeBatchTest, DecodesEachSceneOnItsOwnSoANonFiniteSceneFailsAlone) {
-  SceneBatch batch;
-  batch.scenes = {TwoNodeMeta(), TwoNodeMeta()};
-  batch.input.ptr = at::tensor(std::vector<int64_t>{0, 2, 4});
-  at::Tensor y_hat = Locations(4);
-  y_hat[0][2][0][0] = std::nan("");  // scene 1's first node
-  absl::StatusOr<std::vector<absl::StatusOr<SceneForecast>>> each =
-      DecodeEachScene(batch, y_hat, at::zeros({4, 6}));
-  ASSERT_TRUE(each.ok()) << each.status();
-  ASSERT_EQ(each->size(), 2u);
-  EXPECT_TRUE((*each)[0].ok()) << (*each)[0].status();
-  EXPECT_EQ((*each)[1].status().code(), absl::StatusCode::kInternal);
-}
-
 TEST(DecodeSceneTest, ReportsOutputOfTheWrongShapeAsInternal) {
   absl::StatusOr<SceneForecast> forecast =
       DecodeScene(TwoNodeMeta(), Locations(3), at::zeros({3, 6}));
   EXPECT_EQ(forecast.status().code(), absl::StatusCode::kInternal);
 }
 
-TEST(DecodeBatchTest, DecodesEachSceneFromItsSliceOfTheBatch) {
-  SceneBatch batch;
-  batch.scenes = {TwoNodeMeta(), TwoNodeMeta()};
-  batch.scenes[1].scene_id = "t";
-  batch.scenes[1].nodes[0].x_city_m = -50;
-  batch.input.ptr = at::tensor(std::vector<int64_t>{0, 2, 4});
+// HivtModel::ForwardScenes answers each scene with its rows of its group's output, a view.
+TEST(DecodeSceneTest, DecodesAViewOfTheRowsOfALargerOutput) {
+  SceneMeta meta = TwoNodeMeta();
+  meta.nodes[0].x_city_m = -50;
   at::Tensor pi = at::zeros({4, 6});
-  pi[2][3] = 4.0;  // scene 1's first node prefers mode 3
-  absl::StatusOr<std::vector<SceneForecast>> forecasts = DecodeBatch(batch, Locations(4), pi);
-  ASSERT_TRUE(forecasts.ok()) << forecasts.status();
-  ASSERT_EQ(forecasts->size(), 2u);
-  EXPECT_EQ((*forecasts)[1].scene_id, "t");
-  const ForecastMode& best = (*forecasts)[1].agents[0].modes[0];
+  pi[2][3] = 4.0;  // the view's first node prefers mode 3
+  absl::StatusOr<SceneForecast> forecast =
+      DecodeScene(meta, Locations(4).narrow(1, 2, 2), pi.narrow(0, 2, 2));
+  ASSERT_TRUE(forecast.ok()) << forecast.status();
+  const ForecastMode& best = forecast->agents[0].modes[0];
   EXPECT_NEAR(best.points_m[0][0], -50.0, 1e-12);
   EXPECT_NEAR(best.points_m[0][1], 204.0, 1e-12);
 }

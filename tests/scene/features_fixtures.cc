@@ -5,10 +5,10 @@
 
 #include <absl/strings/numbers.h>
 #include <absl/strings/str_cat.h>
-#include <absl/strings/str_split.h>
 #include <gtest/gtest.h>
 
-#include "common/paths.h"
+#include "common/csv.h"
+#include "support/fixture_paths.h"
 
 namespace hivt::scene::testing {
 
@@ -40,41 +40,22 @@ int64_t CsvTable::Int(size_t row, const std::string& column) const {
 }
 
 absl::StatusOr<CsvTable> ReadCsv(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) return absl::NotFoundError(absl::StrCat(path.string(), ": cannot open"));
+  absl::StatusOr<hivt::CsvTable> read = hivt::CsvTable::Read(path);
+  if (!read.ok()) return read.status();
   CsvTable table;
-  std::string line;
-  if (!std::getline(in, line)) return absl::InvalidArgumentError(path.string() + ": empty");
-  table.header = absl::StrSplit(line, ',');
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    table.rows.push_back(absl::StrSplit(line, ','));
-    if (table.rows.back().size() != table.header.size()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat(path.string(), ": row ", table.rows.size(), " has the wrong cell count"));
-    }
-  }
+  table.header = read->header();
+  for (size_t r = 0; r < read->num_rows(); ++r) table.rows.push_back(read->Row(r));
   return table;
 }
 
 std::vector<std::string> PreprocessFixtureNames() {
-  return {
-      "0a1e6f0a-1817-4a98-b02e-db8c9327d151",       "0a1e6f0a-1817-4a98-b02e-db8c9327d151_r125",
-      "0a1e6f0a-1817-4a98-b02e-db8c9327d151_nomap", "edge_cases",
-      "3b3570b4-7b0b-3268-a571-b0889dbf40b6_s000",  "3b3570b4-7b0b-3268-a571-b0889dbf40b6_s010",
-      "3b3570b4-7b0b-3268-a571-b0889dbf40b6_s020",  "3b3570b4-7b0b-3268-a571-b0889dbf40b6_s030",
-      "3b3570b4-7b0b-3268-a571-b0889dbf40b6_s040",  "3bffdcff-c3a7-38b6-a0f2-64196d130958_s000",
-      "3bffdcff-c3a7-38b6-a0f2-64196d130958_s010",  "3bffdcff-c3a7-38b6-a0f2-64196d130958_s020",
-      "7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s000",  "7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s010",
-      "7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s020",  "7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s030",
-      "7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s040",
-  };
+  return ::hivt::testing::FixtureDirectories("fixtures/preprocess", "meta.json");
 }
 
 absl::StatusOr<std::unique_ptr<FixtureScene>> LoadFixtureScene(const std::string& name) {
   auto fixture = std::make_unique<FixtureScene>();
   fixture->name = name;
-  fixture->dir = SharedPath("fixtures/preprocess/" + name);
+  fixture->dir = ::hivt::testing::FixturePath("fixtures/preprocess/" + name);
   const std::filesystem::path meta_path = fixture->dir / "meta.json";
   std::ifstream meta(meta_path);
   if (!meta) return absl::NotFoundError(absl::StrCat(meta_path.string(), ": cannot open"));
@@ -85,12 +66,12 @@ absl::StatusOr<std::unique_ptr<FixtureScene>> LoadFixtureScene(const std::string
   }
   const nlohmann::json& source = fixture->meta["source"];
   absl::StatusOr<ScenarioFile> scenario =
-      ReadScenarioCsv(SharedDir() / source["scenario"].get<std::string>());
+      ReadScenarioCsv(::hivt::testing::FixturePath(source["scenario"].get<std::string>()));
   if (!scenario.ok()) return scenario.status();
   fixture->scenario = *std::move(scenario);
   if (source["map_source"] == "hd") {
     absl::StatusOr<map::HdMap> map =
-        map::LoadHdMapFile(SharedDir() / source["map"].get<std::string>());
+        map::LoadHdMapFile(::hivt::testing::FixturePath(source["map"].get<std::string>()));
     if (!map.ok()) return map.status();
     fixture->map = std::make_shared<const map::HdMap>(*std::move(map));
   }

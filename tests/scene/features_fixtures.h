@@ -28,7 +28,8 @@ struct CsvTable {
 };
 absl::StatusOr<CsvTable> ReadCsv(const std::filesystem::path& path);
 
-// The scene directories of fixtures/preprocess (README "Directories"), batch/ excluded.
+// The scene directories (those with a meta.json: batch/ is none) of fixtures/preprocess, shared
+// or bundled (support/fixture_paths.h).
 std::vector<std::string> PreprocessFixtureNames();
 
 // fixtures/preprocess/<name>, its meta.json, and the inputs it names, preprocessed as it says.

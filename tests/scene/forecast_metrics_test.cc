@@ -4,13 +4,15 @@
 
 #include <fstream>
 #include <map>
-#include <sstream>
+#include <string>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "common/csv.h"
 #include "common/paths.h"
 #include "scene/scenario_csv.h"
+#include "support/fixture_paths.h"
 
 namespace hivt::scene {
 namespace {
@@ -18,28 +20,8 @@ namespace {
 // The fixture README's tolerance for ADE, FDE and brier.
 constexpr double kToleranceM = 1e-4;
 
-std::vector<std::map<std::string, std::string>> ReadCsvRows(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  std::string line;
-  std::getline(in, line);
-  std::vector<std::string> header;
-  std::stringstream header_stream(line);
-  for (std::string cell; std::getline(header_stream, cell, ',');) header.push_back(cell);
-  std::vector<std::map<std::string, std::string>> rows;
-  while (std::getline(in, line)) {
-    std::stringstream row_stream(line);
-    std::map<std::string, std::string> row;
-    size_t column = 0;
-    for (std::string cell; std::getline(row_stream, cell, ',') && column < header.size();) {
-      row[header[column++]] = cell;
-    }
-    rows.push_back(std::move(row));
-  }
-  return rows;
-}
-
 TEST(ForecastMetricsTest, ScoresMatchTheMetricFixturesPerAgentAndPerGroup) {
-  const std::filesystem::path fixtures = SharedPath("fixtures/metrics");
+  const std::filesystem::path fixtures = ::hivt::testing::FixturePath("fixtures/metrics");
   if (!std::filesystem::exists(fixtures / "metrics.json")) {
     GTEST_SKIP() << "shared fixtures not found at " << fixtures << " (set HIVT_SHARED_DIR)";
   }
@@ -55,7 +37,10 @@ TEST(ForecastMetricsTest, ScoresMatchTheMetricFixturesPerAgentAndPerGroup) {
   for (const std::string set : {"cv_fan", "cv_fan_noisy", "misranked"}) {
     // node -> ranked modes from decoded.csv
     std::map<int, AgentForecast> forecasts;
-    for (const auto& row : ReadCsvRows(fixtures / set / "decoded.csv")) {
+    absl::StatusOr<CsvTable> decoded = CsvTable::Read(fixtures / set / "decoded.csv");
+    ASSERT_TRUE(decoded.ok()) << decoded.status();
+    for (size_t r = 0; r < decoded->num_rows(); ++r) {
+      const std::map<std::string, std::string> row = decoded->NamedRow(r);
       AgentForecast& forecast = forecasts[std::stoi(row.at("node"))];
       const size_t rank = std::stoul(row.at("rank"));
       if (forecast.modes.size() <= rank) forecast.modes.resize(rank + 1);
@@ -64,7 +49,10 @@ TEST(ForecastMetricsTest, ScoresMatchTheMetricFixturesPerAgentAndPerGroup) {
     }
     std::map<int, std::string> track_of_node;
     std::map<std::string, MetricAccumulator> groups;  // "<group>/k<k>"
-    for (const auto& row : ReadCsvRows(fixtures / set / "agent_metrics.csv")) {
+    absl::StatusOr<CsvTable> agent_metrics = CsvTable::Read(fixtures / set / "agent_metrics.csv");
+    ASSERT_TRUE(agent_metrics.ok()) << agent_metrics.status();
+    for (size_t r = 0; r < agent_metrics->num_rows(); ++r) {
+      const std::map<std::string, std::string> row = agent_metrics->NamedRow(r);
       const int node = std::stoi(row.at("node"));
       const int k = std::stoi(row.at("k"));
       const size_t agent = agent_of_track.at(row.at("track_id"));

@@ -20,14 +20,15 @@
 #include <gtest/gtest.h>
 
 #include "common/error_reason.h"
-#include "common/paths.h"
 #include "model/tensor_dict.h"
 #include "scene/features_fixtures.h"
 #include "scene/frame.h"
+#include "support/fixture_paths.h"
 
 namespace hivt::scene {
 namespace {
 
+using ::hivt::testing::FixturePath;
 using testing::CsvTable;
 using testing::FixtureScene;
 
@@ -71,7 +72,7 @@ class PreprocessFixtureTest : public ::testing::TestWithParam<std::string> {
   }
 
   void SetUp() override {
-    const std::filesystem::path dir = SharedPath("fixtures/preprocess/" + GetParam());
+    const std::filesystem::path dir = FixturePath("fixtures/preprocess/" + GetParam());
     if (!std::filesystem::exists(dir)) GTEST_SKIP() << "shared fixture missing: " << dir;
     std::unique_ptr<FixtureScene>& entry = scenes_[GetParam()];
     if (entry == nullptr) {
@@ -116,10 +117,10 @@ TEST_P(PreprocessFixtureTest, KeepsTheFixtureNodesInTheFixtureOrder) {
 
 TEST_P(PreprocessFixtureTest, PlacesTheSceneFrameOnTheReferenceAgent) {
   // Both sides compute origin and theta in float64 from the same decimal inputs: 1e-9 is rounding.
-  ExpectAllClose(encoded().origin, Expected("origin"), 1e-9, What("origin"));
+  const at::Tensor origin = Expected("origin").to(at::kDouble).reshape({2});
+  EXPECT_NEAR(encoded().meta.origin_x_city_m, origin[0].item<double>(), 1e-9) << What("origin");
+  EXPECT_NEAR(encoded().meta.origin_y_city_m, origin[1].item<double>(), 1e-9) << What("origin");
   EXPECT_NEAR(encoded().meta.theta_rad, Expected("theta").item<double>(), 1e-9) << What("theta");
-  EXPECT_EQ(encoded().origin.scalar_type(), at::kDouble);
-  EXPECT_EQ(encoded().theta.scalar_type(), at::kDouble);
 }
 
 TEST_P(PreprocessFixtureTest, MatchesTheHistoryTensors) {
@@ -204,7 +205,7 @@ TEST_P(PreprocessFixtureTest, MatchesTheLaneActorVectors) {
   const at::Tensor expected_index = Expected("lane_actor_mask").nonzero().t();
   ASSERT_EQ(encoded().input.lane_actor_index.sizes(), expected_index.sizes());
   // The reference vectors from the float32 fixture tensors, as the README defines them.
-  const at::Tensor now = Expected("positions").select(1, kHistorySteps - 1);
+  const at::Tensor now = Expected("positions").select(1, kNowStep);
   const at::Tensor expected = Expected("lane_positions").index_select(0, expected_index[0]) -
                               now.index_select(0, expected_index[1]);
   ExpectAllClose(encoded().input.lane_actor_vectors, expected, kPositionTolM,
@@ -307,15 +308,15 @@ TEST(PreprocessSceneTest, PutsTheFocalAgentFirstAndRightAlignsShortHistories) {
   EXPECT_TRUE(encoded.input.padding_mask[0][47].item<bool>());
   EXPECT_FALSE(encoded.input.padding_mask[0][48].item<bool>());
   EXPECT_TRUE(encoded.input.bos_mask[0][48].item<bool>());
-  EXPECT_FALSE(encoded.input.bos_mask[0][49].item<bool>());
+  EXPECT_FALSE(encoded.input.bos_mask[0][kNowStep].item<bool>());
 }
 
 TEST(PreprocessSceneTest, RotatesTheSceneFrameToTheReferenceHeading) {
   const EncodedScene encoded = Preprocess(TwoAgentScene());
   // The focal agent drives east (theta 0); the pedestrian walks north, 10-11 m to its left.
   EXPECT_DOUBLE_EQ(encoded.meta.theta_rad, 0.0);
-  EXPECT_NEAR(encoded.input.positions[1][49][0].item<float>(), -1.0, 1e-6);
-  EXPECT_NEAR(encoded.input.positions[1][49][1].item<float>(), 11.0, 1e-6);
+  EXPECT_NEAR(encoded.input.positions[1][kNowStep][0].item<float>(), -1.0, 1e-6);
+  EXPECT_NEAR(encoded.input.positions[1][kNowStep][1].item<float>(), 11.0, 1e-6);
   EXPECT_NEAR(encoded.input.rotate_angles[1].item<float>(), M_PI / 2, 1e-6);
   EXPECT_EQ(encoded.input.rotate_angles[0].item<float>(), 0.0f)
       << "the reference node has exactly 0";
@@ -469,7 +470,7 @@ TEST(PreprocessSceneTest, GivesEmptyLaneTensorsWithoutAMap) {
 // around another focal agent and compare each node's own displacements in its agent frame.
 TEST(PreprocessSceneTest, GivesTheSameAgentFrameInputsForAnotherReferenceAgent) {
   const std::filesystem::path path =
-      SharedPath("data/av2/0a1e6f0a-1817-4a98-b02e-db8c9327d151/scenario.csv");
+      FixturePath("data/av2/0a1e6f0a-1817-4a98-b02e-db8c9327d151/scenario.csv");
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "shared data missing: " << path;
   absl::StatusOr<ScenarioFile> file = ReadScenarioCsv(path);
   ASSERT_TRUE(file.ok()) << file.status();

@@ -1,13 +1,19 @@
 // Tests for scene/rules: validation and preprocessing decide through the same rules, so a scene
-// that passes ValidateScene is one that PreprocessScene accepts, around the same reference agent.
+// that passes ValidateScene is one that PreprocessScene accepts, around the same reference agent,
+// answering the same agents, and one whose history validation refuses, preprocessing refuses too.
 #include "scene/rules.h"
 
+#include <algorithm>
+#include <cmath>
 #include <random>
 #include <string>
+#include <vector>
 
 #include <absl/strings/str_cat.h>
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "common/error_reason.h"
 #include "scene/preprocess.h"
 #include "scene/validation.h"
 
@@ -34,7 +40,7 @@ TEST(SceneRulesTest, AnEgoNotObservedNowIsNotTheReferenceForValidationNorPreproc
   scene.scene_id = "dropout";
   scene.agents.push_back(Track("A", AgentRole::kOther, 50, 0.0));
   scene.agents.push_back(Track("AV", AgentRole::kAv, 50, 5.0));
-  scene.agents[1].history[49].valid = false;  // sensor dropout of the ego now
+  scene.agents[1].history[kNowStep].valid = false;  // sensor dropout of the ego now
   ASSERT_TRUE(ValidateScene(scene, "scenes[0]", ValidationLimits()).ok());
   absl::StatusOr<EncodedScene> encoded = PreprocessScene(scene, nullptr, {});
   ASSERT_TRUE(encoded.ok()) << encoded.status();
@@ -78,11 +84,39 @@ TEST(SceneRulesTest, EverySceneThatPassesValidationPreprocessesAroundTheSameRefe
     absl::StatusOr<EncodedScene> encoded = PreprocessScene(scene, nullptr, {});
     ASSERT_TRUE(encoded.ok()) << "trial " << trial << ": " << encoded.status();
     EXPECT_EQ(encoded->meta.nodes[0].input_index, ReferenceAgentIndex(scene)) << "trial " << trial;
+    const std::vector<int> selected = SelectedAgents(scene);
     for (const SceneNode& node : encoded->meta.nodes) {
       EXPECT_EQ(node.predict, IsForecastable(scene.agents[node.input_index])) << "trial " << trial;
+      // The agents the decoder answers are the ones constant velocity and admission count.
+      EXPECT_EQ(node.selected, std::count(selected.begin(), selected.end(), node.input_index) == 1)
+          << "trial " << trial;
     }
   }
   EXPECT_GT(validated, 500) << "too few valid scenes to say much";
+}
+
+TEST(SceneRulesTest, ValidationAndPreprocessingRefuseAHistoryWithTheSameFieldAndReason) {
+  SceneInput scene;
+  scene.scene_id = "bad";
+  scene.agents.push_back(Track("A", AgentRole::kFocal, kHistorySteps, 0.0));
+  scene.agents.push_back(Track("B", AgentRole::kOther, kHistorySteps, 5.0));
+  const auto expect_both = [&](const std::string& field, const std::string& what) {
+    const absl::Status validated = ValidateScene(scene, "scenes[0]", ValidationLimits());
+    const absl::Status preprocessed = PreprocessScene(scene, nullptr, {}).status();
+    for (const absl::Status& status : {validated, preprocessed}) {
+      EXPECT_EQ(ReasonOf(status), ErrorReason::kInvalidHistory) << status;
+      EXPECT_THAT(std::string(status.message()), ::testing::HasSubstr(field + ": " + what));
+    }
+    EXPECT_THAT(std::string(validated.message()), ::testing::HasSubstr("scenes[0]." + field));
+  };
+  scene.agents[1].history[3].velocity_x_mps = std::nan("");
+  expect_both("agents[1].states[3].velocity_x_mps", "not finite");
+  scene.agents[1].history[3].velocity_x_mps.reset();
+  scene.agents[1].history[7].y_m = 2e6;
+  expect_both("agents[1].states[7].y", "2e+06 m is beyond");
+  scene.agents[1].history[7].y_m = 5.0;
+  scene.agents[1].history.insert(scene.agents[1].history.begin(), scene.agents[1].history[0]);
+  expect_both("agents[1].states", "51 states, at most 50");
 }
 
 }  // namespace

@@ -41,8 +41,8 @@ TEST(ScenarioCsvTest, ReadsTheBundledScenarioWithHistoriesFuturesAndRoles) {
   ASSERT_NE(focal, nullptr);
   EXPECT_EQ(focal->role, AgentRole::kFocal);
   // preprocessing.md 13.1 quotes these positions of the focal agent.
-  EXPECT_NEAR(focal->history[49].x_m, -421.9219115809, 1e-9);  // quoted to 10 decimals
-  EXPECT_NEAR(focal->history[49].y_m, 1445.4824613183, 1e-9);
+  EXPECT_NEAR(focal->history[kNowStep].x_m, -421.9219115809, 1e-9);  // quoted to 10 decimals
+  EXPECT_NEAR(focal->history[kNowStep].y_m, 1445.4824613183, 1e-9);
 }
 
 TEST(ScenarioCsvTest, NamesLineAndColumnOfANonNumericValue) {

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <limits>
 
+#include <absl/strings/str_cat.h>
 #include <gtest/gtest.h>
 
 #include "support/scene_builders.h"
@@ -51,9 +52,9 @@ TEST(ValidationTest, RejectsMoreAgentsThanTheLimit) {
 
 TEST(ValidationTest, RejectsANonFinitePosition) {
   SceneInput scene = ValidScene();
-  scene.agents[1].history[49].x_m = std::numeric_limits<double>::quiet_NaN();
-  ExpectInvalid(ValidateScenes({scene}, ValidationLimits()), "scenes[0].agents[1].states[49].x",
-                "not finite");
+  scene.agents[1].history[kNowStep].x_m = std::numeric_limits<double>::quiet_NaN();
+  ExpectInvalid(ValidateScenes({scene}, ValidationLimits()),
+                absl::StrCat("scenes[0].agents[1].states[", kNowStep, "].x"), "not finite");
 }
 
 TEST(ValidationTest, RejectsAnInfiniteHeading) {
@@ -65,11 +66,12 @@ TEST(ValidationTest, RejectsAnInfiniteHeading) {
 
 TEST(ValidationTest, RejectsAFinitePositionBeyondTheCityFrameBoundNamingFieldAndBound) {
   SceneInput scene = ValidScene();
-  scene.agents[1].history[49].x_m = 1e39;  // finite, but inf once cast to float32
+  scene.agents[1].history[kNowStep].x_m = 1e39;  // finite, but inf once cast to float32
   const absl::Status status = ValidateScenes({scene}, ValidationLimits());
-  ExpectInvalid(status, "scenes[0].agents[1].states[49].x", "1e+39 m is beyond");
+  ExpectInvalid(status, absl::StrCat("scenes[0].agents[1].states[", kNowStep, "].x"),
+                "1e+39 m is beyond");
   EXPECT_NE(status.message().find("|x| <= 1e+06 m"), std::string::npos) << status;
-  scene.agents[1].history[49].x_m = 0.0;
+  scene.agents[1].history[kNowStep].x_m = 0.0;
   scene.agents[1].history[3].y_m = -1e6 - 1.0;
   ExpectInvalid(ValidateScenes({scene}, ValidationLimits()), "scenes[0].agents[1].states[3].y",
                 "|y| <= 1e+06 m");
@@ -79,7 +81,7 @@ TEST(ValidationTest, RejectsAFinitePositionBeyondTheCityFrameBoundNamingFieldAnd
 
 TEST(ValidationTest, AcceptsSubnormalCoordinates) {
   SceneInput scene = ValidScene();
-  scene.agents[1].history[49].x_m = 5e-324;
+  scene.agents[1].history[kNowStep].x_m = 5e-324;
   EXPECT_TRUE(ValidateScenes({scene}, ValidationLimits()).ok());
 }
 

@@ -1,6 +1,7 @@
 #include "service/predict_admission.h"
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -9,13 +10,13 @@
 #include <grpcpp/support/slice.h>
 #include <gtest/gtest.h>
 
+#include "common/config_reader.h"
 #include "common/error_reason.h"
 #include "common/paths.h"
 #include "scene/scenario_csv.h"
 #include "scene_request.h"
 #include "service/proto_convert.h"
 #include "serving/constant_velocity_predictor.h"
-#include "serving/server_config.h"
 
 namespace hivt::service {
 namespace {
@@ -132,9 +133,20 @@ TEST(PredictAdmissionTest, ARequestWhoseAnswerWouldExceedTheMessageLimitIsRefuse
 // limits.max_scenes_per_request as deployed: that many of the largest bundled scene, every agent
 // forecast, answer within server.max_message_bytes.
 TEST(PredictAdmissionTest, TheDeployedSceneLimitFitsTheMessageLimitWithRealScenes) {
-  absl::StatusOr<serving::ServerConfig> config =
-      serving::LoadServerConfig(SourceDir() / "deploy/server.yaml");
-  ASSERT_TRUE(config.ok()) << config.status();
+  // deploy/server.yaml states every key (tests/server/server_config_test.cc).
+  absl::StatusOr<ConfigNode> deployed = ConfigNode::ParseFile(SourceDir() / "deploy/server.yaml");
+  ASSERT_TRUE(deployed.ok()) << deployed.status();
+  absl::StatusOr<std::optional<ConfigNode>> server = deployed->Child("server");
+  absl::StatusOr<std::optional<ConfigNode>> deployed_limits = deployed->Child("limits");
+  ASSERT_TRUE(server.ok() && *server && deployed_limits.ok() && *deployed_limits);
+  scene::ValidationLimits validation;
+  int max_message_bytes = 0;
+  ASSERT_TRUE(
+      (*deployed_limits)->Read("max_scenes_per_request", &validation.max_scenes_per_request).ok());
+  ASSERT_TRUE(
+      (*deployed_limits)->Read("max_agents_per_scene", &validation.max_agents_per_scene).ok());
+  ASSERT_TRUE((*server)->Read("max_message_bytes", &max_message_bytes).ok());
+  ASSERT_GT(max_message_bytes, 0);
   int64_t largest = 0;
   v1::Scene largest_scene;
   for (const v1::Scene& scene : BundledScenes()) {
@@ -147,13 +159,13 @@ TEST(PredictAdmissionTest, TheDeployedSceneLimitFitsTheMessageLimitWithRealScene
     }
   }
   v1::PredictRequest request;
-  for (int i = 0; i < config->limits.max_scenes_per_request; ++i) {
+  for (int i = 0; i < validation.max_scenes_per_request; ++i) {
     *request.add_scenes() = largest_scene;
   }
-  AdmissionLimits limits{config->limits, config->max_message_bytes, kHeader};
+  AdmissionLimits limits{validation, max_message_bytes, kHeader};
   absl::StatusOr<AdmittedRequest> admitted = AdmitPredictRequest(request, limits);
   ASSERT_TRUE(admitted.ok()) << admitted.status();
-  EXPECT_LE(RealAnswerBytes(request, kHeader), config->max_message_bytes);
+  EXPECT_LE(RealAnswerBytes(request, kHeader), max_message_bytes);
 }
 
 TEST(PredictAdmissionTest, BytesThatDoNotDecodeAreInvalidArgumentNamingTheirSize) {

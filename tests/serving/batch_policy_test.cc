@@ -50,6 +50,29 @@ TEST(BatchPolicyTest, CutsAFullBatchAtOnceAndLeavesTheRest) {
   EXPECT_EQ(policy.QueuedScenes(), 1);
 }
 
+TEST(BatchPolicyTest, ABatchHoldsOneModelKeyAndTheOtherKeysWaitForTheirOwn) {
+  BatchPolicy policy(OptionsWith(/*max_batch_scenes=*/8, /*max_batch_delay=*/absl::Seconds(1)));
+  for (const int model_key : {2, 0, 2, 0, 2}) {
+    QueuedScene scene = MakeQueuedScene(kStart);
+    scene.model_key = model_key;
+    scene.index = static_cast<int>(policy.QueuedScenes());
+    Enqueue(policy, std::move(scene));
+  }
+  policy.SetFlushing(true);
+  std::optional<std::vector<QueuedScene>> first = policy.TakeBatch(kStart);
+  ASSERT_TRUE(first.has_value());
+  ASSERT_EQ(first->size(), 3u) << "the most urgent scene's key: scenes 0, 2, 4";
+  for (size_t i = 0; i < first->size(); ++i) {
+    EXPECT_EQ((*first)[i].model_key, 2);
+    EXPECT_EQ((*first)[i].index, static_cast<int>(2 * i)) << "queue order within the key";
+  }
+  std::optional<std::vector<QueuedScene>> second = policy.TakeBatch(kStart);
+  ASSERT_TRUE(second.has_value());
+  ASSERT_EQ(second->size(), 2u);
+  EXPECT_EQ((*second)[0].model_key, 0);
+  EXPECT_EQ(policy.QueuedScenes(), 0);
+}
+
 TEST(BatchPolicyTest, CutsBeforeTheAgentOrLaneLimitIsExceeded) {
   BatcherOptions options = OptionsWith(16, absl::Seconds(1));
   options.max_batch_agents = 10;

@@ -1,5 +1,5 @@
 // HivtPredictor end to end on a real scene: map lookup, preprocessing, one forward, decoding. Uses
-// the official-format HiVT-128 fixture weights (untrained, so only the output's form is checked).
+// the bundled trained HiVT-64 model directories of models/ (card.json + weights.pt).
 #include "serving/hivt_predictor.h"
 
 #include <algorithm>
@@ -7,6 +7,7 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <sstream>
 #include <tuple>
 
 #include <absl/strings/match.h>
@@ -21,6 +22,7 @@
 #include "map/lane_index.h"
 #include "map/osm_lanes.h"
 #include "map/region_cache.h"
+#include "model/model_card.h"
 #include "model/tensor_dict.h"
 #include "scene/scenario_csv.h"
 
@@ -30,23 +32,47 @@ namespace {
 const std::filesystem::path kSceneDir =
     SourceDir() / "data/scenes/0a1e6f0a-1817-4a98-b02e-db8c9327d151";
 
+ModelSource Bundled(const char* name) { return {SourceDir() / "models" / name, {}, {}}; }
+
+std::string ReadText(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+// The name of the running test, for files of its own (ctest runs the tests of this binary as
+// parallel processes).
+std::string TestName() { return ::testing::UnitTest::GetInstance()->current_test_info()->name(); }
+
+// A model directory of this test's own: the bundled HD model's card, changed by `edit`, with
+// `weights`; the card records the new weights' digest.
+ModelSource MakeModelDir(const std::string& suffix, const std::filesystem::path& weights,
+                         const std::function<void(model::ModelCard&)>& edit = {}) {
+  const std::filesystem::path bundled = SourceDir() / "models/hivt64-hd/card.json";
+  absl::StatusOr<model::ModelCard> card = model::ParseModelCard(ReadText(bundled), "bundled");
+  EXPECT_TRUE(card.ok()) << card.status();
+  card->weights_sha256.clear();  // the weights may differ: recorded as "not recorded"
+  if (edit) edit(*card);
+  const std::filesystem::path dir =
+      std::filesystem::path(::testing::TempDir()) / absl::StrCat(TestName(), suffix);
+  std::filesystem::create_directories(dir);
+  std::filesystem::copy_file(weights, dir / model::kModelWeightsFile,
+                             std::filesystem::copy_options::overwrite_existing);
+  absl::StatusOr<std::string> json = model::MergeModelCard(*card, "");
+  EXPECT_TRUE(json.ok()) << json.status();
+  std::ofstream(dir / model::kModelCardFile) << *json;
+  return {dir, {}, {}};
+}
+
 class HivtPredictorTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    const std::filesystem::path weights =
-        SharedPath("fixtures/hivt/c_hivt128_av2_single/weights.pt");
-    if (!std::filesystem::exists(weights)) {
-      GTEST_SKIP() << "HiVT fixture weights not found at " << weights << " (set HIVT_SHARED_DIR)";
-    }
     absl::StatusOr<std::unique_ptr<map::HdMapStore>> store = map::HdMapStore::Create({});
     ASSERT_TRUE(store.ok()) << store.status();
     store_ = *std::move(store);
     ASSERT_TRUE(store_->PreloadDirectory(kSceneDir).ok());
-    options_.name = "hivt-128-fixture";
-    options_.weights_path = weights.string();
-    options_.model.embed_dim = 128;
-    options_.model.map_radius = 100.0;
-    options_.map_radius_m = 100.0;
+    options_.hd = Bundled("hivt64-hd");
     absl::StatusOr<scene::ScenarioFile> scenario =
         scene::ReadScenarioCsv(kSceneDir / "scenario.csv");
     ASSERT_TRUE(scenario.ok()) << scenario.status();
@@ -62,14 +88,20 @@ class HivtPredictorTest : public ::testing::Test {
                         scene_.agents.end());
   }
 
-  std::unique_ptr<HivtPredictor> MakePredictor() {
-    absl::StatusOr<std::unique_ptr<HivtPredictor>> predictor =
-        HivtPredictor::Create(options_, *store_, nullptr);
+  absl::StatusOr<std::unique_ptr<HivtPredictor>> Create(OsmRegionLookup osm = nullptr) {
+    resolvers_.push_back(std::make_unique<MapResolver>(policy_, *store_, std::move(osm)));
+    return HivtPredictor::Create(options_, *resolvers_.back());
+  }
+
+  std::unique_ptr<HivtPredictor> MakePredictor(OsmRegionLookup osm = nullptr) {
+    absl::StatusOr<std::unique_ptr<HivtPredictor>> predictor = Create(std::move(osm));
     EXPECT_TRUE(predictor.ok()) << predictor.status();
     return predictor.ok() ? *std::move(predictor) : nullptr;
   }
 
   std::unique_ptr<map::HdMapStore> store_;
+  MapPolicy policy_;
+  std::vector<std::unique_ptr<MapResolver>> resolvers_;  // outlive the predictors made
   HivtPredictorOptions options_;
   scene::SceneInput scene_;
 };
@@ -77,13 +109,16 @@ class HivtPredictorTest : public ::testing::Test {
 TEST_F(HivtPredictorTest, ForecastsARealSceneWithItsHdMapInTheCityFrame) {
   std::unique_ptr<HivtPredictor> predictor = MakePredictor();
   ASSERT_NE(predictor, nullptr);
-  EXPECT_FALSE(predictor->Info().trained);
+  EXPECT_TRUE(predictor->Info().trained);
+  EXPECT_EQ(predictor->Info().name, "hivt64-hd");
   EXPECT_EQ(predictor->Info().weights_sha256.size(), 64u);
   absl::StatusOr<std::vector<scene::SceneForecast>> result = predictor->Predict({scene_});
   ASSERT_TRUE(result.ok()) << result.status();
   const scene::SceneForecast& forecast = (*result)[0];
   EXPECT_EQ(forecast.map_source_used, scene::MapSource::kHd);
   EXPECT_FALSE(forecast.fallback);
+  EXPECT_EQ(forecast.model.name, "hivt64-hd");
+  EXPECT_TRUE(forecast.model.trained);
   ASSERT_GT(forecast.agents.size(), 10u);
   std::map<std::string, const scene::AgentInput*> inputs;
   for (const scene::AgentInput& agent : scene_.agents) inputs[agent.track_id] = &agent;
@@ -101,10 +136,10 @@ TEST_F(HivtPredictorTest, ForecastsARealSceneWithItsHdMapInTheCityFrame) {
       }
     }
     EXPECT_NEAR(total, 1.0, 1e-6) << agent.track_id;
-    // Untrained weights wander, but the forecast starts at the agent, in the city frame.
+    // The forecast starts at the agent, in the city frame (0.1 s at most ~5 m away).
     const scene::AgentState& now = inputs.at(agent.track_id)->history.back();
     const auto& first = agent.modes[0].points_m[0];
-    EXPECT_LT(std::hypot(first[0] - now.x_m, first[1] - now.y_m), 50.0) << agent.track_id;
+    EXPECT_LT(std::hypot(first[0] - now.x_m, first[1] - now.y_m), 10.0) << agent.track_id;
   }
   EXPECT_GT(forecast.timings.model_s, 0.0);
   EXPECT_GT(forecast.timings.preprocess_s, 0.0);
@@ -236,42 +271,6 @@ TEST_F(HivtPredictorTest, AnswersAgentsInRequestOrderWhenTheFocalAgentIsNotFirst
   EXPECT_EQ(forecast_ids.back(), scene_.agents.back().track_id);
 }
 
-// Validation bounds coordinates; Predict does not validate, so a scene past float32 reaches the
-// model here: two vehicles at x = 1e39 m have float32 positions inf, and inf - inf is NaN in the
-// global interactor's relative positions (all pairs of the scene).
-TEST_F(HivtPredictorTest, ANonFiniteSceneFallsBackAloneAndTheRestOfItsBatchKeepsHivt) {
-  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
-  ASSERT_NE(predictor, nullptr);
-  scene::SceneInput poisoned;
-  poisoned.scene_id = "poisoned";
-  poisoned.map_source = scene::MapSource::kNone;
-  for (const auto& [id, x, y] : {std::tuple<const char*, double, double>{"ref", 1.0, 0.0},
-                                 {"far-1", 1e39, 0.0},
-                                 {"far-2", 1e39, 1.0}}) {
-    scene::AgentInput agent;
-    agent.track_id = id;
-    agent.object_type = scene::ObjectType::kVehicle;
-    agent.role = std::string(id) == "ref" ? scene::AgentRole::kFocal : scene::AgentRole::kOther;
-    for (int t = 0; t < 10; ++t) {
-      scene::AgentState state;
-      state.valid = true;
-      state.x_m = x + t;
-      state.y_m = y;
-      agent.history.push_back(state);
-    }
-    poisoned.agents.push_back(std::move(agent));
-  }
-  absl::StatusOr<std::vector<scene::SceneForecast>> result = predictor->Predict({scene_, poisoned});
-  ASSERT_TRUE(result.ok()) << result.status();
-  EXPECT_FALSE((*result)[0].fallback) << (*result)[0].fallback_reason;
-  EXPECT_EQ((*result)[0].map_source_used, scene::MapSource::kHd);
-  EXPECT_TRUE((*result)[1].fallback);
-  EXPECT_NE((*result)[1].fallback_reason.find("non-finite"), std::string::npos)
-      << (*result)[1].fallback_reason;
-  EXPECT_NE((*result)[1].fallback_reason.find("constant velocity"), std::string::npos);
-  EXPECT_EQ((*result)[1].agents.size(), 3u);
-}
-
 TEST_F(HivtPredictorTest, FallsBackToNoMapAndSaysWhyWhenTheHdMapIsMissing) {
   std::unique_ptr<HivtPredictor> predictor = MakePredictor();
   ASSERT_NE(predictor, nullptr);
@@ -285,7 +284,7 @@ TEST_F(HivtPredictorTest, FallsBackToNoMapAndSaysWhyWhenTheHdMapIsMissing) {
 }
 
 TEST_F(HivtPredictorTest, AnswersFailedPreconditionForAMissingMapWhenConfiguredTo) {
-  options_.on_missing_map = MissingMapPolicy::kFailedPrecondition;
+  policy_.on_missing_map = MissingMapPolicy::kFailedPrecondition;
   std::unique_ptr<HivtPredictor> predictor = MakePredictor();
   ASSERT_NE(predictor, nullptr);
   scene_.hd_map_id = "no-such-map";
@@ -308,9 +307,7 @@ std::filesystem::path WriteChangedWeights(const std::filesystem::path& weights,
   }
   const std::vector<char> bytes = torch::pickle_save(changed);
   const std::filesystem::path path =
-      std::filesystem::path(::testing::TempDir()) /
-      (std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()) + suffix +
-       ".pt");
+      std::filesystem::path(::testing::TempDir()) / (TestName() + suffix + ".pt");
   std::ofstream(path, std::ios::binary)
       .write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
   return path;
@@ -322,8 +319,34 @@ std::filesystem::path WritePoisonedWeights(const std::filesystem::path& weights)
       weights, "decoder.pi.6.bias", [](at::Tensor& bias) { bias.fill_(std::nan("")); }, "");
 }
 
+const std::filesystem::path kBundledHdWeights = SourceDir() / "models/hivt64-hd/weights.pt";
+
+// Weights whose lane path alone is poisoned: a scene with lanes gets NaN, one without keeps
+// finite outputs. Both run in one forward of one model.
+TEST_F(HivtPredictorTest, ANonFiniteSceneFallsBackAloneAndTheRestOfItsBatchKeepsHivt) {
+  options_.hd =
+      MakeModelDir("", WriteChangedWeights(
+                           kBundledHdWeights, "local_encoder.al_encoder.is_intersection_embed",
+                           [](at::Tensor& embed) { embed.fill_(std::nan("")); }, ""));
+  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  scene::SceneInput no_map = scene_;
+  no_map.scene_id = "no-map";
+  no_map.map_source = scene::MapSource::kNone;
+  absl::StatusOr<std::vector<scene::SceneForecast>> result = predictor->Predict({scene_, no_map});
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_TRUE((*result)[0].fallback);
+  EXPECT_NE((*result)[0].fallback_reason.find("non-finite"), std::string::npos)
+      << (*result)[0].fallback_reason;
+  EXPECT_NE((*result)[0].fallback_reason.find("constant velocity"), std::string::npos);
+  EXPECT_EQ((*result)[0].model.name, kConstantVelocityName);
+  EXPECT_FALSE((*result)[1].fallback) << (*result)[1].fallback_reason;
+  EXPECT_EQ((*result)[1].model.name, "hivt64-hd");
+  EXPECT_EQ((*result)[1].agents.size(), (*result)[0].agents.size());
+}
+
 TEST_F(HivtPredictorTest, ANonFiniteForwardFallsBackToConstantVelocityAndSaysWhy) {
-  options_.weights_path = WritePoisonedWeights(options_.weights_path).string();
+  options_.hd = MakeModelDir("", WritePoisonedWeights(kBundledHdWeights));
   std::unique_ptr<HivtPredictor> predictor = MakePredictor();
   ASSERT_NE(predictor, nullptr);
   absl::StatusOr<std::vector<scene::SceneForecast>> result = predictor->Predict({scene_});
@@ -334,6 +357,7 @@ TEST_F(HivtPredictorTest, ANonFiniteForwardFallsBackToConstantVelocityAndSaysWhy
       << forecast.fallback_reason;
   EXPECT_NE(forecast.fallback_reason.find("non-finite"), std::string::npos);
   EXPECT_EQ(forecast.map_source_used, scene::MapSource::kNone);
+  EXPECT_EQ(forecast.model.name, kConstantVelocityName);
   ASSERT_FALSE(forecast.agents.empty());
   for (const scene::AgentForecast& agent : forecast.agents) {
     for (const scene::ForecastMode& mode : agent.modes) {
@@ -345,9 +369,9 @@ TEST_F(HivtPredictorTest, ANonFiniteForwardFallsBackToConstantVelocityAndSaysWhy
   }
 }
 
-TEST_F(HivtPredictorTest, ANonFiniteForwardIsInternalWhenFallbackIsOff) {
-  options_.weights_path = WritePoisonedWeights(options_.weights_path).string();
-  options_.on_missing_map = MissingMapPolicy::kFailedPrecondition;
+TEST_F(HivtPredictorTest, ANonFiniteForwardIsInternalWhenModelFailuresFail) {
+  options_.hd = MakeModelDir("", WritePoisonedWeights(kBundledHdWeights));
+  options_.on_model_failure = OnModelFailure::kFail;
   std::unique_ptr<HivtPredictor> predictor = MakePredictor();
   ASSERT_NE(predictor, nullptr);
   EXPECT_EQ(predictor->Predict({scene_}).status().code(), absl::StatusCode::kInternal);
@@ -385,22 +409,26 @@ TEST_F(HivtPredictorTest, BatchOfScenesEqualsEachSceneAlone) {
   }
 }
 
-TEST_F(HivtPredictorTest, EachMapSourceUsedIsAnsweredByItsOwnWeights) {
-  const std::string hd_weights = options_.weights_path;
-  // Other weights for scenes without a map: the same model with a scaled location head.
-  const std::string no_map_weights = WriteChangedWeights(
-                                         hd_weights, "decoder.loc.3.weight",
-                                         [](at::Tensor& weight) { weight.mul_(3.0); }, "_no_map")
-                                         .string();
+TEST_F(HivtPredictorTest, EachMapSourceUsedIsAnsweredByItsOwnModel) {
+  // Another model for scenes without a map: the same weights with a scaled location head.
+  const ModelSource no_map_model =
+      MakeModelDir("_no_map",
+                   WriteChangedWeights(
+                       kBundledHdWeights, "decoder.loc.3.weight",
+                       [](at::Tensor& weight) { weight.mul_(3.0); }, "_no_map"),
+                   [](model::ModelCard& card) {
+                     card.name = "scaled-no-map";
+                     card.map_source = "none";
+                   });
   scene::SceneInput no_map = scene_;
   no_map.map_source = scene::MapSource::kNone;
   no_map.scene_id = "no-map";
 
   std::unique_ptr<HivtPredictor> hd_only = MakePredictor();
-  options_.weights_path = no_map_weights;
+  options_.hd = no_map_model;
   std::unique_ptr<HivtPredictor> no_map_only = MakePredictor();
-  options_.weights_path = hd_weights;
-  options_.no_map_weights_path = no_map_weights;
+  options_.hd = Bundled("hivt64-hd");
+  options_.none = no_map_model;
   std::unique_ptr<HivtPredictor> both = MakePredictor();
   ASSERT_TRUE(hd_only && no_map_only && both);
 
@@ -408,30 +436,77 @@ TEST_F(HivtPredictorTest, EachMapSourceUsedIsAnsweredByItsOwnWeights) {
   absl::StatusOr<std::vector<scene::SceneForecast>> by_hd = hd_only->Predict({scene_, no_map});
   absl::StatusOr<std::vector<scene::SceneForecast>> by_no_map = no_map_only->Predict({no_map});
   ASSERT_TRUE(mixed.ok() && by_hd.ok() && by_no_map.ok());
+  EXPECT_EQ((*mixed)[0].model.name, "hivt64-hd");
+  EXPECT_EQ((*mixed)[1].model.name, "scaled-no-map");
   const auto endpoint = [](const scene::SceneForecast& forecast) {
     return forecast.agents[0].modes[0].points_m[59];
   };
   EXPECT_NEAR(endpoint((*mixed)[0])[0], endpoint((*by_hd)[0])[0], 1e-3);
   EXPECT_NEAR(endpoint((*mixed)[1])[0], endpoint((*by_no_map)[0])[0], 1e-3);
   EXPECT_NEAR(endpoint((*mixed)[1])[1], endpoint((*by_no_map)[0])[1], 1e-3);
-  // ... and not what the HD weights say for that scene.
+  // ... and not what the HD model says for that scene.
   EXPECT_GT(std::hypot(endpoint((*mixed)[1])[0] - endpoint((*by_hd)[1])[0],
                        endpoint((*mixed)[1])[1] - endpoint((*by_hd)[1])[1]),
             0.1);
 
-  const auto& config = both->Info().config;
-  const auto digest = std::find_if(config.begin(), config.end(), [](const auto& entry) {
-    return entry.first == "no_map_weights_sha256";
-  });
-  ASSERT_NE(digest, config.end());
-  EXPECT_EQ(digest->second.size(), 64u);
+  const std::vector<const PredictorInfo*> models = both->Models();
+  ASSERT_EQ(models.size(), 3u) << "hd, none, then the baseline that answers model failures";
+  EXPECT_EQ(models[0]->name, "hivt64-hd");
+  EXPECT_EQ(models[0]->map_sources,
+            (std::vector<scene::MapSource>{scene::MapSource::kHd, scene::MapSource::kOsm}));
+  EXPECT_EQ(models[1]->name, "scaled-no-map");
+  EXPECT_EQ(models[1]->map_sources, std::vector<scene::MapSource>{scene::MapSource::kNone});
+  EXPECT_EQ(models[1]->weights_sha256.size(), 64u);
+  EXPECT_EQ(models[2]->name, kConstantVelocityName);
 }
 
-TEST_F(HivtPredictorTest, NamesTheMapSourceWeightsThatDoNotLoad) {
-  options_.osm_weights_path = "/nonexistent/other.pt";
-  const absl::Status status = HivtPredictor::Create(options_, *store_, nullptr).status();
+TEST_F(HivtPredictorTest, NamesTheMapSourceWhoseModelDoesNotLoad) {
+  options_.osm = ModelSource{"/nonexistent/model", {}, {}};
+  const absl::Status status = Create().status();
   EXPECT_FALSE(status.ok());
-  EXPECT_NE(status.message().find("osm_weights"), std::string::npos) << status;
+  EXPECT_TRUE(absl::StartsWith(status.message(), "models.osm: /nonexistent/model/card.json"))
+      << status;
+}
+
+TEST_F(HivtPredictorTest, RefusesACardThatDoesNotFitPreprocessingOrItsWeights) {
+  options_.hd = MakeModelDir("_steps", kBundledHdWeights,
+                             [](model::ModelCard& card) { card.model.historical_steps = 20; });
+  absl::Status status = Create().status();
+  EXPECT_EQ(status.code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(status.message().find("historical_steps is 20, preprocessing gives 50"),
+            std::string::npos)
+      << status;
+  options_.hd = MakeModelDir("_digest", kBundledHdWeights, [](model::ModelCard& card) {
+    card.weights_sha256 = std::string(64, 'a');
+  });
+  status = Create().status();
+  EXPECT_EQ(status.code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(status.message().find("differs from the card's"), std::string::npos) << status;
+}
+
+// The bundled HD model on the bundled Austin scene: the composition (radius, weights, class input,
+// decoding) against the values it gave when the model directories were introduced. A change of
+// any stage moves them by far more than the float summation order does.
+TEST_F(HivtPredictorTest, TheBundledHdModelForecastsTheBundledSceneAsItDid) {
+  std::unique_ptr<HivtPredictor> predictor = MakePredictor();
+  ASSERT_NE(predictor, nullptr);
+  absl::StatusOr<std::vector<scene::SceneForecast>> result = predictor->Predict({scene_});
+  ASSERT_TRUE(result.ok()) << result.status();
+  const scene::SceneForecast& forecast = (*result)[0];
+  ASSERT_GE(forecast.agents.size(), 3u);
+  const struct {
+    const char* track_id;
+    double x_m, y_m, probability;
+  } kGolden[] = {{"138951", -421.6883, 1450.2102, 0.267673},
+                 {"139190", -432.5004, 1297.8528, 0.354823},
+                 {"139208", -431.6141, 1311.9605, 0.356754}};
+  for (size_t i = 0; i < std::size(kGolden); ++i) {
+    const scene::AgentForecast& agent = forecast.agents[i];
+    EXPECT_EQ(agent.track_id, kGolden[i].track_id);
+    EXPECT_NEAR(agent.modes[0].points_m[59][0], kGolden[i].x_m, 5e-3) << agent.track_id;
+    EXPECT_NEAR(agent.modes[0].points_m[59][1], kGolden[i].y_m, 5e-3) << agent.track_id;
+    EXPECT_NEAR(agent.modes[0].probability, kGolden[i].probability, 1e-4) << agent.track_id;
+  }
 }
 
 // The Pittsburgh Bloomfield OSM region, as the region cache would hand it out.
@@ -452,46 +527,42 @@ OsmRegionLookup PittsburghRegion() {
       };
 }
 
-TEST_F(HivtPredictorTest, OsmScenesUseTheirOwnReceptiveField) {
+TEST_F(HivtPredictorTest, OsmScenesUseTheReceptiveFieldOfTheirModel) {
   absl::StatusOr<scene::ScenarioFile> scenario = scene::ReadScenarioCsv(
       SourceDir() / "data/scenes/3bffdcff-c3a7-38b6-a0f2-64196d130958_s000/scenario.csv");
   ASSERT_TRUE(scenario.ok()) << scenario.status();
   scene::SceneInput osm_scene = scenario->scene;
   osm_scene.map_source = scene::MapSource::kOsm;
   osm_scene.agents.resize(8);  // a few agents keep the forward quick
-  const auto lane_segments = [&](double osm_radius_m) {
-    options_.osm_map_radius_m = osm_radius_m;
-    absl::StatusOr<std::unique_ptr<HivtPredictor>> predictor =
-        HivtPredictor::Create(options_, *store_, PittsburghRegion());
-    EXPECT_TRUE(predictor.ok()) << predictor.status();
-    absl::StatusOr<std::vector<scene::SceneForecast>> result = (*predictor)->Predict({osm_scene});
+  const auto lane_segments = [&](std::optional<ModelSource> osm_model) {
+    options_.osm = std::move(osm_model);
+    std::unique_ptr<HivtPredictor> predictor = MakePredictor(PittsburghRegion());
+    EXPECT_NE(predictor, nullptr);
+    absl::StatusOr<std::vector<scene::SceneForecast>> result = predictor->Predict({osm_scene});
     EXPECT_TRUE(result.ok()) << result.status();
     EXPECT_EQ((*result)[0].map_source_used, scene::MapSource::kOsm);
-    return (*result)[0].lane_segments;
+    return std::pair((*result)[0].lane_segments, (*result)[0].model.name);
   };
-  const int at_map_radius = lane_segments(0.0);  // 100 m, as HD scenes
-  const int at_125_m = lane_segments(125.0);
-  EXPECT_GT(at_map_radius, 100);
-  EXPECT_GT(at_125_m, at_map_radius * 5 / 4);
-}
-
-TEST_F(HivtPredictorTest, RejectsAMapRadiusThatDiffersFromTheModels) {
-  options_.model.map_radius = 50.0;
-  EXPECT_EQ(HivtPredictor::Create(options_, *store_, nullptr).status().code(),
-            absl::StatusCode::kInvalidArgument);
+  const auto [by_hd_model, hd_name] = lane_segments(std::nullopt);  // 100 m, as HD scenes
+  const auto [by_osm_model, osm_name] = lane_segments(Bundled("hivt64-osm"));  // its card: 125 m
+  EXPECT_EQ(hd_name, "hivt64-hd");
+  EXPECT_EQ(osm_name, "hivt64-osm");
+  EXPECT_GT(by_hd_model, 100);
+  EXPECT_GT(by_osm_model, by_hd_model * 5 / 4);
 }
 
 TEST_F(HivtPredictorTest, WarmsUpEveryLoadedModel) {
   std::unique_ptr<HivtPredictor> predictor = MakePredictor();
   ASSERT_NE(predictor, nullptr);
   EXPECT_TRUE(predictor->WarmUp().ok()) << predictor->WarmUp();
-  // Poisoned weights for scenes without a map only: the warm-up reaches that second model too.
-  options_.no_map_weights_path = WritePoisonedWeights(options_.weights_path).string();
+  // A poisoned model for scenes without a map only: the warm-up reaches that second model too.
+  options_.none = MakeModelDir("_poisoned", WritePoisonedWeights(kBundledHdWeights),
+                               [](model::ModelCard& card) { card.name = "poisoned"; });
   predictor = MakePredictor();
   ASSERT_NE(predictor, nullptr);
   const absl::Status status = predictor->WarmUp();
   EXPECT_EQ(status.code(), absl::StatusCode::kInternal);
-  EXPECT_NE(status.message().find("map source none"), std::string::npos) << status;
+  EXPECT_NE(status.message().find("model poisoned (none)"), std::string::npos) << status;
   EXPECT_NE(status.message().find("non-finite"), std::string::npos) << status;
 }
 

@@ -24,6 +24,7 @@
 #include "common/paths.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "scene/scenario_csv.h"
+#include "scene/scene_dir.h"
 #include "scene_request.h"
 #include "support/server_process.h"
 
@@ -68,7 +69,7 @@ v1::PredictRequest Request(Kind kind) {
   options.map_source = v1::MAP_SOURCE_NONE;
   if (kind == Kind::kValidInlineMap) {
     options.map_source = v1::MAP_SOURCE_HD;
-    options.map_json = client::FindMapJson(dir);
+    options.map_json = scene::FindHdMapFile(dir).value();
   }
   absl::StatusOr<v1::Scene> scene = client::SceneFromScenario(*scenario, options);
   EXPECT_TRUE(scene.ok()) << scene.status();

@@ -15,16 +15,17 @@ add_dependencies(hivt_test_support hivt-server)
 hivt_set_warnings(hivt_test_support)
 
 # The main of every test binary: tests/CMakeLists.txt links it in place of gtest_main. Under
-# CI=true a skipped test fails its binary (ci_skips.h).
-add_library(hivt_test_main OBJECT test_main.cc ci_skips.cc)
+# CI=true a skipped test fails its binary (ci_skips.h). With it every binary finds the reference
+# fixtures, shared or bundled (fixture_paths.h), which CI requires to be the shared ones.
+add_library(hivt_test_main OBJECT test_main.cc ci_skips.cc fixture_paths.cc)
 add_library(hivt::test_main ALIAS hivt_test_main)
 target_include_directories(hivt_test_main PUBLIC ${PROJECT_SOURCE_DIR}/tests)
-target_link_libraries(hivt_test_main PUBLIC GTest::gmock GTest::gtest)
+target_link_libraries(hivt_test_main PUBLIC GTest::gmock GTest::gtest hivt::common)
 hivt_set_warnings(hivt_test_main)
 
 hivt_add_test(hivt_support_test
-  SOURCES ci_skips_test.cc forecast_checks_test.cc
-  DEPS hivt::proto
+  SOURCES ci_skips_test.cc fixture_paths_test.cc forecast_checks_test.cc
+  DEPS hivt::proto nlohmann_json::nlohmann_json
   LABEL unit)
 
 # The CI rule end to end, on a binary that skips: it must fail under CI=true and pass without.

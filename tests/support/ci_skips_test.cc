@@ -2,61 +2,36 @@
 // that every allowance says why. The rule end to end: ci_skip_check.cmake on ci_skip_probe.
 #include "support/ci_skips.h"
 
-#include <cstdlib>
-
 #include <gtest/gtest.h>
+
+#include "support/scoped_env.h"
 
 namespace hivt::testing {
 namespace {
 
-// Sets CI for the scope, then restores it.
-class ScopedCi {
- public:
-  explicit ScopedCi(const char* value) {
-    if (const char* old = std::getenv("CI"); old != nullptr) old_ = old;
-    had_ = std::getenv("CI") != nullptr;
-    if (value == nullptr) {
-      unsetenv("CI");
-    } else {
-      setenv("CI", value, 1);
-    }
-  }
-  ~ScopedCi() {
-    if (had_) {
-      setenv("CI", old_.c_str(), 1);
-    } else {
-      unsetenv("CI");
-    }
-  }
-
- private:
-  bool had_ = false;
-  std::string old_;
-};
-
 TEST(CiSkipsTest, CiIsTrueOrOneInAnyCase) {
   {
-    ScopedCi ci("true");
+    ScopedEnv ci("CI", "true");
     EXPECT_TRUE(RunningInCi());
   }
   {
-    ScopedCi ci("TRUE");
+    ScopedEnv ci("CI", "TRUE");
     EXPECT_TRUE(RunningInCi());
   }
   {
-    ScopedCi ci("1");
+    ScopedEnv ci("CI", "1");
     EXPECT_TRUE(RunningInCi());
   }
   {
-    ScopedCi ci("false");
+    ScopedEnv ci("CI", "false");
     EXPECT_FALSE(RunningInCi());
   }
   {
-    ScopedCi ci("");
+    ScopedEnv ci("CI", "");
     EXPECT_FALSE(RunningInCi());
   }
   {
-    ScopedCi ci(nullptr);
+    ScopedEnv ci("CI", nullptr);
     EXPECT_FALSE(RunningInCi());
   }
 }

@@ -10,6 +10,7 @@
 
 #include "common/paths.h"
 #include "inspect/scene_source.h"
+#include "scene/scene_dir.h"
 #include "support/binary_test.h"
 
 namespace hivt {
@@ -26,7 +27,7 @@ class SynthCliTest : public testing::BinaryTest {
 };
 
 TEST_F(SynthCliTest, WritesHdScenesThatLoadWithTheirMap) {
-  const fs::path map = *inspect::FindHdMapFile(scene_);
+  const fs::path map = scene::FindHdMapFile(scene_).value();
   ASSERT_EQ(Run(absl::StrCat("--hd-map '", map.string(), "' --out '", (dir_ / "out").string(),
                              "' --prefix mia --scenes 3 --seed 5")),
             0)

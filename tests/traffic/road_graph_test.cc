@@ -8,8 +8,10 @@
 #include <gtest/gtest.h>
 
 #include "common/paths.h"
-#include "inspect/scene_source.h"
 #include "map/hd_map_loader.h"
+#include "map/osm_region.h"
+#include "map/region_cache.h"
+#include "scene/scene_dir.h"
 
 namespace hivt::traffic {
 namespace {
@@ -30,7 +32,7 @@ double StartHeading(const RoadLane& lane) {
 }
 
 RoadGraph HdGraph() {
-  absl::StatusOr<std::filesystem::path> file = inspect::FindHdMapFile(kPittsburghScene);
+  absl::StatusOr<std::filesystem::path> file = scene::FindHdMapFile(kPittsburghScene);
   EXPECT_TRUE(file.ok()) << file.status();
   absl::StatusOr<map::HdMap> map = map::LoadHdMapFile(*file);
   EXPECT_TRUE(map.ok()) << map.status();
@@ -94,11 +96,11 @@ TEST(RoadGraphTest, PoseAlongFollowsTheLaneAndContinuesStraightPastItsEnds) {
 }
 
 TEST(RoadGraphTest, OsmWaysBecomeOneConnectedLanePerDirection) {
-  absl::StatusOr<std::shared_ptr<const inspect::OsmCityMap>> osm =
-      inspect::LoadOsmCityMap(kPittsburghOsm, scene::City::kPittsburgh);
+  absl::StatusOr<map::OsmLanes> osm =
+      map::LoadOsmLanesInCity(kPittsburghOsm, "PIT", map::RegionCacheOptions().region.lanes);
   ASSERT_TRUE(osm.ok()) << osm.status();
-  const RoadGraph graph = RoadGraphFromOsm((*osm)->lanes);
-  ASSERT_GT(graph.lanes.size(), (*osm)->lanes.polylines.size());  // cut at junctions, two-way split
+  const RoadGraph graph = RoadGraphFromOsm(*osm);
+  ASSERT_GT(graph.lanes.size(), osm->polylines.size());  // cut at junctions, two-way split
 
   int two_way_pairs = 0, with_successors = 0, with_stop_lines = 0;
   for (size_t a = 0; a < graph.lanes.size(); ++a) {

@@ -14,6 +14,7 @@
 #include "inspect/scene_source.h"
 #include "map/hd_map_loader.h"
 #include "scene/scenario_csv.h"
+#include "scene/scene_dir.h"
 
 namespace hivt::traffic {
 namespace {
@@ -23,7 +24,7 @@ const std::filesystem::path kMiamiScene =
 
 const RoadGraph& MiamiGraph() {
   static const RoadGraph graph = [] {
-    absl::StatusOr<std::filesystem::path> file = inspect::FindHdMapFile(kMiamiScene);
+    absl::StatusOr<std::filesystem::path> file = scene::FindHdMapFile(kMiamiScene);
     absl::StatusOr<map::HdMap> map = map::LoadHdMapFile(*file);
     return RoadGraphFromHdMap(*map);
   }();
@@ -80,7 +81,7 @@ TEST(TrafficSimulatorTest, ScenesPreprocessOnTheirHdMap) {
   std::ofstream(dir / "scenario.csv") << ScenarioCsv(Simulate(11));
   inspect::SceneSourceOptions options;
   options.scene_dir = dir;
-  options.hd_map_file = *inspect::FindHdMapFile(kMiamiScene);
+  options.hd_map_file = scene::FindHdMapFile(kMiamiScene).value();
   absl::StatusOr<std::unique_ptr<inspect::LoadedScene>> loaded = inspect::LoadScene(options);
   std::filesystem::remove_all(dir);
   ASSERT_TRUE(loaded.ok()) << loaded.status();

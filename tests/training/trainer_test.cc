@@ -16,6 +16,7 @@
 #include "common/paths.h"
 #include "inspect/scene_source.h"
 #include "model/hivt.h"
+#include "model/runtime.h"
 #include "model/weights.h"
 #include "scene/batching.h"
 
@@ -29,9 +30,17 @@ model::HivtOptions SmallHivt() {
   options.num_temporal_layers = 1;
   options.num_global_layers = 1;
   options.class_input = true;
-  options.intra_op_threads = 1;  // bit-for-bit repeatable
   return options;
 }
+
+// Bit-for-bit repeatable runs want one intra-op thread, which the program sets (hivt-train
+// --threads 1), not the trainer.
+class OneIntraOpThread : public ::testing::Environment {
+ public:
+  void SetUp() override { model::ConfigureRuntime(1); }
+};
+[[maybe_unused]] const ::testing::Environment* const kOneIntraOpThread =
+    ::testing::AddGlobalTestEnvironment(new OneIntraOpThread);
 
 const std::vector<TrainingScene>& BundledScenes() {
   static const std::vector<TrainingScene>* scenes = [] {
@@ -109,11 +118,9 @@ TEST(TrainerTest, TrainingFitsOneSceneAndStopsAfterItsEpochs) {
   EXPECT_EQ((*trainer)->RunEpoch(one, {}).status().code(), absl::StatusCode::kFailedPrecondition);
 }
 
-TEST(TrainerTest, ZeroIntraOpThreadsKeepsLibtorchsDefault) {
-  model::HivtOptions model_options = SmallHivt();
-  model_options.intra_op_threads = 0;
+TEST(TrainerTest, CreatingATrainerLeavesTheProcessThreadCountAlone) {
   const int before = at::get_num_threads();
-  absl::StatusOr<std::unique_ptr<Trainer>> trainer = Trainer::Create(model_options, FastOptions(1));
+  absl::StatusOr<std::unique_ptr<Trainer>> trainer = Trainer::Create(SmallHivt(), FastOptions(1));
   ASSERT_TRUE(trainer.ok()) << trainer.status();
   EXPECT_EQ(at::get_num_threads(), before);
 }

@@ -16,8 +16,10 @@
 #include <absl/strings/str_split.h>
 #include <nlohmann/json.hpp>
 
+#include "common/csv.h"
 #include "common/status_macros.h"
-#include "inspect/csv_table.h"
+#include "scene/frame.h"
+#include "scene/scene_input.h"
 
 namespace hivt::inspect {
 namespace {
@@ -29,12 +31,6 @@ constexpr double kAngleTolRad = 1e-6;
 constexpr double kChecksumRel = 1e-6;
 // fixtures/osm/README.md: positions and vectors 1e-4 m; row set exact except within 1e-4 m of R.
 constexpr double kOsmTolM = 1e-4;
-constexpr int kNow = 49;
-
-double WrapAngle(double a) {
-  constexpr double kTwoPi = 2.0 * M_PI;
-  return a - kTwoPi * std::floor((a + M_PI) / kTwoPi);
-}
 
 std::string Num(double v) { return absl::StrFormat("%.9g", v); }
 
@@ -78,7 +74,7 @@ class Collector {
              const std::string& where) {
     ColumnResult& c = Column(file, column, "1e-6 rad (wrapped)", true);
     ++c.compared;
-    const double diff = std::abs(WrapAngle(expected - actual));
+    const double diff = std::abs(scene::WrapAngle(expected - actual));
     c.worst = std::max(c.worst, diff);
     if (!(diff <= kAngleTolRad)) {
       Fail(c, absl::StrCat(where, ": expected ", Num(expected), ", actual ", Num(actual)));
@@ -406,7 +402,7 @@ void CompareAgents(const PreprocessSide& e, const PreprocessSide& a, const Exemp
         file, "aa_sources_t49", e.agents.Text(r, "aa_sources_t49"),
         a.agents.Text(r, "aa_sources_t49"),
         [&](int64_t source) {
-          return ex.agent_agent.count({kNow, source, node}) > 0;
+          return ex.agent_agent.count({scene::kNowStep, source, node}) > 0;
         },
         where);
   }
@@ -578,8 +574,8 @@ void ComparePreprocess(const PreprocessSide& e, const PreprocessSide& a, const E
             count_of(a.meta, "num_lane_actor_edges"), lane_actor_exempt, "num_lane_actor_edges");
   out.Count(file, "num_agent_edges_t49_within_local_radius",
             count_of(e.meta, "num_agent_edges_t49_within_local_radius"),
-            count_of(a.meta, "num_agent_edges_t49_within_local_radius"), ex.AgentAgentAt(kNow),
-            "num_agent_edges_t49_within_local_radius");
+            count_of(a.meta, "num_agent_edges_t49_within_local_radius"),
+            ex.AgentAgentAt(scene::kNowStep), "num_agent_edges_t49_within_local_radius");
   try {
     for (int c = 0; c < 2; ++c) {
       out.Number(file, c == 0 ? "origin_city[0]" : "origin_city[1]", "1e-4 m",

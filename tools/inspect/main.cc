@@ -15,7 +15,11 @@
 #include "inspect/reference_writer.h"
 #include "inspect/scene_source.h"
 #include "inspect/scene_svg.h"
+#include "map/osm_region.h"
+#include "map/region_cache.h"
 #include "model/hivt_options.h"
+#include "scene/scene_dir.h"
+#include "scene/scene_input.h"
 
 namespace {
 
@@ -81,7 +85,7 @@ void AddSceneFlags(CLI::App* command, SceneFlags* flags) {
   command->add_option("--osm", flags->osm, "OSM file (.osm, .osm.pbf, ...) for --map-source osm");
   command
       ->add_option("--map-radius", flags->map_radius_m,
-                   "receptive field in metres (preprocessing.md 7.4)")
+                   "receptive field in metres (docs/spec/preprocessing.md 7.4)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
 }
@@ -91,7 +95,7 @@ inspect::SceneSourceOptions SourceOptions(const SceneFlags& flags) {
   options.scene_dir = flags.scene_dir;
   options.scenario_file = flags.scenario;
   options.hd_map_file = flags.map;
-  options.map_source = *inspect::ParseMapSource(flags.map_source);  // checked by CLI11
+  options.map_source = *hivt::scene::MapSourceFromName(flags.map_source);  // checked by CLI11
   options.osm_file = flags.osm;
   options.map_radius_m = flags.map_radius_m;
   return options;
@@ -118,11 +122,12 @@ int RunPreprocess(const PreprocessFlags& flags) {
 
 int RunOsmLanes(const OsmLanesFlags& flags) {
   const std::filesystem::path scenario_path =
-      flags.scenario.empty() ? flags.scene_dir / "scenario.csv" : flags.scenario;
+      flags.scenario.empty() ? flags.scene_dir / hivt::scene::kScenarioFileName : flags.scenario;
   absl::StatusOr<hivt::scene::ScenarioFile> scenario = hivt::scene::ReadScenarioCsv(scenario_path);
   if (!scenario.ok()) return Fail(scenario.status());
   absl::StatusOr<hivt::map::OsmLanes> lanes =
-      inspect::LoadOsmForCity(flags.osm, scenario->scene.city);
+      hivt::map::LoadOsmLanesInCity(flags.osm, hivt::scene::CityCode(scenario->scene.city),
+                                    hivt::map::RegionCacheOptions().region.lanes);
   if (!lanes.ok()) return Fail(lanes.status());
   inspect::OsmWriteOptions options;
   options.name = flags.name;
@@ -182,8 +187,9 @@ int main(int argc, char** argv) {
       "(fixtures/preprocess/README.md)");
   AddSceneFlags(preprocess_cmd, &preprocess.scene);
   preprocess_cmd
-      ->add_option("--local-radius", preprocess.local_radius_m,
-                   "agent-agent radius of the model, for aa_steps.csv (spec 6.2)")
+      ->add_option(
+          "--local-radius", preprocess.local_radius_m,
+          "agent-agent radius of the model, for aa_steps.csv (docs/spec/preprocessing.md 6.2)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
   preprocess_cmd->add_option("--out", preprocess.out, "output directory")->required();

@@ -13,6 +13,7 @@
 #include <nlohmann/json.hpp>
 
 #include "map/lane_index.h"
+#include "map/region_cache.h"
 #include "model/step_graph.h"
 #include "scene/scene_input.h"
 
@@ -21,7 +22,6 @@ namespace {
 
 constexpr int kH = scene::kHistorySteps;
 constexpr int kF = scene::kFutureSteps;
-constexpr int kNow = kH - 1;
 
 // A file written in one go; Close() reports a failed write with the file's name.
 class OutputFile {
@@ -106,8 +106,9 @@ AgentAgentSteps CountAgentAgentEdges(const scene::EncodedScene& encoded, double 
   AgentAgentSteps result;
   result.steps.resize(kH);
   result.sources_now.assign(static_cast<size_t>(n), std::string(static_cast<size_t>(n), '0'));
-  // The edges are the model's own (spec 6.2); the pair loop only counts candidates and lists the
-  // pairs whose distance is too close to the radius for an exact comparison.
+  // The edges are the model's own (docs/spec/preprocessing.md 6.2); the pair loop only counts
+  // candidates and lists the pairs whose distance is too close to the radius for an exact
+  // comparison.
   const model::StepGraph graph = model::BuildStepGraph(encoded.input, kH, local_radius_m, {0, n});
   const std::vector<int64_t> edge_index = Longs(graph.edge_index);  // [2, E']
   const size_t num_edges = edge_index.size() / 2;
@@ -120,7 +121,7 @@ AgentAgentSteps CountAgentAgentEdges(const scene::EncodedScene& encoded, double 
       const int64_t target = edge_index[num_edges + edge];
       ++step.edges;
       ++step.in_degree[target];
-      if (t == kNow) result.sources_now[target][source] = '1';
+      if (t == scene::kNowStep) result.sources_now[target][source] = '1';
     }
     for (int64_t j = 0; j < n; ++j) {
       if (!valid(j, t)) continue;
@@ -190,8 +191,8 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
   nlohmann::json near_lane_actor = nlohmann::json::array();
   for (int64_t l = 0; l < num_lanes; ++l) {
     for (int64_t a = 0; a < n; ++a) {
-      const double dx = lane_positions[2 * l] - positions[(a * kH + kNow) * 2];
-      const double dy = lane_positions[2 * l + 1] - positions[(a * kH + kNow) * 2 + 1];
+      const double dx = lane_positions[2 * l] - positions[(a * kH + scene::kNowStep) * 2];
+      const double dy = lane_positions[2 * l + 1] - positions[(a * kH + scene::kNowStep) * 2 + 1];
       const double distance = std::hypot(dx, dy);
       if (std::abs(distance - scene.options.map_radius_m) <= kNearThresholdM) {
         near_lane_actor.push_back({l, a, distance});
@@ -223,9 +224,9 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
           i == encoded.av_index ? 1 : 0, ",", node.num_valid_history, ",", predict[i], ",",
           static_cast<int>(node.heading_source), ",", R9(node.rotate_angle_rad), ",",
           R9(node.heading_city_rad), ",", M6(node.x_city_m), ",", M6(node.y_city_m), ",",
-          M6(positions[(i * kH + kNow) * 2]), ",", M6(positions[(i * kH + kNow) * 2 + 1]), ",",
-          targets, ",", node_edges[i], ",", M4(node_sum_x[i]), ",", M4(node_sum_y[i]), ",",
-          aa.sources_now[i], "\n");
+          M6(positions[(i * kH + scene::kNowStep) * 2]), ",",
+          M6(positions[(i * kH + scene::kNowStep) * 2 + 1]), ",", targets, ",", node_edges[i], ",",
+          M4(node_sum_x[i]), ",", M4(node_sum_y[i]), ",", aa.sources_now[i], "\n");
     }
     if (absl::Status status = finish(*std::move(file)); !status.ok()) return status;
   }
@@ -335,7 +336,7 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
   meta_json["num_lane_segments"] = num_lanes;
   meta_json["num_lane_actor_edges"] = static_cast<int64_t>(pairs.lane.size());
   meta_json["num_agent_edges"] = encoded.input.edge_index.size(1);
-  meta_json["num_agent_edges_t49_within_local_radius"] = aa.steps[kNow].edges;
+  meta_json["num_agent_edges_t49_within_local_radius"] = aa.steps[scene::kNowStep].edges;
   meta_json["num_map_polylines"] = [&] {
     std::map<int64_t, bool> ids;
     for (const map::LaneSegment& s : scene.lanes->Segments(encoded.lane_segments)) {
@@ -375,8 +376,9 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
       absl::StrCat(num_lanes, " lane segments from ", meta_json["num_map_polylines"].get<int64_t>(),
                    " polylines within ", source.map_radius_m, " m"),
       absl::StrCat(pairs.lane.size(), " lane-actor pairs"),
-      absl::StrCat(encoded.input.edge_index.size(1), " agent-agent edges, ", aa.steps[kNow].edges,
-                   " within ", options.local_radius_m, " m at step 49"),
+      absl::StrCat(encoded.input.edge_index.size(1), " agent-agent edges, ",
+                   aa.steps[scene::kNowStep].edges, " within ", options.local_radius_m,
+                   " m at step ", scene::kNowStep),
   };
   return summary;
 }
@@ -386,7 +388,8 @@ absl::StatusOr<WriteSummary> WriteOsmReference(const map::OsmLanes& lanes,
                                                const std::filesystem::path& osm_file,
                                                const std::filesystem::path& out_dir,
                                                const OsmWriteOptions& options) {
-  absl::StatusOr<map::LaneIndex> index = map::LaneIndex::Build(lanes.polylines);
+  absl::StatusOr<map::LaneIndex> index =
+      map::LaneIndex::Build(lanes.polylines, map::RegionCacheOptions().region.index);
   if (!index.ok()) {
     return absl::Status(index.status().code(),
                         absl::StrCat(osm_file.string(), ": ", index.status().message()));

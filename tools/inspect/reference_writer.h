@@ -1,7 +1,8 @@
 // Writers for the reference formats: fixtures/preprocess/README.md (agents.csv, agent_steps.csv,
 // future.csv, lanes.csv, aa_steps.csv, meta.json) from an EncodedScene, and fixtures/osm/README.md
 // (lanes_<name>.csv, markers_<name>.csv) from OsmLanes. Every number comes from the library's
-// outputs; the counts of spec 6.2 (a model-side filter) are read off the EncodedScene tensors.
+// outputs; the counts of docs/spec/preprocessing.md 6.2 (a model-side filter) are read off the
+// EncodedScene tensors.
 #pragma once
 
 #include <cstdint>
@@ -40,7 +41,8 @@ struct AgentAgentSteps {
 AgentAgentSteps CountAgentAgentEdges(const scene::EncodedScene& encoded, double local_radius_m);
 
 struct PreprocessWriteOptions {
-  double local_radius_m = 50.0;  // the served model's agent-agent radius (spec 1, 6.2)
+  double local_radius_m =
+      50.0;  // the served model's agent-agent radius (docs/spec/preprocessing.md 1, 6.2)
 };
 
 // What was written, for the summary on stdout.

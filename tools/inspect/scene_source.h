@@ -1,6 +1,7 @@
-// SceneSource: a scene directory (scenario.csv + log_map_archive_*.json, as in shared/data) with a
-// map source, read and preprocessed by the same library calls the server makes: ReadScenarioCsv,
-// LoadHdMapFile / LoadOsmLanes + LaneIndex, PreprocessScene.
+// SceneSource: a scene directory (scenario.csv + log_map_archive_*.json, scene/scene_dir.h) with a
+// map source, read and preprocessed by the same library calls and options the server uses:
+// ReadScenarioCsv, LoadHdMapFile (HdMapStoreOptions) / LoadOsmRegion (RegionCacheOptions),
+// PreprocessScene.
 #pragma once
 
 #include <filesystem>
@@ -16,19 +17,12 @@
 #include "map/hd_map_loader.h"
 #include "map/lane_index.h"
 #include "map/lane_polyline.h"
-#include "map/osm_lanes.h"
+#include "map/osm_region.h"
 #include "scene/preprocess.h"
 #include "scene/scenario_csv.h"
 #include "scene/scene_input.h"
 
 namespace hivt::inspect {
-
-// An OSM file's lanes in one city's frame with their index: read once, shared by every scene of
-// that city (a training run reads thousands).
-struct OsmCityMap {
-  map::OsmLanes lanes;
-  map::LaneIndex index;  // over lanes.polylines
-};
 
 struct SceneSourceOptions {
   std::filesystem::path scene_dir;      // holds scenario.csv and (for HD) one log map archive
@@ -36,8 +30,7 @@ struct SceneSourceOptions {
   std::filesystem::path hd_map_file;    // empty: the one log_map_archive_*.json in scene_dir
   scene::MapSource map_source = scene::MapSource::kHd;  // kHd, kOsm or kNone
   std::filesystem::path osm_file;                       // required for kOsm
-  std::shared_ptr<const OsmCityMap> osm_map;            // kOsm: osm_file already read, or null
-  double map_radius_m = 100.0;                          // preprocessing.md 7.4 / 7.5
+  double map_radius_m = 100.0;                          // docs/spec/preprocessing.md 7.4 / 7.5
   absl::Status Validate() const;
 };
 
@@ -45,9 +38,9 @@ struct SceneSourceOptions {
 struct LoadedScene {
   SceneSourceOptions options;  // with the default paths filled in
   scene::ScenarioFile scenario;
-  std::optional<map::HdMap> hd_map;       // map source HD
-  std::shared_ptr<const OsmCityMap> osm;  // map source OSM
-  const map::LaneIndex* lanes = nullptr;  // the map's segments, nullptr for NONE
+  std::optional<map::HdMap> hd_map;           // map source HD
+  std::shared_ptr<const map::OsmRegion> osm;  // map source OSM
+  const map::LaneIndex* lanes = nullptr;      // the map's segments, nullptr for NONE
   int num_map_polylines = 0;
   scene::EncodedScene encoded;
 
@@ -61,22 +54,8 @@ struct LoadedScene {
 // FAILED_PRECONDITION (it does not cover the scene, or belongs to another city).
 absl::StatusOr<std::unique_ptr<LoadedScene>> LoadScene(const SceneSourceOptions& options);
 
-// The single log_map_archive_*.json of a scene directory.
-absl::StatusOr<std::filesystem::path> FindHdMapFile(const std::filesystem::path& scene_dir);
-
-// Reads an OSM file into the scene city's frame (spec/osm_map.md).
-absl::StatusOr<map::OsmLanes> LoadOsmForCity(const std::filesystem::path& osm_file,
-                                             scene::City city);
-
-// LoadOsmForCity and the index over its lanes.
-absl::StatusOr<std::shared_ptr<const OsmCityMap>> LoadOsmCityMap(
-    const std::filesystem::path& osm_file, scene::City city);
-
-// City-frame positions now (slot 49) of the agents observed now, in file order: the agents the
-// OSM selection of spec/osm_map.md 9 measures against.
+// City-frame positions now (slot kNowStep) of the agents observed now, in file order: the agents
+// the OSM selection of docs/spec/osm_map.md 9 measures against.
 std::vector<map::Point2> AgentsNow(const scene::ScenarioFile& scenario);
-
-// "hd", "osm", "none" -> MapSource; nullopt otherwise.
-std::optional<scene::MapSource> ParseMapSource(const std::string& name);
 
 }  // namespace hivt::inspect

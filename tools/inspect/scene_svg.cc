@@ -19,7 +19,6 @@ namespace {
 
 constexpr int kH = scene::kHistorySteps;
 constexpr int kF = scene::kFutureSteps;
-constexpr int kNow = kH - 1;
 
 // One colour per AV2 class (class input index 0-9).
 constexpr std::array<const char*, scene::kNumObjectTypes> kClassColours = {
@@ -120,14 +119,14 @@ std::string RenderSceneSvg(const LoadedScene& loaded, const SvgOptions& options)
     absl::StrAppendFormat(&svg,
                           "<circle cx=\"%.1f\" cy=\"%.1f\" r=\"%.1f\" fill=\"none\" "
                           "stroke=\"%s\" stroke-width=\"3\"/>\n",
-                          view.X(positions[(i * kH + kNow) * 2]),
-                          view.Y(positions[(i * kH + kNow) * 2 + 1]), radius * px_per_m,
+                          view.X(positions[(i * kH + scene::kNowStep) * 2]),
+                          view.Y(positions[(i * kH + scene::kNowStep) * 2 + 1]), radius * px_per_m,
                           kFieldColour);
   }
   for (int64_t i = 0; i < n; ++i) {
     absl::StrAppendFormat(&svg, "<circle cx=\"%.1f\" cy=\"%.1f\" r=\"%.1f\" fill=\"#cfe0f5\"/>\n",
-                          view.X(positions[(i * kH + kNow) * 2]),
-                          view.Y(positions[(i * kH + kNow) * 2 + 1]), radius * px_per_m);
+                          view.X(positions[(i * kH + scene::kNowStep) * 2]),
+                          view.Y(positions[(i * kH + scene::kNowStep) * 2 + 1]), radius * px_per_m);
   }
   absl::StrAppend(&svg, "</g>\n");
 
@@ -187,7 +186,8 @@ std::string RenderSceneSvg(const LoadedScene& loaded, const SvgOptions& options)
                           "<path d=\"%s\" fill=\"none\" stroke=\"%s\" stroke-width=\"1.6\" "
                           "stroke-opacity=\"0.8\"/>\n",
                           path, colour);
-    const double cx = positions[(i * kH + kNow) * 2], cy = positions[(i * kH + kNow) * 2 + 1];
+    const double cx = positions[(i * kH + scene::kNowStep) * 2],
+                 cy = positions[(i * kH + scene::kNowStep) * 2 + 1];
     if (options.show_future && node.predict) {
       std::string future = absl::StrCat("M", view.P(cx, cy));
       for (int k = 0; k < kF; ++k) {

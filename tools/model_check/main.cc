@@ -14,6 +14,7 @@
 
 #include "model/hivt_model.h"
 #include "model/parity.h"
+#include "model/runtime.h"
 
 namespace {
 
@@ -37,7 +38,6 @@ int Run(const CheckOptions& flags) {
   }
   hivt::model::HivtOptions options = parity_case->options;
   options.device = flags.device;
-  options.intra_op_threads = flags.threads;
   absl::StatusOr<std::unique_ptr<hivt::model::HivtModel>> model =
       hivt::model::HivtModel::Create(options, parity_case->weights_path);
   if (!model.ok()) {
@@ -115,5 +115,6 @@ int main(int argc, char** argv) {
   } catch (const CLI::ParseError& e) {
     return app.exit(e) == 0 ? kExitOk : kExitUsage;
   }
+  hivt::model::ConfigureRuntime(flags.threads);
   return Run(flags);
 }

@@ -14,8 +14,11 @@
 #include <absl/strings/str_format.h>
 
 #include "common/atomic_file.h"
-#include "inspect/scene_source.h"
 #include "map/hd_map_loader.h"
+#include "map/hd_map_store.h"
+#include "map/osm_region.h"
+#include "map/region_cache.h"
+#include "scene/scene_dir.h"
 #include "traffic/road_graph.h"
 #include "traffic/traffic_simulator.h"
 
@@ -44,13 +47,16 @@ std::optional<hivt::scene::City> CityOfMapFile(const std::filesystem::path& file
   return hivt::scene::CityFromCodeOrName(name.substr(mark - 3, 3));
 }
 
+// The lanes as the server reads the same map (its map store's and region cache's options).
 absl::StatusOr<hivt::traffic::RoadGraph> LoadGraph(const Flags& flags, hivt::scene::City city) {
   if (!flags.hd_map.empty()) {
-    absl::StatusOr<hivt::map::HdMap> map = hivt::map::LoadHdMapFile(flags.hd_map);
+    absl::StatusOr<hivt::map::HdMap> map =
+        hivt::map::LoadHdMapFile(flags.hd_map, hivt::map::HdMapStoreOptions().map);
     if (!map.ok()) return map.status();
     return hivt::traffic::RoadGraphFromHdMap(*map);
   }
-  absl::StatusOr<hivt::map::OsmLanes> lanes = hivt::inspect::LoadOsmForCity(flags.osm, city);
+  absl::StatusOr<hivt::map::OsmLanes> lanes = hivt::map::LoadOsmLanesInCity(
+      flags.osm, hivt::scene::CityCode(city), hivt::map::RegionCacheOptions().region.lanes);
   if (!lanes.ok()) return lanes.status();
   return hivt::traffic::RoadGraphFromOsm(*lanes);
 }
@@ -90,8 +96,8 @@ int Run(const Flags& flags) {
       std::cerr << "error: " << dir.string() << ": " << error.message() << "\n";
       return kExitFailure;
     }
-    if (absl::Status written =
-            hivt::WriteFileAtomically(dir / "scenario.csv", hivt::traffic::ScenarioCsv(*scene));
+    if (absl::Status written = hivt::WriteFileAtomically(dir / hivt::scene::kScenarioFileName,
+                                                         hivt::traffic::ScenarioCsv(*scene));
         !written.ok()) {
       std::cerr << "error: " << written.message() << "\n";
       return kExitFailure;

@@ -19,7 +19,6 @@
 
 #include <CLI/CLI.hpp>
 #include <absl/strings/ascii.h>
-#include <absl/strings/match.h>
 #include <absl/strings/str_cat.h>
 #include <absl/strings/str_format.h>
 #include <absl/strings/str_split.h>
@@ -27,8 +26,19 @@
 #include <unistd.h>
 
 #include "common/atomic_file.h"
-#include "inspect/scene_source.h"
+#include "common/sha256.h"
+#include "common/status_macros.h"
+#include "map/hd_map_loader.h"
+#include "map/hd_map_store.h"
+#include "map/osm_region.h"
+#include "map/region_cache.h"
+#include "model/model_card.h"
+#include "model/runtime.h"
 #include "model/tensor_dict.h"
+#include "scene/preprocess.h"
+#include "scene/scenario_csv.h"
+#include "scene/scene_dir.h"
+#include "scene/scene_input.h"
 #include "training/trainer.h"
 
 namespace {
@@ -48,25 +58,22 @@ struct Flags {
   std::filesystem::path init_weights;
   bool resume = false;
   std::string select_by = "all";
+  std::string name;  // the model's name in its card; empty: the output directory's name
+  std::string version = "1";
+  std::string commit;  // the tree that trains (scripts/train-defaults.sh passes git's)
+  int threads = 0;     // libtorch intra-op threads (model::ConfigureRuntime); 0 keeps the default
   hivt::model::HivtOptions model;
   hivt::training::TrainerOptions training;
 };
 
 // Scene directories: a directory with a scenario.csv, or every such directory directly below it.
-std::vector<std::filesystem::path> SceneDirs(const std::vector<std::filesystem::path>& roots) {
+absl::StatusOr<std::vector<std::filesystem::path>> SceneDirs(
+    const std::vector<std::filesystem::path>& roots) {
   std::vector<std::filesystem::path> dirs;
   for (const std::filesystem::path& root : roots) {
-    if (std::filesystem::exists(root / "scenario.csv")) {
-      dirs.push_back(root);
-      continue;
-    }
-    std::vector<std::filesystem::path> below;
-    std::error_code error;
-    for (const auto& entry : std::filesystem::directory_iterator(root, error)) {
-      if (std::filesystem::exists(entry.path() / "scenario.csv")) below.push_back(entry.path());
-    }
-    std::sort(below.begin(), below.end());
-    dirs.insert(dirs.end(), below.begin(), below.end());
+    HIVT_ASSIGN_OR_RETURN(const std::vector<std::filesystem::path> found,
+                          hivt::scene::FindSceneDirs(root, /*max_depth=*/1));
+    dirs.insert(dirs.end(), found.begin(), found.end());
   }
   return dirs;
 }
@@ -104,13 +111,9 @@ std::string LogOfDirectory(const std::filesystem::path& dir) {
 std::string LogOfScene(const std::filesystem::path& dir) {
   std::error_code error;
   if (!std::filesystem::exists(dir / "meta.json", error)) {
-    for (const auto& entry : std::filesystem::directory_iterator(dir, error)) {
-      const std::string name = entry.path().filename().string();
-      if (!absl::StartsWith(name, "log_map_archive_") || !absl::EndsWith(name, ".json") ||
-          !entry.is_symlink(error)) {
-        continue;
-      }
-      const std::filesystem::path target = std::filesystem::canonical(entry.path(), error);
+    const absl::StatusOr<std::filesystem::path> map = hivt::scene::FindHdMapFile(dir);
+    if (map.ok() && std::filesystem::is_symlink(*map, error)) {
+      const std::filesystem::path target = std::filesystem::canonical(*map, error);
       if (!error) return LogOfDirectory(target.parent_path());
     }
   }
@@ -147,49 +150,73 @@ nlohmann::json SortedLogs(const std::vector<std::filesystem::path>& dirs) {
   return nlohmann::json(std::vector<std::string>(logs.begin(), logs.end()));
 }
 
-absl::StatusOr<std::vector<hivt::training::TrainingScene>> LoadScenes(
-    const std::vector<std::filesystem::path>& roots, const Flags& flags,
-    const std::map<std::string, std::filesystem::path>& osm_by_city, int* uncovered) {
-  std::vector<hivt::training::TrainingScene> scenes;
-  std::map<std::string, std::shared_ptr<const hivt::inspect::OsmCityMap>> osm_maps;  // by city
-  for (const std::filesystem::path& dir : SceneDirs(roots)) {
-    hivt::inspect::SceneSourceOptions options;
-    options.scene_dir = dir;
-    options.map_source = *hivt::inspect::ParseMapSource(flags.map_source);
-    options.map_radius_m = flags.map_radius_m;
-    if (options.map_source == hivt::scene::MapSource::kOsm) {
-      absl::StatusOr<hivt::scene::ScenarioFile> scenario =
-          hivt::scene::ReadScenarioCsv(dir / "scenario.csv");
-      if (!scenario.ok()) return scenario.status();
-      const std::string city(hivt::scene::CityCode(scenario->scene.city));
-      const auto osm = osm_by_city.find(city);
-      if (osm == osm_by_city.end()) {
-        return absl::InvalidArgumentError(
-            absl::StrCat(dir.string(), ": city ", city, " has no --osm ", city, "=FILE"));
-      }
-      options.osm_file = osm->second;
-      std::shared_ptr<const hivt::inspect::OsmCityMap>& osm_map = osm_maps[city];
-      if (!osm_map) {
-        absl::StatusOr<std::shared_ptr<const hivt::inspect::OsmCityMap>> read =
-            hivt::inspect::LoadOsmCityMap(osm->second, scenario->scene.city);
-        if (!read.ok()) return read.status();
-        osm_map = *std::move(read);
-      }
-      options.osm_map = osm_map;
+// The region of `city` from its --osm file, read once per city.
+class OsmRegions {
+ public:
+  explicit OsmRegions(const std::map<std::string, std::filesystem::path>& files) : files_(files) {}
+
+  absl::StatusOr<std::shared_ptr<const hivt::map::OsmRegion>> Of(
+      hivt::scene::City city, const std::filesystem::path& scene_dir) {
+    const std::string code(hivt::scene::CityCode(city));
+    std::shared_ptr<const hivt::map::OsmRegion>& region = regions_[code];
+    if (region) return region;
+    const auto file = files_.find(code);
+    if (file == files_.end()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat(scene_dir.string(), ": city ", code, " has no --osm ", code, "=FILE"));
     }
-    absl::StatusOr<std::unique_ptr<hivt::inspect::LoadedScene>> loaded =
-        hivt::inspect::LoadScene(options);
-    if (options.map_source == hivt::scene::MapSource::kOsm &&
-        loaded.status().code() == absl::StatusCode::kFailedPrecondition) {
-      ++*uncovered;  // outside the city's OSM region: nothing to learn about OSM maps there
+    // The lanes as the server's region cache builds them.
+    HIVT_ASSIGN_OR_RETURN(region, hivt::map::LoadOsmRegion(file->second, code,
+                                                           hivt::map::RegionCacheOptions().region));
+    return region;
+  }
+
+ private:
+  const std::map<std::string, std::filesystem::path>& files_;
+  std::map<std::string, std::shared_ptr<const hivt::map::OsmRegion>> regions_;  // by city code
+};
+
+// The scenes of `dirs`, preprocessed on the lanes the server would give them: the scene's own HD
+// map, its city's OSM region or none. With OSM, a scene that no road of its region reaches is
+// counted in `uncovered` and left out: there is nothing to learn about OSM maps there.
+absl::StatusOr<std::vector<hivt::training::TrainingScene>> LoadScenes(
+    const std::vector<std::filesystem::path>& dirs, const Flags& flags, OsmRegions& osm_regions,
+    int* uncovered) {
+  const hivt::scene::MapSource map_source =
+      *hivt::scene::MapSourceFromName(flags.map_source);  // checked by CLI11
+  hivt::scene::PreprocessOptions preprocess;
+  preprocess.map_radius_m = flags.map_radius_m;
+  std::vector<hivt::training::TrainingScene> scenes;
+  for (const std::filesystem::path& dir : dirs) {
+    const std::filesystem::path scenario_file = dir / hivt::scene::kScenarioFileName;
+    HIVT_ASSIGN_OR_RETURN(const hivt::scene::ScenarioFile scenario,
+                          hivt::scene::ReadScenarioCsv(scenario_file));
+    std::optional<hivt::map::HdMap> hd_map;
+    std::shared_ptr<const hivt::map::OsmRegion> osm_region;
+    const hivt::map::LaneIndex* lanes = nullptr;
+    if (map_source == hivt::scene::MapSource::kHd) {
+      HIVT_ASSIGN_OR_RETURN(const std::filesystem::path map_file, hivt::scene::FindHdMapFile(dir));
+      // The lanes as the server's map store builds them.
+      HIVT_ASSIGN_OR_RETURN(hd_map,
+                            hivt::map::LoadHdMapFile(map_file, hivt::map::HdMapStoreOptions().map));
+      lanes = &hd_map->index;
+    } else if (map_source == hivt::scene::MapSource::kOsm) {
+      HIVT_ASSIGN_OR_RETURN(osm_region, osm_regions.Of(scenario.scene.city, dir));
+      lanes = &osm_region->index;
+    }
+    const hivt::scene::GroundTruth truth{scenario.futures, scenario.object_categories};
+    absl::StatusOr<hivt::scene::EncodedScene> encoded =
+        hivt::scene::PreprocessScene(scenario.scene, lanes, preprocess, truth);
+    if (!encoded.ok()) {
+      return absl::Status(encoded.status().code(),
+                          absl::StrCat(scenario_file.string(), ": ", encoded.status().message()));
+    }
+    if (map_source == hivt::scene::MapSource::kOsm && encoded->lane_segments.empty()) {
+      ++*uncovered;
       continue;
     }
-    if (!loaded.ok()) return loaded.status();
-    scenes.push_back(hivt::training::MakeTrainingScene(dir.filename().string(), (*loaded)->encoded,
-                                                       (*loaded)->scenario));
-  }
-  if (scenes.empty() && !roots.empty()) {
-    return absl::NotFoundError("no scene directory (with a scenario.csv) under the given paths");
+    scenes.push_back(
+        hivt::training::MakeTrainingScene(dir.filename().string(), *std::move(encoded), scenario));
   }
   return scenes;
 }
@@ -271,25 +298,6 @@ constexpr const char* kCsvHeader =
     "vehicles_count,vehicles_min_ade6,vehicles_min_fde6,vehicles_mr6,vehicles_brier_min_fde6,"
     "seconds\n";
 
-nlohmann::json ModelJson(const hivt::model::HivtOptions& m) {
-  return {{"historical_steps", m.historical_steps},
-          {"future_steps", m.future_steps},
-          {"num_modes", m.num_modes},
-          {"rotate", m.rotate},
-          {"node_dim", m.node_dim},
-          {"edge_dim", m.edge_dim},
-          {"embed_dim", m.embed_dim},
-          {"num_heads", m.num_heads},
-          {"dropout", m.dropout},
-          {"num_temporal_layers", m.num_temporal_layers},
-          {"num_global_layers", m.num_global_layers},
-          {"local_radius", m.local_radius},
-          {"map_radius", m.map_radius},
-          {"parallel", m.parallel},
-          {"class_input", m.class_input},
-          {"num_classes", m.num_classes}};
-}
-
 int Run(const Flags& flags) {
   std::map<std::string, std::filesystem::path> osm_by_city;
   for (const std::string& entry : flags.osm_files) {
@@ -300,18 +308,31 @@ int Run(const Flags& flags) {
     }
     osm_by_city[parts[0]] = parts[1];
   }
-  const std::vector<SplitScenes> splits = {{"--train", SceneDirs(flags.train_dirs)},
-                                           {"--val", SceneDirs(flags.val_dirs)},
-                                           {"--test", SceneDirs(flags.test_dirs)}};
+  std::vector<SplitScenes> splits;
+  for (const auto& [flag, roots] : {std::pair{"--train", &flags.train_dirs},
+                                    {"--val", &flags.val_dirs},
+                                    {"--test", &flags.test_dirs}}) {
+    absl::StatusOr<std::vector<std::filesystem::path>> dirs = SceneDirs(*roots);
+    if (!dirs.ok()) {
+      std::cerr << "error: " << flag << " " << dirs.status().message() << "\n";
+      return kExitFailure;
+    }
+    splits.push_back({flag, *std::move(dirs)});
+  }
   if (const std::optional<std::string> shared = LogInTwoSplits(splits)) {
     std::cerr << "error: " << *shared << "\n";
     return kExitUsage;
   }
+  if (splits[0].dirs.empty()) {
+    std::cerr << "error: no scene directory (with a scenario.csv) under the --train paths\n";
+    return kExitFailure;
+  }
+  OsmRegions osm_regions(osm_by_city);
   int train_uncovered = 0, val_uncovered = 0;
   absl::StatusOr<std::vector<hivt::training::TrainingScene>> train =
-      LoadScenes(flags.train_dirs, flags, osm_by_city, &train_uncovered);
+      LoadScenes(splits[0].dirs, flags, osm_regions, &train_uncovered);
   absl::StatusOr<std::vector<hivt::training::TrainingScene>> val =
-      train.ok() ? LoadScenes(flags.val_dirs, flags, osm_by_city, &val_uncovered) : train;
+      train.ok() ? LoadScenes(splits[1].dirs, flags, osm_regions, &val_uncovered) : train;
   if (!train.ok() || !val.ok()) {
     std::cerr << "error: " << (train.ok() ? val : train).status().ToString() << "\n";
     return kExitFailure;
@@ -366,8 +387,21 @@ int Run(const Flags& flags) {
     std::ofstream(csv, std::ios::trunc) << kCsvHeader;
   }
 
+  // What the model directory says of itself (docs/model-card.md); the sections below add the
+  // training settings, the data and the validation history.
+  hivt::model::ModelCard identity;
+  identity.name = flags.name.empty() ? flags.out_dir.filename().string() : flags.name;
+  identity.version = flags.version;
+  identity.trained = true;
+  identity.model = flags.model;
+  identity.map_source = flags.map_source;
+  identity.commit = flags.commit;
+  const std::filesystem::path best_weights = flags.out_dir / "best_weights.pt";
+  if (flags.resume && std::filesystem::exists(best_weights)) {
+    absl::StatusOr<std::string> digest = hivt::FileSha256Hex(best_weights);
+    if (digest.ok()) identity.weights_sha256 = *std::move(digest);
+  }
   nlohmann::json card = {
-      {"model", ModelJson(flags.model)},
       {"training",
        {{"epochs", flags.training.epochs},
         {"batch_size", flags.training.batch_size},
@@ -439,28 +473,34 @@ int Run(const Flags& flags) {
       const double value = Selected(v, flags.select_by).min_fde_m;
       if (value < best) {
         best = value;
-        if (absl::Status status = hivt::model::SaveTensorDict((*trainer)->StateDict(),
-                                                              flags.out_dir / "best_weights.pt");
+        if (absl::Status status =
+                hivt::model::SaveTensorDict((*trainer)->StateDict(), best_weights);
             !status.ok()) {
           std::cerr << "error: " << status.ToString() << "\n";
           return kExitFailure;
         }
+        absl::StatusOr<std::string> digest = hivt::FileSha256Hex(best_weights);
+        if (!digest.ok()) {
+          std::cerr << "error: " << digest.status().ToString() << "\n";
+          return kExitFailure;
+        }
+        identity.weights_sha256 = *std::move(digest);
         card["best"] = {{"epoch", report->epoch},
                         {"selected_by", flags.select_by + " minFDE6"},
                         {"value", value},
                         {"validation", card["last_validation"]}};
       }
     }
-    if (absl::Status status = hivt::WriteFileAtomically(card_path, card.dump(2) + "\n");
-        !status.ok()) {
-      std::cerr << "error: " << status.ToString() << "\n";
+    absl::StatusOr<std::string> card_text = hivt::model::MergeModelCard(identity, card.dump());
+    absl::Status written =
+        card_text.ok() ? hivt::WriteFileAtomically(card_path, *card_text) : card_text.status();
+    if (!written.ok()) {
+      std::cerr << "error: " << written.ToString() << "\n";
       return kExitFailure;
     }
   }
   std::cout << "done: " << (*trainer)->epochs_done() << " epochs; checkpoint " << last.string()
-            << (val->empty() ? ""
-                             : ", best weights " + (flags.out_dir / "best_weights.pt").string())
-            << "\n";
+            << (val->empty() ? "" : ", best weights " + best_weights.string()) << "\n";
   return kExitOk;
 }
 
@@ -491,6 +531,9 @@ int main(int argc, char** argv) {
   app.add_flag("--resume", flags.resume, "continue from OUT/last when it exists");
   app.add_option("--init-weights", flags.init_weights,
                  "start from this official-format state_dict");
+  app.add_option("--name", flags.name, "the model's name in card.json (default: --out's name)");
+  app.add_option("--version", flags.version, "the model's version in card.json");
+  app.add_option("--commit", flags.commit, "the commit of the tree that trains, for card.json");
   app.add_option("--select-by", flags.select_by,
                  "validation group whose minFDE6 picks the best weights")
       ->check(CLI::IsMember({"all", "focal", "scored", "vehicles"}));
@@ -501,8 +544,7 @@ int main(int argc, char** argv) {
   app.add_option("--local-radius", flags.model.local_radius, "agent-agent radius in metres");
   app.add_option("--dropout", flags.model.dropout);
   app.add_flag("!--no-class-input", flags.model.class_input, "train without the agent class input");
-  app.add_option("--threads", flags.model.intra_op_threads,
-                 "intra-op threads (0: libtorch default)");
+  app.add_option("--threads", flags.threads, "intra-op threads (0: libtorch default)");
   app.add_option("--epochs", flags.training.epochs);
   app.add_option("--batch-size", flags.training.batch_size, "scenes per step");
   app.add_option("--lr", flags.training.learning_rate);
@@ -526,5 +568,6 @@ int main(int argc, char** argv) {
   // The server cuts the lane-actor pairs at its selection radius (predictor.map_radius_m), so the
   // weights learn with that one radius too.
   flags.model.map_radius = flags.map_radius_m;
+  hivt::model::ConfigureRuntime(flags.threads);
   return Run(flags);
 }

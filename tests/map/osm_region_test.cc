@@ -1,0 +1,80 @@
+// Tests for map/osm_region: the region a tool loads (hivt-train, hivt-synth-traffic,
+// hivt-inspect call LoadOsmRegion / LoadOsmLanesInCity with RegionCacheOptions().region) is the
+// one the server's RegionCache serves, segment for segment; and loader errors.
+#include "map/osm_region.h"
+
+#include <memory>
+#include <vector>
+
+#include <absl/time/clock.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "common/paths.h"
+#include "map/region_cache.h"
+
+namespace hivt::map {
+namespace {
+
+const std::filesystem::path kPittsburgh =
+    SourceDir() / "data/osm/3bffdcff-c3a7-38b6-a0f2-64196d130958.derived.osm";
+
+void ExpectSameSegments(const LaneIndex& served, const LaneIndex& loaded) {
+  ASSERT_EQ(served.num_segments(), loaded.num_segments());
+  ASSERT_GT(served.num_segments(), 0);
+  const std::vector<LaneSegment> a = served.AllSegments();
+  const std::vector<LaneSegment> b = loaded.AllSegments();
+  for (size_t s = 0; s < a.size(); ++s) {
+    EXPECT_EQ(a[s].polyline_id, b[s].polyline_id) << "segment " << s;
+    EXPECT_EQ(a[s].segment_index, b[s].segment_index) << "segment " << s;
+    EXPECT_EQ(a[s].start_city_m.x_m, b[s].start_city_m.x_m) << "segment " << s;
+    EXPECT_EQ(a[s].start_city_m.y_m, b[s].start_city_m.y_m) << "segment " << s;
+    EXPECT_EQ(a[s].end_city_m.x_m, b[s].end_city_m.x_m) << "segment " << s;
+    EXPECT_EQ(a[s].end_city_m.y_m, b[s].end_city_m.y_m) << "segment " << s;
+    EXPECT_EQ(a[s].is_intersection, b[s].is_intersection) << "segment " << s;
+  }
+  const std::vector<Point2> near = {a.front().start_city_m, a.back().end_city_m};
+  EXPECT_EQ(served.SegmentsNear(near, 100.0), loaded.SegmentsNear(near, 100.0));
+}
+
+TEST(OsmRegionTest, TheToolsLoadTheRegionTheServerServes) {
+  RegionCacheOptions options;
+  options.regions = {{"PIT", kPittsburgh}};
+  absl::StatusOr<std::unique_ptr<RegionCache>> cache = RegionCache::Create(options, nullptr);
+  ASSERT_TRUE(cache.ok()) << cache.status();
+  absl::StatusOr<std::shared_ptr<const OsmRegion>> served =
+      (*cache)->Get("PIT", absl::Now() + absl::Seconds(60));
+  ASSERT_TRUE(served.ok()) << served.status();
+
+  absl::StatusOr<std::shared_ptr<const OsmRegion>> loaded =
+      LoadOsmRegion(kPittsburgh, "PIT", RegionCacheOptions().region);
+  ASSERT_TRUE(loaded.ok()) << loaded.status();
+  EXPECT_EQ((*loaded)->source_sha256, (*served)->source_sha256);
+  EXPECT_EQ((*loaded)->report.num_polylines, (*served)->report.num_polylines);
+  ExpectSameSegments((*served)->index, (*loaded)->index);
+
+  // The lanes themselves (the traffic generator's road graph) come from the same loader.
+  absl::StatusOr<OsmLanes> lanes =
+      LoadOsmLanesInCity(kPittsburgh, "pittsburgh", RegionCacheOptions().region.lanes);
+  ASSERT_TRUE(lanes.ok()) << lanes.status();
+  absl::StatusOr<LaneIndex> index =
+      LaneIndex::Build(lanes->polylines, RegionCacheOptions().region.index);
+  ASSERT_TRUE(index.ok()) << index.status();
+  ExpectSameSegments((*served)->index, *index);
+}
+
+TEST(OsmRegionTest, RecordsTheLoadAndFailsOnAnUnknownCityOrFile) {
+  absl::StatusOr<std::shared_ptr<const OsmRegion>> region =
+      LoadOsmRegion(kPittsburgh, "PIT", OsmRegionOptions(), /*version=*/3);
+  ASSERT_TRUE(region.ok()) << region.status();
+  EXPECT_EQ((*region)->city_code, "PIT");
+  EXPECT_EQ((*region)->source_path, kPittsburgh);
+  EXPECT_EQ((*region)->version, 3);
+  EXPECT_GT((*region)->resident_bytes, 0);
+  EXPECT_FALSE(LoadOsmRegion(kPittsburgh, "XYZ", OsmRegionOptions()).ok());
+  EXPECT_EQ(LoadOsmRegion("/nonexistent.osm", "PIT", OsmRegionOptions()).status().code(),
+            absl::StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace hivt::map
