@@ -39,11 +39,16 @@ if [ ${#files[@]} -eq 0 ]; then
     mapfile -t files < <(git ls-files '*.cc')
   else
     if [ -z "$base" ]; then
-      # On main itself (or without origin/main) the change is the last commit; a shallow clone
-      # without its parent compares with the empty tree, so every file counts as changed.
+      # On main itself (or without origin/main) the change is the last commit. A shallow clone
+      # without the parent has no change to compare: the tree's findings are fixed as files are
+      # touched, so it checks nothing rather than every file (--all does that).
       base=$(git merge-base HEAD origin/main 2>/dev/null || true)
       if [ -z "$base" ] || [ "$base" = "$(git rev-parse HEAD)" ]; then
-        base=$(git rev-parse -q --verify 'HEAD~1^{commit}' || git hash-object -t tree /dev/null)
+        base=$(git rev-parse -q --verify 'HEAD~1^{commit}' || true)
+      fi
+      if [ -z "$base" ]; then
+        echo "clang-tidy: no parent commit to compare with (shallow clone): nothing to check"
+        exit 0
       fi
     fi
     echo "clang-tidy: .cc files changed since $(git rev-parse --short "$base")"

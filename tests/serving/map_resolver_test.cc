@@ -40,7 +40,7 @@ class MapResolverTest : public ::testing::Test {
   }
 
   // A region cache stand-in answering `status` (OK: the region).
-  OsmRegionLookup Regions(absl::Status status = absl::OkStatus()) {
+  static OsmRegionLookup Regions(const absl::Status& status = absl::OkStatus()) {
     return
         [status](scene::City, absl::Time) -> absl::StatusOr<std::shared_ptr<const map::OsmRegion>> {
           if (!status.ok()) return status;

@@ -1,5 +1,4 @@
 # Test doubles and helpers shared by the test binaries.
-find_package(CURL REQUIRED)
 hivt_add_proto_library(reflection_proto
   ROOT ${CMAKE_CURRENT_SOURCE_DIR}/proto
   PROTOS grpc/reflection/v1alpha/reflection.proto)
