@@ -80,7 +80,7 @@ run_model() {
     *) echo "usage: $0 run hd|osm|none" >&2; exit 2 ;;
   esac
   # The receptive field of the paper's best configurations: 100 m for HD, 125 m for OSM (the
-  # server's predictor.osm_map_radius_m).
+  # model card records it as model.map_radius, which the server preprocesses with).
   local osm_flags=() radius=100
   if [ "$source" = osm ]; then
     for region in "${osm_regions[@]}"; do osm_flags+=(--osm "$region"); done
