@@ -61,6 +61,7 @@ struct AgentInput {
   std::vector<AgentState> history;
 };
 
+// serving/hivt_predictor.cc WithoutInlineMap copies every field but hd_map_json: keep it in step.
 struct SceneInput {
   std::string scene_id;
   City city = City::kAustin;

@@ -54,10 +54,17 @@ class PreparedHivtScene final : public PreparedScene {
   scene::SceneInput fallback_input;
 };
 
+// Field by field: a whole copy would first copy the inline map's megabytes, on every Prepare.
 scene::SceneInput WithoutInlineMap(const scene::SceneInput& scene) {
-  scene::SceneInput copy = scene;
-  copy.hd_map_json.clear();
-  copy.hd_map_json.shrink_to_fit();
+  scene::SceneInput copy;
+  copy.scene_id = scene.scene_id;
+  copy.city = scene.city;
+  copy.map_source = scene.map_source;
+  copy.agents = scene.agents;
+  copy.hd_map_id = scene.hd_map_id;
+  copy.horizon_steps = scene.horizon_steps;
+  copy.num_modes = scene.num_modes;
+  copy.predict = scene.predict;
   return copy;
 }
 
