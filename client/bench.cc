@@ -21,6 +21,7 @@
 
 #include "common/status_macros.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
+#include "measurement.h"
 #include "scene/scenario_csv.h"
 #include "scene/scene_dir.h"
 #include "scene/scene_input.h"
@@ -62,7 +63,6 @@ class Recorder {
     std::lock_guard<std::mutex> lock(mu_);
     ++answered_total_;
     if (answered < measure_from_) return;
-    first_ = std::min(first_, answered);
     last_ = std::max(last_, answered);
     const int code = static_cast<int>(status.error_code());
     const char* code_name = code >= 0 && code <= 16 ? kCodeNames[code] : "UNKNOWN";
@@ -99,12 +99,14 @@ class Recorder {
     int64_t ok = 0;
     int64_t ok_scenes = 0;
     double window_s = 0.0;
+    double last_answer_s = 0.0;  // since the start; 0 without a counted answer
     std::map<std::string, int64_t> by_code;
     std::map<std::string, ErrorSpan> error_spans;
-    double p50 = 0, p90 = 0, p99 = 0, p999 = 0, max = 0, mean = 0;
+    LatencyStats latency_ms;
     double server_total_ms = 0, server_model_ms = 0, server_queue_ms = 0;
   };
-  Summary Summarize(Clock::time_point ended) {
+  // `scheduled_end`: when the run's schedule ended (the duration, or the request cap).
+  Summary Summarize(Clock::time_point scheduled_end) {
     std::lock_guard<std::mutex> lock(mu_);
     Summary s;
     for (const auto& [code, count] : by_code_) s.counted += count;
@@ -112,25 +114,13 @@ class Recorder {
     s.error_spans = error_spans_;
     s.ok = static_cast<int64_t>(latencies_ms_.size());
     s.ok_scenes = ok_scenes_;
-    s.window_s = Seconds(std::max(last_, ended) - measure_from_);
-    std::vector<double> sorted = latencies_ms_;
-    std::sort(sorted.begin(), sorted.end());
-    auto at = [&](double q) {
-      if (sorted.empty()) return 0.0;
-      return sorted[std::min(sorted.size() - 1, static_cast<size_t>(q * sorted.size()))];
-    };
-    s.p50 = at(0.5);
-    s.p90 = at(0.9);
-    s.p99 = at(0.99);
-    s.p999 = at(0.999);
-    s.max = sorted.empty() ? 0.0 : sorted.back();
-    double sum = 0.0;
-    for (double v : sorted) sum += v;
-    if (!sorted.empty()) {
-      s.mean = sum / sorted.size();
-      s.server_total_ms = server_total_s_ * 1e3 / sorted.size();
-      s.server_model_ms = server_model_s_ * 1e3 / sorted.size();
-      s.server_queue_ms = server_queue_s_ * 1e3 / sorted.size();
+    s.window_s = MeasuringWindowSeconds(measure_from_, scheduled_end, last_);
+    if (last_ != Clock::time_point::min()) s.last_answer_s = Seconds(last_ - start_);
+    s.latency_ms = SummarizeLatencies(latencies_ms_);
+    if (s.ok > 0) {
+      s.server_total_ms = server_total_s_ * 1e3 / s.ok;
+      s.server_model_ms = server_model_s_ * 1e3 / s.ok;
+      s.server_queue_ms = server_queue_s_ * 1e3 / s.ok;
     }
     return s;
   }
@@ -147,7 +137,6 @@ class Recorder {
   double server_total_s_ = 0.0;
   double server_model_s_ = 0.0;
   double server_queue_s_ = 0.0;
-  Clock::time_point first_ = Clock::time_point::max();
   Clock::time_point last_ = Clock::time_point::min();
 };
 
@@ -282,8 +271,11 @@ void ShowProgress(const BenchOptions& options, Recorder& recorder, Clock::time_p
 
 using Channels = std::vector<std::shared_ptr<grpc::Channel>>;
 
-void RunClosedLoop(const BenchOptions& options, const std::vector<v1::PredictRequest>& requests,
-                   const Channels& channels, Recorder& recorder, Clock::time_point end) {
+// Returns when the schedule ended: `end`, or earlier when the request cap stopped the callers.
+Clock::time_point RunClosedLoop(const BenchOptions& options,
+                                const std::vector<v1::PredictRequest>& requests,
+                                const Channels& channels, Recorder& recorder,
+                                Clock::time_point end) {
   std::atomic<int64_t> issued{0};
   std::vector<std::thread> callers;
   for (int c = 0; c < options.concurrency; ++c) {
@@ -305,11 +297,15 @@ void RunClosedLoop(const BenchOptions& options, const std::vector<v1::PredictReq
     });
   }
   for (std::thread& caller : callers) caller.join();
+  return std::min(Clock::now(), end);
 }
 
-void RunOpenLoop(const BenchOptions& options, const std::vector<v1::PredictRequest>& requests,
-                 const Channels& channels, Recorder& recorder, Clock::time_point start,
-                 Clock::time_point end) {
+// Returns when the schedule ended: `end`, or the planned send time of the first request the cap
+// left out. Answers that come later extend the window, not the schedule.
+Clock::time_point RunOpenLoop(const BenchOptions& options,
+                              const std::vector<v1::PredictRequest>& requests,
+                              const Channels& channels, Recorder& recorder, Clock::time_point start,
+                              Clock::time_point end) {
   std::vector<std::unique_ptr<v1::PredictionService::Stub>> stubs;
   for (const auto& channel : channels) stubs.push_back(v1::PredictionService::NewStub(channel));
   struct Call {
@@ -350,6 +346,7 @@ void RunOpenLoop(const BenchOptions& options, const std::vector<v1::PredictReque
   }
   std::unique_lock<std::mutex> lock(mu);
   changed.wait(lock, [&] { return in_flight == 0; });
+  return std::min(next, end);
 }
 
 void AppendCsv(const BenchOptions& options, const Recorder::Summary& s, const BatchStats& batch,
@@ -376,8 +373,9 @@ void AppendCsv(const BenchOptions& options, const Recorder::Summary& s, const Ba
                options.mode == "open" ? options.rate_rps : 0.0, options.scenes_per_request,
                static_cast<long long>(s.counted), static_cast<long long>(s.ok),
                static_cast<long long>(s.counted - s.ok), s.window_s, throughput_rps, throughput_sps,
-               s.p50, s.p90, s.p99, s.p999, s.max, s.server_total_ms, s.server_model_ms,
-               s.server_queue_ms, batch.batches, batch.scenes / batches, batch.agents / batches,
+               s.latency_ms.p50, s.latency_ms.p90, s.latency_ms.p99, s.latency_ms.p999,
+               s.latency_ms.max, s.server_total_ms, s.server_model_ms, s.server_queue_ms,
+               batch.batches, batch.scenes / batches, batch.agents / batches,
                batch.model_s * 1e3 / batches,
                batch.waits > 0 ? batch.wait_s * 1e3 / batch.waits : 0.0);
   std::fclose(out);
@@ -467,12 +465,9 @@ int RunBench(const BenchOptions& options) {
   if (options.progress && isatty(STDERR_FILENO)) {
     progress = std::thread([&] { ShowProgress(options, recorder, start, stop); });
   }
-  if (options.mode == "closed") {
-    RunClosedLoop(options, *requests, *channels, recorder, end);
-  } else {
-    RunOpenLoop(options, *requests, *channels, recorder, start, end);
-  }
-  const Clock::time_point ended = std::min(Clock::now(), end);
+  const Clock::time_point scheduled_end =
+      options.mode == "closed" ? RunClosedLoop(options, *requests, *channels, recorder, end)
+                               : RunOpenLoop(options, *requests, *channels, recorder, start, end);
   stop = true;
   if (progress.joinable()) progress.join();
   const BatchStats after = ReadBatchStats(options.metrics_target);
@@ -485,7 +480,9 @@ int RunBench(const BenchOptions& options) {
   batch.wait_s = after.wait_s - before.wait_s;
   batch.rejected = after.rejected - before.rejected;
 
-  const Recorder::Summary s = recorder.Summarize(ended);
+  const Recorder::Summary s = recorder.Summarize(scheduled_end);
+  const double scheduled_end_s = Seconds(scheduled_end - start);
+  const bool stopped_by_cap = scheduled_end < end;
   const double window = std::max(1e-9, s.window_s);
   const double throughput_rps = s.ok / window;
   const double throughput_sps = s.ok_scenes / window;
@@ -508,11 +505,18 @@ int RunBench(const BenchOptions& options) {
       out["errors"][code] = {
           {"count", s.by_code.at(code)}, {"first_s", span.first_s}, {"last_s", span.last_s}};
     }
+    // The window runs from the end of warm-up to the later of the schedule's end and the last
+    // answer; the schedule ends at the duration, or earlier at the request cap.
     out["window_s"] = s.window_s;
+    out["window"] = {{"from_s", options.warmup_s},
+                     {"scheduled_end_s", scheduled_end_s},
+                     {"last_answer_s", s.last_answer_s},
+                     {"stopped_by", stopped_by_cap ? "request_cap" : "duration"}};
     out["throughput_rps"] = throughput_rps;
     out["throughput_scenes_per_s"] = throughput_sps;
-    out["latency_ms"] = {{"p50", s.p50},    {"p90", s.p90}, {"p99", s.p99},
-                         {"p99.9", s.p999}, {"max", s.max}, {"mean", s.mean}};
+    out["latency_ms"] = {{"p50", s.latency_ms.p50}, {"p90", s.latency_ms.p90},
+                         {"p99", s.latency_ms.p99}, {"p99.9", s.latency_ms.p999},
+                         {"max", s.latency_ms.max}, {"mean", s.latency_ms.mean}};
     out["server_ms"] = {
         {"total", s.server_total_ms}, {"model", s.server_model_ms}, {"queue", s.server_queue_ms}};
     if (!options.metrics_target.empty()) {
@@ -543,9 +547,15 @@ int RunBench(const BenchOptions& options) {
       std::printf("\nerrors      %s from %.3f s to %.3f s after the start", code.c_str(),
                   span.first_s, span.last_s);
     }
-    std::printf("\nthroughput  %.1f requests/s  %.1f scenes/s\n", throughput_rps, throughput_sps);
-    std::printf("latency ms  p50 %.3f  p90 %.3f  p99 %.3f  p99.9 %.3f  max %.3f\n", s.p50, s.p90,
-                s.p99, s.p999, s.max);
+    std::printf(
+        "\nwindow      %.3f s: from the end of warm-up (%.1f s) to the later of the "
+        "schedule's end (%.3f s%s) and the last answer (%.3f s)\n",
+        s.window_s, options.warmup_s, scheduled_end_s,
+        stopped_by_cap ? ", cut short by --requests" : "", s.last_answer_s);
+    std::printf("throughput  %.1f requests/s  %.1f scenes/s\n", throughput_rps, throughput_sps);
+    std::printf("latency ms  p50 %.3f  p90 %.3f  p99 %.3f  p99.9 %.3f  max %.3f\n",
+                s.latency_ms.p50, s.latency_ms.p90, s.latency_ms.p99, s.latency_ms.p999,
+                s.latency_ms.max);
     std::printf("server ms   total %.3f  model %.3f  queue %.3f  (mean per request)\n",
                 s.server_total_ms, s.server_model_ms, s.server_queue_ms);
     if (!options.metrics_target.empty()) {

@@ -24,6 +24,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "map/hd_map_loader.h"
+#include "replay.h"
 #include "scene/forecast_metrics.h"
 #include "scene/scenario_csv.h"
 #include "scene/scene_dir.h"
@@ -526,6 +527,11 @@ int main(int argc, char** argv) {
   chart_cmd->add_option("--svg", chart.svg_path, "the chart to write")->required();
   hivt::client::BenchOptions bench;
   CLI::App* bench_cmd = hivt::client::AddBenchCommand(app, bench);
+  hivt::client::ReplayOptions replay;
+  CLI::App* replay_cmd = app.add_subcommand(
+      "replay", "replay AV2 scenes as planner sessions (StreamForecasts), or --unary as Predict");
+  add_common(replay_cmd);
+  hivt::client::AddReplayOptions(replay_cmd, replay);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& error) {
@@ -537,5 +543,12 @@ int main(int argc, char** argv) {
   if (predict_cmd->parsed()) return RunPredict(common, predict);
   if (bench_cmd->parsed()) return hivt::client::RunBench(bench);
   if (chart_cmd->parsed()) return RunChart(chart);
+  if (replay_cmd->parsed()) {
+    replay.target = common.target;
+    replay.security = common.security;
+    replay.timeout_s = common.timeout_s;
+    replay.json = common.json;
+    return hivt::client::RunReplay(replay);
+  }
   return RunEval(common, eval);
 }

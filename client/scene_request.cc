@@ -7,24 +7,6 @@
 #include <absl/strings/str_cat.h>
 
 namespace hivt::client {
-namespace {
-
-v1::AgentRole RoleToProto(scene::AgentRole role) {
-  switch (role) {
-    case scene::AgentRole::kFocal:
-      return v1::AGENT_ROLE_FOCAL;
-    case scene::AgentRole::kScored:
-      return v1::AGENT_ROLE_SCORED;
-    case scene::AgentRole::kAv:
-      return v1::AGENT_ROLE_AV;
-    case scene::AgentRole::kOther:
-      return v1::AGENT_ROLE_OTHER;
-  }
-  return v1::AGENT_ROLE_OTHER;
-}
-
-}  // namespace
-
 absl::StatusOr<v1::Scene> SceneFromScenario(const scene::ScenarioFile& scenario,
                                             const SceneRequestOptions& options) {
   v1::Scene out;
@@ -40,8 +22,7 @@ absl::StatusOr<v1::Scene> SceneFromScenario(const scene::ScenarioFile& scenario,
     if (!any_valid) continue;
     v1::Agent* agent_out = out.add_agents();
     agent_out->set_track_id(agent.track_id);
-    agent_out->set_object_type(
-        static_cast<v1::ObjectType>(static_cast<int>(agent.object_type) + v1::OBJECT_TYPE_VEHICLE));
+    agent_out->set_object_type(ObjectTypeToProto(agent.object_type));
     agent_out->set_role(RoleToProto(agent.role));
     for (const scene::AgentState& state : agent.history) {
       v1::AgentState* state_out = agent_out->add_states();
@@ -62,6 +43,24 @@ absl::StatusOr<v1::Scene> SceneFromScenario(const scene::ScenarioFile& scenario,
     out.mutable_hd_map()->set_av2_map_json(bytes.str());
   }
   return out;
+}
+
+v1::AgentRole RoleToProto(scene::AgentRole role) {
+  switch (role) {
+    case scene::AgentRole::kFocal:
+      return v1::AGENT_ROLE_FOCAL;
+    case scene::AgentRole::kScored:
+      return v1::AGENT_ROLE_SCORED;
+    case scene::AgentRole::kAv:
+      return v1::AGENT_ROLE_AV;
+    case scene::AgentRole::kOther:
+      return v1::AGENT_ROLE_OTHER;
+  }
+  return v1::AGENT_ROLE_OTHER;
+}
+
+v1::ObjectType ObjectTypeToProto(scene::ObjectType type) {
+  return static_cast<v1::ObjectType>(static_cast<int>(type) + v1::OBJECT_TYPE_VEHICLE);
 }
 
 v1::City CityToProto(scene::City city) {

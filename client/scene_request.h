@@ -25,8 +25,10 @@ struct SceneRequestOptions {
 absl::StatusOr<v1::Scene> SceneFromScenario(const scene::ScenarioFile& scenario,
                                             const SceneRequestOptions& options);
 
-// The wire values of the core's city and map source.
+// The wire values of the core's city, map source, object type and role.
 v1::City CityToProto(scene::City city);
 v1::MapSource MapSourceToProto(scene::MapSource source);
+v1::ObjectType ObjectTypeToProto(scene::ObjectType type);
+v1::AgentRole RoleToProto(scene::AgentRole role);
 
 }  // namespace hivt::client

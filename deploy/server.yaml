@@ -66,3 +66,17 @@ maps:
     reload_on_change: true           # a changed file is reloaded; requests keep their version
     max_waiters: 1                   # prepare threads that may wait for a load; others: "loading"
     while_loading: wait              # wait (until the request's deadline), unavailable, fallback
+sessions:                            # planner sessions (StreamForecasts, docs/api.md section 5)
+  max_sessions: 64                   # open StreamForecasts sessions; more: RESOURCE_EXHAUSTED
+  # live tracks per session; a frame that would pass it is refused
+  max_tracks: 256
+  max_replay_frames: 100             # frames an open may replay after a reconnect
+  max_session_mb: 64                 # a session's map, histories and modes; more ends it
+  frame_deadline_ms: 100             # a frame's answer is due this long after its receipt
+  idle_timeout_s: 30                 # a session without a frame for this long ends UNAVAILABLE
+  track_timeout_ms: 1000             # a track not seen for this long ends
+  max_interpolation_gap_ms: 300      # longer gaps between observations leave invalid steps
+  # a track moving faster restarts its history (trackers reuse ids)
+  max_speed_mps: 100
+  # mean distance within which a mode keeps its id from the previous frame
+  mode_match_threshold_m: 2

@@ -155,8 +155,8 @@ absl::Status HivtServer::LoadMaps() {
       return cache->Get(std::string(scene::CityCode(city)), deadline);
     };
   }
-  map_resolver_ = std::make_unique<serving::MapResolver>(config_.predictor.map_policy, *hd_maps_,
-                                                         std::move(osm_lookup));
+  map_resolver_ = std::make_unique<serving::MapResolver>(
+      config_.predictor.map_policy, *hd_maps_, std::move(osm_lookup), &metrics_->ForInlineMaps());
   return absl::OkStatus();
 }
 
@@ -179,8 +179,11 @@ void HivtServer::StartBatching() {
   batcher_ = std::make_unique<serving::DynamicBatcher>(
       *predictor_, config_.batching, *prepare_pool_, *batch_pool_, clock_,
       metrics_->ForBatcher(predictor_->Info().name, predictor_->Info().device));
+  sessions_ = std::make_unique<service::SessionService>(config_.sessions, *batcher_, hd_maps_.get(),
+                                                        *prepare_pool_, config_.limits, *metrics_);
   prediction_service_ = std::make_unique<service::PredictionServiceImpl>(
-      *batcher_, predictor_->Info(), config_.limits, *metrics_, config_.max_message_bytes);
+      *batcher_, predictor_->Info(), config_.limits, *metrics_, config_.max_message_bytes,
+      sessions_.get());
   model_service_ = std::make_unique<service::ModelServiceImpl>(predictor_->Models(), *metrics_);
   region_loads_ = std::make_unique<serving::ThreadPoolScheduler>("region-load", 1);
   map_service_ =
@@ -234,6 +237,9 @@ absl::Status HivtServer::Drain(absl::Time deadline) {
   // first the batcher turns new work away with UNAVAILABLE (health then reads NOT_SERVING), and
   // for a moment (a tenth of the drain, at most a second) handlers still take what has arrived:
   // in-flight calls run on, new ones are answered UNAVAILABLE and their callers go elsewhere.
+  // Sessions answer the frame they are forecasting and end UNAVAILABLE: their planners reconnect
+  // elsewhere with replay.
+  sessions_->BeginDrain();
   batcher_->BeginDrain();
   health_->SetServingStatus(false);
   absl::SleepFor(std::min(absl::Seconds(1), drain_timeout / 10));

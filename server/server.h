@@ -38,6 +38,7 @@ class ThreadPoolScheduler;
 namespace hivt::service {
 class MapServiceImpl;
 class ModelServiceImpl;
+class SessionService;
 class PredictionServiceImpl;
 class RegionHealth;
 }  // namespace hivt::service
@@ -92,6 +93,7 @@ class HivtServer {
   std::unique_ptr<serving::ThreadPoolScheduler> prepare_pool_;
   std::unique_ptr<serving::ThreadPoolScheduler> batch_pool_;
   std::unique_ptr<serving::DynamicBatcher> batcher_;
+  std::unique_ptr<service::SessionService> sessions_;
   std::unique_ptr<service::PredictionServiceImpl> prediction_service_;
   std::unique_ptr<service::ModelServiceImpl> model_service_;
   std::unique_ptr<serving::ThreadPoolScheduler> region_loads_;

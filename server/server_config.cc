@@ -661,6 +661,43 @@ std::vector<Field> MapsFields() {
   };
 }
 
+std::vector<Field> SessionFields() {
+  return {
+      Value(
+          "max_sessions", [](auto& d) -> auto& { return d.config.sessions.max_sessions; },
+          "open StreamForecasts sessions; more: RESOURCE_EXHAUSTED", AtLeast(1)),
+      Value(
+          "max_tracks", [](auto& d) -> auto& { return d.config.sessions.max_tracks; },
+          "live tracks per session; a frame that would pass it is refused", AtLeast(1)),
+      Value(
+          "max_replay_frames", [](auto& d) -> auto& { return d.config.sessions.max_replay_frames; },
+          "frames an open may replay after a reconnect", NotNegative()),
+      Value(
+          "max_session_mb", [](auto& d) -> auto& { return d.config.sessions.max_session_mb; },
+          "a session's map, histories and modes; more ends it", AtLeast(1)),
+      Duration(
+          "frame_deadline_ms", [](auto& d) -> auto& { return d.config.sessions.frame_deadline; },
+          absl::Milliseconds(1), "a frame's answer is due this long after its receipt"),
+      Duration(
+          "idle_timeout_s", [](auto& d) -> auto& { return d.config.sessions.idle_timeout; },
+          absl::Seconds(1), "a session without a frame for this long ends UNAVAILABLE"),
+      Duration(
+          "track_timeout_ms", [](auto& d) -> auto& { return d.config.sessions.track_timeout; },
+          absl::Milliseconds(1), "a track not seen for this long ends"),
+      Duration(
+          "max_interpolation_gap_ms",
+          [](auto& d) -> auto& { return d.config.sessions.max_interpolation_gap; },
+          absl::Milliseconds(1), "longer gaps between observations leave invalid steps"),
+      Value(
+          "max_speed_mps", [](auto& d) -> auto& { return d.config.sessions.max_speed_mps; },
+          "a track moving faster restarts its history (trackers reuse ids)"),
+      Value(
+          "mode_match_threshold_m",
+          [](auto& d) -> auto& { return d.config.sessions.mode_match_threshold_m; },
+          "mean distance within which a mode keeps its id from the previous frame"),
+  };
+}
+
 // Every key of the file, section by section.
 const std::vector<Field>& ConfigTable() {
   static const std::vector<Field>* const kTable = new std::vector<Field>{
@@ -674,6 +711,8 @@ const std::vector<Field>& ConfigTable() {
       Section("batching", "one dynamic batcher per model and device", BatchingFields()),
       Section("predictor", "", PredictorFields()),
       Section("maps", "", MapsFields()),
+      Section("sessions", "planner sessions (StreamForecasts, docs/api.md section 5)",
+              SessionFields()),
   };
   return *kTable;
 }
@@ -961,6 +1000,7 @@ absl::Status ServerConfig::Validate() const {
     return absl::InvalidArgumentError(absl::StrCat("maps.osm: ", status.message()));
   }
   HIVT_RETURN_IF_ERROR(limits.Validate());
+  HIVT_RETURN_IF_ERROR(sessions.Validate());
   // The lane limit is the HiVT predictor's to enforce, and its options say so.
   if (predictor.kind == "hivt") HIVT_RETURN_IF_ERROR(predictor.hivt.Validate());
   HIVT_RETURN_IF_ERROR(batching.Validate());

@@ -14,6 +14,7 @@
 
 #include "map/region_cache.h"
 #include "scene/validation.h"
+#include "service/session_options.h"
 #include "service/transport_security.h"
 #include "serving/batch_policy.h"
 #include "serving/hivt_predictor.h"
@@ -70,6 +71,7 @@ struct ServerConfig {
   RuntimeOptions runtime;
   PredictorConfig predictor;
   MapsConfig maps;
+  service::SessionOptions sessions;  // planner sessions (StreamForecasts)
   // What the file stated in a deprecated form, one message per key naming its replacement (main
   // logs them at warn). Not printed: the printed config states the meaning, not the old form.
   std::vector<std::string> deprecations;

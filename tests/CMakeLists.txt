@@ -1,7 +1,7 @@
 # Test binaries, one folder per library of src/ plus the end-to-end ones (support/: the test
 # doubles and the main every binary links). A new folder is added to this list.
 set(hivt_test_dirs
-    client common deploy geo inspect integration map model scene server service serving soak
+    client common deploy geo inspect integration map model proto scene server service serving soak
     support synth traffic train training)
 hivt_add_subdirectories(${hivt_test_dirs})
 

@@ -5,11 +5,22 @@
 // Prints, never asserts. --dump_scenes=DIR writes the batched inputs (input.pt layout) so that
 // bench/model/official_forward.py can time the official model on the very same inputs.
 // --profile=MODEL/SCENE/BATCH/THREADS prints libtorch's per-operator self time for that forward.
+//
+// Threads are pinned from HIVT_BENCH_THREADS=N, the variable official_forward.py reads too, so
+// both sides of the ratio run alike: N intra-op threads (at::set_num_threads), OMP_NUM_THREADS=N
+// and OPENBLAS_NUM_THREADS=1 (the BLAS single-threaded under the intra-op threads, as
+// SetIntraOpThreads runs the model). Without HIVT_BENCH_THREADS it refuses to time anything;
+// OMP_NUM_THREADS or OPENBLAS_NUM_THREADS set to other values are refused too. The two libraries
+// read them when they load, so when they are unset the binary sets them and runs itself again.
+// Every forward row carries the thread counts in effect. The plain-GEMM reference runs OpenBLAS
+// at N threads: it measures the machine, not the model.
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
@@ -25,9 +36,11 @@
 #include <absl/strings/str_split.h>
 #include <benchmark/benchmark.h>
 #include <c10/core/InferenceMode.h>
+#include <dlfcn.h>
 #include <torch/csrc/autograd/profiler_legacy.h>
 #include <torch/serialize.h>
 #include <torch/version.h>
+#include <unistd.h>
 
 #include "model/batching.h"
 #include "model/hivt_model.h"
@@ -252,8 +265,54 @@ double GemmGflops(int threads) {
   return best;
 }
 
+constexpr const char* kThreadsVariable = "HIVT_BENCH_THREADS";
+
+// OpenBLAS's thread count as the loaded library reports it; -1 when the BLAS is not OpenBLAS.
+int OpenBlasThreads() {
+  using GetThreads = int (*)();
+  static const auto openblas_get_num_threads =
+      reinterpret_cast<GetThreads>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
+  return openblas_get_num_threads == nullptr ? -1 : openblas_get_num_threads();
+}
+
+// The intra-op thread count from HIVT_BENCH_THREADS with OMP_NUM_THREADS and
+// OPENBLAS_NUM_THREADS set to match from the process start (see the top of the file); exits 2
+// when it is missing or contradicted, and does not return when it runs the binary again.
+int PinThreads(char** argv) {
+  const char* value = std::getenv(kThreadsVariable);
+  int threads = 0;
+  if (value == nullptr || !absl::SimpleAtoi(value, &threads) || threads < 1) {
+    std::fprintf(stderr,
+                 "model_bench: set %s=N (N >= 1 intra-op threads, the same value "
+                 "official_forward.py runs with); refusing to time an unpinned forward\n",
+                 kThreadsVariable);
+    std::exit(2);
+  }
+  const std::pair<const char*, std::string> pinned[] = {
+      {"OMP_NUM_THREADS", std::to_string(threads)}, {"OPENBLAS_NUM_THREADS", "1"}};
+  bool restart = false;
+  for (const auto& [name, wanted] : pinned) {
+    const char* given = std::getenv(name);
+    if (given == nullptr) {
+      setenv(name, wanted.c_str(), 1);
+      restart = true;
+    } else if (wanted != given) {
+      std::fprintf(stderr, "model_bench: %s=%s contradicts %s=%d (which pins %s=%s); unset it\n",
+                   name, given, kThreadsVariable, threads, name, wanted.c_str());
+      std::exit(2);
+    }
+  }
+  if (restart) {
+    execv("/proc/self/exe", argv);
+    std::fprintf(stderr, "model_bench: could not run itself again: %s\n", std::strerror(errno));
+    std::exit(2);
+  }
+  return threads;
+}
+
 struct BenchContext {
-  std::map<int, double> gemm_gflops;  // by thread count, measured before the forwards
+  int threads = 1;           // HIVT_BENCH_THREADS
+  double gemm_gflops = 0.0;  // at `threads`, measured before the forwards
 };
 
 void BM_Gemm1024(benchmark::State& state) {
@@ -307,7 +366,7 @@ void BM_Forward(benchmark::State& state, const BenchContext& context, const Mode
     benchmark::DoNotOptimize(outputs);
   }
   const double gflops = flops * static_cast<double>(state.iterations()) / seconds * 1e-9;
-  const double gemm = context.gemm_gflops.at(threads);
+  const double gemm = context.gemm_gflops;
   state.counters["scenes/s"] =
       benchmark::Counter(batch, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["GFLOP/scene"] = flops / batch * 1e-9;
@@ -316,6 +375,8 @@ void BM_Forward(benchmark::State& state, const BenchContext& context, const Mode
   state.counters["of_gemm"] = gflops / gemm;
   state.counters["aa_edges/scene"] = static_cast<double>(edges("aa_edge_index")) / batch;
   state.counters["al_edges/scene"] = static_cast<double>(edges("al_edge_index")) / batch;
+  state.counters["intra_op_threads"] = at::get_num_threads();
+  state.counters["blas_threads"] = OpenBlasThreads();
 }
 
 // Every shared object whose path mentions blas, as mapped into this process.
@@ -470,12 +531,16 @@ int PrintOpProfile(const std::string& spec) {
 
 int main(int argc, char** argv) {
   using hivt::model::BenchContext;
-  hivt::model::ConfigureRuntime(1);  // each benchmark then sets its own thread count
-  std::vector<char*> args;
   for (int i = 0; i < argc; ++i) {
     if (std::strncmp(argv[i], "--dump_scenes=", 14) == 0) {
-      return hivt::model::DumpScenes(argv[i] + 14);
+      return hivt::model::DumpScenes(argv[i] + 14);  // inputs only: nothing is timed
     }
+  }
+  BenchContext context;
+  context.threads = hivt::model::PinThreads(argv);
+  hivt::model::ConfigureRuntime(context.threads);
+  std::vector<char*> args;
+  for (int i = 0; i < argc; ++i) {
     if (std::strncmp(argv[i], "--profile=", 10) == 0) {
       return hivt::model::PrintOpProfile(argv[i] + 10);
     }
@@ -485,16 +550,19 @@ int main(int argc, char** argv) {
   benchmark::Initialize(&bench_argc, args.data());
   if (benchmark::ReportUnrecognizedArguments(bench_argc, args.data())) return 1;
 
-  BenchContext context;
-  for (int threads : {1, 2}) context.gemm_gflops[threads] = hivt::model::GemmGflops(threads);
+  context.gemm_gflops = hivt::model::GemmGflops(context.threads);
   hivt::model::PrintBlasLibraries();
-  std::printf("libtorch %s; GEMM 1024x1024: %.1f GFLOP/s (1 thread), %.1f GFLOP/s (2 threads)\n",
-              TORCH_VERSION, context.gemm_gflops[1], context.gemm_gflops[2]);
+  std::printf(
+      "threads pinned: %s=%d -> at::set_num_threads %d, OMP_NUM_THREADS=%s, "
+      "OPENBLAS_NUM_THREADS=%s (forward rows: intra_op_threads, blas_threads)\n",
+      hivt::model::kThreadsVariable, context.threads, context.threads,
+      std::getenv("OMP_NUM_THREADS"), std::getenv("OPENBLAS_NUM_THREADS"));
+  std::printf("libtorch %s; GEMM 1024x1024: %.1f GFLOP/s (%d threads, OpenBLAS at full width)\n",
+              TORCH_VERSION, context.gemm_gflops, context.threads);
 
   benchmark::RegisterBenchmark("Gemm1024", hivt::model::BM_Gemm1024)
       ->ArgName("threads")
-      ->Arg(1)
-      ->Arg(2)
+      ->Arg(context.threads)
       ->Unit(benchmark::kMillisecond)
       ->UseRealTime();
   for (const auto& model : hivt::model::Models()) {
@@ -503,7 +571,7 @@ int main(int argc, char** argv) {
       benchmark::RegisterBenchmark(name.c_str(), hivt::model::BM_Forward, std::cref(context), model,
                                    scene)
           ->ArgNames({"batch", "threads"})
-          ->ArgsProduct({{1, 8, 32}, {1, 2}})
+          ->ArgsProduct({{1, 8, 32}, {context.threads}})
           ->Unit(benchmark::kMillisecond)
           ->UseRealTime();
     }

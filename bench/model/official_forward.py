@@ -6,7 +6,14 @@ The official model code is not part of this repository; fetch it first:
     git clone https://github.com/ZikangZhou/HiVT /tmp/HiVT
     git -C /tmp/HiVT checkout 6876656ce7671982ebdc29113aaaa028c2931518
     build/model-rel/bench/model/model_bench --dump_scenes=/tmp/hivt_scenes
-    /usr/bin/python3 bench/model/official_forward.py --hivt /tmp/HiVT --scenes /tmp/hivt_scenes
+    HIVT_BENCH_THREADS=1 /usr/bin/python3 bench/model/official_forward.py \
+        --hivt /tmp/HiVT --scenes /tmp/hivt_scenes
+
+Threads are pinned as model_bench pins them, from the same HIVT_BENCH_THREADS=N (required; the
+script refuses to run without it): N intra-op threads (torch.set_num_threads), OMP_NUM_THREADS=N
+and OPENBLAS_NUM_THREADS=1, the BLAS single-threaded under the intra-op threads as our model runs
+it (src/model/threads.h). An OMP_NUM_THREADS or OPENBLAS_NUM_THREADS already set to another value
+is refused rather than overridden. The values in effect are printed first.
 
 Debian has no PyTorch Geometric package, so this script installs small stand-ins for the parts
 the official forward uses (MessagePassing.propagate with PyG's argument rules and sum
@@ -15,6 +22,7 @@ pytorch_lightning / torchmetrics (no parameters). They do less bookkeeping than 
 the times here are a lower bound for the official forward. Weights are random (timing only).
 """
 import argparse
+import ctypes
 import glob
 import inspect
 import os
@@ -22,7 +30,43 @@ import sys
 import time
 import types
 
-import torch
+# torch is imported in main(), after pin_threads(): OpenBLAS and OpenMP read their thread counts
+# from the environment when they load.
+torch = None
+
+THREADS_VARIABLE = "HIVT_BENCH_THREADS"
+
+
+def pin_threads():
+    """The intra-op thread count from HIVT_BENCH_THREADS, with the BLAS and OpenMP variables set
+    to match before torch loads; exits when it is missing or contradicted."""
+    value = os.environ.get(THREADS_VARIABLE, "")
+    if not value.isdigit() or int(value) < 1:
+        sys.exit(f"official_forward.py: set {THREADS_VARIABLE}=N (N >= 1 intra-op threads, the same "
+                 f"value model_bench runs with); refusing to time an unpinned forward")
+    threads = int(value)
+    wanted = {"OMP_NUM_THREADS": str(threads), "OPENBLAS_NUM_THREADS": "1"}
+    for name, pinned in wanted.items():
+        given = os.environ.get(name)
+        if given is not None and given != pinned:
+            sys.exit(f"official_forward.py: {name}={given} contradicts {THREADS_VARIABLE}={threads} "
+                     f"(which pins {name}={pinned}); unset it")
+        os.environ[name] = pinned
+    return threads
+
+
+def openblas_threads():
+    """OpenBLAS's thread count as the loaded library reports it, or None without OpenBLAS. The
+    library is found in /proc/self/maps: torch's extension loads it privately, out of dlsym's
+    global reach."""
+    with open("/proc/self/maps") as maps:
+        paths = sorted({line.split()[-1] for line in maps if "blas" in line and "/" in line})
+    for path in paths:
+        try:
+            return ctypes.CDLL(path).openblas_get_num_threads()
+        except (AttributeError, OSError):
+            continue
+    return None
 
 
 def install_stand_ins():
@@ -158,9 +202,15 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--hivt", required=True, help="checkout of ZikangZhou/HiVT")
     parser.add_argument("--scenes", required=True, help="directory from model_bench --dump_scenes")
-    parser.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--min_seconds", type=float, default=2.0)
     args = parser.parse_args()
+    threads = pin_threads()
+    global torch
+    import torch
+    torch.set_num_threads(threads)
+    if torch.get_num_threads() != threads:
+        sys.exit(f"official_forward.py: torch runs {torch.get_num_threads()} intra-op threads, not "
+                 f"{threads}")
     install_stand_ins()
     sys.path.insert(0, args.hivt)
     from models.hivt import HiVT
@@ -169,6 +219,10 @@ def main():
     configs = {"hivt64_20_30": dict(historical_steps=20, future_steps=30, embed_dim=64, parallel=False),
                "hivt128_50_60": dict(historical_steps=50, future_steps=60, embed_dim=128, parallel=True)}
     print(f"torch {torch.__version__}, BLAS: {torch.__config__.show().count('BLAS')} mentions")
+    print(f"threads pinned: {THREADS_VARIABLE}={threads} -> torch.get_num_threads()="
+          f"{torch.get_num_threads()} OMP_NUM_THREADS={os.environ['OMP_NUM_THREADS']} "
+          f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']} "
+          f"openblas_get_num_threads()={openblas_threads()}")
     for path in sorted(glob.glob(os.path.join(args.scenes, "*.pt"))):
         name = os.path.basename(path)[:-3]
         model_name = next(key for key in configs if name.startswith(key))
@@ -179,18 +233,16 @@ def main():
         tensors = torch.load(path)
         tensors["bos_mask"] = tensors["bos_mask"].t().contiguous().t()  # see the fixture README
         num_nodes = tensors["x"].size(0)
-        for threads in args.threads:
-            torch.set_num_threads(threads)
-            times = []
-            with torch.no_grad():
-                while sum(times) < args.min_seconds or len(times) < 3:
-                    data = TemporalData(num_nodes=num_nodes, **{k: v for k, v in tensors.items() if k != "ptr"})
-                    start = time.perf_counter()
-                    model(data)
-                    times.append(time.perf_counter() - start)
-            times = sorted(times[1:])
-            print(f"official {name} threads={threads}: median {1e3 * times[len(times) // 2]:.1f} ms "
-                  f"over {len(times)} runs")
+        times = []
+        with torch.no_grad():
+            while sum(times) < args.min_seconds or len(times) < 3:
+                data = TemporalData(num_nodes=num_nodes, **{k: v for k, v in tensors.items() if k != "ptr"})
+                start = time.perf_counter()
+                model(data)
+                times.append(time.perf_counter() - start)
+        times = sorted(times[1:])
+        print(f"official {name} threads={threads}: median {1e3 * times[len(times) // 2]:.1f} ms "
+              f"over {len(times)} runs")
 
 
 if __name__ == "__main__":

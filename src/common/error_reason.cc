@@ -16,7 +16,9 @@ constexpr ErrorReason kAllReasons[] = {
     ErrorReason::kInvalidAgent,     ErrorReason::kInvalidHistory, ErrorReason::kInvalidMap,
     ErrorReason::kMapUnavailable,   ErrorReason::kUnimplemented,  ErrorReason::kQueueFull,
     ErrorReason::kDeadlineExceeded, ErrorReason::kShuttingDown,   ErrorReason::kInternal,
+    ErrorReason::kInvalidFrame,     ErrorReason::kSessionLimit,   ErrorReason::kSessionIdle,
 };
+static_assert(sizeof(kAllReasons) / sizeof(kAllReasons[0]) == kNumErrorReasons);
 
 }  // namespace
 
@@ -46,6 +48,12 @@ absl::string_view ErrorReasonName(ErrorReason reason) {
       return "shutting_down";
     case ErrorReason::kInternal:
       return "internal";
+    case ErrorReason::kInvalidFrame:
+      return "invalid_frame";
+    case ErrorReason::kSessionLimit:
+      return "session_limit";
+    case ErrorReason::kSessionIdle:
+      return "session_idle";
   }
   return "unknown";
 }

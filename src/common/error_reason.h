@@ -23,7 +23,11 @@ enum class ErrorReason {
   kDeadlineExceeded,  // expired before the model ran
   kShuttingDown,      // draining
   kInternal,          // our bug
+  kInvalidFrame,      // a session frame (time going backwards, a bad tracked object)
+  kSessionLimit,      // a session bound (sessions, tracks, bytes)
+  kSessionIdle,       // a session that sent no frame for its idle timeout
 };
+inline constexpr int kNumErrorReasons = 15;
 
 // The stable name, e.g. "invalid_history".
 absl::string_view ErrorReasonName(ErrorReason reason);

@@ -4,7 +4,7 @@ set(hivt_map_osm_sources osm_loader.cc osm_lanes.cc osm_region.cc region_cache.c
 hivt_add_library(map
   SOURCES ${hivt_map_hd_sources} ${hivt_map_osm_sources}
   PUBLIC_DEPS hivt::geo hivt::common
-  PRIVATE_DEPS nlohmann_json::nlohmann_json Osmium::Osmium absl::synchronization)
+  PRIVATE_DEPS nlohmann_json::nlohmann_json Osmium::Osmium absl::synchronization absl::hash)
 # libosmium 2.18's XML coordinate parser multiplies by 10 per exponent digit before its range
 # check, a signed overflow on input such as lon="1e99999" (fuzz/corpus/osm_xml_fuzzer); the value
 # is then rejected. Its template is instantiated here, so sanitizer builds skip that one check here.

@@ -7,7 +7,9 @@
 #include <utility>
 #include <vector>
 
+#include <absl/hash/hash.h>
 #include <absl/strings/str_cat.h>
+#include <absl/strings/strip.h>
 
 #include "common/error_reason.h"
 #include "common/sha256.h"
@@ -18,13 +20,18 @@ namespace hivt::map {
 namespace {
 
 constexpr absl::string_view kCitySeparator = "____";
+constexpr absl::string_view kContentIdPrefix = "sha256:";
+constexpr size_t kSha256HexDigits = 64;
 
 // Content keys use a cryptographic digest (Sha256Hex), because they come from callers: one who
 // could make two maps collide could otherwise have another caller's scenes run on a map of their
-// choosing.
+// choosing. For the same reason the fast hash that finds held bytes (absl::Hash, tens of GB/s
+// against SHA-256's ~1) only proposes a stored map: the bytes themselves are compared.
 std::string KeyOfDigest(absl::string_view hex_digest) {
-  return absl::StrCat("sha256:", hex_digest);
+  return absl::StrCat(kContentIdPrefix, hex_digest);
 }
+
+size_t FastHash(absl::string_view json) { return absl::Hash<absl::string_view>{}(json); }
 
 // "log_map_archive_<log id>.json" (motion forecasting) or
 // "log_map_archive_<log id>____<city>_city_<n>.json" (sensor logs) -> <log id>.
@@ -51,6 +58,12 @@ absl::StatusOr<std::unique_ptr<HdMapStore>> HdMapStore::Create(const HdMapStoreO
 }
 
 std::string HdMapStore::ContentKey(absl::string_view json) { return KeyOfDigest(Sha256Hex(json)); }
+
+bool HdMapStore::IsContentId(absl::string_view id) {
+  if (!absl::ConsumePrefix(&id, kContentIdPrefix) || id.size() != kSha256HexDigits) return false;
+  return std::all_of(id.begin(), id.end(),
+                     [](char c) { return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'); });
+}
 
 absl::Status HdMapStore::PreloadDirectory(const std::filesystem::path& dir) {
   std::error_code error;
@@ -137,8 +150,62 @@ absl::StatusOr<std::shared_ptr<const HdMap>> HdMapStore::Get(absl::string_view m
   return it->second.map;
 }
 
+absl::StatusOr<std::shared_ptr<const HdMap>> HdMapStore::GetByContentId(
+    absl::string_view content_id) {
+  hivt::MutexLock lock(&mu_);
+  const auto it = entries_.find(std::string(content_id));
+  if (it == entries_.end() || !it->second.json_hash.has_value()) {
+    return MakeError(absl::StatusCode::kNotFound, ErrorReason::kMapUnavailable,
+                     absl::StrCat(content_id, " not held"));
+  }
+  TouchLocked(it->second);
+  return it->second.map;
+}
+
+std::optional<HdMapStore::Inserted> HdMapStore::FindSameBytes(absl::string_view json,
+                                                              absl::string_view map_id,
+                                                              std::optional<size_t> json_hash) {
+  struct Candidate {
+    std::string map_id;
+    std::shared_ptr<const HdMap> map;
+    std::shared_ptr<const std::string> json;
+  };
+  std::vector<Candidate> candidates;
+  {
+    hivt::MutexLock lock(&mu_);
+    auto consider = [&](const std::string& id) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
+      const auto it = entries_.find(id);
+      if (it != entries_.end() && it->second.json != nullptr) {
+        candidates.push_back(Candidate{id, it->second.map, it->second.json});
+      }
+    };
+    if (json_hash.has_value()) {
+      const auto [begin, end] = content_index_.equal_range(*json_hash);
+      for (auto it = begin; it != end; ++it) consider(it->second);
+    } else {
+      consider(std::string(map_id));
+    }
+  }
+  for (Candidate& candidate : candidates) {
+    if (*candidate.json != json) continue;
+    hivt::MutexLock lock(&mu_);
+    // Unless evicted or replaced meanwhile; the caller gets the map either way.
+    const auto it = entries_.find(candidate.map_id);
+    if (it != entries_.end() && it->second.map == candidate.map) TouchLocked(it->second);
+    return Inserted{std::move(candidate.map_id), std::move(candidate.map), /*parsed=*/false};
+  }
+  return std::nullopt;
+}
+
 absl::StatusOr<HdMapStore::Inserted> HdMapStore::Insert(absl::string_view json,
                                                         absl::string_view map_id) {
+  // Hashed outside the lock; only maps stored under their content id are filed by it.
+  const std::optional<size_t> json_hash =
+      map_id.empty() ? std::optional<size_t>(FastHash(json)) : std::nullopt;
+  if (std::optional<Inserted> held = FindSameBytes(json, map_id, json_hash)) {
+    return *std::move(held);
+  }
+
   std::string digest = Sha256Hex(json);
   std::string key = map_id.empty() ? KeyOfDigest(digest) : std::string(map_id);
   auto pinned_conflict = [&key] {
@@ -148,11 +215,13 @@ absl::StatusOr<HdMapStore::Inserted> HdMapStore::Insert(absl::string_view json,
   };
   {
     hivt::MutexLock lock(&mu_);
+    ++inline_digests_;
     const auto it = entries_.find(key);
     if (it != entries_.end()) {
+      // A preloaded file's bytes, or bytes another request stored since FindSameBytes looked.
       if (it->second.content_digest == digest) {
         TouchLocked(it->second);
-        return Inserted{key, it->second.map};
+        return Inserted{key, it->second.map, /*parsed=*/false};
       }
       if (it->second.pinned) return pinned_conflict();
     }
@@ -160,33 +229,37 @@ absl::StatusOr<HdMapStore::Inserted> HdMapStore::Insert(absl::string_view json,
 
   HIVT_ASSIGN_OR_RETURN(HdMap parsed, ParseHdMapJson(json, options_.map));
   Entry entry;
-  entry.bytes = static_cast<int64_t>(parsed.ApproximateBytes());
+  entry.bytes = static_cast<int64_t>(parsed.ApproximateBytes() + json.size());
   entry.map = std::make_shared<const HdMap>(std::move(parsed));
   entry.content_digest = std::move(digest);
+  entry.json = std::make_shared<const std::string>(json);
+  entry.json_hash = json_hash;
 
   hivt::MutexLock lock(&mu_);
   if (entry.bytes > options_.memory_budget_bytes - pinned_bytes_) {
     return MakeError(
         absl::StatusCode::kResourceExhausted, ErrorReason::kInvalidMap,
-        absl::StrCat("the parsed map takes ", entry.bytes, " bytes; the map budget has ",
+        absl::StrCat("the map takes ", entry.bytes,
+                     " bytes parsed and as JSON; the map budget has ",
                      options_.memory_budget_bytes - pinned_bytes_, " bytes for inline maps"));
   }
   // Another request may have stored this id while we parsed.
   if (const auto it = entries_.find(key); it != entries_.end()) {
     if (it->second.content_digest == entry.content_digest) {
       TouchLocked(it->second);
-      return Inserted{key, it->second.map};
+      return Inserted{key, it->second.map, /*parsed=*/true};
     }
     if (it->second.pinned) return pinned_conflict();
     EraseLocked(key);
   }
+  if (entry.json_hash.has_value()) content_index_.emplace(*entry.json_hash, key);
   lru_.push_front(key);
   entry.lru_position = lru_.begin();
   resident_bytes_ += entry.bytes;
   std::shared_ptr<const HdMap> map = entry.map;
   entries_.emplace(key, std::move(entry));
   EvictOverBudgetLocked();
-  return Inserted{std::move(key), std::move(map)};
+  return Inserted{std::move(key), std::move(map), /*parsed=*/true};
 }
 
 HdMapStore::Stats HdMapStore::GetStats() {
@@ -195,6 +268,7 @@ HdMapStore::Stats HdMapStore::GetStats() {
   stats.num_maps = entries_.size();
   stats.num_pinned = entries_.size() - lru_.size();
   stats.resident_bytes = resident_bytes_;
+  stats.inline_digests = inline_digests_;
   return stats;
 }
 
@@ -207,6 +281,15 @@ void HdMapStore::EraseLocked(const std::string& map_id) {
   const auto it = entries_.find(map_id);
   if (it == entries_.end()) return;
   resident_bytes_ -= it->second.bytes;
+  if (it->second.json_hash.has_value()) {
+    const auto [begin, end] = content_index_.equal_range(*it->second.json_hash);
+    for (auto indexed = begin; indexed != end; ++indexed) {
+      if (indexed->second == map_id) {
+        content_index_.erase(indexed);
+        break;
+      }
+    }
+  }
   if (it->second.pinned) {
     pinned_bytes_ -= it->second.bytes;
   } else {

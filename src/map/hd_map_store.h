@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <list>
 #include <memory>
+#include <optional>
 #include <string>
 #include <unordered_map>
 
@@ -21,7 +22,9 @@
 namespace hivt::map {
 
 struct HdMapStoreOptions {
-  // Resident parsed maps (HdMap::ApproximateBytes); a parsed AV2 log map takes about 0.2-0.5 MiB.
+  // Resident maps: each parsed map (HdMap::ApproximateBytes, about 0.2-0.5 MiB for an AV2 log map)
+  // and, for an inline map, the JSON it was parsed from (about 1 MiB), kept so that Insert can
+  // recognise the same bytes by comparing them instead of hashing them again.
   int64_t memory_budget_bytes = int64_t{256} << 20;
   HdMapOptions map;  // centerline points and index cell size; must match the served model
   absl::Status Validate() const;
@@ -35,6 +38,8 @@ class HdMapStore {
     size_t num_maps = 0;
     size_t num_pinned = 0;
     int64_t resident_bytes = 0;
+    // SHA-256 digests Insert computed: the inline maps its byte comparison did not recognise.
+    int64_t inline_digests = 0;
   };
 
   static absl::StatusOr<std::unique_ptr<HdMapStore>> Create(const HdMapStoreOptions& options);
@@ -51,30 +56,49 @@ class HdMapStore {
   struct Inserted {
     std::string map_id;
     std::shared_ptr<const HdMap> map;
+    bool parsed = false;  // false: the store already held these bytes
   };
-  // Stores an inline archive under `map_id`, or under "sha256:<hex of json>" when `map_id` is
-  // empty, and returns it. Bytes equal to what the id already holds are not parsed again. A
-  // different map under an existing inline id replaces it; under a pinned id it fails
-  // (FAILED_PRECONDITION). INVALID_ARGUMENT for JSON that does not parse, RESOURCE_EXHAUSTED for a
-  // map larger than the budget left by pinned maps.
+  // Stores an inline archive under `map_id`, or under its content id ("sha256:<hex of json>") when
+  // `map_id` is empty, and returns it. Bytes equal to what the store holds (compared byte for
+  // byte with the JSON it keeps, found by a fast hash for a content id) are neither hashed with
+  // SHA-256 nor parsed again. A different map under an existing inline id replaces it; under a
+  // pinned id it fails (FAILED_PRECONDITION). INVALID_ARGUMENT for JSON that does not parse,
+  // RESOURCE_EXHAUSTED for a map (parsed and JSON) larger than the budget left by pinned maps.
   absl::StatusOr<Inserted> Insert(absl::string_view json, absl::string_view map_id = {});
+
+  // The inline map stored under the content id `content_id` by an Insert without id; NOT_FOUND
+  // (reason map_unavailable) when it was never sent or has been evicted. A map a caller stored
+  // under an explicit id that looks like a content id is not returned.
+  absl::StatusOr<std::shared_ptr<const HdMap>> GetByContentId(absl::string_view content_id);
 
   Stats GetStats();
 
-  // The key Insert uses for `json` when no id is given.
+  // The key Insert uses for `json` when no id is given: its content id.
   static std::string ContentKey(absl::string_view json);
+  // Whether `id` has the form of a content id: "sha256:" and 64 lower-case hex digits.
+  static bool IsContentId(absl::string_view id);
 
  private:
   struct Entry {
     std::shared_ptr<const HdMap> map;
     std::string content_digest;  // SHA-256 of the JSON it was parsed from (hex)
-    int64_t bytes = 0;
+    // Inline maps: the JSON parsed, which a later Insert compares its bytes with.
+    std::shared_ptr<const std::string> json;
+    // Maps stored under their content id: the fast hash of `json` that content_index_ files them
+    // under.
+    std::optional<size_t> json_hash;
+    int64_t bytes = 0;  // the parsed map and `json`
     bool pinned = false;
     std::list<std::string>::iterator lru_position;  // inline maps only; front = most recent
   };
 
   explicit HdMapStore(const HdMapStoreOptions& options) : options_(options) {}
 
+  // The stored map whose JSON equals `json`: one of those filed under `json_hash` (the maps stored
+  // under their content id) when given, else the one under `map_id`. The bytes are compared
+  // outside the lock.
+  std::optional<Inserted> FindSameBytes(absl::string_view json, absl::string_view map_id,
+                                        std::optional<size_t> json_hash);
   void TouchLocked(Entry& entry) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void EraseLocked(const std::string& map_id) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void EvictOverBudgetLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
@@ -83,6 +107,9 @@ class HdMapStore {
   hivt::Mutex mu_;  // Guards the entries and counters only: no parse or IO runs under it.
   std::unordered_map<std::string, Entry> entries_ ABSL_GUARDED_BY(mu_);
   std::list<std::string> lru_ ABSL_GUARDED_BY(mu_);  // inline map ids, most recent first
+  // Fast hash of the JSON -> the content ids stored with it (more than one only on a collision).
+  std::unordered_multimap<size_t, std::string> content_index_ ABSL_GUARDED_BY(mu_);
+  int64_t inline_digests_ ABSL_GUARDED_BY(mu_) = 0;
   int64_t resident_bytes_ ABSL_GUARDED_BY(mu_) = 0;
   int64_t pinned_bytes_ ABSL_GUARDED_BY(mu_) = 0;
 };

@@ -3,6 +3,7 @@
 # map file naming of the header-only map/log_map_archive.h, nothing of hivt::map's library.
 hivt_add_library(scene
   SOURCES scene_input.cc scenario_csv.cc scene_dir.cc validation.cc forecast_metrics.cc
+          mode_ids.cc track_history.cc
   PUBLIC_DEPS hivt::common)
 # The rules validation and preprocessing share (reference agent, forecast selection, bounds).
 target_sources(hivt_scene PRIVATE rules.cc)

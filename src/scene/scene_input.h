@@ -4,10 +4,15 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
+
+namespace hivt::map {
+struct HdMap;
+}  // namespace hivt::map
 
 namespace hivt::scene {
 
@@ -69,6 +74,14 @@ struct SceneInput {
   std::vector<AgentInput> agents;
   std::string hd_map_json;  // an inline AV2 log map archive, or empty
   std::string hd_map_id;    // a map the server holds, or empty
+  // "sha256:<64 hex>" of an inline map sent before (HdMap.content_id): NOT_FOUND when not held,
+  // never a fallback. Empty when not given.
+  std::string hd_map_content_id;
+  // A session's HD map, parsed once at its open and held by the session (so the store may evict
+  // it meanwhile), with its id ("sha256:<hex>" or the log id). Set by the service only; takes the
+  // place of the three fields above.
+  std::shared_ptr<const map::HdMap> hd_map_pinned;
+  std::string hd_map_pinned_id;
   int horizon_steps = kFutureSteps;
   int num_modes = kMaxModes;
   AgentSelection predict = AgentSelection::kAll;
@@ -78,6 +91,7 @@ struct ForecastMode {
   double probability = 0.0;
   std::vector<std::array<double, 2>> points_m;  // city frame, one per future step
   std::vector<std::array<double, 2>> scales_m;  // Laplace scale along / left of heading_rad
+  uint32_t mode_id = 0;  // sessions: the hypothesis's stable id (>= 1); 0 in Predict
 };
 
 struct AgentForecast {
@@ -104,9 +118,18 @@ struct ModelRef {
   bool trained = false;
 };
 
+// The map a forecast used, as fields (SceneForecast::map_version is its one-line form).
+struct MapUsed {
+  MapSource source = MapSource::kNone;
+  std::string name;        // OSM region (city code) or HD log map id; empty for an inline map
+  int64_t version = 0;     // OSM region version; 0 for HD
+  std::string content_id;  // "sha256:<64 hex>" of an inline HD map; empty otherwise
+};
+
 struct SceneForecast {
   std::string scene_id;
   ModelRef model;
+  MapUsed map;
   MapSource map_source_used = MapSource::kNone;
   bool fallback = false;
   std::string fallback_reason;

@@ -45,8 +45,8 @@ absl::Status ValidationLimits::Validate() const {
   return absl::OkStatus();
 }
 
-absl::Status ValidateScene(const SceneInput& scene, absl::string_view field,
-                           const ValidationLimits& limits) {
+absl::Status ValidateSceneSettings(const SceneInput& scene, absl::string_view field,
+                                   const ValidationLimits& limits) {
   const std::string prefix(field);
   if (static_cast<int>(scene.scene_id.size()) > limits.max_scene_id_bytes) {
     return InvalidArgument(ErrorReason::kInvalidScene, prefix + ".scene_id",
@@ -60,6 +60,13 @@ absl::Status ValidateScene(const SceneInput& scene, absl::string_view field,
     return InvalidArgument(ErrorReason::kInvalidScene, prefix + ".num_modes",
                            absl::StrCat(scene.num_modes, " is outside 1-", kMaxModes));
   }
+  return absl::OkStatus();
+}
+
+absl::Status ValidateScene(const SceneInput& scene, absl::string_view field,
+                           const ValidationLimits& limits) {
+  HIVT_RETURN_IF_ERROR(ValidateSceneSettings(scene, field, limits));
+  const std::string prefix(field);
   if (scene.agents.empty()) {
     return InvalidArgument(ErrorReason::kInvalidScene, prefix + ".agents", "no agents");
   }

@@ -23,7 +23,12 @@ struct ValidationLimits {
   absl::Status Validate() const;
 };
 
-// Checks one scene; `field` is its path in the request, e.g. "scenes[3]".
+// Checks what a scene states besides its agents (id length, horizon, modes): a session's open.
+absl::Status ValidateSceneSettings(const SceneInput& scene, absl::string_view field,
+                                   const ValidationLimits& limits);
+
+// Checks one scene (its settings, then its agents); `field` is its path in the request, e.g.
+// "scenes[3]".
 absl::Status ValidateScene(const SceneInput& scene, absl::string_view field,
                            const ValidationLimits& limits);
 

@@ -37,6 +37,9 @@ constexpr int64_t kPointPayload = 4 * kDoubleField;
 constexpr int64_t kTimingsPayload = 7 * kDoubleField;
 // SceneForecast.map_version: "hd:<log map id>" or "osm:<city>@<version> sha256:<12 hex>".
 constexpr int64_t kMapVersionAllowance = 96;
+// SceneForecast.map: source, version, region and an HD map's content id ("sha256:<64 hex>", 73
+// bytes as a field); its name (a log map id) on top.
+constexpr int64_t kMapUsedAllowance = 128;
 // SceneForecast.fallback_reason: a sentence naming the missing map (and its id) or the model's
 // error.
 constexpr int64_t kFallbackReasonAllowance = 256;
@@ -52,6 +55,7 @@ int64_t SceneResponseBytes(const scene::SceneInput& scene) {
       StringField(scene.scene_id.size()) + 2 * kSmallVarintField +
       LengthDelimited(kTimingsPayload) +
       LengthDelimited(kMapVersionAllowance + static_cast<int64_t>(scene.hd_map_id.size())) +
+      LengthDelimited(kMapUsedAllowance + static_cast<int64_t>(scene.hd_map_id.size())) +
       LengthDelimited(kFallbackReasonAllowance + static_cast<int64_t>(scene.hd_map_id.size())) +
       LengthDelimited(kModelRefAllowance);
   for (size_t i = 0; i < scene.agents.size(); ++i) {

@@ -3,6 +3,7 @@
 #include <absl/strings/str_cat.h>
 
 #include "common/error_reason.h"
+#include "common/status_macros.h"
 
 namespace hivt::service {
 namespace {
@@ -85,25 +86,8 @@ absl::StatusOr<bool> IsWgs84(v1::CoordinateFrame frame, const std::string& field
 
 absl::StatusOr<scene::SceneInput> SceneFromProto(const v1::Scene& in, const std::string& field,
                                                  ResponseFrame* frame) {
-  scene::SceneInput out;
-  out.scene_id = in.scene_id();
-  auto wgs84 = IsWgs84(in.frame(), field + ".frame");
-  if (!wgs84.ok()) return wgs84.status();
-  auto city = CityFromProto(in.city(), field + ".city");
-  if (!city.ok()) return city.status();
-  out.city = *city;
-  auto map_source = MapSourceFromProto(in.map_source(), field + ".map_source");
-  if (!map_source.ok()) return map_source.status();
-  out.map_source = *map_source;
-  auto selection = SelectionFromProto(in.predict_agents(), field + ".predict_agents");
-  if (!selection.ok()) return selection.status();
-  out.predict = *selection;
-  out.horizon_steps = in.horizon_steps() == 0 ? scene::kFutureSteps : in.horizon_steps();
-  out.num_modes = in.num_modes() == 0 ? scene::kMaxModes : in.num_modes();
-  if (in.has_hd_map()) {
-    out.hd_map_json = in.hd_map().av2_map_json();
-    out.hd_map_id = in.hd_map().log_map_id();
-  }
+  bool wgs84 = false;
+  HIVT_ASSIGN_OR_RETURN(scene::SceneInput out, SceneSettingsFromProto(in, field, &wgs84));
   out.agents.reserve(in.agents_size());
   for (int i = 0; i < in.agents_size(); ++i) {
     const v1::Agent& agent_in = in.agents(i);
@@ -130,13 +114,79 @@ absl::StatusOr<scene::SceneInput> SceneFromProto(const v1::Scene& in, const std:
     out.agents.push_back(std::move(agent));
   }
   *frame = ResponseFrame{out.city, false, {}};
-  if (*wgs84) {
+  if (wgs84) {
     if (auto status = SceneToCityFrame(field, &out, frame); !status.ok()) return status;
   }
   return out;
 }
 
 }  // namespace
+
+absl::StatusOr<scene::SceneInput> SceneSettingsFromProto(const v1::Scene& in,
+                                                         const std::string& field, bool* wgs84) {
+  scene::SceneInput out;
+  out.scene_id = in.scene_id();
+  HIVT_ASSIGN_OR_RETURN(*wgs84, IsWgs84(in.frame(), field + ".frame"));
+  HIVT_ASSIGN_OR_RETURN(out.city, CityFromProto(in.city(), field + ".city"));
+  HIVT_ASSIGN_OR_RETURN(out.map_source, MapSourceFromProto(in.map_source(), field + ".map_source"));
+  HIVT_ASSIGN_OR_RETURN(out.predict,
+                        SelectionFromProto(in.predict_agents(), field + ".predict_agents"));
+  out.horizon_steps = in.horizon_steps() == 0 ? scene::kFutureSteps : in.horizon_steps();
+  out.num_modes = in.num_modes() == 0 ? scene::kMaxModes : in.num_modes();
+  if (in.has_hd_map()) {
+    out.hd_map_json = in.hd_map().av2_map_json();
+    out.hd_map_id = in.hd_map().log_map_id();
+    out.hd_map_content_id = in.hd_map().content_id();
+  }
+  return out;
+}
+
+absl::StatusOr<scene::TrackedFrame> FromProto(const v1::SessionFrame& in,
+                                              const std::string& field) {
+  scene::TrackedFrame out;
+  out.timestamp_ns = in.timestamp_ns();
+  out.objects.reserve(in.objects_size());
+  for (int i = 0; i < in.objects_size(); ++i) {
+    const v1::TrackedObject& object_in = in.objects(i);
+    const std::string object_field = absl::StrCat(field, ".objects[", i, "]");
+    scene::TrackedObject object;
+    object.track_id = object_in.track_id();
+    HIVT_ASSIGN_OR_RETURN(object.object_type, ObjectTypeFromProto(object_in.object_type(),
+                                                                  object_field + ".object_type"));
+    if (object_in.role() != v1::AGENT_ROLE_UNSPECIFIED) {
+      HIVT_ASSIGN_OR_RETURN(object.role, RoleFromProto(object_in.role(), object_field + ".role"));
+    }
+    object.x_m = object_in.x();
+    object.y_m = object_in.y();
+    if (object_in.has_heading_rad()) object.heading_rad = object_in.heading_rad();
+    if (object_in.has_velocity_x_mps()) object.velocity_x_mps = object_in.velocity_x_mps();
+    if (object_in.has_velocity_y_mps()) object.velocity_y_mps = object_in.velocity_y_mps();
+    out.objects.push_back(std::move(object));
+  }
+  return out;
+}
+
+std::vector<scene::AgentForecast> AgentForecastsFromProto(const v1::SceneForecast& in) {
+  std::vector<scene::AgentForecast> agents;
+  agents.reserve(in.agents_size());
+  for (const v1::AgentForecast& agent_in : in.agents()) {
+    scene::AgentForecast agent;
+    agent.track_id = agent_in.track_id();
+    agent.heading_rad = agent_in.heading_rad();
+    for (const v1::Trajectory& trajectory : agent_in.trajectories()) {
+      scene::ForecastMode mode;
+      mode.probability = trajectory.probability();
+      mode.mode_id = trajectory.mode_id();
+      for (const v1::TrajectoryPoint& point : trajectory.points()) {
+        mode.points_m.push_back({point.x(), point.y()});
+        mode.scales_m.push_back({point.scale_longitudinal_m(), point.scale_lateral_m()});
+      }
+      agent.modes.push_back(std::move(mode));
+    }
+    agents.push_back(std::move(agent));
+  }
+  return agents;
+}
 
 absl::StatusOr<std::vector<scene::SceneInput>> FromProto(const v1::PredictRequest& request,
                                                          std::vector<ResponseFrame>* frames) {
@@ -173,6 +223,13 @@ void ToProto(const scene::SceneForecast& forecast, v1::SceneForecast* out) {
   out->set_fallback(forecast.fallback);
   out->set_fallback_reason(forecast.fallback_reason);
   out->set_map_version(forecast.map_version);
+  if (forecast.map.source != scene::MapSource::kNone) {
+    v1::MapUsed* map = out->mutable_map();
+    map->set_source(ToProto(forecast.map.source));
+    map->set_name(forecast.map.name);
+    map->set_version(forecast.map.version);
+    map->set_content_id(forecast.map.content_id);
+  }
   if (!forecast.model.name.empty()) {
     v1::ModelRef* model = out->mutable_model();
     model->set_name(forecast.model.name);
@@ -186,6 +243,7 @@ void ToProto(const scene::SceneForecast& forecast, v1::SceneForecast* out) {
     for (const scene::ForecastMode& mode : agent.modes) {
       v1::Trajectory* trajectory = agent_out->add_trajectories();
       trajectory->set_probability(mode.probability);
+      trajectory->set_mode_id(mode.mode_id);
       for (size_t k = 0; k < mode.points_m.size(); ++k) {
         v1::TrajectoryPoint* point = trajectory->add_points();
         point->set_x(mode.points_m[k][0]);
@@ -211,6 +269,8 @@ void ToProto(const scene::SceneForecast& forecast, v1::SceneForecast* out) {
 absl::Status ToProto(const scene::SceneForecast& forecast, const ResponseFrame& frame,
                      v1::SceneForecast* out) {
   ToProto(forecast, out);
+  // Every scene is served in its city's frame, the city's region.
+  if (out->has_map()) out->mutable_map()->set_region(std::string(scene::CityCode(frame.city)));
   return frame.wgs84 ? ForecastToWgs84(frame, out) : absl::OkStatus();
 }
 

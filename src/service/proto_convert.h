@@ -10,6 +10,7 @@
 #include "hivt/v1/prediction_service.pb.h"
 #include "map/region_cache.h"
 #include "scene/scene_input.h"
+#include "scene/track_history.h"
 #include "service/wgs84_frame.h"
 #include "serving/predictor.h"
 
@@ -19,6 +20,19 @@ namespace hivt::service {
 // `frames`, when given, receives each scene's ResponseFrame, in request order, for its answer.
 absl::StatusOr<std::vector<scene::SceneInput>> FromProto(
     const v1::PredictRequest& request, std::vector<ResponseFrame>* frames = nullptr);
+
+// A scene's settings without its agents (session opens; Predict's scenes start here): id, city,
+// map source and map, selection, horizon and modes. `*wgs84` tells the scene's frame.
+absl::StatusOr<scene::SceneInput> SceneSettingsFromProto(const v1::Scene& in,
+                                                         const std::string& field, bool* wgs84);
+
+// A session frame's objects as sent (in the session's frame); enum values checked, naming
+// `field` ("frame") and the object's path.
+absl::StatusOr<scene::TrackedFrame> FromProto(const v1::SessionFrame& in, const std::string& field);
+
+// A forecast as a caller holds it (a session's previous answer, with its mode ids), in the
+// frame it was answered in.
+std::vector<scene::AgentForecast> AgentForecastsFromProto(const v1::SceneForecast& in);
 
 // In the city frame, as the core answers.
 void ToProto(const scene::SceneForecast& forecast, v1::SceneForecast* out);

@@ -175,6 +175,7 @@ class PredictionServiceImpl::PredictReactor final : public grpc::ServerUnaryReac
                     absl::StrCat(result->size(), " forecasts for ", frames_.size(), " scenes"));
     }
     if (status.ok()) {
+      const absl::Time answer_start = absl::Now();
       map_source = serving::MapSourceLabelOf(*result);
       google::protobuf::Arena arena(CallArenaOptions());
       auto* response = google::protobuf::Arena::CreateMessage<v1::PredictResponse>(&arena);
@@ -207,6 +208,8 @@ class PredictionServiceImpl::PredictReactor final : public grpc::ServerUnaryReac
                              absl::StrCat("encoding the answer: ", encoded.error_message()));
         }
       }
+      metrics.RecordStage(serving::Stage::kAnswer,
+                          absl::ToDoubleSeconds(absl::Now() - answer_start));
     } else if (std::optional<absl::Duration> retry = serving::RetryAfterOf(status)) {
       context_->AddTrailingMetadata(kRetryAfterKey,
                                     std::to_string(absl::ToInt64Milliseconds(*retry)));
@@ -242,8 +245,10 @@ class PredictionServiceImpl::PredictReactor final : public grpc::ServerUnaryReac
 PredictionServiceImpl::PredictionServiceImpl(serving::DynamicBatcher& batcher,
                                              const serving::PredictorInfo& model,
                                              const scene::ValidationLimits& limits,
-                                             serving::Metrics& metrics, int64_t max_message_bytes)
-    : batcher_(batcher),
+                                             serving::Metrics& metrics, int64_t max_message_bytes,
+                                             SessionService* sessions)
+    : sessions_(sessions),
+      batcher_(batcher),
       model_(model),
       admission_{limits, max_message_bytes, {model.name, model.version}},
       metrics_(metrics) {}
@@ -254,6 +259,14 @@ grpc::ServerUnaryReactor* PredictionServiceImpl::Predict(grpc::CallbackServerCon
   auto* reactor = new PredictReactor(*this, context, response);
   reactor->Start(*request);
   return reactor;
+}
+
+grpc::ServerBidiReactor<v1::SessionRequest, v1::SessionResponse>*
+PredictionServiceImpl::StreamForecasts(grpc::CallbackServerContext* context) {
+  if (sessions_ != nullptr) return sessions_->Open(context);
+  // The generated default answers UNIMPLEMENTED.
+  return v1::PredictionService::WithCallbackMethod_StreamForecasts<
+      v1::PredictionService::Service>::StreamForecasts(context);
 }
 
 ModelServiceImpl::ModelServiceImpl(std::vector<const serving::PredictorInfo*> models,

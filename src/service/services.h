@@ -15,6 +15,7 @@
 #include "map/region_cache.h"
 #include "scene/validation.h"
 #include "service/predict_admission.h"
+#include "service/session_service.h"
 #include "serving/dynamic_batcher.h"
 #include "serving/metrics.h"
 #include "serving/predictor.h"
@@ -32,19 +33,27 @@ namespace hivt::service {
 // handed to gRPC. Every call is counted once, when it is done, with the status the caller got:
 // an answer the transport could not deliver is counted CANCELLED, or DEADLINE_EXCEEDED when
 // the caller's deadline had passed.
-class PredictionServiceImpl final
-    : public v1::PredictionService::WithRawCallbackMethod_Predict<v1::PredictionService::Service> {
+//
+// StreamForecasts is a session of `sessions` (service/session_service.h); without one it is
+// UNIMPLEMENTED.
+class PredictionServiceImpl final : public v1::PredictionService::WithRawCallbackMethod_Predict<
+                                        v1::PredictionService::WithCallbackMethod_StreamForecasts<
+                                            v1::PredictionService::Service>> {
  public:
   PredictionServiceImpl(serving::DynamicBatcher& batcher, const serving::PredictorInfo& model,
                         const scene::ValidationLimits& limits, serving::Metrics& metrics,
-                        int64_t max_message_bytes);
+                        int64_t max_message_bytes, SessionService* sessions = nullptr);
 
   grpc::ServerUnaryReactor* Predict(grpc::CallbackServerContext* context,
                                     const grpc::ByteBuffer* request,
                                     grpc::ByteBuffer* response) override;
 
+  grpc::ServerBidiReactor<v1::SessionRequest, v1::SessionResponse>* StreamForecasts(
+      grpc::CallbackServerContext* context) override;
+
  private:
   class PredictReactor;
+  SessionService* const sessions_;
   serving::DynamicBatcher& batcher_;
   const serving::PredictorInfo& model_;
   const AdmissionLimits admission_;

@@ -46,6 +46,7 @@ class PreparedHivtScene final : public PreparedScene {
   scene::EncodedScene encoded;
   scene::MapSource map_source_used = scene::MapSource::kNone;
   std::string map_version;
+  scene::MapUsed map_used;
   std::string fallback_reason;  // empty: the requested map was used
   std::shared_ptr<const void> map_keep_alive;
   // The last rung's input, should the model fail: the scene without its inline map (megabytes
@@ -62,6 +63,9 @@ scene::SceneInput WithoutInlineMap(const scene::SceneInput& scene) {
   copy.map_source = scene.map_source;
   copy.agents = scene.agents;
   copy.hd_map_id = scene.hd_map_id;
+  copy.hd_map_content_id = scene.hd_map_content_id;
+  copy.hd_map_pinned = scene.hd_map_pinned;
+  copy.hd_map_pinned_id = scene.hd_map_pinned_id;
   copy.horizon_steps = scene.horizon_steps;
   copy.num_modes = scene.num_modes;
   copy.predict = scene.predict;
@@ -293,6 +297,7 @@ absl::StatusOr<std::unique_ptr<PreparedScene>> HivtPredictor::Prepare(
   prepared->encoded = std::move(encoded);
   prepared->map_source_used = resolved.source;
   prepared->map_version = std::move(resolved.version);
+  prepared->map_used = std::move(resolved.used);
   prepared->fallback_reason = std::move(resolved.fallback_reason);
   prepared->map_keep_alive = std::move(resolved.keep_alive);
   prepared->fallback_input = WithoutInlineMap(scene);
@@ -372,6 +377,7 @@ std::vector<absl::StatusOr<scene::SceneForecast>> HivtPredictor::RunModel(
     if (forecast.ok()) {
       forecast->map_source_used = prepared.map_source_used;
       forecast->map_version = prepared.map_version;
+      forecast->map = prepared.map_used;
       forecast->lane_segments = static_cast<int>(prepared.encoded.lane_segments.size());
       forecast->fallback = !prepared.fallback_reason.empty();
       forecast->fallback_reason = prepared.fallback_reason;

@@ -40,8 +40,12 @@ constexpr const char* kCodeNames[] = {
     "ABORTED",   "OUT_OF_RANGE",   "UNIMPLEMENTED",     "INTERNAL",           "UNAVAILABLE",
     "DATA_LOSS", "UNAUTHENTICATED"};
 
-constexpr const char* kStageNames[kNumStages] = {"validate", "map",     "features",
-                                                 "queue",    "forward", "decode"};
+constexpr const char* kStageNames[kNumStages] = {"validate", "map",    "features", "queue",
+                                                 "forward",  "decode", "answer"};
+constexpr const char* kSessionFrameResultNames[kNumSessionFrameResults] = {
+    "forecast", "skipped", "refused", "deadline_exceeded", "late"};
+constexpr const char* kSessionStageNames[kNumSessionStages] = {"tracks",  "features", "queue",
+                                                               "forward", "decode",   "answer"};
 
 }  // namespace
 
@@ -55,6 +59,8 @@ absl::string_view MethodName(Method method) {
       return "ListRegions";
     case Method::kLoadRegion:
       return "LoadRegion";
+    case Method::kStreamForecasts:
+      return "StreamForecasts";
   }
   return "unknown";
 }
@@ -227,6 +233,82 @@ Metrics::Metrics(prometheus::Registry& registry) {
     lanes_per_scene_[s] = &lanes.Add({{"map_source", kMapSourceNames[s]}}, kLaneBuckets);
   }
   BuildRegionMetrics(registry);
+  BuildSessionMetrics(registry);
+}
+
+void Metrics::BuildSessionMetrics(prometheus::Registry& registry) {
+  sessions_ = std::unique_ptr<SessionMetrics>(new SessionMetrics());
+  sessions_->active_ = &prometheus::BuildGauge()
+                            .Name("hivt_sessions_active")
+                            .Help("Open planner sessions (StreamForecasts)")
+                            .Register(registry)
+                            .Add({});
+  auto& frames = prometheus::BuildCounter()
+                     .Name("hivt_session_frames_total")
+                     .Help("Session frames by what became of them")
+                     .Register(registry);
+  for (int r = 0; r < kNumSessionFrameResults; ++r) {
+    sessions_->frames_[r] = &frames.Add({{"result", kSessionFrameResultNames[r]}});
+  }
+  sessions_->frame_duration_ = &prometheus::BuildHistogram()
+                                    .Name("hivt_session_frame_duration_seconds")
+                                    .Help("Session frames: receipt to answer written")
+                                    .Register(registry)
+                                    .Add({}, kShortLatencyBuckets);
+  auto& stages = prometheus::BuildHistogram()
+                     .Name("hivt_session_stage_duration_seconds")
+                     .Help("Session frames: time per stage, receipt to answer")
+                     .Register(registry);
+  for (int s = 0; s < kNumSessionStages; ++s) {
+    sessions_->stages_[s] = &stages.Add({{"stage", kSessionStageNames[s]}}, kShortLatencyBuckets);
+  }
+  sessions_->tracks_ = &prometheus::BuildHistogram()
+                            .Name("hivt_session_tracks")
+                            .Help("Live tracks per forecast session frame")
+                            .Register(registry)
+                            .Add({}, kCountBuckets);
+  sessions_->track_restarts_ = &prometheus::BuildCounter()
+                                    .Name("hivt_session_track_restarts_total")
+                                    .Help("Track histories restarted by a jump")
+                                    .Register(registry)
+                                    .Add({});
+  auto& checks = prometheus::BuildCounter()
+                     .Name("hivt_inline_map_checks_total")
+                     .Help("Inline HD maps and content ids by how the store answered them")
+                     .Register(registry);
+  inline_maps_ = std::unique_ptr<InlineMapMetrics>(new InlineMapMetrics());
+  constexpr const char* kCheckNames[] = {"same", "parsed", "not_found"};
+  for (int c = 0; c < 3; ++c) {
+    inline_maps_->checks_[c] = &checks.Add({{"map_source", "hd"}, {"result", kCheckNames[c]}});
+  }
+  sessions_->bytes_ = &prometheus::BuildGauge()
+                           .Name("hivt_session_bytes")
+                           .Help("Memory held by all sessions (maps, histories, modes)")
+                           .Register(registry)
+                           .Add({});
+}
+
+void InlineMapMetrics::OnInlineMapCheck(InlineMapCheck result) {
+  checks_[static_cast<int>(result)]->Increment();
+}
+
+void SessionMetrics::OnOpened() { active_->Increment(); }
+void SessionMetrics::OnClosed() { active_->Decrement(); }
+void SessionMetrics::OnFrames(SessionFrameResult result, int frames) {
+  frames_[static_cast<int>(result)]->Increment(frames);
+}
+void SessionMetrics::OnFrameDuration(double seconds) { frame_duration_->Observe(seconds); }
+void SessionMetrics::OnStage(SessionStage stage, double seconds) {
+  stages_[static_cast<int>(stage)]->Observe(seconds);
+}
+void SessionMetrics::OnTracks(int live_tracks) { tracks_->Observe(live_tracks); }
+void SessionMetrics::OnTrackRestarts(int restarts) { track_restarts_->Increment(restarts); }
+void SessionMetrics::AddBytes(int64_t delta) {
+  if (delta >= 0) {
+    bytes_->Increment(static_cast<double>(delta));
+  } else {
+    bytes_->Decrement(static_cast<double>(-delta));
+  }
 }
 
 void Metrics::BuildRegionMetrics(prometheus::Registry& registry) {
@@ -266,13 +348,16 @@ void Metrics::BuildRegionMetrics(prometheus::Registry& registry) {
 
 void Metrics::RecordRequest(Method method, const absl::Status& status, double duration_s,
                             MapSourceLabel map_source) {
-  const int m = static_cast<int>(method);
-  const int code = static_cast<int>(status.code());
-  requests_[m][code >= 0 && code < kNumCodes ? code : 2]->Increment();
-  request_duration_[m]->Observe(duration_s);
+  RecordStreamEnd(method, status);
+  request_duration_[static_cast<int>(method)]->Observe(duration_s);
   if (method == Method::kPredict) {
     predict_duration_[static_cast<int>(map_source)]->Observe(duration_s);
   }
+}
+
+void Metrics::RecordStreamEnd(Method method, const absl::Status& status) {
+  const int code = static_cast<int>(status.code());
+  requests_[static_cast<int>(method)][code >= 0 && code < kNumCodes ? code : 2]->Increment();
   if (!status.ok()) failures_[static_cast<int>(ReasonOf(status))]->Increment();
 }
 
@@ -288,10 +373,15 @@ void Metrics::RecordSceneLanes(scene::MapSource map_source, int lane_segments) {
 }
 
 void Metrics::RecordStages(const scene::StageTimings& timings) {
-  const double seconds[kNumStages] = {timings.validate_s,   timings.map_lookup_s,
-                                      timings.preprocess_s, timings.queue_s,
-                                      timings.model_s,      timings.postprocess_s};
-  for (int s = 0; s < kNumStages; ++s) stage_duration_[s]->Observe(seconds[s]);
+  const double seconds[] = {timings.validate_s, timings.map_lookup_s, timings.preprocess_s,
+                            timings.queue_s,    timings.model_s,      timings.postprocess_s};
+  for (int s = 0; s < static_cast<int>(Stage::kAnswer); ++s) {
+    stage_duration_[s]->Observe(seconds[s]);
+  }
+}
+
+void Metrics::RecordStage(Stage stage, double seconds) {
+  stage_duration_[static_cast<int>(stage)]->Observe(seconds);
 }
 
 }  // namespace hivt::serving

@@ -15,6 +15,7 @@
 #include "map/region_cache.h"
 #include "scene/scene_input.h"
 #include "serving/dynamic_batcher.h"
+#include "serving/map_resolver.h"
 
 namespace prometheus {
 class Counter;
@@ -28,11 +29,19 @@ class Family;
 namespace hivt::serving {
 
 // The RPC methods we count, a fixed label set.
-enum class Method { kPredict, kGetModelInfo, kListRegions, kLoadRegion };
-inline constexpr int kNumMethods = 4;
+enum class Method { kPredict, kGetModelInfo, kListRegions, kLoadRegion, kStreamForecasts };
+inline constexpr int kNumMethods = 5;
 
-enum class Stage { kValidate, kMapLookup, kPreprocess, kQueue, kModel, kPostprocess };
-inline constexpr int kNumStages = 6;
+// kAnswer: building and serialising the answer (Predict only; sessions have their own stages).
+enum class Stage { kValidate, kMapLookup, kPreprocess, kQueue, kModel, kPostprocess, kAnswer };
+inline constexpr int kNumStages = 7;
+
+// What became of a session frame (hivt_session_frames_total{result}).
+enum class SessionFrameResult { kForecast, kSkipped, kRefused, kDeadlineExceeded, kLate };
+inline constexpr int kNumSessionFrameResults = 5;
+// Where a session frame's time goes, receipt to answer (hivt_session_stage_duration_seconds).
+enum class SessionStage { kTracks, kFeatures, kQueue, kForward, kDecode, kAnswer };
+inline constexpr int kNumSessionStages = 6;
 
 // The map a Predict was answered with (its scenes' map_source_used; "mixed" when they differ,
 // "unknown" when it failed); other methods use kNone.
@@ -84,6 +93,43 @@ class RegionMetrics final : public map::RegionCacheObserver {
   prometheus::Gauge* resident_bytes_ = nullptr;
 };
 
+// How inline HD maps and content ids were answered (hivt_inline_map_checks_total{map_source,
+// result}). Thread-safe.
+class InlineMapMetrics final : public InlineMapObserver {
+ public:
+  void OnInlineMapCheck(InlineMapCheck result) override;
+
+ private:
+  friend class Metrics;
+  InlineMapMetrics() = default;
+  std::array<prometheus::Counter*, 3> checks_{};  // by InlineMapCheck
+};
+
+// The planner sessions' metrics (StreamForecasts), children resolved once. Thread-safe.
+class SessionMetrics {
+ public:
+  void OnOpened();
+  void OnClosed();
+  void OnFrames(SessionFrameResult result, int frames = 1);
+  // Receipt of a forecast frame to its answer handed to gRPC.
+  void OnFrameDuration(double seconds);
+  void OnStage(SessionStage stage, double seconds);
+  void OnTracks(int live_tracks);  // per forecast frame
+  void OnTrackRestarts(int restarts);
+  void AddBytes(int64_t delta);  // held by all sessions
+
+ private:
+  friend class Metrics;
+  SessionMetrics() = default;
+  prometheus::Gauge* active_ = nullptr;
+  std::array<prometheus::Counter*, kNumSessionFrameResults> frames_{};
+  prometheus::Histogram* frame_duration_ = nullptr;
+  std::array<prometheus::Histogram*, kNumSessionStages> stages_{};
+  prometheus::Histogram* tracks_ = nullptr;
+  prometheus::Counter* track_restarts_ = nullptr;
+  prometheus::Gauge* bytes_ = nullptr;
+};
+
 // Thread-safe (prometheus-cpp metrics are atomic).
 class Metrics {
  public:
@@ -96,20 +142,28 @@ class Metrics {
 
   void RecordRequest(Method method, const absl::Status& status, double duration_s,
                      MapSourceLabel map_source = MapSourceLabel::kNone);
+  // A stream's end (StreamForecasts): counted like a call, its lifetime not observed (a session
+  // lasts hours; the latency buckets end at 10 s).
+  void RecordStreamEnd(Method method, const absl::Status& status);
   void RecordPredictScenes(int scenes);
   void RecordSceneAgents(int agents);
+  // The six stages of a scene's timings (not kAnswer).
   void RecordStages(const scene::StageTimings& timings);
+  void RecordStage(Stage stage, double seconds);
   // Lane segments the model saw for one scene, by the map it used.
   void RecordSceneLanes(scene::MapSource map_source, int lane_segments);
 
   // The OSM region cache's observer; lives as long as this Metrics.
   RegionMetrics& ForRegions() { return *regions_; }
+  SessionMetrics& ForSessions() { return *sessions_; }
+  InlineMapMetrics& ForInlineMaps() { return *inline_maps_; }
 
  private:
   void BuildRegionMetrics(prometheus::Registry& registry);
+  void BuildSessionMetrics(prometheus::Registry& registry);
 
   static constexpr int kNumCodes = 17;  // grpc::StatusCode 0-16
-  static constexpr int kNumReasons = 12;
+  static constexpr int kNumReasons = kNumErrorReasons;
   std::array<std::array<prometheus::Counter*, kNumCodes>, kNumMethods> requests_{};
   std::array<prometheus::Counter*, kNumReasons> failures_{};
   std::array<prometheus::Histogram*, kNumMethods> request_duration_{};
@@ -119,6 +173,8 @@ class Metrics {
   prometheus::Histogram* agents_per_scene_ = nullptr;
   std::array<prometheus::Histogram*, kNumMapSourceLabels> lanes_per_scene_{};
   std::unique_ptr<RegionMetrics> regions_;
+  std::unique_ptr<SessionMetrics> sessions_;
+  std::unique_ptr<InlineMapMetrics> inline_maps_;
   prometheus::Family<prometheus::Gauge>* queued_scenes_ = nullptr;
   prometheus::Family<prometheus::Gauge>* queued_agents_ = nullptr;
   prometheus::Family<prometheus::Histogram>* queue_wait_ = nullptr;

@@ -18,3 +18,14 @@ add_test(NAME deploy_manifests
                  --server $<TARGET_FILE:hivt-server> --client $<TARGET_FILE:hivt-client>
                  --source-dir ${PROJECT_SOURCE_DIR})
 set_tests_properties(deploy_manifests PROPERTIES LABELS unit TIMEOUT 120)
+
+# Sessions through nginx and a reopen on the other replica after one dies, with the Python
+# client (client/python) and its generated stubs on PYTHONPATH. RUN_SERIAL: its failover bound
+# should not share two cores with other tests.
+get_target_property(hivt_python_path hivt_python_stubs HIVT_PYTHONPATH)
+add_test(NAME deploy_session_failover
+         COMMAND ${HIVT_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/session_failover_test.py
+                 --server $<TARGET_FILE:hivt-server> --client $<TARGET_FILE:hivt-client>
+                 --source-dir ${PROJECT_SOURCE_DIR})
+set_tests_properties(deploy_session_failover PROPERTIES LABELS integration TIMEOUT 300
+                     RUN_SERIAL TRUE ENVIRONMENT PYTHONPATH=${hivt_python_path})

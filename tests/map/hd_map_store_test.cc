@@ -34,10 +34,11 @@ std::string LaneJson(int lane_id, int num_boundary_points = 2) {
                       "],\"successors\":[],\"predecessors\":[]}}}");
 }
 
+// What the store counts for an inline map: the parsed map and the JSON it keeps.
 int64_t BytesOf(const std::string& json) {
   absl::StatusOr<HdMap> map = ParseHdMapJson(json);
   EXPECT_TRUE(map.ok()) << map.status();
-  return static_cast<int64_t>(map->ApproximateBytes());
+  return static_cast<int64_t>(map->ApproximateBytes() + json.size());
 }
 
 std::unique_ptr<HdMapStore> StoreWithBudget(int64_t bytes) {
@@ -112,6 +113,101 @@ TEST(HdMapStoreTest, ReturnsTheStoredMapForTheSameBytesWithoutParsingAgain) {
   EXPECT_EQ(store->GetStats().num_maps, 1u);
 }
 
+TEST(HdMapStoreTest, RecognisesInlineBytesItHoldsWithoutHashingOrParsingThemAgain) {
+  std::unique_ptr<HdMapStore> store = StoreWithBudget(1 << 20);
+  absl::StatusOr<HdMapStore::Inserted> first = store->Insert(LaneJson(1));
+  absl::StatusOr<HdMapStore::Inserted> second = store->Insert(LaneJson(1));
+  ASSERT_TRUE(first.ok() && second.ok());
+  EXPECT_TRUE(first->parsed);
+  EXPECT_FALSE(second->parsed);
+  EXPECT_EQ(second->map_id, first->map_id);
+  EXPECT_EQ(second->map.get(), first->map.get());
+  EXPECT_EQ(store->GetStats().inline_digests, 1) << "the second Insert hashed the map again";
+}
+
+TEST(HdMapStoreTest, RecognisesBytesSentAgainUnderTheirIdWithoutHashingThem) {
+  std::unique_ptr<HdMapStore> store = StoreWithBudget(1 << 20);
+  ASSERT_TRUE(store->Insert(LaneJson(1), "log-a").ok());
+  absl::StatusOr<HdMapStore::Inserted> again = store->Insert(LaneJson(1), "log-a");
+  ASSERT_TRUE(again.ok());
+  EXPECT_FALSE(again->parsed);
+  EXPECT_EQ(again->map_id, "log-a");
+  EXPECT_EQ(store->GetStats().inline_digests, 1);
+}
+
+TEST(HdMapStoreTest, ParsesDifferentBytesOfTheSameLengthEachOnTheirOwn) {
+  ASSERT_EQ(LaneJson(1).size(), LaneJson(2).size());
+  std::unique_ptr<HdMapStore> store = StoreWithBudget(1 << 20);
+  absl::StatusOr<HdMapStore::Inserted> one = store->Insert(LaneJson(1));
+  absl::StatusOr<HdMapStore::Inserted> two = store->Insert(LaneJson(2));
+  ASSERT_TRUE(one.ok() && two.ok());
+  EXPECT_TRUE(two->parsed);
+  EXPECT_NE(two->map_id, one->map_id);
+  EXPECT_EQ(one->map->lane_segments[0].id, 1);
+  EXPECT_EQ(two->map->lane_segments[0].id, 2);
+  EXPECT_EQ(store->GetStats().inline_digests, 2);
+}
+
+TEST(HdMapStoreTest, CountsTheJsonItKeepsOfAnInlineMapInTheBudget) {
+  std::unique_ptr<HdMapStore> store = StoreWithBudget(1 << 20);
+  absl::StatusOr<HdMapStore::Inserted> inserted = store->Insert(LaneJson(1, 50));
+  ASSERT_TRUE(inserted.ok());
+  EXPECT_EQ(store->GetStats().resident_bytes,
+            static_cast<int64_t>(inserted->map->ApproximateBytes() + LaneJson(1, 50).size()));
+}
+
+TEST(HdMapStoreTest, ReturnsAnInlineMapByTheContentIdItWasStoredUnder) {
+  std::unique_ptr<HdMapStore> store = StoreWithBudget(1 << 20);
+  absl::StatusOr<HdMapStore::Inserted> inserted = store->Insert(LaneJson(1));
+  ASSERT_TRUE(inserted.ok());
+  ASSERT_TRUE(HdMapStore::IsContentId(inserted->map_id)) << inserted->map_id;
+  absl::StatusOr<std::shared_ptr<const HdMap>> map = store->GetByContentId(inserted->map_id);
+  ASSERT_TRUE(map.ok()) << map.status();
+  EXPECT_EQ(map->get(), inserted->map.get());
+}
+
+TEST(HdMapStoreTest, HoldsNoContentIdOfAnEvictedMapAndParsesItsBytesWhenSentAgain) {
+  std::unique_ptr<HdMapStore> store = StoreWithBudget(BytesOf(LaneJson(1)));
+  absl::StatusOr<HdMapStore::Inserted> evicted = store->Insert(LaneJson(1));
+  ASSERT_TRUE(evicted.ok());
+  ASSERT_TRUE(store->Insert(LaneJson(2)).ok());
+  absl::StatusOr<std::shared_ptr<const HdMap>> map = store->GetByContentId(evicted->map_id);
+  EXPECT_EQ(map.status().code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(ReasonOf(map.status()), ErrorReason::kMapUnavailable);
+  EXPECT_THAT(map.status().message(), HasSubstr(evicted->map_id + " not held"));
+  absl::StatusOr<HdMapStore::Inserted> resent = store->Insert(LaneJson(1));
+  ASSERT_TRUE(resent.ok());
+  EXPECT_TRUE(resent->parsed);
+  EXPECT_EQ(resent->map->lane_segments[0].id, 1);
+}
+
+TEST(HdMapStoreTest, AnswersNoContentIdWithAMapACallerStoredUnderThatIdAsAName) {
+  std::unique_ptr<HdMapStore> store = StoreWithBudget(1 << 20);
+  const std::string content_id = HdMapStore::ContentKey(LaneJson(1));
+  ASSERT_TRUE(store->Insert(LaneJson(1)).ok());
+  ASSERT_TRUE(store->Insert(LaneJson(2), content_id).ok());  // replaces it under that key
+  EXPECT_EQ(store->GetByContentId(content_id).status().code(), absl::StatusCode::kNotFound);
+
+  absl::StatusOr<HdMapStore::Inserted> genuine = store->Insert(LaneJson(1));
+  ASSERT_TRUE(genuine.ok());
+  EXPECT_TRUE(genuine->parsed);
+  EXPECT_EQ(genuine->map->lane_segments[0].id, 1);
+  absl::StatusOr<std::shared_ptr<const HdMap>> map = store->GetByContentId(content_id);
+  ASSERT_TRUE(map.ok()) << map.status();
+  EXPECT_EQ((*map)->lane_segments[0].id, 1);
+}
+
+TEST(HdMapStoreTest, TellsAContentIdByItsPrefixAndSixtyFourLowerCaseHexDigits) {
+  const std::string hex(64, 'a');
+  EXPECT_TRUE(HdMapStore::IsContentId("sha256:" + hex));
+  EXPECT_TRUE(HdMapStore::IsContentId(HdMapStore::ContentKey("{}")));
+  EXPECT_FALSE(HdMapStore::IsContentId(hex));
+  EXPECT_FALSE(HdMapStore::IsContentId("sha256:" + std::string(64, 'A')));
+  EXPECT_FALSE(HdMapStore::IsContentId("sha256:" + hex.substr(1)));
+  EXPECT_FALSE(HdMapStore::IsContentId("sha256:" + hex + "0"));
+  EXPECT_FALSE(HdMapStore::IsContentId("sha256:" + hex.substr(1) + "g"));
+}
+
 TEST(HdMapStoreTest, ReplacesAnInlineIdSentWithDifferentContent) {
   std::unique_ptr<HdMapStore> store = StoreWithBudget(1 << 20);
   absl::StatusOr<HdMapStore::Inserted> first = store->Insert(LaneJson(1), "log-a");
@@ -146,7 +242,7 @@ TEST(HdMapStoreTest, RejectsAnInlineMapLargerThanTheBudget) {
   std::unique_ptr<HdMapStore> store = StoreWithBudget(BytesOf(LaneJson(1)) - 1);
   absl::StatusOr<HdMapStore::Inserted> inserted = store->Insert(LaneJson(1));
   EXPECT_EQ(inserted.status().code(), absl::StatusCode::kResourceExhausted);
-  EXPECT_THAT(inserted.status().message(), HasSubstr("the parsed map takes"));
+  EXPECT_THAT(inserted.status().message(), HasSubstr("the map takes"));
 }
 
 TEST(HdMapStoreTest, EvictsTheLeastRecentlyUsedInlineMapWhenOverBudget) {
@@ -176,8 +272,10 @@ TEST(HdMapStoreTest, StaysWithinBudgetUnderConcurrentInsertsAndGets) {
   const int64_t budget = 3 * map_bytes;
   std::unique_ptr<HdMapStore> store = StoreWithBudget(budget);
   hivt::Notification start;
+  constexpr int kThreads = 4;
   std::vector<std::thread> threads;
-  for (int t = 0; t < 4; ++t) {
+  threads.reserve(kThreads);
+  for (int t = 0; t < kThreads; ++t) {
     threads.emplace_back([&, t] {
       start.WaitForNotification();
       for (int i = 0; i < 200; ++i) {

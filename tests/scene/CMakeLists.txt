@@ -1,5 +1,6 @@
 hivt_add_test(hivt_scene_test
   SOURCES validation_test.cc scenario_csv_test.cc scene_dir_test.cc forecast_metrics_test.cc
+          mode_ids_test.cc track_history_test.cc
   DEPS hivt::scene nlohmann_json::nlohmann_json)
 
 # hivt_features_test: preprocessing, batching and decoding (hivt::features) against the fixtures.

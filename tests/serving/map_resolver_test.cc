@@ -1,9 +1,13 @@
 // The map ladder: which lanes a scene gets for the map source it asks for, under each policy.
 #include "serving/map_resolver.h"
 
+#include <string>
+#include <vector>
+
 #include <absl/strings/match.h>
 #include <gtest/gtest.h>
 
+#include "map/hd_map_loader.h"
 #include "map/hd_map_store.h"
 #include "map/lane_index.h"
 #include "map/region_cache.h"
@@ -52,6 +56,14 @@ class MapResolverTest : public ::testing::Test {
   scene::SceneInput scene_;
 };
 
+class RecordingObserver : public InlineMapObserver {
+ public:
+  void OnInlineMapCheck(InlineMapCheck result) override { checks.push_back(result); }
+  std::vector<InlineMapCheck> checks;
+};
+
+const std::string kNeverSentContentId = "sha256:" + std::string(64, '0');
+
 TEST_F(MapResolverTest, AnHdSceneGetsItsPreloadedOrInlineMap) {
   MapResolver resolver({}, *store_, Regions());
   scene_.map_source = scene::MapSource::kHd;
@@ -70,6 +82,131 @@ TEST_F(MapResolverTest, AnHdSceneGetsItsPreloadedOrInlineMap) {
   resolved = resolver.Resolve(scene_, absl::InfiniteFuture());
   ASSERT_TRUE(resolved.ok()) << resolved.status();
   EXPECT_EQ(resolved->source, scene::MapSource::kHd);
+}
+
+TEST_F(MapResolverTest, AnInlineMapIsNamedByItsContentIdAndFoundByItAgain) {
+  MapResolver resolver({}, *store_, Regions());
+  scene_.map_source = scene::MapSource::kHd;
+  scene_.hd_map_json = kMapJson;
+  absl::StatusOr<ResolvedMap> inline_map = resolver.Resolve(scene_, absl::InfiniteFuture());
+  ASSERT_TRUE(inline_map.ok()) << inline_map.status();
+  const std::string content_id = map::HdMapStore::ContentKey(kMapJson);
+  EXPECT_EQ(inline_map->version, "hd:" + content_id);
+  EXPECT_EQ(inline_map->used.source, scene::MapSource::kHd);
+  EXPECT_EQ(inline_map->used.name, "");
+  EXPECT_EQ(inline_map->used.version, 0);
+  EXPECT_EQ(inline_map->used.content_id, content_id);
+
+  scene_.hd_map_json.clear();
+  scene_.hd_map_content_id = content_id;
+  absl::StatusOr<ResolvedMap> by_id = resolver.Resolve(scene_, absl::InfiniteFuture());
+  ASSERT_TRUE(by_id.ok()) << by_id.status();
+  EXPECT_EQ(by_id->lanes, inline_map->lanes) << "not the map the inline bytes were parsed into";
+  EXPECT_EQ(by_id->version, inline_map->version);
+  EXPECT_EQ(by_id->used.content_id, content_id);
+  EXPECT_TRUE(by_id->fallback_reason.empty());
+}
+
+TEST_F(MapResolverTest, AContentIdNotHeldIsNotFoundAskingForTheMapUnderEveryPolicy) {
+  scene_.hd_map_content_id = kNeverSentContentId;
+  for (const MissingMapPolicy on_missing :
+       {MissingMapPolicy::kFallback, MissingMapPolicy::kFailedPrecondition}) {
+    for (const scene::MapSource source : {scene::MapSource::kHd, scene::MapSource::kAuto}) {
+      MapPolicy policy;
+      policy.on_missing_map = on_missing;
+      scene_.map_source = source;
+      const absl::Status status =
+          MapResolver(policy, *store_, Regions()).Resolve(scene_, absl::InfiniteFuture()).status();
+      EXPECT_EQ(status.code(), absl::StatusCode::kNotFound);
+      EXPECT_EQ(status.message(), "map_unavailable: hd_map.content_id: " + kNeverSentContentId +
+                                      " not held; send the map inline");
+    }
+  }
+}
+
+TEST_F(MapResolverTest, AMalformedContentIdIsInvalidArgumentNamingTheField) {
+  scene_.map_source = scene::MapSource::kHd;
+  scene_.hd_map_content_id = "sha256:ABC";
+  const absl::Status status =
+      MapResolver({}, *store_, Regions()).Resolve(scene_, absl::InfiniteFuture()).status();
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_TRUE(absl::StartsWith(status.message(), "invalid_map: hd_map.content_id: ")) << status;
+  EXPECT_EQ(MapField(scene_, scene::MapSource::kHd), "hd_map.content_id");
+}
+
+TEST_F(MapResolverTest, ASessionsPinnedMapIsUsedAsIsWithoutTheStore) {
+  absl::StatusOr<map::HdMap> parsed = map::ParseHdMapJson(kMapJson);
+  ASSERT_TRUE(parsed.ok()) << parsed.status();
+  auto pinned = std::make_shared<const map::HdMap>(*std::move(parsed));
+  const map::HdMapStore::Stats before = store_->GetStats();
+  scene_.map_source = scene::MapSource::kHd;
+  scene_.hd_map_pinned = pinned;
+  scene_.hd_map_pinned_id = map::HdMapStore::ContentKey(kMapJson);
+  scene_.hd_map_content_id = kNeverSentContentId;  // the pinned map takes its place
+  MapResolver resolver({}, *store_, Regions());
+  absl::StatusOr<ResolvedMap> resolved = resolver.Resolve(scene_, absl::InfiniteFuture());
+  ASSERT_TRUE(resolved.ok()) << resolved.status();
+  EXPECT_EQ(resolved->lanes, &pinned->index);
+  EXPECT_EQ(resolved->version, "hd:" + scene_.hd_map_pinned_id);
+  EXPECT_EQ(resolved->used.content_id, scene_.hd_map_pinned_id);
+  EXPECT_EQ(resolved->used.name, "");
+  EXPECT_EQ(store_->GetStats().num_maps, before.num_maps);
+  EXPECT_EQ(store_->GetStats().inline_digests, before.inline_digests);
+
+  scene_.hd_map_pinned_id = "log-9";  // pinned from a preloaded map
+  resolved = resolver.Resolve(scene_, absl::InfiniteFuture());
+  ASSERT_TRUE(resolved.ok()) << resolved.status();
+  EXPECT_EQ(resolved->used.name, "log-9");
+  EXPECT_EQ(resolved->used.content_id, "");
+}
+
+TEST_F(MapResolverTest, SaysWhichMapEachRungUsedAsFields) {
+  scene_.map_source = scene::MapSource::kHd;
+  scene_.hd_map_id = "log-1";
+  absl::StatusOr<ResolvedMap> preloaded =
+      MapResolver({}, *store_, Regions()).Resolve(scene_, absl::InfiniteFuture());
+  ASSERT_TRUE(preloaded.ok()) << preloaded.status();
+  EXPECT_EQ(preloaded->used.source, scene::MapSource::kHd);
+  EXPECT_EQ(preloaded->used.name, "log-1");
+  EXPECT_EQ(preloaded->used.version, 0);
+  EXPECT_EQ(preloaded->used.content_id, "");
+
+  scene_.map_source = scene::MapSource::kOsm;
+  absl::StatusOr<ResolvedMap> osm =
+      MapResolver({}, *store_, Regions()).Resolve(scene_, absl::InfiniteFuture());
+  ASSERT_TRUE(osm.ok()) << osm.status();
+  EXPECT_EQ(osm->used.source, scene::MapSource::kOsm);
+  EXPECT_EQ(osm->used.name, "PIT");
+  EXPECT_EQ(osm->used.version, 3);
+  EXPECT_EQ(osm->used.content_id, "");
+
+  scene_.map_source = scene::MapSource::kNone;
+  absl::StatusOr<ResolvedMap> none =
+      MapResolver({}, *store_, Regions()).Resolve(scene_, absl::InfiniteFuture());
+  ASSERT_TRUE(none.ok()) << none.status();
+  EXPECT_EQ(none->used.source, scene::MapSource::kNone);
+  EXPECT_EQ(none->used.name, "");
+  EXPECT_EQ(none->used.content_id, "");
+}
+
+TEST_F(MapResolverTest, TellsTheObserverHowEachInlineMapOrContentIdWasAnswered) {
+  RecordingObserver observer;
+  MapResolver resolver({}, *store_, Regions(), &observer);
+  scene_.map_source = scene::MapSource::kHd;
+  scene_.hd_map_json = kMapJson;
+  ASSERT_TRUE(resolver.Resolve(scene_, absl::InfiniteFuture()).ok());
+  ASSERT_TRUE(resolver.Resolve(scene_, absl::InfiniteFuture()).ok());
+  scene_.hd_map_json.clear();
+  scene_.hd_map_content_id = map::HdMapStore::ContentKey(kMapJson);
+  ASSERT_TRUE(resolver.Resolve(scene_, absl::InfiniteFuture()).ok());
+  scene_.hd_map_content_id = kNeverSentContentId;
+  ASSERT_FALSE(resolver.Resolve(scene_, absl::InfiniteFuture()).ok());
+  scene_.hd_map_content_id.clear();
+  scene_.hd_map_id = "log-1";  // a named map: no check
+  ASSERT_TRUE(resolver.Resolve(scene_, absl::InfiniteFuture()).ok());
+  EXPECT_EQ(observer.checks,
+            (std::vector<InlineMapCheck>{InlineMapCheck::kParsed, InlineMapCheck::kSame,
+                                         InlineMapCheck::kSame, InlineMapCheck::kNotFound}));
 }
 
 TEST_F(MapResolverTest, AMissingHdMapFallsToOsmThenToNoneAndSaysWhy) {
