@@ -44,6 +44,9 @@ echo "== predict $scene"
   | head -40
 echo "== eval data/scenes"
 "$bin/client/hivt-client" eval --target "$listen" --scenes data/scenes
+echo "== a planner session: $scene frame by frame at 10 Hz"
+"$bin/client/hivt-client" replay --target "$listen" --scene "$scene/scenario.csv" --rate 10 \
+  --deadline-ms 100
 echo "== /metrics (hivt_ series)"
-curl -sf "http://$metrics/metrics" | grep -E '^hivt_(requests_total|request_duration_seconds_count|request_scenes_count)' | grep -v ' 0$'
+curl -sf "http://$metrics/metrics" | grep -E '^hivt_(requests_total|request_duration_seconds_count|request_scenes_count|session_frames_total)' | grep -v ' 0$'
 echo "== picture: $out/forecast.svg"

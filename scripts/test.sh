@@ -30,6 +30,7 @@ cmake --preset clang >/dev/null
 cmake --build --preset clang -j "$(nproc)" --target hivt_map hivt_serving hivt_service \
   hivt_serving_test hivt_map_test hivt_reflection_proto
 /usr/bin/python3 - build/clang/compile_commands.json tests/service/predict_service_test.cc \
+    tests/service/session_service_test.cc \
     tests/integration/fault_test.cc tests/soak/soak_test.cc <<'EOF'
 import json, os, shlex, subprocess, sys
 commands = {os.path.realpath(e["file"]): e for e in json.load(open(sys.argv[1]))}

@@ -628,7 +628,8 @@ std::vector<Field> MapsFields() {
           "preload every log_map_archive_*.json here (by log id)"),
       Value(
           "hd_memory_budget_mb", [](auto& d) -> auto& { return d.config.maps.hd_memory_budget_mb; },
-          "parsed HD maps; inline request maps are LRU-evicted beyond", AtLeast(1)),
+          "parsed HD maps, inline ones with their JSON; inline maps LRU-evicted beyond",
+          AtLeast(1)),
       Section(
           "osm", "OpenStreetMap regions for map source OSM (and AUTO)",
           {

@@ -53,7 +53,7 @@ struct PredictorConfig {
 
 struct MapsConfig {
   std::string hd_map_dir;  // every log_map_archive_*.json here is preloaded at start (pinned)
-  int hd_memory_budget_mb = 256;  // parsed HD maps, pinned and inline; inline ones LRU-evicted
+  int hd_memory_budget_mb = 256;  // parsed HD maps (inline ones with their JSON); inline: LRU
   map::RegionCacheOptions osm = BundledOsmOptions();  // OSM regions per city (maps.osm)
 };
 

@@ -142,6 +142,7 @@ class SessionService::Session final
     if (admitted_) {
       service_.metrics_.ForSessions().AddBytes(-accounted_bytes_);
       service_.Release(this);
+      hivt::MutexLock lock(&mu_);
       spdlog::debug("session_closed id={} frames={} status={}", session_id_, frames_received_,
                     CapMessage(end_status_.ToString()));
     }
@@ -171,6 +172,7 @@ class SessionService::Session final
   struct Frame {
     int64_t timestamp_ns = 0;
     absl::Time received;
+    absl::Time deadline;  // its answer's
     scene::SceneInput scene;
     ResponseFrame response_frame;
     double tracks_s = 0.0;
@@ -292,7 +294,8 @@ class SessionService::Session final
         const std::string& id = by_content ? hd_map.content_id() : hd_map.log_map_id();
         const char* field =
             by_content ? "open.scene.hd_map.content_id" : "open.scene.hd_map.log_map_id";
-        absl::StatusOr<std::shared_ptr<const map::HdMap>> held = service_.hd_maps_->Get(id);
+        absl::StatusOr<std::shared_ptr<const map::HdMap>> held =
+            by_content ? service_.hd_maps_->GetByContentId(id) : service_.hd_maps_->Get(id);
         if (by_content) {
           service_.metrics_.ForInlineMaps().OnInlineMapCheck(
               held.ok() ? serving::InlineMapCheck::kSame : serving::InlineMapCheck::kNotFound);
@@ -395,7 +398,8 @@ class SessionService::Session final
   // grid factors of the objects for the answer.
   absl::StatusOr<scene::TrackedFrame> TrackedFrameOf(const v1::SessionFrame& in,
                                                      const std::string& field,
-                                                     ResponseFrame* response_frame = nullptr) {
+                                                     ResponseFrame* response_frame = nullptr)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     HIVT_ASSIGN_OR_RETURN(scene::TrackedFrame frame, FromProto(in, field));
     ResponseFrame converted{scene_.city, false, {}};
     if (wgs84_) {
@@ -438,6 +442,7 @@ class SessionService::Session final
     Frame frame;
     frame.timestamp_ns = in.timestamp_ns();
     frame.received = received;
+    frame.deadline = received + frame_deadline_;
     absl::StatusOr<scene::TrackedFrame> tracked =
         TrackedFrameOf(in, "frame", &frame.response_frame);
     absl::StatusOr<scene::FrameApplied> applied =
@@ -500,7 +505,7 @@ class SessionService::Session final
   }
 
   void Submit(Frame frame) {
-    const absl::Time deadline = frame.received + frame_deadline_;
+    const absl::Time deadline = frame.deadline;
     std::vector<scene::SceneInput> scenes;
     scenes.push_back(std::move(frame.scene));
     auto pending = std::make_shared<Frame>(std::move(frame));
@@ -595,9 +600,8 @@ class SessionService::Session final
     metrics.OnStage(serving::SessionStage::kDecode, forecast.timings.postprocess_s);
     metrics.OnStage(serving::SessionStage::kAnswer, Seconds(now - answer_start));
     metrics.OnFrameDuration(Seconds(now - frame.received));
-    metrics.OnFrames(now > frame.received + frame_deadline_
-                         ? serving::SessionFrameResult::kLate
-                         : serving::SessionFrameResult::kForecast);
+    metrics.OnFrames(now > frame.deadline ? serving::SessionFrameResult::kLate
+                                          : serving::SessionFrameResult::kForecast);
   }
 
   // An answer at the end of the answer order, ready to be written (open, refusal).

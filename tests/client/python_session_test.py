@@ -167,6 +167,21 @@ class SessionReopenTest(unittest.TestCase):
         reopen = server.service.opens[1]
         self.assertEqual([frame.timestamp_ns for frame in reopen.replay_frames], [4, 5])
 
+    def test_a_stream_reset_by_a_proxy_is_reopened_but_another_internal_error_is_raised(self):
+        # nginx resets a stream whose replica died after answering: INTERNAL "Received
+        # RST_STREAM ...", a lost stream like UNAVAILABLE.
+        first, second = self.start(), self.start()
+        first.service.end_at[2] = (grpc.StatusCode.INTERNAL,
+                                   "Received RST_STREAM with error code 2")
+        second.service.end_at[3] = (grpc.StatusCode.INTERNAL, "internal: a bug")
+        with hivt_client.Session([first.address, second.address], open_scene()) as session:
+            session.send(1, [car(1)])
+            self.assertEqual(session.send(2, [car(2)]).forecast.scene_id, "at 2")
+            self.assertEqual(session.reconnects, 1)
+            with self.assertRaises(hivt_client.HivtError) as raised:
+                session.send(3, [car(3)])
+        self.assertEqual(raised.exception.code, grpc.StatusCode.INTERNAL)
+
     def test_a_stream_ending_error_raises_its_status(self):
         server = self.start()
         server.service.end_at[2] = (grpc.StatusCode.RESOURCE_EXHAUSTED,

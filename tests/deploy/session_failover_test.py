@@ -26,8 +26,10 @@ import grpc
 from hivt.v1 import prediction_service_pb2_grpc, scene_pb2, session_pb2
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from load_balancer_test import (START_TIMEOUT_S, Deployment, Failure, Replica, Stopped,  # noqa: E402
-                                find_binary, http_get, on_signal, start_nginx)
+# The deployment on loopback, as the load balancer test starts it.
+from load_balancer_test import (  # noqa: E402
+    START_TIMEOUT_S, Deployment, Failure, Replica, Stopped, find_binary, http_get, on_signal,
+    start_nginx)
 
 SESSION_PATH = "/hivt.v1.PredictionService/StreamForecasts"
 FRAMES_BEFORE_KILL = 20
@@ -90,7 +92,7 @@ def check_proxy_config(source_dir):
     changed = [name for name in SESSION_TIMEOUTS + ("client_max_body_size",) if name in predict]
     if changed:
         raise Failure(f"{path}: `location /` (Predict) sets {changed}; it keeps the defaults")
-    print(f"grpc_proxy.conf: sessions get "
+    print("grpc_proxy.conf: sessions get "
           + ", ".join(f"{name} {session[name]}" for name in SESSION_TIMEOUTS)
           + ", client_max_body_size 0; Predict keeps the defaults")
 
@@ -218,6 +220,8 @@ class Planner:
         self.previous_forecast = answer.forecast
         self.mode_ids = ids
         return answer
+
+
 def holder(deployment, replicas):
     """The replica whose hivt_sessions_active counts the one open session."""
     def counted():
@@ -234,7 +238,8 @@ def expect_broken(stream, killed_at):
     broke_s = time.monotonic() - killed_at
     if not isinstance(end, grpc.RpcError):
         raise Failure(f"the stream went on after its replica's death: {end}")
-    if BROKEN_STREAM.get(end.code()) not in (end.details() or ""):
+    marker = BROKEN_STREAM.get(end.code())
+    if marker is None or marker not in (end.details() or ""):
         raise Failure(f"the stream ended {end.code().name} ({end.details()}) when its replica "
                       f"died; clients reconnect on {[c.name for c in BROKEN_STREAM]}")
     if broke_s > BREAK_BOUND_S:
@@ -264,10 +269,11 @@ def check_session(deployment, target, replicas):
         print(f"the stream lived across {time.monotonic() - paused_at:.1f} s without frames")
 
         before_kill = planner.mode_ids
+        killed_at = time.monotonic()
         victim.process.kill()
         victim.process.wait()
         victim.process.expected_exit = True
-        end, broke_s = expect_broken(planner.stream, time.monotonic())
+        end, broke_s = expect_broken(planner.stream, killed_at)
         print(f"killed {victim.name}: the stream ended {end.code().name} ({end.details()}) "
               f"after {broke_s:.2f} s")
 

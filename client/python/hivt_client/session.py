@@ -20,6 +20,16 @@ MAX_REPLAY_FRAMES = 100
 # Stream ends after which the session is rebuilt elsewhere: connection loss, a draining server
 # (shutting_down), an idle session (session_idle).
 _RECONNECT_CODES = frozenset({grpc.StatusCode.UNAVAILABLE})
+# A proxy (nginx) that loses the replica behind a stream already answering resets the stream:
+# gRPC reports INTERNAL with this text. Only that INTERNAL is a lost stream; any other is a
+# server error and is raised.
+_STREAM_RESET_PREFIX = "Received RST_STREAM"
+
+
+def _stream_lost(end):
+    return end.code in _RECONNECT_CODES or (
+        end.code == grpc.StatusCode.INTERNAL and (end.details or "").startswith(_STREAM_RESET_PREFIX))
+
 # A session channel retries a lost connection quickly: a restarted replica should be found
 # within a second, not after gRPC's default backoff of up to two minutes.
 _CHANNEL_OPTIONS = (("grpc.initial_reconnect_backoff_ms", 100),
@@ -190,7 +200,7 @@ class Session:
                 if response is None:
                     return None, None
             if isinstance(response, _End):
-                if response.code in _RECONNECT_CODES:
+                if _stream_lost(response):
                     self._reconnect()
                     continue
                 raise _stream_error(response)
@@ -244,7 +254,7 @@ class Session:
             end = self._open_on(self.target, open_request, deadline)
             if end is None:
                 return
-            if end.code not in _RECONNECT_CODES:
+            if not _stream_lost(end):
                 if scene is not self._scene and end.code == grpc.StatusCode.NOT_FOUND:
                     scene = self._scene  # that server does not hold the map: send its bytes
                     continue
