@@ -197,12 +197,6 @@ BatchStats ReadBatchStats(const std::string& address) {
   return stats;
 }
 
-v1::AgentSelection ParseSelection(const std::string& name) {
-  if (name == "focal") return v1::AGENT_SELECTION_FOCAL;
-  if (name == "scored") return v1::AGENT_SELECTION_SCORED;
-  return v1::AGENT_SELECTION_ALL;
-}
-
 // One request per scene found, each with scenes_per_request scenes (cycling through them).
 absl::StatusOr<std::vector<v1::PredictRequest>> LoadRequests(const BenchOptions& options) {
   HIVT_ASSIGN_OR_RETURN(const std::vector<fs::path> dirs, scene::FindSceneDirs(options.scenes_dir));
@@ -220,7 +214,7 @@ absl::StatusOr<std::vector<v1::PredictRequest>> LoadRequests(const BenchOptions&
     }
     HIVT_ASSIGN_OR_RETURN(v1::Scene request_scene,
                           SceneFromScenario(scene_dir.scenario, request_options));
-    request_scene.set_predict_agents(ParseSelection(options.predict));
+    request_scene.set_predict_agents(AgentSelectionFromName(options.predict));
     scenes.push_back(std::move(request_scene));
   }
   std::vector<v1::PredictRequest> requests(scenes.size());
@@ -278,6 +272,7 @@ Clock::time_point RunClosedLoop(const BenchOptions& options,
                                 Clock::time_point end) {
   std::atomic<int64_t> issued{0};
   std::vector<std::thread> callers;
+  callers.reserve(static_cast<size_t>(options.concurrency));
   for (int c = 0; c < options.concurrency; ++c) {
     callers.emplace_back([&, c] {
       auto stub = v1::PredictionService::NewStub(channels[c % channels.size()]);
@@ -332,15 +327,15 @@ Clock::time_point RunOpenLoop(const BenchOptions& options,
     call->context.set_deadline(
         std::chrono::system_clock::now() +
         std::chrono::microseconds(static_cast<int64_t>(options.timeout_s * 1e6)));
-    stubs[n % stubs.size()]->async()->Predict(&call->context, &requests[n % requests.size()],
-                                              &call->response, [&, call](grpc::Status status) {
-                                                recorder.Record(call->scheduled, Clock::now(),
-                                                                status, call->response);
-                                                delete call;
-                                                std::lock_guard<std::mutex> lock(mu);
-                                                --in_flight;
-                                                changed.notify_all();
-                                              });
+    stubs[n % stubs.size()]->async()->Predict(
+        &call->context, &requests[n % requests.size()], &call->response,
+        [&, call](const grpc::Status& status) {
+          recorder.Record(call->scheduled, Clock::now(), status, call->response);
+          delete call;
+          std::lock_guard<std::mutex> lock(mu);
+          --in_flight;
+          changed.notify_all();
+        });
     const double gap_s = options.arrival == "fixed" ? 1.0 / options.rate_rps : gap(random);
     next += std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(gap_s));
   }

@@ -141,7 +141,8 @@ void RunSessionPass(v1::PredictionService::Stub& stub, const SessionScript& scri
         scheduled_by_timestamp.erase(it);
       }
       recorder.RecordAnswer(frame.status().code(), MsBetween(scheduled, answered),
-                            frame.skipped_frames(), StageTimesOf(frame.forecast().timings()));
+                            frame.skipped_frames(), StageTimesOf(frame.forecast().timings()),
+                            frame.status().message());
     }
   });
   const Clock::time_point start = Clock::now();
@@ -205,6 +206,7 @@ void RunUnaryPass(v1::PredictionService::Stub& stub, const ReplayScene& replay_s
     v1::PredictRequest request;
     v1::PredictResponse response;
     Clock::time_point scheduled;
+    std::chrono::system_clock::time_point deadline;  // a resend keeps the frame's
     bool named_map = false;
     bool resend = false;
   };
@@ -215,8 +217,7 @@ void RunUnaryPass(v1::PredictionService::Stub& stub, const ReplayScene& replay_s
   // Starts (or, after NOT_FOUND for a named map, restarts inline) one call.
   std::function<void(Call*)> start_call = [&](Call* call) {
     call->context = std::make_unique<grpc::ClientContext>();
-    call->context->set_deadline(std::chrono::system_clock::now() +
-                                std::chrono::milliseconds(options.deadline_ms));
+    call->context->set_deadline(call->deadline);
     call->response.Clear();
     v1::Scene* scene = call->request.mutable_scenes(0);
     scene->clear_hd_map();
@@ -224,7 +225,8 @@ void RunUnaryPass(v1::PredictionService::Stub& stub, const ReplayScene& replay_s
     call->named_map = scene->hd_map().has_content_id();
     if (scene->has_hd_map()) recorder.RecordMapSent(call->named_map, call->resend);
     stub.async()->Predict(
-        call->context.get(), &call->request, &call->response, [&, call](grpc::Status status) {
+        call->context.get(), &call->request, &call->response,
+        [&, call](const grpc::Status& status) {
           const Clock::time_point answered = Clock::now();
           if (status.error_code() == grpc::StatusCode::NOT_FOUND && call->named_map) {
             map_sender.Forget();
@@ -241,7 +243,7 @@ void RunUnaryPass(v1::PredictionService::Stub& stub, const ReplayScene& replay_s
                                       ? StageTimesOf(call->response.scenes(0).timings())
                                       : StageTimesMs{});
           } else {
-            recorder.RecordAnswer(status.error_code(), 0.0, 0, {});
+            recorder.RecordAnswer(status.error_code(), 0.0, 0, {}, status.error_message());
           }
           delete call;
           std::lock_guard<std::mutex> lock(mu);
@@ -257,6 +259,8 @@ void RunUnaryPass(v1::PredictionService::Stub& stub, const ReplayScene& replay_s
     auto* call = new Call;
     *call->request.add_scenes() = scenes[static_cast<size_t>(i)];
     call->scheduled = due;
+    call->deadline =
+        std::chrono::system_clock::now() + std::chrono::milliseconds(options.deadline_ms);
     {
       std::lock_guard<std::mutex> lock(mu);
       ++in_flight;
@@ -340,12 +344,15 @@ v1::SessionFrame FrameAtStep(const scene::ScenarioFile& scenario, int step) {
   return frame;
 }
 
-SessionScript BuildSessionScript(const ReplayScene& replay_scene, int frame_deadline_ms) {
+SessionScript BuildSessionScript(const ReplayScene& replay_scene, int frame_deadline_ms,
+                                 v1::AgentSelection predict) {
   SessionScript script;
   v1::Scene* scene = script.open.mutable_scene();
   // The scene's fields as a unary request has them (SceneFromScenario), without its agents; only
   // reading a map file can fail there, and none is named.
-  *scene = SceneFromScenario(replay_scene.scenario, SceneRequestOptions{}).value();
+  SceneRequestOptions request_options;
+  request_options.predict_agents = predict;
+  *scene = SceneFromScenario(replay_scene.scenario, request_options).value();
   scene->clear_agents();
   if (!replay_scene.hd_map_json.empty()) {
     scene->set_map_source(v1::MAP_SOURCE_HD);
@@ -361,7 +368,8 @@ SessionScript BuildSessionScript(const ReplayScene& replay_scene, int frame_dead
   return script;
 }
 
-absl::StatusOr<v1::Scene> UnarySceneAtStep(const scene::ScenarioFile& scenario, int step) {
+absl::StatusOr<v1::Scene> UnarySceneAtStep(const scene::ScenarioFile& scenario, int step,
+                                           v1::AgentSelection predict) {
   if (step < scene::kNowStep || step >= kSteps) {
     return absl::InvalidArgumentError(
         absl::StrCat("step ", step, " is outside ", scene::kNowStep, "-", kSteps - 1));
@@ -376,7 +384,9 @@ absl::StatusOr<v1::Scene> UnarySceneAtStep(const scene::ScenarioFile& scenario, 
     }
     window.scene.agents[a].history = std::move(history);
   }
-  return SceneFromScenario(window, SceneRequestOptions{});
+  SceneRequestOptions request_options;
+  request_options.predict_agents = predict;
+  return SceneFromScenario(window, request_options);
 }
 
 StageTimesMs StageTimesOf(const v1::StageTimings& timings) {
@@ -406,12 +416,14 @@ void ReplayRecorder::RecordMapSent(bool by_content_id, bool resend) {
 }
 
 void ReplayRecorder::RecordAnswer(int code, double latency_ms, int skipped_frames,
-                                  const StageTimesMs& stages) {
+                                  const StageTimesMs& stages, const std::string& message) {
   std::lock_guard<std::mutex> lock(mu_);
   ++answered_;
   skipped_ += skipped_frames;
   if (code != 0) {
-    ++refused_[CodeName(code)];
+    const std::string name = CodeName(code);
+    ++refused_[name];
+    first_refusal_.try_emplace(name, message);
     return;
   }
   latency_ms_.push_back(latency_ms);
@@ -458,7 +470,8 @@ nlohmann::json ReplayRecorder::Summary(const nlohmann::json& context) const {
       {"skipped", skipped_},
       // Neither answered nor counted as skipped by a later answer: the stream ended first.
       {"unanswered", std::max<int64_t>(0, sent_ - answered_ - skipped_)},
-      {"refused", refused_}};
+      {"refused", refused_},
+      {"first_refusal", first_refusal_}};
   out["hd_maps_sent"] = {{"inline", maps_inline_},
                          {"by_content_id", maps_by_content_id_},
                          {"resent_after_not_found", maps_resent_}};
@@ -510,7 +523,11 @@ void PrintReplayTable(const nlohmann::json& s) {
   for (const auto& [code, count] : f["refused"].items()) {
     std::printf(" %s %lld", code.c_str(), count.get<long long>());
   }
-  std::printf("\nconnection errors %lld\n", s["connection_errors"].get<long long>());
+  std::printf("\n");
+  for (const auto& [code, message] : f["first_refusal"].items()) {
+    std::printf("            first %s: %s\n", code.c_str(), message.get<std::string>().c_str());
+  }
+  std::printf("connection errors %lld\n", s["connection_errors"].get<long long>());
   const nlohmann::json& latency = s["latency_ms"];
   std::printf(
       "latency ms  p50 %.3f  p90 %.3f  p99 %.3f  max %.3f  (OK answers, from the "
@@ -537,7 +554,10 @@ void AddReplayOptions(CLI::App* command, ReplayOptions& options) {
   command->add_option("--rate", options.rate_hz, "live frames per second per session")
       ->capture_default_str()
       ->check(CLI::Range(0.1, 1000.0));
-  command->add_option("--deadline-ms", options.deadline_ms, "each frame's answer is due after")
+  command
+      ->add_option("--deadline-ms", options.deadline_ms,
+                   "each frame's answer is due this long after it is sent (the session's "
+                   "frame_deadline_ms; with --unary the call's deadline)")
       ->capture_default_str()
       ->check(CLI::Range(1, 10000));
   command->add_option("--sessions", options.sessions, "concurrent sessions, one stream each")
@@ -547,6 +567,9 @@ void AddReplayOptions(CLI::App* command, ReplayOptions& options) {
       ->add_option("--frames", options.frames,
                    "live frames per session, looping the scenes (default: each scene once)")
       ->check(CLI::Range(1, 1 << 24));
+  command->add_option("--predict", options.predict, "agents to forecast: all, scored or focal")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"all", "scored", "focal"}));
   command->add_flag("--unary", options.unary,
                     "the same frames as Predict calls (histories ending at each frame)");
 }
@@ -562,11 +585,13 @@ int RunReplay(const ReplayOptions& options) {
   std::vector<std::vector<v1::Scene>> unary_scenes(scenes->size());
   for (size_t i = 0; i < scenes->size(); ++i) {
     if (!options.unary) {
-      scripts.push_back(BuildSessionScript((*scenes)[i], options.deadline_ms));
+      scripts.push_back(BuildSessionScript((*scenes)[i], options.deadline_ms,
+                                           AgentSelectionFromName(options.predict)));
       continue;
     }
     for (int step = scene::kHistorySteps; step < kSteps; ++step) {
-      absl::StatusOr<v1::Scene> scene = UnarySceneAtStep((*scenes)[i].scenario, step);
+      absl::StatusOr<v1::Scene> scene =
+          UnarySceneAtStep((*scenes)[i].scenario, step, AgentSelectionFromName(options.predict));
       if (!scene.ok()) {
         std::fprintf(stderr, "error: %s\n", scene.status().ToString().c_str());
         return kExitFailure;
@@ -592,6 +617,7 @@ int RunReplay(const ReplayOptions& options) {
   }
   ReplayRecorder recorder(options.deadline_ms);
   std::vector<std::thread> sessions;
+  sessions.reserve(static_cast<size_t>(options.sessions));
   for (int s = 0; s < options.sessions; ++s) {
     sessions.emplace_back([&, s] {
       RunSession(*scenes, scripts, unary_scenes, channels[static_cast<size_t>(s)],
@@ -600,13 +626,16 @@ int RunReplay(const ReplayOptions& options) {
   }
   for (std::thread& session : sessions) session.join();
 
-  nlohmann::json context = {{"mode", options.unary ? "unary" : "session"},
-                            {"target", options.target},
-                            {"sessions", options.sessions},
-                            {"rate_hz", options.rate_hz},
-                            {"deadline_ms", options.deadline_ms},
-                            {"frames_per_session", options.frames},
-                            {"scenes", options.scene_paths}};
+  nlohmann::json context = {
+      {"mode", options.unary ? "unary" : "session"},
+      {"target", options.target},
+      {"sessions", options.sessions},
+      {"rate_hz", options.rate_hz},
+      {"deadline_ms", options.deadline_ms},
+      {"frames_per_session", options.frames > 0
+                                 ? options.frames
+                                 : scene::kFutureSteps * static_cast<int>(scenes->size())},
+      {"scenes", options.scene_paths}};
   const nlohmann::json summary = recorder.Summary(context);
   if (options.json) {
     std::printf("%s\n", summary.dump(2).c_str());

@@ -52,11 +52,13 @@ struct SessionScript {
   std::vector<v1::SessionFrame> live_frames;  // steps 50-109
 };
 
-SessionScript BuildSessionScript(const ReplayScene& scene, int frame_deadline_ms);
+SessionScript BuildSessionScript(const ReplayScene& scene, int frame_deadline_ms,
+                                 v1::AgentSelection predict = v1::AGENT_SELECTION_ALL);
 
 // The unary request for the live frame at `step` (50-109): the scene with the 50-step histories
 // ending at `step`, without its map (the caller names it or sends it inline).
-absl::StatusOr<v1::Scene> UnarySceneAtStep(const scene::ScenarioFile& scenario, int step);
+absl::StatusOr<v1::Scene> UnarySceneAtStep(const scene::ScenarioFile& scenario, int step,
+                                           v1::AgentSelection predict = v1::AGENT_SELECTION_ALL);
 
 // Server stage times of one answer, in ms, as the report groups them.
 struct StageTimesMs {
@@ -79,9 +81,10 @@ class ReplayRecorder {
   // An HD map sent: its bytes inline, or named by its content id; `resend`: inline again after
   // NOT_FOUND for the id.
   void RecordMapSent(bool by_content_id, bool resend = false);
-  // An answered frame: its status code (a grpc::StatusCode) and, for OK answers, the latency from
-  // the frame's scheduled send and the server's stage times.
-  void RecordAnswer(int code, double latency_ms, int skipped_frames, const StageTimesMs& stages);
+  // An answered frame: its status code (a grpc::StatusCode) and message and, for OK answers, the
+  // latency from the frame's scheduled send and the server's stage times.
+  void RecordAnswer(int code, double latency_ms, int skipped_frames, const StageTimesMs& stages,
+                    const std::string& message = "");
   // A stream or call that failed as a whole (connection, protocol): frames in it go unanswered.
   void RecordConnectionError(const std::string& message);
 
@@ -105,7 +108,8 @@ class ReplayRecorder {
   int64_t maps_resent_ = 0;
   int64_t connection_errors_ = 0;
   std::string first_connection_error_;
-  std::map<std::string, int64_t> refused_;  // by status code name
+  std::map<std::string, int64_t> refused_;            // by status code name
+  std::map<std::string, std::string> first_refusal_;  // by status code name: its message
   std::vector<double> latency_ms_;
   std::vector<StageTimesMs> stages_ms_;
 };
@@ -127,6 +131,7 @@ struct ReplayOptions {
   int sessions = 1;
   int frames = 0;  // live frames per session, looping the scenes; 0: each scene once
   bool unary = false;
+  std::string predict = "all";  // agents to forecast: all, scored or focal
 };
 
 // Adds replay's own options to `command` (the common ones are main.cc's).

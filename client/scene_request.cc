@@ -7,6 +7,12 @@
 #include <absl/strings/str_cat.h>
 
 namespace hivt::client {
+v1::AgentSelection AgentSelectionFromName(const std::string& name) {
+  if (name == "focal") return v1::AGENT_SELECTION_FOCAL;
+  if (name == "scored") return v1::AGENT_SELECTION_SCORED;
+  return v1::AGENT_SELECTION_ALL;
+}
+
 absl::StatusOr<v1::Scene> SceneFromScenario(const scene::ScenarioFile& scenario,
                                             const SceneRequestOptions& options) {
   v1::Scene out;
@@ -16,6 +22,7 @@ absl::StatusOr<v1::Scene> SceneFromScenario(const scene::ScenarioFile& scenario,
   out.set_frame(v1::COORDINATE_FRAME_AV2_CITY);
   out.set_horizon_steps(options.horizon_steps);
   out.set_num_modes(options.num_modes);
+  out.set_predict_agents(options.predict_agents);
   for (const scene::AgentInput& agent : scenario.scene.agents) {
     bool any_valid = false;
     for (const scene::AgentState& state : agent.history) any_valid = any_valid || state.valid;

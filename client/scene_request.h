@@ -19,7 +19,11 @@ struct SceneRequestOptions {
   std::optional<std::filesystem::path> map_json;  // inline this AV2 map archive (scene_dir.h)
   int horizon_steps = 60;
   int num_modes = 6;
+  v1::AgentSelection predict_agents = v1::AGENT_SELECTION_ALL;
 };
+
+// "all", "scored" or "focal" (the clients' --predict); anything else is all.
+v1::AgentSelection AgentSelectionFromName(const std::string& name);
 
 // Agents without any valid history state are left out (they cannot be forecast).
 absl::StatusOr<v1::Scene> SceneFromScenario(const scene::ScenarioFile& scenario,

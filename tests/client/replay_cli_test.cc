@@ -2,7 +2,9 @@
 // loopback ports, a bundled AV2 scene replayed as a planner session and as Predict calls. Counts
 // only, no timing: a session frame is either answered or counted as skipped by a later answer
 // (docs/api.md 5.2), a unary frame always gets its one status.
+#include <memory>
 #include <string>
+#include <utility>
 
 #include <absl/strings/str_cat.h>
 #include <gtest/gtest.h>
@@ -36,25 +38,16 @@ class ReplayCliTest : public testing::BinaryTest {
 
 class ReplayAgainstServerTest : public ReplayCliTest {
  protected:
-  static void SetUpTestSuite() {
+  void SetUp() override {
+    ReplayCliTest::SetUp();
     absl::StatusOr<std::unique_ptr<testing::ServerProcess>> server =
         testing::ServerProcess::Start({"--config", (SourceDir() / "deploy/server.yaml").string()});
     ASSERT_TRUE(server.ok()) << server.status();
-    server_ = server->release();
-  }
-  static void TearDownTestSuite() {
-    delete server_;
-    server_ = nullptr;
-  }
-  void SetUp() override {
-    ReplayCliTest::SetUp();
-    ASSERT_NE(server_, nullptr);
+    server_ = *std::move(server);
   }
 
-  static testing::ServerProcess* server_;
+  std::unique_ptr<testing::ServerProcess> server_;
 };
-
-testing::ServerProcess* ReplayAgainstServerTest::server_ = nullptr;
 
 TEST_F(ReplayAgainstServerTest, ASessionAnswersOrSkipsEveryFrameItWasSent) {
   int exit_code = -1;

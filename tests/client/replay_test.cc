@@ -149,7 +149,8 @@ TEST(ReplayTest, TheSummaryCountsAnswersMissesSkipsAndRefusals) {
   stages.server_total = 15.0;
   recorder.RecordAnswer(0, 50.0, 0, stages);
   recorder.RecordAnswer(0, 150.0, 1, stages);  // late, after one skipped frame
-  recorder.RecordAnswer(static_cast<int>(grpc::StatusCode::DEADLINE_EXCEEDED), 0.0, 0, {});
+  recorder.RecordAnswer(static_cast<int>(grpc::StatusCode::DEADLINE_EXCEEDED), 0.0, 0, {},
+                        "deadline_exceeded: the frame's deadline passed first");
   recorder.RecordAnswer(static_cast<int>(grpc::StatusCode::RESOURCE_EXHAUSTED), 0.0, 0, {});
   const nlohmann::json summary = recorder.Summary({{"mode", "session"}});
   EXPECT_EQ(summary["mode"], "session");
@@ -164,6 +165,8 @@ TEST(ReplayTest, TheSummaryCountsAnswersMissesSkipsAndRefusals) {
   EXPECT_EQ(frames["unanswered"], 1);
   EXPECT_EQ(frames["refused"]["DEADLINE_EXCEEDED"], 1);
   EXPECT_EQ(frames["refused"]["RESOURCE_EXHAUSTED"], 1);
+  EXPECT_EQ(frames["first_refusal"]["DEADLINE_EXCEEDED"],
+            "deadline_exceeded: the frame's deadline passed first");
   EXPECT_NEAR(frames["in_time_pct"].get<double>(), 100.0 / 6.0, 1e-9);
   EXPECT_EQ(summary["connection_errors"], 0);
   EXPECT_DOUBLE_EQ(summary["latency_ms"]["p50"].get<double>(), 50.0);
