@@ -53,7 +53,8 @@ predictor:
   on_model_failure: constant_velocity
 maps:
   hd_map_dir: ""                     # preload every log_map_archive_*.json here (by log id)
-  hd_memory_budget_mb: 256           # parsed HD maps; inline request maps are LRU-evicted beyond
+  # parsed HD maps, inline ones with their JSON; inline maps LRU-evicted beyond
+  hd_memory_budget_mb: 256
   osm:                               # OpenStreetMap regions for map source OSM (and AUTO)
     # city code -> file (.osm, .osm.bz2, .osm.pbf); the defaults are the bundled extracts of
     # data/osm; a list replaces them, {} serves none

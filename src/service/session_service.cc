@@ -679,7 +679,7 @@ class SessionService::Session final
     Effects effects;
     {
       hivt::MutexLock lock(&mu_);
-      if (!timer_armed_) return;  // cancelled after it had started
+      // Armed until now: a timer EndLocked could not cancel (it had started) ends here.
       timer_armed_ = false;
       --outstanding_;
       if (!ending_) {
