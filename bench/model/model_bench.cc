@@ -28,6 +28,7 @@
 #include <random>
 #include <set>
 #include <string>
+#include <system_error>
 #include <vector>
 
 #include <ATen/ATen.h>
@@ -276,8 +277,9 @@ int OpenBlasThreads() {
 }
 
 // The intra-op thread count from HIVT_BENCH_THREADS with OMP_NUM_THREADS and
-// OPENBLAS_NUM_THREADS set to match from the process start (see the top of the file); exits 2
-// when it is missing or contradicted, and does not return when it runs the binary again.
+// OPENBLAS_NUM_THREADS set to match from the process start (see the top of the file), or 0 when
+// it is missing or contradicted (said on stderr). Does not return when it runs the binary again
+// with the two set.
 int PinThreads(char** argv) {
   const char* value = std::getenv(kThreadsVariable);
   int threads = 0;
@@ -286,26 +288,32 @@ int PinThreads(char** argv) {
                  "model_bench: set %s=N (N >= 1 intra-op threads, the same value "
                  "official_forward.py runs with); refusing to time an unpinned forward\n",
                  kThreadsVariable);
-    std::exit(2);
+    return 0;
   }
   const std::pair<const char*, std::string> pinned[] = {
       {"OMP_NUM_THREADS", std::to_string(threads)}, {"OPENBLAS_NUM_THREADS", "1"}};
-  bool restart = false;
+  std::vector<std::string> missing;  // NAME=VALUE for the run again
   for (const auto& [name, wanted] : pinned) {
     const char* given = std::getenv(name);
     if (given == nullptr) {
-      setenv(name, wanted.c_str(), 1);
-      restart = true;
+      missing.push_back(std::string(name) + "=" + wanted);
     } else if (wanted != given) {
       std::fprintf(stderr, "model_bench: %s=%s contradicts %s=%d (which pins %s=%s); unset it\n",
                    name, given, kThreadsVariable, threads, name, wanted.c_str());
-      std::exit(2);
+      return 0;
     }
   }
-  if (restart) {
-    execv("/proc/self/exe", argv);
-    std::fprintf(stderr, "model_bench: could not run itself again: %s\n", std::strerror(errno));
-    std::exit(2);
+  if (!missing.empty()) {
+    std::vector<char*> environment;
+    for (char** variable = environ; *variable != nullptr; ++variable) {
+      environment.push_back(*variable);
+    }
+    for (std::string& variable : missing) environment.push_back(variable.data());
+    environment.push_back(nullptr);
+    execve("/proc/self/exe", argv, environment.data());
+    std::fprintf(stderr, "model_bench: could not run itself again: %s\n",
+                 std::generic_category().message(errno).c_str());
+    return 0;
   }
   return threads;
 }
@@ -538,6 +546,7 @@ int main(int argc, char** argv) {
   }
   BenchContext context;
   context.threads = hivt::model::PinThreads(argv);
+  if (context.threads == 0) return 2;
   hivt::model::ConfigureRuntime(context.threads);
   std::vector<char*> args;
   for (int i = 0; i < argc; ++i) {
