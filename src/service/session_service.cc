@@ -514,7 +514,10 @@ class SessionService::Session final
         std::move(scenes), deadline,
         [this, pending](absl::StatusOr<std::vector<scene::SceneForecast>> result) {
           OnForecast(std::move(*pending), std::move(result));
-        });
+        },
+        // The planner waits for this frame's answer whatever the estimate says: late, it is
+        // still its newest forecast (counted late); dropped only if the deadline passes first.
+        serving::LateWork::kRun);
     bool cancel = false;
     {
       hivt::MutexLock lock(&mu_);

@@ -74,8 +74,9 @@ struct QueuedScene {
   int queued_agents = 0;     // what admission counted for this scene (its input agents)
   int64_t queued_bytes = 0;  // what admission counted for this scene (its input's size)
   absl::Time deadline = absl::InfiniteFuture();
-  // Admitted on an idle server whose estimate had gone stale: dropped only once its deadline has
-  // passed, so that it runs and refreshes the estimate.
+  // Dropped only once its deadline has passed, whatever the estimate: admitted on an idle server
+  // whose estimate had gone stale (so that it runs and refreshes it), or submitted as
+  // LateWork::kRun.
   bool probe = false;
   absl::Time enqueued_at;
   std::unique_ptr<PreparedScene> prepared;

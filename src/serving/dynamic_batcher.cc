@@ -87,7 +87,7 @@ void DynamicBatcher::RunDeferred(Deferred& deferred) {
 }
 
 absl::Status DynamicBatcher::Admit(int scenes, int agents, int64_t bytes, absl::Time deadline,
-                                   absl::Time now, bool* probe, Rejection* reason) {
+                                   absl::Time now, LateWork late, bool* probe, Rejection* reason) {
   *reason = Rejection::kQueueFull;
   if (!accepting_) {
     *reason = Rejection::kShuttingDown;
@@ -116,8 +116,10 @@ absl::Status DynamicBatcher::Admit(int scenes, int agents, int64_t bytes, absl::
   }
   const absl::Duration done_in =
       policy_.EstimateCompletion(ahead_scenes, ahead_agents, scenes, agents);
-  *probe = requests_.empty() && running_batches_ == 0 &&
-           now - last_batch_end_ >= options_.stale_estimate_after;
+  // A probe is dropped only once its deadline has passed: work that may run late, and the first
+  // call after a long idle (whose estimate may be stale: the probe refreshes it).
+  *probe = late == LateWork::kRun || (requests_.empty() && running_batches_ == 0 &&
+                                      now - last_batch_end_ >= options_.stale_estimate_after);
   if (deadline <= now) {
     *reason = Rejection::kDeadlineExceeded;
     return MakeError(absl::StatusCode::kDeadlineExceeded, ErrorReason::kDeadlineExceeded,
@@ -151,7 +153,7 @@ absl::Status DynamicBatcher::Admit(int scenes, int agents, int64_t bytes, absl::
 }
 
 DynamicBatcher::Ticket DynamicBatcher::Submit(std::vector<scene::SceneInput> scenes,
-                                              absl::Time deadline, Done done) {
+                                              absl::Time deadline, Done done, LateWork late) {
   if (scenes.empty()) {
     done(std::vector<scene::SceneForecast>());
     return kNoTicket;
@@ -167,8 +169,8 @@ DynamicBatcher::Ticket DynamicBatcher::Submit(std::vector<scene::SceneInput> sce
   {
     hivt::MutexLock lock(&mu_);
     bool probe = false;
-    rejected = Admit(static_cast<int>(scenes.size()), agents, bytes, deadline, clock_.Now(), &probe,
-                     &reason);
+    rejected = Admit(static_cast<int>(scenes.size()), agents, bytes, deadline, clock_.Now(), late,
+                     &probe, &reason);
     if (rejected.ok()) {
       const Ticket ticket = next_ticket_++;
       auto inputs = std::make_shared<const std::vector<scene::SceneInput>>(std::move(scenes));

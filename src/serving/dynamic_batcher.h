@@ -44,6 +44,14 @@ class BatchObserver {
   virtual void OnIdle() {}
 };
 
+// What the batcher does with work its estimate says would finish after its deadline.
+enum class LateWork {
+  kRefuse,  // DEADLINE_EXCEEDED at once (a call: its caller's deadline ends it anyway)
+  // Run it, dropping it only if the deadline has passed before its batch starts (a session's
+  // frame: the caller waits on, and a late forecast is still a forecast).
+  kRun,
+};
+
 // The retry hint a RESOURCE_EXHAUSTED from Submit carries, if any.
 std::optional<absl::Duration> RetryAfterOf(const absl::Status& status);
 
@@ -69,7 +77,8 @@ class DynamicBatcher {
 
   // `done` runs exactly once: inline when the request is rejected at admission (then the
   // ticket is kNoTicket), else on a scheduler thread. `deadline` is on the batcher's clock.
-  Ticket Submit(std::vector<scene::SceneInput> scenes, absl::Time deadline, Done done);
+  Ticket Submit(std::vector<scene::SceneInput> scenes, absl::Time deadline, Done done,
+                LateWork late = LateWork::kRefuse);
 
   // The client gave up: its queued scenes leave the queue and `done` gets CANCELLED. A no-op
   // for a request already answered. Scenes already in a running batch finish unseen.
@@ -100,7 +109,8 @@ class DynamicBatcher {
   // Why `scenes`/`agents`/`bytes` due by `deadline` cannot be admitted now, or OK; sets
   // `*probe` when admitted only to refresh a stale estimate.
   absl::Status Admit(int scenes, int agents, int64_t bytes, absl::Time deadline, absl::Time now,
-                     bool* probe, Rejection* reason) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+                     LateWork late, bool* probe, Rejection* reason)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void PrepareScene(Ticket ticket, int index,
                     const std::shared_ptr<const std::vector<scene::SceneInput>>& inputs);
   void RunBatch(std::vector<QueuedScene> batch);

@@ -412,6 +412,28 @@ TEST_F(DynamicBatcherTest, AStaleEstimateOnAnIdleServerIsRefreshedByTheNextCall)
   EXPECT_EQ(predictor_.Batches().size(), 3u);
 }
 
+TEST_F(DynamicBatcherTest, WorkThatMayRunLateIsRunWhereTheEstimateWouldRefuseIt) {
+  Make(Options(/*max_batch_scenes=*/8, /*max_batch_delay=*/kMs));
+  predictor_.SetModelTime(20 * kMs);
+  Answer warm;
+  batcher_->Submit({Scene("warm")}, Later(absl::Seconds(1)), warm.Callback());
+  scheduler_.RunReady();
+  clock_.Advance(kMs);
+  scheduler_.RunReady();
+  ASSERT_TRUE(warm.result().ok());
+  Answer refused;
+  batcher_->Submit({Scene("refused")}, Later(10 * kMs), refused.Callback());
+  EXPECT_EQ(refused.code(), absl::StatusCode::kDeadlineExceeded) << "10 ms left < 20 ms estimate";
+  Answer late;
+  batcher_->Submit({Scene("late")}, Later(10 * kMs), late.Callback(), LateWork::kRun);
+  scheduler_.RunReady();
+  clock_.Advance(kMs);
+  scheduler_.RunReady();
+  ASSERT_TRUE(late.answered());
+  EXPECT_TRUE(late.result().ok()) << late.result().status();
+  EXPECT_EQ(predictor_.Batches(), (Batches{{"warm"}, {"late"}}));
+}
+
 TEST_F(DynamicBatcherTest, AdmissionCountsTheWorkDueBeforeTheCall) {
   Make(Options(/*max_batch_scenes=*/1, /*max_batch_delay=*/kMs));
   predictor_.SetModelTime(100 * kMs);  // 100 ms per 2-agent scene
