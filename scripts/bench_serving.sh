@@ -107,5 +107,5 @@ for setting in on off; do
 done
 
 /usr/bin/python3 scripts/plot_serving.py "$csv" "$out/serving_${prefix}.png" \
-  --title "hivt-server, $prefix, $(nproc) cores (client on the same machine)"
+  --title "hivt-server, $prefix, $(nproc --all) cores (client on the same machine)"
 echo "wrote $csv and $out/serving_${prefix}.png" >&2

@@ -3,10 +3,13 @@
 #include <algorithm>
 #include <cstdint>
 #include <limits>
+#include <vector>
 
 #include <ATen/ATen.h>
 #include <ATen/Parallel.h>
 #include <dlfcn.h>
+
+#include "model/row_ops.h"
 
 namespace hivt::model {
 namespace {
@@ -90,6 +93,41 @@ void RunSgemms(const at::Tensor& a, const BlasOperand& a_operand, const at::Tens
 }
 
 }  // namespace
+
+at::Tensor DirectLinear(const at::Tensor& x, const at::Tensor& weight, const at::Tensor& bias) {
+  int64_t row_stride = 0;
+  const bool direct = FindSgemm() != nullptr && !at::GradMode::is_enabled() && x.dim() >= 1 &&
+                      x.device().is_cpu() && x.scalar_type() == at::kFloat && weight.dim() == 2 &&
+                      weight.scalar_type() == at::kFloat && weight.device().is_cpu() &&
+                      weight.is_contiguous() && bias.defined() && bias.dim() == 1 &&
+                      bias.scalar_type() == at::kFloat && bias.is_contiguous() &&
+                      x.size(-1) == weight.size(1) && bias.size(0) == weight.size(0) &&
+                      UniformRows(x, &row_stride);
+  const int64_t in = weight.size(1);
+  const int64_t out = weight.size(0);
+  const int64_t rows = in == 0 ? 0 : x.numel() / in;
+  if (!direct || rows == 0 || in == 0 || out == 0 || !FitsInt(rows) || !FitsInt(in) ||
+      !FitsInt(out) || !FitsInt(std::max(row_stride, in))) {
+    return at::linear(x, weight, bias);
+  }
+  std::vector<int64_t> sizes = x.sizes().vec();
+  sizes.back() = out;
+  at::Tensor result = at::empty(sizes, x.options());
+  float* result_data = result.data_ptr<float>();
+  const float* bias_data = bias.data_ptr<float>();
+  for (int64_t r = 0; r < rows; ++r) std::copy(bias_data, bias_data + out, result_data + r * out);
+  // Row-major result = x weight^T + result is column-major result^T = weight x^T + result^T, as
+  // ATen's addmm calls it.
+  const int m = static_cast<int>(out);
+  const int n = static_cast<int>(rows);
+  const int k = static_cast<int>(in);
+  const int lda = k;
+  const int ldb = static_cast<int>(std::max(row_stride, in));
+  const float one = 1.0f;
+  FindSgemm()("T", "N", &m, &n, &k, &one, weight.data_ptr<float>(), &lda, x.data_ptr<float>(), &ldb,
+              &one, result_data, &m);
+  return result;
+}
 
 at::Tensor BatchedMatmul(const at::Tensor& a, const at::Tensor& b, const at::Tensor& add) {
   BlasOperand a_operand{};

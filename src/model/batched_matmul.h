@@ -19,4 +19,11 @@ at::Tensor BatchedMatmul(const at::Tensor& a, const at::Tensor& b, const at::Ten
 // layout the next layer reads. Same BLAS conditions as BatchedMatmul; otherwise out.copy_(bmm).
 void BatchedMatmulInto(const at::Tensor& a, const at::Tensor& b, const at::Tensor& out);
 
+// at::linear(x, weight, bias) for x [..., in], weight [out, in], bias [out]. Rows of float CPU
+// inputs outside autograd go to the BLAS as ATen's addmm sends them (the bias written into the
+// output, then one sgemm adding the product), without the ~10 dispatched operations (t, expand,
+// copy_, resolve_conj, ...) around it that cost as much as the product at HiVT-64's sizes;
+// anything else runs at::linear.
+at::Tensor DirectLinear(const at::Tensor& x, const at::Tensor& weight, const at::Tensor& bias);
+
 }  // namespace hivt::model

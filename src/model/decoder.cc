@@ -5,6 +5,7 @@
 #include <torch/nn/modules/linear.h>
 #include <torch/nn/modules/normalization.h>
 
+#include "model/batched_matmul.h"
 #include "model/sequential_layers.h"
 
 namespace hivt::model {
@@ -54,13 +55,13 @@ std::pair<at::Tensor, at::Tensor> MLPDecoderImpl::forward(const at::Tensor& loca
   const int64_t steps = options_.future_steps;
   // [F, N, 2D]: pi's first layer | aggr_embed's first layer.
   const at::Tensor first = at::matmul(global_embed, global_weight_.t()) +
-                           at::linear(local_embed, local_weight_, first_bias_);
+                           DirectLinear(local_embed, local_weight_, first_bias_);
   at::Tensor pi = ApplyNormAt(pi_, 1, first.narrow(-1, 0, dim), /*relu=*/true);
   pi = ApplyNormAt(pi_, 4, ApplyLinear(pi_, 3, pi), /*relu=*/true);
   pi = ApplyLinear(pi_, 6, pi).squeeze(-1).t();  // [N, F]
   const at::Tensor out = ApplyNormAt(aggr_embed_, 1, first.narrow(-1, dim, dim), /*relu=*/true);
 
-  const at::Tensor head = at::linear(out, head_weight_, head_bias_);  // loc | scale
+  const at::Tensor head = DirectLinear(out, head_weight_, head_bias_);  // loc | scale
   const at::Tensor loc =
       ApplyLinear(loc_, 3, ApplyNormAt(loc_, 1, head.narrow(-1, 0, dim), /*relu=*/true));
   at::Tensor scale =

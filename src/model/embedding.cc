@@ -5,6 +5,7 @@
 #include <ATen/ATen.h>
 #include <torch/nn/modules/activation.h>
 
+#include "model/batched_matmul.h"
 #include "model/row_ops.h"
 #include "model/sequential_layers.h"
 
@@ -85,10 +86,10 @@ at::Tensor MultipleInputEmbeddingImpl::forward(const at::Tensor& inputs,
   const int64_t rows = inputs.size(0);
   const int64_t num_branches = static_cast<int64_t>(branches_.size());
   at::Tensor hidden =
-      at::linear(inputs, in_weight_, in_bias_).view({rows, num_branches, out_channel_});
+      DirectLinear(inputs, in_weight_, in_bias_).view({rows, num_branches, out_channel_});
   hidden = NormalizeRows(hidden, norm_weight_, norm_bias_, /*relu=*/true);
   at::Tensor out =
-      at::linear(hidden.view({rows, num_branches * out_channel_}), out_weight_, out_bias_);
+      DirectLinear(hidden.view({rows, num_branches * out_channel_}), out_weight_, out_bias_);
   if (categorical.defined()) out.add_(categorical);
   // aggr_embed: LayerNorm, ReLU, Linear, LayerNorm.
   out = ApplyNormAt(aggr_embed_, 0, out, /*relu=*/true);

@@ -2,9 +2,11 @@
 
 #include <ATen/ATen.h>
 
+#include "model/batched_matmul.h"
 #include "model/graph_ops.h"
 #include "model/local_encoder.h"
 #include "model/row_ops.h"
+#include "model/sequential_layers.h"
 
 namespace hivt::model {
 namespace {
@@ -48,7 +50,7 @@ at::Tensor GlobalInteractorLayerImpl::forward(const at::Tensor& x, const at::Ten
   const int64_t num_agents = x.size(0);
   const int64_t dim = embed_dim_;
   // q | k_node | v_node | hh | self, per agent; keys and values gather the node part per edge.
-  const at::Tensor node = at::linear(ApplyNorm(*norm1_, x), node_weight_, node_bias_);
+  const at::Tensor node = DirectLinear(ApplyNorm(*norm1_, x), node_weight_, node_bias_);
   at::Tensor aggregate = at::zeros({num_agents, dim}, x.options());
   at::Tensor sources = edge_index.select(0, 0);
   at::Tensor targets = edge_index.select(0, 1);
@@ -65,7 +67,7 @@ at::Tensor GlobalInteractorLayerImpl::forward(const at::Tensor& x, const at::Ten
     const at::Tensor source = sources.narrow(0, pass.first_edge, num_edges);
     const at::Tensor target = targets.narrow(0, pass.first_edge, num_edges);
     const at::Tensor edge =
-        at::linear(attrs.narrow(0, pass.first_edge, num_edges), edge_weight_, edge_bias_);
+        DirectLinear(attrs.narrow(0, pass.first_edge, num_edges), edge_weight_, edge_bias_);
     const at::Tensor source_node = node.narrow(1, dim, 2 * dim).index_select(0, source);
     const at::Tensor key = source_node.narrow(1, 0, dim) + edge.narrow(1, 0, dim);
     const at::Tensor value = source_node.narrow(1, dim, dim) + edge.narrow(1, dim, dim);
@@ -76,8 +78,9 @@ at::Tensor GlobalInteractorLayerImpl::forward(const at::Tensor& x, const at::Ten
   }
   const at::Tensor update = GatedUpdate(aggregate, lin_ih_->weight, lin_ih_->bias,
                                         node.narrow(1, 3 * dim, dim), node.narrow(1, 4 * dim, dim));
-  const at::Tensor out = x + DropoutIf(out_proj_(update), dropout_, is_training());
-  return out + mlp_->forward(ApplyNorm(*norm2_, out));
+  const at::Tensor out = x + DropoutIf(DirectLinear(update, out_proj_->weight, out_proj_->bias),
+                                       dropout_, is_training());
+  return out + ApplyFeedForward(mlp_, ApplyNorm(*norm2_, out));
 }
 
 GlobalInteractorImpl::GlobalInteractorImpl(const HivtOptions& options)
@@ -148,9 +151,10 @@ at::Tensor GlobalInteractorImpl::forward(const HivtInput& input, const at::Tenso
     x = layer(x, edge_index, rel_embed);
     if (intermediates != nullptr) layer_outputs.push_back(x);
   }
-  const at::Tensor global_embed = multihead_proj_(ApplyNorm(*norm_, x))
-                                      .view({num_agents, options_.num_modes, options_.embed_dim})
-                                      .transpose(0, 1);
+  const at::Tensor global_embed =
+      DirectLinear(ApplyNorm(*norm_, x), multihead_proj_->weight, multihead_proj_->bias)
+          .view({num_agents, options_.num_modes, options_.embed_dim})
+          .transpose(0, 1);
   if (intermediates != nullptr) {
     intermediates->emplace_back("global_layers", at::stack(layer_outputs));
     intermediates->emplace_back("global_embed", global_embed);

@@ -6,6 +6,7 @@
 
 #include <ATen/ATen.h>
 
+#include "model/batched_matmul.h"
 #include "model/simd.h"
 
 namespace hivt::model {
@@ -239,7 +240,7 @@ at::Tensor DropoutIf(const at::Tensor& x, double p, bool training) {
 
 at::Tensor GatedUpdate(const at::Tensor& inputs, const at::Tensor& ih_weight,
                        const at::Tensor& ih_bias, const at::Tensor& hh, const at::Tensor& self) {
-  const at::Tensor gate = at::linear(inputs, ih_weight, ih_bias).add_(hh).sigmoid_();
+  const at::Tensor gate = DirectLinear(inputs, ih_weight, ih_bias).add_(hh).sigmoid_();
   return at::addcmul(inputs, gate, at::sub(self, inputs));
 }
 

@@ -25,8 +25,8 @@ struct HivtOptions {
   double map_radius =
       50.0;  // metres: lane-actor pairs kept when strictly closer (docs/spec/preprocessing.md 7.5);
              // the official model uses local_radius here, so both default to 50
-  // true: the agent-agent encoder runs many history steps per pass (up to max_edges_per_pass
-  // edges); false: one step per pass, as the official per-step loop. Results are identical.
+  // The official flag (true: all steps in one graph; false: a loop over the steps). Results are
+  // identical, so the forward ignores it: whole steps per pass up to max_edges_per_pass edges.
   bool parallel = true;
   bool class_input =
       false;  // AV2 class embedding added to the centre embedding (docs/spec/preprocessing.md 5)

@@ -13,6 +13,7 @@
 #include "model/batched_matmul.h"
 #include "model/graph_ops.h"
 #include "model/row_ops.h"
+#include "model/sequential_layers.h"
 
 namespace hivt::model {
 namespace {
@@ -22,6 +23,11 @@ using torch::nn::LayerNormOptions;
 using torch::nn::Linear;
 
 LayerNorm Norm(int64_t dim) { return LayerNorm(LayerNormOptions({dim})); }
+
+// The module's values through DirectLinear (model/batched_matmul.h).
+at::Tensor ApplyLinear(const Linear& linear, const at::Tensor& x) {
+  return DirectLinear(x, linear->weight, linear->bias);
+}
 
 }  // namespace
 
@@ -86,12 +92,13 @@ at::Tensor AAEncoderImpl::forward(const at::Tensor& x, const StepGraph& graph,
   center = center.reshape({steps * num_agents, dim});
 
   const at::Tensor node =
-      at::linear(ApplyNorm(*norm1_, center), node_weight_, node_bias_);  // q | hh | self
+      DirectLinear(ApplyNorm(*norm1_, center), node_weight_, node_bias_);  // q | hh | self
   const at::Tensor query = node.narrow(1, 0, dim);
   at::Tensor aggregate = at::zeros({steps * num_agents, dim}, center.options());
   const at::Tensor x_nodes = x_steps.view({-1, 2});
-  const int64_t max_edges = options_.parallel ? options_.max_edges_per_pass : 1;
-  for (const EdgePass& pass : PlanEdgePasses(graph.step_ends, max_edges)) {
+  // Whole steps per pass up to the edge budget whatever `parallel` says: the results do not
+  // depend on it, and one step per pass ran ~40 operations per step on a few dozen edges each.
+  for (const EdgePass& pass : PlanEdgePasses(graph.step_ends, options_.max_edges_per_pass)) {
     const int64_t num_edges = pass.end_edge - pass.first_edge;
     if (num_edges == 0) continue;
     const at::Tensor source = graph.source.narrow(0, pass.first_edge, num_edges);
@@ -105,7 +112,7 @@ at::Tensor AAEncoderImpl::forward(const at::Tensor& x, const StepGraph& graph,
                                         0, graph.target_agent.narrow(0, pass.first_edge, num_edges))
                                   : at::Tensor();
     const at::Tensor key_value =
-        at::linear(nbr_embed_(RotateRows(vectors, frames)), edge_weight_, edge_bias_);
+        DirectLinear(nbr_embed_(RotateRows(vectors, frames)), edge_weight_, edge_bias_);
     const int64_t first_node = pass.first_group * num_agents;
     at::Tensor pass_aggregate =
         aggregate.narrow(0, first_node, (pass.end_group - pass.first_group) * num_agents);
@@ -115,8 +122,8 @@ at::Tensor AAEncoderImpl::forward(const at::Tensor& x, const StepGraph& graph,
   }
   const at::Tensor update = GatedUpdate(aggregate, lin_ih_->weight, lin_ih_->bias,
                                         node.narrow(1, dim, dim), node.narrow(1, 2 * dim, dim));
-  center = center + DropoutIf(out_proj_(update), options_.dropout, is_training());
-  center = center + mlp_->forward(ApplyNorm(*norm2_, center));
+  center = center + DropoutIf(ApplyLinear(out_proj_, update), options_.dropout, is_training());
+  center = center + ApplyFeedForward(mlp_, ApplyNorm(*norm2_, center));
   return center.view({steps, num_agents, dim});
 }
 
@@ -148,13 +155,13 @@ at::Tensor SelfAttentionImpl::forward(const at::Tensor& x, const at::Tensor& mas
   const int64_t head_dim = embed_dim_ / num_heads_;
   // [L, N*heads, (key, value), head_dim]: each (agent, head) matrix is a strided view.
   const at::Tensor key_value =
-      at::linear(x, key_value_weight_, key_value_bias_).view({length, pairs, 2, head_dim});
+      DirectLinear(x, key_value_weight_, key_value_bias_).view({length, pairs, 2, head_dim});
   const at::Tensor keys = key_value.select(2, 0).transpose(0, 1);    // [N*heads, L, head_dim]
   const at::Tensor values = key_value.select(2, 1).transpose(0, 1);  // [N*heads, L, head_dim]
   const at::Tensor rows = last_row_only ? x.narrow(0, length - 1, 1) : x;
   const int64_t num_rows = rows.size(0);
-  const at::Tensor query = at::linear(rows, in_proj_weight_.narrow(0, 0, embed_dim_),
-                                      in_proj_bias_.narrow(0, 0, embed_dim_))
+  const at::Tensor query = DirectLinear(rows, in_proj_weight_.narrow(0, 0, embed_dim_),
+                                        in_proj_bias_.narrow(0, 0, embed_dim_))
                                .view({num_rows, pairs, head_dim})
                                .transpose(0, 1)
                                .div(std::sqrt(static_cast<double>(head_dim)));
@@ -165,7 +172,7 @@ at::Tensor SelfAttentionImpl::forward(const at::Tensor& x, const at::Tensor& mas
   // Each (agent, head) output lands in its columns of [rows, N, D], the layout out_proj reads.
   const at::Tensor out = at::empty({num_rows, batch, embed_dim_}, x.options());
   BatchedMatmulInto(weights, values, out.view({num_rows, pairs, head_dim}).transpose(0, 1));
-  return out_proj_(out);
+  return ApplyLinear(out_proj_, out);
 }
 
 TemporalEncoderLayerImpl::TemporalEncoderLayerImpl(int64_t embed_dim, int64_t num_heads,
@@ -185,8 +192,8 @@ at::Tensor TemporalEncoderLayerImpl::forward(const at::Tensor& x, const at::Tens
       residual +
       DropoutIf(self_attn_(ApplyNorm(*norm1_, x), mask, last_row_only), dropout_, training);
   const at::Tensor hidden =
-      DropoutIf(linear1_(ApplyNorm(*norm2_, out)).relu_(), dropout_, training);
-  return out + DropoutIf(linear2_(hidden), dropout_, training);
+      DropoutIf(ApplyLinear(linear1_, ApplyNorm(*norm2_, out)).relu_(), dropout_, training);
+  return out + DropoutIf(ApplyLinear(linear2_, hidden), dropout_, training);
 }
 
 TemporalEncoderImpl::TemporalEncoderImpl(const HivtOptions& options)
@@ -277,7 +284,7 @@ at::Tensor ALEncoderImpl::forward(const at::Tensor& x_actor, const HivtInput& in
   const int64_t num_agents = x_actor.size(0);
   const int64_t dim = options_.embed_dim;
   const at::Tensor node =
-      at::linear(ApplyNorm(*norm1_, x_actor), node_weight_, node_bias_);  // q | hh | self
+      DirectLinear(ApplyNorm(*norm1_, x_actor), node_weight_, node_bias_);  // q | hh | self
   const at::Tensor query = node.narrow(1, 0, dim);
   at::Tensor aggregate = at::zeros({num_agents, dim}, x_actor.options());
   const at::Tensor category = input.is_intersections.to(at::kLong) * 6 +
@@ -303,8 +310,8 @@ at::Tensor ALEncoderImpl::forward(const at::Tensor& x_actor, const HivtInput& in
     const at::Tensor frames =
         rotate_mat.defined() ? rotate_mat.index_select(0, actor) : at::Tensor();
     const at::Tensor categorical = category_table_.index_select(0, category.index_select(0, lane));
-    const at::Tensor key_value =
-        at::linear(lane_embed_(RotateRows(vectors, frames), categorical), edge_weight_, edge_bias_);
+    const at::Tensor key_value = DirectLinear(lane_embed_(RotateRows(vectors, frames), categorical),
+                                              edge_weight_, edge_bias_);
     at::Tensor pass_aggregate =
         aggregate.narrow(0, pass.first_group, pass.end_group - pass.first_group);
     AttendOverEdges(query, actor, key_value.narrow(1, 0, dim), key_value.narrow(1, dim, dim),
@@ -313,8 +320,9 @@ at::Tensor ALEncoderImpl::forward(const at::Tensor& x_actor, const HivtInput& in
   }
   const at::Tensor update = GatedUpdate(aggregate, lin_ih_->weight, lin_ih_->bias,
                                         node.narrow(1, dim, dim), node.narrow(1, 2 * dim, dim));
-  const at::Tensor out = x_actor + DropoutIf(out_proj_(update), options_.dropout, is_training());
-  return out + mlp_->forward(ApplyNorm(*norm2_, out));
+  const at::Tensor out =
+      x_actor + DropoutIf(ApplyLinear(out_proj_, update), options_.dropout, is_training());
+  return out + ApplyFeedForward(mlp_, ApplyNorm(*norm2_, out));
 }
 
 LocalEncoderImpl::LocalEncoderImpl(const HivtOptions& options)

@@ -188,22 +188,6 @@ void DivideBySum(float* data, int64_t rows, int64_t length) {
   DivideBySumScalar(data, rows, length);
 }
 
-// Rows of `x` (every dimension but the last merged) one stride apart, as a narrow of the last
-// dimension leaves them; false when the leading dimensions do not merge.
-bool UniformRows(const at::Tensor& x, int64_t* row_stride) {
-  const int64_t dims = x.dim();
-  if (x.stride(dims - 1) != 1 && x.size(dims - 1) > 1) return false;
-  if (dims == 1) {
-    *row_stride = x.size(0);
-    return true;
-  }
-  for (int64_t d = 0; d + 2 < dims; ++d) {
-    if (x.size(d) > 1 && x.stride(d) != x.stride(d + 1) * x.size(d + 1)) return false;
-  }
-  *row_stride = x.stride(dims - 2);
-  return true;
-}
-
 at::Tensor NormalizeWithAten(const at::Tensor& x, const at::Tensor& weight, const at::Tensor& bias,
                              bool relu) {
   const int64_t dim = x.size(-1);
@@ -267,6 +251,20 @@ void SoftmaxRowsInPlace(at::Tensor& scores) {
   ShiftByMax(data, rows, length);
   scores.exp_();  // ATen's vectorised exp over the whole tensor at once
   DivideBySum(data, rows, length);
+}
+
+bool UniformRows(const at::Tensor& x, int64_t* row_stride) {
+  const int64_t dims = x.dim();
+  if (x.stride(dims - 1) != 1 && x.size(dims - 1) > 1) return false;
+  if (dims == 1) {
+    *row_stride = x.size(0);
+    return true;
+  }
+  for (int64_t d = 0; d + 2 < dims; ++d) {
+    if (x.size(d) > 1 && x.stride(d) != x.stride(d + 1) * x.size(d + 1)) return false;
+  }
+  *row_stride = x.stride(dims - 2);
+  return true;
 }
 
 }  // namespace hivt::model

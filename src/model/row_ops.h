@@ -6,6 +6,8 @@
 // temporal attention's 21 or 51 steps), where ATen's kernel vectorises along the row.
 #pragma once
 
+#include <cstdint>
+
 #include <ATen/core/Tensor.h>
 #include <torch/nn/modules/normalization.h>
 
@@ -25,5 +27,9 @@ at::Tensor ApplyNorm(const torch::nn::LayerNormImpl& norm, const at::Tensor& x, 
 // overwritten in place (-inf entries, as masks give, become 0); otherwise `scores` is replaced by
 // ATen's softmax, which autograd can differentiate.
 void SoftmaxRowsInPlace(at::Tensor& scores);
+
+// Whether the rows of `x` (every dimension but the last merged) lie one stride apart with unit
+// stride along each row, as a narrow of the last dimension leaves them; sets `row_stride` then.
+bool UniformRows(const at::Tensor& x, int64_t* row_stride);
 
 }  // namespace hivt::model

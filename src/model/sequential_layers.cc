@@ -3,6 +3,7 @@
 #include <ATen/ATen.h>
 #include <torch/nn/modules/normalization.h>
 
+#include "model/batched_matmul.h"
 #include "model/row_ops.h"
 
 namespace hivt::model {
@@ -13,7 +14,12 @@ const torch::nn::LinearImpl& LinearAt(const torch::nn::Sequential& sequential, s
 
 at::Tensor ApplyLinear(const torch::nn::Sequential& sequential, size_t index, const at::Tensor& x) {
   const torch::nn::LinearImpl& linear = LinearAt(sequential, index);
-  return at::linear(x, linear.weight, linear.bias);
+  return DirectLinear(x, linear.weight, linear.bias);
+}
+
+at::Tensor ApplyFeedForward(const torch::nn::Sequential& feed_forward, const at::Tensor& x) {
+  if (feed_forward->is_training()) return feed_forward.ptr()->forward(x);
+  return ApplyLinear(feed_forward, 3, ApplyLinear(feed_forward, 0, x).relu_());
 }
 
 at::Tensor ApplyNormAt(const torch::nn::Sequential& sequential, size_t index, const at::Tensor& x,

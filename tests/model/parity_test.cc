@@ -75,16 +75,16 @@ TEST_P(ParityTest, PlainForwardMatchesTheReference) {
   }
 }
 
-// parallel only changes how many steps one agent-agent pass holds: one step per pass, and tiny
-// budgets (many passes in every encoder, one agent per temporal pass), must give the reference
-// outputs and intermediates too.
-TEST_P(ParityTest, PerStepAndSmallPassesMatchTheReference) {
+// How many steps one agent-agent pass holds changes no number: the default budget, and tiny
+// budgets (many passes in every encoder, one agent per temporal pass), give the reference
+// outputs and intermediates, whatever the config's `parallel` says.
+TEST_P(ParityTest, DefaultAndSmallPassesMatchTheReference) {
   absl::StatusOr<ParityCase> parity_case = LoadParityCase(FixtureCase(GetParam()));
   ASSERT_TRUE(parity_case.ok()) << GetParam() << ": " << parity_case.status();
-  for (const bool parallel : {false, true}) {
+  for (const bool small_passes : {false, true}) {
     HivtOptions options = parity_case->options;
-    options.parallel = parallel;
-    if (parallel) {
+    options.parallel = !small_passes;
+    if (small_passes) {
       options.max_edges_per_pass = 97;
       options.max_local_rows_per_pass = 1;
     }
@@ -96,16 +96,16 @@ TEST_P(ParityTest, PerStepAndSmallPassesMatchTheReference) {
     EXPECT_LE(
         (output->y_hat - *FindTensor(parity_case->expected, "y_hat")).abs().max().item<double>(),
         kTolerance)
-        << GetParam() << " parallel=" << parallel;
+        << GetParam() << " small_passes=" << small_passes;
     EXPECT_LE((output->pi - *FindTensor(parity_case->expected, "pi")).abs().max().item<double>(),
               kTolerance)
-        << GetParam() << " parallel=" << parallel;
+        << GetParam() << " small_passes=" << small_passes;
     absl::StatusOr<HivtOutput> recorded = (*model)->ForwardWithIntermediates(parity_case->input);
     ASSERT_TRUE(recorded.ok()) << GetParam() << ": " << recorded.status();
     for (const TensorComparison& comparison :
          CompareWithReference(*recorded, parity_case->expected, kTolerance)) {
       EXPECT_TRUE(comparison.Passes(kTolerance))
-          << GetParam() << " parallel=" << parallel << " " << comparison.name << ": "
+          << GetParam() << " small_passes=" << small_passes << " " << comparison.name << ": "
           << comparison.problem << " max_abs=" << comparison.max_abs_error;
     }
   }
