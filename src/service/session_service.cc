@@ -87,7 +87,11 @@ class SessionService::Session final
       }
       end_status_ = refusal;
       // Finished once gRPC holds the reactor: a Finish inside the handler drops the trailers.
-      service_.cpu_.Schedule([this] { Finish(ToGrpcStatus(end_status_)); });
+      Enter();
+      service_.cpu_.Schedule([this] {
+        Finish(ToGrpcStatus(end_status_));
+        Leave();
+      });
       return;
     }
     admitted_ = true;
@@ -146,7 +150,7 @@ class SessionService::Session final
       spdlog::debug("session_closed id={} frames={} status={}", session_id_, frames_received_,
                     CapMessage(end_status_.ToString()));
     }
-    delete this;
+    Leave();  // gRPC's visit
   }
 
   // From SessionService::BeginDrain, under its lock: the session's own work happens on the CPU
@@ -154,6 +158,7 @@ class SessionService::Session final
   void BeginDrain() {
     hivt::MutexLock lock(&mu_);
     ++outstanding_;
+    Enter();
     service_.cpu_.Schedule([this] {
       Effects effects;
       {
@@ -164,6 +169,7 @@ class SessionService::Session final
         NextLocked(effects);
       }
       Run(std::move(effects));
+      Leave();
     });
   }
 
@@ -186,6 +192,17 @@ class SessionService::Session final
     bool read = false;
     std::optional<grpc::Status> finish;
   };
+
+  // The session is deleted once nothing runs in it any more: gRPC's visit ends in OnDone, and
+  // each task of ours (the open, a forecast, the idle timer, a drain) holds one from when it is
+  // handed out until its last statement, so that a Finish one of them causes cannot delete the
+  // session under another that is still returning.
+  void Enter() { visits_.fetch_add(1, std::memory_order_relaxed); }
+  void Leave() {
+    if (visits_.fetch_sub(1, std::memory_order_acq_rel) == 1) delete this;
+  }
+  // A visit that ends inside another (a timer cancelled by a running task): never the last.
+  void LeaveStillVisited() { visits_.fetch_sub(1, std::memory_order_relaxed); }
 
   void Run(Effects effects) {
     if (effects.submit) Submit(*std::move(effects.submit));
@@ -214,7 +231,11 @@ class SessionService::Session final
       ++outstanding_;
       auto open = std::make_shared<v1::SessionOpen>(std::move(*request_.mutable_open()));
       // The open may parse a map of megabytes: not on a gRPC thread.
-      service_.cpu_.Schedule([this, open] { HandleOpen(*open); });
+      Enter();
+      service_.cpu_.Schedule([this, open] {
+        HandleOpen(*open);
+        Leave();
+      });
       return;
     }
     if (request_.has_open()) {
@@ -510,6 +531,7 @@ class SessionService::Session final
     scenes.push_back(std::move(frame.scene));
     auto pending = std::make_shared<Frame>(std::move(frame));
     const uint64_t submission = submissions_.fetch_add(1) + 1;
+    Enter();  // left at the end of OnForecast
     const serving::DynamicBatcher::Ticket ticket = service_.batcher_.Submit(
         std::move(scenes), deadline,
         [this, pending](absl::StatusOr<std::vector<scene::SceneForecast>> result) {
@@ -561,6 +583,7 @@ class SessionService::Session final
       NextLocked(effects);
     }
     Run(std::move(effects));
+    Leave();
   }
 
   void AnswerLocked(Frame& frame, absl::StatusOr<std::vector<scene::SceneForecast>> result)
@@ -631,6 +654,7 @@ class SessionService::Session final
     if (timer_armed_ && service_.cpu_.Cancel(idle_timer_)) {
       timer_armed_ = false;
       --outstanding_;
+      LeaveStillVisited();
     }
   }
 
@@ -674,6 +698,7 @@ class SessionService::Session final
   void ArmIdleTimerLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     timer_armed_ = true;
     ++outstanding_;
+    Enter();  // left when the timer has run, or once cancelled
     idle_timer_ = service_.cpu_.ScheduleAt(last_frame_at_ + service_.options_.idle_timeout,
                                            [this] { OnIdleTimer(); });
   }
@@ -698,13 +723,15 @@ class SessionService::Session final
       NextLocked(effects);
     }
     Run(std::move(effects));
+    Leave();
   }
 
   SessionService& service_;
   grpc::CallbackServerContext* const context_;
   const absl::Time started_;
-  bool admitted_ = false;    // set in Start, read in OnDone
-  absl::Status end_status_;  // what the stream ends with
+  bool admitted_ = false;       // set in Start, read in OnDone
+  std::atomic<int> visits_{1};  // gRPC's, until OnDone, and each task's (Enter, Leave)
+  absl::Status end_status_;     // what the stream ends with
 
   hivt::Mutex mu_;
   v1::SessionRequest request_;  // the read buffer: one read at a time

@@ -20,7 +20,7 @@ constexpr absl::string_view kRetryAfterUrl = "type.hivt/retry_after_ms";
 int AgentsOf(const scene::SceneInput& input) { return static_cast<int>(input.agents.size()); }
 
 // What an exception escaping the predictor becomes: an answer for the calls it concerns.
-absl::Status InternalErrorFrom(absl::string_view stage, std::exception_ptr exception) {
+absl::Status InternalErrorFrom(absl::string_view stage, const std::exception_ptr& exception) {
   std::string what = "unknown exception";
   try {
     std::rethrow_exception(exception);
@@ -47,11 +47,12 @@ std::vector<uint64_t> RequestsOf(const std::vector<QueuedScene>& scenes) {
 }  // namespace
 
 int64_t InputBytes(const scene::SceneInput& input) {
-  int64_t bytes = sizeof(scene::SceneInput) + input.scene_id.size() + input.hd_map_json.size() +
-                  input.hd_map_id.size();
+  auto bytes = static_cast<int64_t>(sizeof(scene::SceneInput) + input.scene_id.size() +
+                                    input.hd_map_json.size() + input.hd_map_id.size() +
+                                    input.hd_map_content_id.size());
   for (const scene::AgentInput& agent : input.agents) {
-    bytes += sizeof(scene::AgentInput) + agent.track_id.size() +
-             agent.history.size() * sizeof(scene::AgentState);
+    bytes += static_cast<int64_t>(sizeof(scene::AgentInput) + agent.track_id.size() +
+                                  agent.history.size() * sizeof(scene::AgentState));
   }
   return bytes;
 }
