@@ -1,5 +1,6 @@
 #include "service/session_service.h"
 
+#include <atomic>
 #include <deque>
 #include <exception>
 #include <list>
@@ -75,7 +76,6 @@ class SessionService::Session final
   Session(SessionService& service, grpc::CallbackServerContext* context)
       : service_(service),
         context_(context),
-        started_(absl::Now()),
         modes_(scene::ModeIdOptions{service.options_.mode_match_threshold_m}) {}
 
   void Start() {
@@ -105,7 +105,10 @@ class SessionService::Session final
       try {
         ReadLocked(ok, effects);
       } catch (const std::exception& e) {
+        // Ends the stream once what it owes is answered (without NextLocked it would hang).
+        effects = Effects();
         EndLocked(InternalFromException("reading a frame", e));
+        NextLocked(effects);
       }
     }
     Run(std::move(effects));
@@ -593,7 +596,9 @@ class SessionService::Session final
     v1::FrameAnswer* answer = frame.slot->mutable_frame();
     answer->set_timestamp_ns(frame.timestamp_ns);
     answer->set_skipped_frames(frame.skipped_before);
-    for (std::string& track_id : restarted_track_ids_) answer->add_restarted_track_ids(track_id);
+    for (std::string& track_id : restarted_track_ids_) {
+      answer->add_restarted_track_ids(std::move(track_id));
+    }
     restarted_track_ids_.clear();
     absl::Status status = result.status();
     if (status.ok() && result->size() != 1) {
@@ -728,7 +733,6 @@ class SessionService::Session final
 
   SessionService& service_;
   grpc::CallbackServerContext* const context_;
-  const absl::Time started_;
   bool admitted_ = false;       // set in Start, read in OnDone
   std::atomic<int> visits_{1};  // gRPC's, until OnDone, and each task's (Enter, Leave)
   absl::Status end_status_;     // what the stream ends with

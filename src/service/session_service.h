@@ -6,7 +6,6 @@
 // the next answer counts it as skipped).
 #pragma once
 
-#include <atomic>
 #include <cstdint>
 #include <string>
 #include <unordered_set>
@@ -63,7 +62,6 @@ class SessionService {
   serving::Scheduler& cpu_;
   const scene::ValidationLimits limits_;
   serving::Metrics& metrics_;
-  std::atomic<uint64_t> next_session_id_{1};
 
   mutable hivt::Mutex mu_;
   std::unordered_set<Session*> sessions_ ABSL_GUARDED_BY(mu_);
