@@ -9,9 +9,12 @@
 #include <iostream>
 #include <iterator>
 #include <map>
+#include <memory>
+#include <optional>
 #include <utility>
 
 #include <CLI/CLI.hpp>
+#include <absl/strings/str_cat.h>
 #include <absl/strings/str_format.h>
 #include <google/protobuf/util/json_util.h>
 #include <grpcpp/grpcpp.h>
@@ -21,6 +24,7 @@
 #include "channel.h"
 #include "common/atomic_file.h"
 #include "eval_report.h"
+#include "geo/city_frame.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "map/hd_map_loader.h"
@@ -55,6 +59,9 @@ struct PredictOptions {
   std::string svg_path;
   int horizon_steps = 60;
   int num_modes = 6;
+  // "scene": the scene's own frame (its AV2 city's, or its region's by name); "wgs84": longitude
+  // and latitude without a city or region, for the server to find the region.
+  std::string frame = "scene";
 };
 
 struct EvalOptions {
@@ -174,28 +181,28 @@ int RunInfo(const CommonOptions& options) {
 void PrintRegion(const v1::Region& region) {
   std::string state = v1::RegionState_Name(region.state());
   state = state.substr(std::string("REGION_STATE_").size());
-  std::printf("%-22s %-8s v%-3lld %8lld lanes %10lld bytes  %s%s%s\n",
-              v1::City_Name(region.city()).c_str(), state.c_str(),
-              static_cast<long long>(region.version()),
+  std::printf("%-16s %-8s v%-3lld %8lld lanes %10lld bytes  utm %d origin %.6f,%.6f  %s%s%s\n",
+              region.name().c_str(), state.c_str(), static_cast<long long>(region.version()),
               static_cast<long long>(region.lane_segments()),
-              static_cast<long long>(region.resident_bytes()), region.source_path().c_str(),
+              static_cast<long long>(region.resident_bytes()), region.frame().utm_zone(),
+              region.frame().origin().lat_deg(), region.frame().origin().lon_deg(),
+              region.source_path().c_str(),
               region.reason().empty() ? "" : "  reason: ", region.reason().c_str());
 }
 
-// Lists the server's map regions, or loads one city's (`load_city`: an AV2 code or name).
-int RunRegions(const CommonOptions& options, const std::string& load_city) {
+// Lists the server's map regions, or loads one (`load`: a region name, or an AV2 city's code or
+// name).
+int RunRegions(const CommonOptions& options, const std::string& load) {
   auto stub = v1::MapService::NewStub(MakeChannel(options));
   grpc::ClientContext context;
   SetDeadline(&context, options);
-  if (!load_city.empty()) {
-    const std::optional<hivt::scene::City> city = hivt::scene::CityFromCodeOrName(load_city);
-    if (!city) {
-      std::fprintf(stderr, "--load: unknown city '%s' (ATX, DTW, MIA, PAO, PIT, WDC)\n",
-                   load_city.c_str());
-      return kExitUsage;
-    }
+  if (!load.empty()) {
     v1::LoadRegionRequest request;
-    request.set_city(hivt::client::CityToProto(*city));
+    if (const std::optional<hivt::scene::City> city = hivt::scene::CityFromCodeOrName(load)) {
+      request.set_city(hivt::client::CityToProto(*city));
+    } else {
+      request.set_name(load);
+    }
     v1::Region region;
     const grpc::Status status = stub->LoadRegion(&context, request, &region);
     if (!status.ok()) return FailRpc("LoadRegion", status);
@@ -218,7 +225,7 @@ int RunRegions(const CommonOptions& options, const std::string& load_city) {
   return kExitOk;
 }
 
-void PrintForecastTable(const v1::SceneForecast& forecast) {
+void PrintForecastTable(const v1::SceneForecast& forecast, bool wgs84 = false) {
   std::printf("scene %s  map=%s %s%s%s\n", forecast.scene_id().c_str(),
               v1::MapSource_Name(forecast.map_source_used()).c_str(),
               forecast.map_version().c_str(), forecast.fallback() ? "  fallback: " : "",
@@ -231,7 +238,8 @@ void PrintForecastTable(const v1::SceneForecast& forecast) {
       const int n = trajectory.points_size();
       const v1::TrajectoryPoint& one_s = trajectory.points(std::min(9, n - 1));
       const v1::TrajectoryPoint& end = trajectory.points(n - 1);
-      std::printf("%-40s %4d %8.4f %12.3f %12.3f %12.3f %12.3f\n",
+      std::printf(wgs84 ? "%-40s %4d %8.4f %12.7f %12.7f %12.7f %12.7f\n"
+                        : "%-40s %4d %8.4f %12.3f %12.3f %12.3f %12.3f\n",
                   r == 0 ? agent.track_id().c_str() : "", r, trajectory.probability(), one_s.x(),
                   one_s.y(), end.x(), end.y());
     }
@@ -240,6 +248,27 @@ void PrintForecastTable(const v1::SceneForecast& forecast) {
   std::printf("not forecast: %d agents; server time %.3f ms (queue %.3f, model %.3f)\n",
               forecast.not_forecast_track_ids_size(), t.total_seconds() * 1e3,
               t.queue_seconds() * 1e3, t.model_seconds() * 1e3);
+}
+
+// The frame a scenario's positions are in: its AV2 city's, or its region's as the server states it
+// (ListRegions).
+absl::StatusOr<hivt::geo::CityFrameParams> FrameOfScene(
+    const CommonOptions& options, const std::shared_ptr<grpc::Channel>& channel,
+    const hivt::scene::ScenarioFile& scenario) {
+  if (scenario.scene.city) return hivt::geo::FindAv2CityFrame(scenario.scene.region);
+  auto stub = v1::MapService::NewStub(channel);
+  grpc::ClientContext context;
+  SetDeadline(&context, options);
+  v1::ListRegionsResponse response;
+  const grpc::Status status = stub->ListRegions(&context, {}, &response);
+  if (!status.ok()) {
+    return absl::UnavailableError(absl::StrCat("ListRegions: ", status.error_message()));
+  }
+  for (const v1::Region& region : response.regions()) {
+    if (region.name() == scenario.scene.region) return hivt::client::FrameOfRegion(region);
+  }
+  return absl::NotFoundError(absl::StrCat("the server has no region named ", scenario.scene.region,
+                                          ", the scene's (ListRegions)"));
 }
 
 int RunPredict(const CommonOptions& options, const PredictOptions& predict) {
@@ -259,19 +288,51 @@ int RunPredict(const CommonOptions& options, const PredictOptions& predict) {
     std::fprintf(stderr, "error: %s\n", scene.status().ToString().c_str());
     return kExitFailure;
   }
+  std::shared_ptr<grpc::Channel> channel = MakeChannel(options);
+  const bool wgs84 = predict.frame == "wgs84";
+  std::optional<hivt::geo::CityFrameParams> scene_frame;
+  if (wgs84) {
+    absl::StatusOr<hivt::geo::CityFrameParams> frame = FrameOfScene(options, channel, *scenario);
+    if (!frame.ok()) {
+      std::fprintf(stderr, "error: %s\n", frame.status().ToString().c_str());
+      return kExitFailure;
+    }
+    scene_frame = *frame;
+    if (absl::Status converted = hivt::client::SceneToWgs84(*scene_frame, &*scene);
+        !converted.ok()) {
+      std::fprintf(stderr, "error: %s\n", converted.ToString().c_str());
+      return kExitFailure;
+    }
+  }
   v1::PredictRequest request;
   *request.add_scenes() = *std::move(scene);
   v1::PredictResponse response;
   grpc::ClientContext context;
   SetDeadline(&context, options);
-  auto stub = v1::PredictionService::NewStub(MakeChannel(options));
+  auto stub = v1::PredictionService::NewStub(channel);
   const grpc::Status status = stub->Predict(&context, request, &response);
   if (!status.ok()) return FailRpc("Predict", status);
   if (options.json) {
     std::printf("%s\n", ToJson(response).c_str());
   } else {
-    std::printf("model %s %s\n", response.model_name().c_str(), response.model_version().c_str());
-    for (const v1::SceneForecast& forecast : response.scenes()) PrintForecastTable(forecast);
+    std::printf("model %s %s", response.model_name().c_str(), response.model_version().c_str());
+    const auto region = context.GetServerTrailingMetadata().find("x-hivt-region");
+    if (region != context.GetServerTrailingMetadata().end()) {
+      std::printf("  region %.*s", static_cast<int>(region->second.size()), region->second.data());
+    }
+    std::printf("%s\n", wgs84 ? "  (WGS84: x longitude, y latitude)" : "");
+    for (const v1::SceneForecast& forecast : response.scenes()) {
+      PrintForecastTable(forecast, wgs84);
+    }
+  }
+  if (scene_frame) {
+    // The picture is drawn in the scene's own frame, with its ground truth.
+    if (absl::Status back =
+            hivt::client::ForecastFromWgs84(*scene_frame, response.mutable_scenes(0));
+        !back.ok()) {
+      std::fprintf(stderr, "error: %s\n", back.ToString().c_str());
+      return kExitFailure;
+    }
   }
   if (!predict.svg_path.empty()) {
     std::vector<hivt::map::LanePolyline> lanes;
@@ -481,8 +542,9 @@ int main(int argc, char** argv) {
   add_common(info);
   CLI::App* regions = app.add_subcommand("regions", "the server's OSM regions and their state");
   add_common(regions);
-  std::string load_city;
-  regions->add_option("--load", load_city, "load (or reload) this city's region now: PIT, ...");
+  std::string load_region;
+  regions->add_option("--load", load_region,
+                      "load (or reload) this region now: PIT, liechtenstein, ...");
   CLI::App* predict_cmd = app.add_subcommand("predict", "forecast one AV2 scenario.csv");
   add_common(predict_cmd);
   predict_cmd->add_option("--scene", predict.scene_path, "AV2 scenario.csv")
@@ -494,6 +556,12 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::IsMember({"hd", "osm", "none", "auto"}));
   predict_cmd->add_option("--svg", predict.svg_path, "write a picture of the forecast");
+  predict_cmd
+      ->add_option("--frame", predict.frame,
+                   "scene: the scene's AV2 city or region frame; wgs84: send longitude and "
+                   "latitude (the server finds the region) and print the answer in WGS84")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"scene", "wgs84"}));
   predict_cmd->add_option("--horizon", predict.horizon_steps, "forecast steps (1-60)")
       ->capture_default_str();
   predict_cmd->add_option("--modes", predict.num_modes, "trajectories per agent (1-6)")
@@ -539,7 +607,7 @@ int main(int argc, char** argv) {
   }
   if (health->parsed()) return RunHealth(common);
   if (info->parsed()) return RunInfo(common);
-  if (regions->parsed()) return RunRegions(common, load_city);
+  if (regions->parsed()) return RunRegions(common, load_region);
   if (predict_cmd->parsed()) return RunPredict(common, predict);
   if (bench_cmd->parsed()) return hivt::client::RunBench(bench);
   if (chart_cmd->parsed()) return RunChart(chart);

@@ -6,8 +6,10 @@
 #include <optional>
 #include <string>
 
+#include <absl/status/status.h>
 #include <absl/status/statusor.h>
 
+#include "geo/city_frame.h"
 #include "hivt/v1/prediction_service.pb.h"
 #include "scene/scenario_csv.h"
 #include "scene/scene_input.h"
@@ -28,6 +30,19 @@ v1::AgentSelection AgentSelectionFromName(const std::string& name);
 // Agents without any valid history state are left out (they cannot be forecast).
 absl::StatusOr<v1::Scene> SceneFromScenario(const scene::ScenarioFile& scenario,
                                             const SceneRequestOptions& options);
+
+// Rewrites `scene`, whose states are in `frame` (its city's or region's), in WGS84 as a caller
+// with GPS positions would send it: x longitude and y latitude, headings and velocities along true
+// east and north (turned by the grid convergence at each state, velocities on the ground), and city
+// and region cleared so that the server finds the region that holds it.
+absl::Status SceneToWgs84(const geo::CityFrameParams& frame, v1::Scene* scene);
+
+// Rewrites a forecast answered in WGS84 in `frame` again (points, each agent's heading and its
+// scales), for pictures and scoring against the scene's own ground truth.
+absl::Status ForecastFromWgs84(const geo::CityFrameParams& frame, v1::SceneForecast* forecast);
+
+// The frame of region `region` as ListRegions states it.
+geo::CityFrameParams FrameOfRegion(const v1::Region& region);
 
 // The wire values of the core's city, map source, object type and role.
 v1::City CityToProto(scene::City city);

@@ -56,12 +56,16 @@ maps:
   # parsed HD maps, inline ones with their JSON; inline maps LRU-evicted beyond
   hd_memory_budget_mb: 256
   osm:                               # OpenStreetMap regions for map source OSM (and AUTO)
-    # city code -> file (.osm, .osm.bz2, .osm.pbf); the defaults are the bundled extracts of
-    # data/osm; a list replaces them, {} serves none
+    # region -> file (.osm, .osm.bz2, .osm.pbf), or {file, frame: {utm_zone, origin_lat,
+    # origin_lon}} outside the AV2 cities; the defaults are the bundled extracts of data/osm; a
+    # mapping replaces them, {} serves none
     regions:
       ATX: "../data/osm/austin_downtown_2020-03.osm.pbf"
       MIA: "../data/osm/mia_edgewater.navmap.osm"
       PIT: "../data/osm/pit_bloomfield.navmap.osm"
+      liechtenstein:
+        file: "../data/osm/liechtenstein-2024-03-04.osm.pbf"
+        frame: {utm_zone: 32, origin_lat: 47.141, origin_lon: 9.521}
     memory_budget_mb: 1024           # loaded regions; least recently used evicted beyond
     preload: false                   # true: load every region at start (in the background)
     reload_on_change: true           # a changed file is reloaded; requests keep their version

@@ -81,3 +81,7 @@ hivt_add_fuzzer(scenario_csv_fuzzer
   SOURCES scenario_csv_fuzzer.cc
   DEPS hivt::scene
   SEEDS ${CMAKE_CURRENT_SOURCE_DIR}/seeds/scenario_csv_fuzzer ${hivt_seed_scenarios})
+hivt_add_fuzzer(tiled_lane_store_fuzzer
+  SOURCES tiled_lane_store_fuzzer.cc
+  DEPS hivt::map
+  SEEDS ${CMAKE_CURRENT_SOURCE_DIR}/seeds/tiled_lane_store_fuzzer)

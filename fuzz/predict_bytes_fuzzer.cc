@@ -26,7 +26,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     hivt::service::AdmissionLimits limits;
     limits.header = {"hivt-64-av2-small", "1"};
     absl::StatusOr<hivt::service::AdmittedRequest> admitted =
-        hivt::service::AdmitPredictRequest(*request, limits);
+        hivt::service::AdmitPredictRequest(*request, limits, nullptr);
     status = admitted.status();
     if (admitted.ok() && admitted->estimated_response_bytes > limits.max_message_bytes) abort();
   }

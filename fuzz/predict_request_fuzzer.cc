@@ -14,7 +14,8 @@
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   hivt::v1::PredictRequest request;
   if (!request.ParseFromArray(data, static_cast<int>(size))) return 0;
-  absl::StatusOr<std::vector<hivt::scene::SceneInput>> scenes = hivt::service::FromProto(request);
+  absl::StatusOr<std::vector<hivt::scene::SceneInput>> scenes =
+      hivt::service::FromProto(request, nullptr);
   if (!scenes.ok()) return 0;
   if (!hivt::scene::ValidateScenes(*scenes, hivt::scene::ValidationLimits()).ok()) return 0;
   for (const hivt::scene::SceneInput& scene : *scenes) {

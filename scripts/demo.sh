@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The README's demo: installs dependencies, builds the release preset, starts hivt-server on
 # free loopback ports with the embedded defaults, forecasts a bundled real Argoverse 2 scene
-# (table + SVG), evaluates every bundled scene, shows /metrics and stops the server.
+# (table + SVG) and a synthetic scene in Vaduz sent in WGS84, evaluates every bundled scene,
+# shows /metrics and stops the server.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -42,6 +43,12 @@ echo "== predict $scene"
 "$bin/client/hivt-client" predict --target "$listen" --scene "$scene/scenario.csv" \
   --map "$(ls "$scene"/log_map_archive_*.json | head -1)" --svg "$out/forecast.svg" --modes 3 \
   | head -40
+echo "== map regions: the AV2 cities' OSM extracts and the whole of Liechtenstein"
+"$bin/client/hivt-client" regions --target "$listen"
+vaduz=data/synthetic/liechtenstein/vaduz_000042
+echo "== predict $vaduz (synthetic traffic in Vaduz) sent in WGS84: the server finds its region"
+"$bin/client/hivt-client" predict --target "$listen" --scene "$vaduz/scenario.csv" --frame wgs84 \
+  --map-source osm --modes 3 --svg "$out/vaduz.svg" | head -12
 echo "== eval data/scenes"
 "$bin/client/hivt-client" eval --target "$listen" --scenes data/scenes
 echo "== a planner session: $scene frame by frame at 10 Hz"
@@ -49,4 +56,4 @@ echo "== a planner session: $scene frame by frame at 10 Hz"
   --deadline-ms 100
 echo "== /metrics (hivt_ series)"
 curl -sf "http://$metrics/metrics" | grep -E '^hivt_(requests_total|request_duration_seconds_count|request_scenes_count|session_frames_total)' | grep -v ' 0$'
-echo "== picture: $out/forecast.svg"
+echo "== pictures: $out/forecast.svg, $out/vaduz.svg"

@@ -139,6 +139,9 @@ absl::Status HivtServer::LoadMaps() {
   region_health_ = std::make_unique<service::RegionHealth>(metrics_->ForRegions());
   serving::OsmRegionLookup osm_lookup;
   if (!config_.maps.osm.regions.empty()) {
+    std::vector<std::string> names;
+    for (const map::RegionConfig& region : config_.maps.osm.regions) names.push_back(region.name);
+    metrics_->ForRegions().AddRegions(names);
     absl::StatusOr<std::unique_ptr<map::RegionCache>> cache =
         map::RegionCache::Create(config_.maps.osm, region_health_.get());
     if (!cache.ok()) {
@@ -147,12 +150,14 @@ absl::Status HivtServer::LoadMaps() {
     }
     osm_regions_ = *std::move(cache);
     for (const map::RegionStatus& region : osm_regions_->List()) {
-      osm_cities_.push_back(region.city_code);
-      spdlog::info("osm_region city={} file={} preload={}", region.city_code,
-                   region.source_path.string(), config_.maps.osm.preload);
+      osm_region_names_.push_back(region.name);
+      spdlog::info("osm_region name={} file={} utm_zone={} origin_lat={} origin_lon={} preload={}",
+                   region.name, region.source_path.string(), region.frame.utm_zone,
+                   region.frame.origin_lat_deg, region.frame.origin_lon_deg,
+                   config_.maps.osm.preload);
     }
-    osm_lookup = [cache = osm_regions_.get()](scene::City city, absl::Time deadline) {
-      return cache->Get(std::string(scene::CityCode(city)), deadline);
+    osm_lookup = [cache = osm_regions_.get()](const std::string& region, absl::Time deadline) {
+      return cache->Get(region, deadline);
     };
   }
   map_resolver_ = std::make_unique<serving::MapResolver>(
@@ -180,10 +185,11 @@ void HivtServer::StartBatching() {
       *predictor_, config_.batching, *prepare_pool_, *batch_pool_, clock_,
       metrics_->ForBatcher(predictor_->Info().name, predictor_->Info().device));
   sessions_ = std::make_unique<service::SessionService>(config_.sessions, *batcher_, hd_maps_.get(),
-                                                        *prepare_pool_, config_.limits, *metrics_);
+                                                        *prepare_pool_, config_.limits, *metrics_,
+                                                        osm_regions_.get());
   prediction_service_ = std::make_unique<service::PredictionServiceImpl>(
       *batcher_, predictor_->Info(), config_.limits, *metrics_, config_.max_message_bytes,
-      sessions_.get());
+      sessions_.get(), osm_regions_.get());
   model_service_ = std::make_unique<service::ModelServiceImpl>(predictor_->Models(), *metrics_);
   region_loads_ = std::make_unique<serving::ThreadPoolScheduler>("region-load", 1);
   map_service_ =
@@ -215,10 +221,10 @@ absl::Status HivtServer::Serve() {
     return absl::UnavailableError(absl::StrCat("cannot listen on ", config_.listen_address));
   }
   health_ = server_->GetHealthCheckService();
-  // "" (the server) and the prediction service by name; each OSM city as its region allows.
+  // "" (the server) and the prediction service by name; each OSM region as its load allows.
   health_->SetServingStatus(true);
   health_->SetServingStatus(kPredictionServiceName, true);
-  region_health_->Attach(health_, osm_cities_);
+  region_health_->Attach(health_, osm_region_names_);
   spdlog::info(
       "server_started listen={}:{} metrics={} predictor={} workers={} intra_op_threads={} "
       "max_batch_scenes={} max_batch_delay_ms={} tls={}",

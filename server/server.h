@@ -86,7 +86,7 @@ class HivtServer {
   std::unique_ptr<map::HdMapStore> hd_maps_;
   std::unique_ptr<service::RegionHealth> region_health_;
   std::unique_ptr<map::RegionCache> osm_regions_;  // null without OSM regions
-  std::vector<std::string> osm_cities_;
+  std::vector<std::string> osm_region_names_;
   std::unique_ptr<serving::MapResolver> map_resolver_;
   std::unique_ptr<serving::Predictor> predictor_;
   RealClock clock_;

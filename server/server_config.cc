@@ -18,6 +18,8 @@
 #include "common/config_reader.h"
 #include "common/paths.h"
 #include "common/status_macros.h"
+#include "geo/city_frame.h"
+#include "geo/utm_frame.h"
 
 namespace hivt::server {
 
@@ -30,12 +32,18 @@ serving::HivtPredictorOptions BundledHivtOptions() {
   return hivt;
 }
 
+// The bundled region outside the AV2 cities, Liechtenstein, has its frame's origin pinned in
+// Vaduz (data/README.md).
+constexpr geo::LonLat kVaduz{9.521, 47.141};
+
 map::RegionCacheOptions BundledOsmOptions() {
   const std::filesystem::path osm = AssetsDir() / "data/osm";
   map::RegionCacheOptions options;
   options.regions = {{"ATX", osm / "austin_downtown_2020-03.osm.pbf"},
                      {"MIA", osm / "mia_edgewater.navmap.osm"},
-                     {"PIT", osm / "pit_bloomfield.navmap.osm"}};
+                     {"PIT", osm / "pit_bloomfield.navmap.osm"},
+                     {"liechtenstein", osm / "liechtenstein-2024-03-04.osm.pbf",
+                      *geo::UtmFrameAt(kVaduz, 32, "liechtenstein")}};
   return options;
 }
 
@@ -77,7 +85,8 @@ struct Draft {
   std::set<std::string> stated;
 };
 
-// A value as printed: one YAML scalar, or a mapping of names to scalars (regions, models).
+// A value as printed: one YAML scalar, or a mapping of names to scalars (regions, models); a
+// scalar with line breaks is a mapping of its own, one key a line.
 struct Printed {
   std::string scalar;
   std::optional<std::vector<std::pair<std::string, std::string>>> entries;
@@ -336,7 +345,53 @@ Field Section(absl::string_view key, absl::string_view doc, std::vector<Field> f
   return field;
 }
 
-// maps.osm.regions: city code -> file. A listed mapping replaces the bundled regions.
+// One region of maps.osm.regions: `name: FILE`, or `name: {file: FILE, frame: {utm_zone,
+// origin_lat, origin_lon}}` for a region outside the AV2 cities.
+absl::StatusOr<map::RegionConfig> ReadRegion(const ConfigNode& regions, const std::string& name) {
+  map::RegionConfig region;
+  region.name = name;
+  if (!regions.HasMapping(name)) {
+    HIVT_RETURN_IF_ERROR(ReadPathValue(regions, name, &region.osm_path));
+    return region;
+  }
+  HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> entry, regions.Child(name));
+  HIVT_RETURN_IF_ERROR(entry->CheckKeys({"file", "frame"}));
+  HIVT_RETURN_IF_ERROR(ReadPathValue(*entry, "file", &region.osm_path));
+  const std::string path = absl::StrCat("maps.osm.regions.", name);
+  if (region.osm_path.empty()) return absl::InvalidArgumentError(path + ".file: required");
+  HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> frame, entry->Child("frame"));
+  if (!frame) return region;  // AV2 codes have their frame; others are refused by Validate
+  HIVT_RETURN_IF_ERROR(frame->CheckKeys({"utm_zone", "origin_lat", "origin_lon"}));
+  int utm_zone = 0;
+  double lat = std::nan("");
+  double lon = std::nan("");
+  HIVT_RETURN_IF_ERROR(frame->Read("utm_zone", &utm_zone));
+  HIVT_RETURN_IF_ERROR(frame->Read("origin_lat", &lat));
+  HIVT_RETURN_IF_ERROR(frame->Read("origin_lon", &lon));
+  if (!(std::abs(lat) <= 90.0) || !(std::abs(lon) <= 180.0)) {
+    return absl::InvalidArgumentError(absl::StrCat(
+        path, ".frame: origin_lat (-90 to 90) and origin_lon (-180 to 180) are required, degrees"));
+  }
+  absl::StatusOr<geo::CityFrameParams> params =
+      geo::UtmFrameAt(geo::LonLat{lon, lat}, utm_zone, name);
+  if (!params.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat(path, ".frame: ", params.status().message()));
+  }
+  region.frame = *std::move(params);
+  return region;
+}
+
+std::string PrintedRegion(const map::RegionConfig& region, const std::filesystem::path& base) {
+  if (!region.frame || geo::FindAv2CityFrame(region.name).ok()) {
+    return PrintedPath(region.osm_path, base);
+  }
+  return absl::StrFormat("file: %s\nframe: {utm_zone: %d, origin_lat: %.15g, origin_lon: %.15g}",
+                         PrintedPath(region.osm_path, base), region.frame->utm_zone,
+                         region.frame->origin_lat_deg, region.frame->origin_lon_deg);
+}
+
+// maps.osm.regions: region name -> file (and frame). A listed mapping replaces the bundled
+// regions.
 Field Regions(absl::string_view doc) {
   Field field = Blank("regions", doc);
   field.read = [](const ConfigNode& osm, Draft& draft) -> absl::Status {
@@ -344,10 +399,8 @@ Field Regions(absl::string_view doc) {
     if (!regions) return absl::OkStatus();
     std::vector<map::RegionConfig>& listed = draft.config.maps.osm.regions;
     listed.clear();
-    for (const std::string& city : regions->Keys()) {
-      map::RegionConfig region;
-      region.city_code = city;
-      HIVT_RETURN_IF_ERROR(ReadPathValue(*regions, city, &region.osm_path));
+    for (const std::string& name : regions->Keys()) {
+      HIVT_ASSIGN_OR_RETURN(map::RegionConfig region, ReadRegion(*regions, name));
       listed.push_back(std::move(region));
     }
     return absl::OkStatus();
@@ -356,7 +409,7 @@ Field Regions(absl::string_view doc) {
     Printed printed;
     printed.entries.emplace();
     for (const map::RegionConfig& region : draft.config.maps.osm.regions) {
-      printed.entries->emplace_back(region.city_code, PrintedPath(region.osm_path, base));
+      printed.entries->emplace_back(region.name, PrintedRegion(region, base));
     }
     return printed;
   };
@@ -630,35 +683,36 @@ std::vector<Field> MapsFields() {
           "hd_memory_budget_mb", [](auto& d) -> auto& { return d.config.maps.hd_memory_budget_mb; },
           "parsed HD maps, inline ones with their JSON; inline maps LRU-evicted beyond",
           AtLeast(1)),
-      Section(
-          "osm", "OpenStreetMap regions for map source OSM (and AUTO)",
-          {
-              Regions("city code -> file (.osm, .osm.bz2, .osm.pbf); the defaults are the bundled "
-                      "extracts of data/osm; a list replaces them, {} serves none"),
-              Mebibytes(
-                  "memory_budget_mb",
-                  [](auto& d) -> auto& { return d.config.maps.osm.memory_budget_bytes; },
-                  "loaded regions; least recently used evicted beyond", AtLeast(1)),
-              Value(
-                  "preload", [](auto& d) -> auto& { return d.config.maps.osm.preload; },
-                  "true: load every region at start (in the background)"),
-              Value(
-                  "reload_on_change",
-                  [](auto& d) -> auto& { return d.config.maps.osm.reload_on_change; },
-                  "a changed file is reloaded; requests keep their version"),
-              Value(
-                  "max_waiters", [](auto& d) -> auto& { return d.config.maps.osm.max_waiters; },
-                  "prepare threads that may wait for a load; others: \"loading\"",
-                  NotNegative(" (0: never wait)")),
-              Names(
-                  "while_loading",
-                  [](auto& d) -> auto& { return d.config.predictor.map_policy.while_osm_loading; },
-                  std::vector<Name<serving::WhileOsmLoading>>{
-                      {"wait", serving::WhileOsmLoading::kWait},
-                      {"unavailable", serving::WhileOsmLoading::kUnavailable},
-                      {"fallback", serving::WhileOsmLoading::kFallback}},
-                  "wait (until the request's deadline), unavailable, fallback"),
-          }),
+      Section("osm", "OpenStreetMap regions for map source OSM (and AUTO)",
+              {
+                  Regions("region -> file (.osm, .osm.bz2, .osm.pbf), or {file, frame: {utm_zone, "
+                          "origin_lat, origin_lon}} outside the AV2 cities; the defaults are the "
+                          "bundled extracts of data/osm; a mapping replaces them, {} serves none"),
+                  Mebibytes(
+                      "memory_budget_mb",
+                      [](auto& d) -> auto& { return d.config.maps.osm.memory_budget_bytes; },
+                      "loaded regions; least recently used evicted beyond", AtLeast(1)),
+                  Value(
+                      "preload", [](auto& d) -> auto& { return d.config.maps.osm.preload; },
+                      "true: load every region at start (in the background)"),
+                  Value(
+                      "reload_on_change",
+                      [](auto& d) -> auto& { return d.config.maps.osm.reload_on_change; },
+                      "a changed file is reloaded; requests keep their version"),
+                  Value(
+                      "max_waiters", [](auto& d) -> auto& { return d.config.maps.osm.max_waiters; },
+                      "prepare threads that may wait for a load; others: \"loading\"",
+                      NotNegative(" (0: never wait)")),
+                  Names(
+                      "while_loading", [](auto& d) -> auto& {
+                        return d.config.predictor.map_policy.while_osm_loading;
+                      },
+                      std::vector<Name<serving::WhileOsmLoading>>{
+                          {"wait", serving::WhileOsmLoading::kWait},
+                          {"unavailable", serving::WhileOsmLoading::kUnavailable},
+                          {"fallback", serving::WhileOsmLoading::kFallback}},
+                      "wait (until the request's deadline), unavailable, fallback"),
+              }),
   };
 }
 
@@ -811,7 +865,15 @@ void PrintFields(const std::vector<Field>& fields, const Draft& draft,
     }
     AppendLine(absl::StrCat(field.key, ":"), field.doc, indent, std::nullopt, out);
     for (const auto& [name, value] : *printed.entries) {
-      AppendLine(absl::StrCat(name, ": ", value), "", indent + 2, std::nullopt, out);
+      if (value.find('\n') == std::string::npos) {
+        AppendLine(absl::StrCat(name, ": ", value), "", indent + 2, std::nullopt, out);
+        continue;
+      }
+      // A mapping of its own, one key a line.
+      AppendLine(absl::StrCat(name, ":"), "", indent + 2, std::nullopt, out);
+      for (absl::string_view line : absl::StrSplit(value, '\n')) {
+        AppendLine(std::string(line), "", indent + 4, std::nullopt, out);
+      }
     }
   }
 }

@@ -1,2 +1,2 @@
 # Operator and developer tools, one folder each; a new one is added to this list.
-hivt_add_subdirectories(inspect model_check synth train)
+hivt_add_subdirectories(inspect map model_check synth train)

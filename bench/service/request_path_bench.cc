@@ -65,7 +65,7 @@ void BM_ConvertAndValidate(benchmark::State& state, const BundledScene* scene) {
   v1::PredictRequest request;
   request.ParseFromString(scene->request_bytes);
   for (auto _ : state) {
-    absl::StatusOr<std::vector<scene::SceneInput>> inputs = service::FromProto(request);
+    absl::StatusOr<std::vector<scene::SceneInput>> inputs = service::FromProto(request, nullptr);
     benchmark::DoNotOptimize(scene::ValidateScenes(*inputs, scene::ValidationLimits()));
   }
 }
@@ -73,7 +73,7 @@ void BM_ConvertAndValidate(benchmark::State& state, const BundledScene* scene) {
 void BM_ForecastAndRespond(benchmark::State& state, const BundledScene* scene) {
   v1::PredictRequest request;
   request.ParseFromString(scene->request_bytes);
-  const std::vector<scene::SceneInput> inputs = *service::FromProto(request);
+  const std::vector<scene::SceneInput> inputs = *service::FromProto(request, nullptr);
   serving::ConstantVelocityPredictor predictor;
   for (auto _ : state) {
     absl::StatusOr<std::vector<scene::SceneForecast>> forecasts = predictor.Predict(inputs);

@@ -113,6 +113,11 @@ absl::Status ConfigNode::ReadPath(absl::string_view key, std::string* out) const
   return absl::OkStatus();
 }
 
+bool ConfigNode::HasMapping(absl::string_view key) const {
+  const YAML::Node value = impl_->node[std::string(key)];
+  return value && value.IsMap();
+}
+
 absl::StatusOr<std::optional<ConfigNode>> ConfigNode::Child(absl::string_view key) const {
   const YAML::Node value = impl_->node[std::string(key)];
   if (!value) return std::optional<ConfigNode>();

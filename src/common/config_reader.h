@@ -39,6 +39,8 @@ class ConfigNode {
   // A path value, resolved against the config file's directory when relative.
   absl::Status ReadPath(absl::string_view key, std::string* out) const;
 
+  // Whether `key` holds a mapping (not a scalar, not absent).
+  bool HasMapping(absl::string_view key) const;
   // The mapping under `key`, or nullopt when absent; an error when present but not a mapping.
   absl::StatusOr<std::optional<ConfigNode>> Child(absl::string_view key) const;
 

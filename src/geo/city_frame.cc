@@ -10,24 +10,32 @@
 #include <absl/strings/str_cat.h>
 #include <proj.h>
 
+#include "geo/proj_handles.h"
+
 namespace hivt::geo {
 namespace {
 
 // data/geo/av2_city_frames.json, digit for digit (tests/geo compares the two). The easting and
 // northing are the origin's UTM coordinates; the frame is defined by them, not by the lat/lon.
-constexpr std::array<CityFrameParams, 6> kAv2CityFrames = {{
-    {"ATX", "austin", 30.27464237939507, -97.7404457407424, 14, 621150.0274805943,
-     3349889.999564846},
-    {"DTW", "dearborn", 42.29993066912924, -83.17555750783717, 17, 320669.93464632105,
-     4685369.998813102},
-    {"MIA", "miami", 25.77452579915163, -80.19656914449405, 17, 580560.0087868234,
-     2850959.9998887307},
-    {"PAO", "palo-alto", 37.416065, -122.13571963362166, 10, 576480.0005919499, 4141379.935333304},
-    {"PIT", "pittsburgh", 40.44177902989321, -80.01294377242584, 17, 583710.0070315006,
-     4477259.999832617},
-    {"WDC", "washington-dc", 38.889377, -77.0355047439081, 18, 323459.99969330523,
-     4306469.987038729},
-}};
+// A function-local static: CityFrameParams owns strings, so it is not a literal type, and this way
+// there is no initialisation-order question for callers in other static initialisers.
+const std::array<CityFrameParams, 6>& Av2Frames() {
+  static const std::array<CityFrameParams, 6> frames = {{
+      {"ATX", "austin", 30.27464237939507, -97.7404457407424, 14, 621150.0274805943,
+       3349889.999564846},
+      {"DTW", "dearborn", 42.29993066912924, -83.17555750783717, 17, 320669.93464632105,
+       4685369.998813102},
+      {"MIA", "miami", 25.77452579915163, -80.19656914449405, 17, 580560.0087868234,
+       2850959.9998887307},
+      {"PAO", "palo-alto", 37.416065, -122.13571963362166, 10, 576480.0005919499,
+       4141379.935333304},
+      {"PIT", "pittsburgh", 40.44177902989321, -80.01294377242584, 17, 583710.0070315006,
+       4477259.999832617},
+      {"WDC", "washington-dc", 38.889377, -77.0355047439081, 18, 323459.99969330523,
+       4306469.987038729},
+  }};
+  return frames;
+}
 
 // Shortest decimal that reads back as the same double (what Python's repr wrote into the JSON),
 // so the pipeline string carries the exact origin.
@@ -37,15 +45,6 @@ std::string ShortestDouble(double value) {
       std::to_chars(buffer.data(), buffer.data() + buffer.size(), value);
   return std::string(buffer.data(), result.ptr);
 }
-
-struct ContextDeleter {
-  void operator()(PJ_CONTEXT* context) const { proj_context_destroy(context); }
-};
-struct PjDeleter {
-  void operator()(PJ* pj) const { proj_destroy(pj); }
-};
-using ContextPtr = std::unique_ptr<PJ_CONTEXT, ContextDeleter>;
-using PjPtr = std::unique_ptr<PJ, PjDeleter>;
 
 // Debian's abseil keeps its own string_view type, which StrCat needs.
 absl::string_view Absl(std::string_view text) {
@@ -71,10 +70,10 @@ double MeridionalRadiusM(double lat_rad) {
 
 }  // namespace
 
-absl::Span<const CityFrameParams> Av2CityFrames() { return kAv2CityFrames; }
+absl::Span<const CityFrameParams> Av2CityFrames() { return Av2Frames(); }
 
 absl::StatusOr<CityFrameParams> FindAv2CityFrame(std::string_view code_or_city_name) {
-  for (const CityFrameParams& params : kAv2CityFrames) {
+  for (const CityFrameParams& params : Av2Frames()) {
     if (params.code == code_or_city_name || params.city_name == code_or_city_name) return params;
   }
   return absl::NotFoundError(absl::StrCat("city \"", Absl(code_or_city_name),
@@ -94,14 +93,11 @@ std::string CityToLonLatPipeline(const CityFrameParams& params) {
 // destroyed in reverse order of declaration).
 struct CityFrame::Impl {
   CityFrameParams params;
-  ContextPtr context;
-  PjPtr city_to_lonlat;  // forward: city frame -> lon/lat degrees; inverse: lon/lat -> city
+  ProjContextPtr context;
+  ProjPtr city_to_lonlat;  // forward: city frame -> lon/lat degrees; inverse: lon/lat -> city
 
-  absl::Status Error(std::string_view what) const {
-    const int err = proj_context_errno(context.get());
-    return absl::InternalError(absl::StrCat(
-        "city frame ", Absl(params.code), ": ", Absl(what), ": ",
-        err != 0 ? proj_context_errno_string(context.get(), err) : "no PROJ error code"));
+  absl::Status Error(const std::string& what) const {
+    return ProjError(context.get(), absl::StrCat("city frame ", params.code, ": ", what));
   }
 
   // Transforms `count` points held at x[i * stride], y[i * stride] in place. PROJ marks a point it
@@ -124,19 +120,17 @@ absl::StatusOr<std::unique_ptr<CityFrame>> CityFrame::Create(std::string_view co
 
 absl::StatusOr<std::unique_ptr<CityFrame>> CityFrame::Create(const CityFrameParams& params) {
   if (params.utm_zone < 1 || params.utm_zone > 60) {
-    return absl::InvalidArgumentError(absl::StrCat("city frame ", Absl(params.code), ": utm_zone ",
-                                                   params.utm_zone, " not in 1..60"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("city frame ", params.code, ": utm_zone ", params.utm_zone, " not in 1..60"));
   }
   if (!IsFinite(params.origin_easting_m, params.origin_northing_m)) {
     return absl::InvalidArgumentError(
-        absl::StrCat("city frame ", Absl(params.code), ": origin easting/northing not finite"));
+        absl::StrCat("city frame ", params.code, ": origin easting/northing not finite"));
   }
   auto impl = std::make_unique<Impl>();
   impl->params = params;
-  impl->context.reset(proj_context_create());
+  impl->context = CreateQuietProjContext();
   if (impl->context == nullptr) return absl::InternalError("proj_context_create failed");
-  // Errors come back as Status; PROJ's own stderr logging would only duplicate them.
-  proj_log_level(impl->context.get(), PJ_LOG_NONE);
   const std::string pipeline = CityToLonLatPipeline(params);
   impl->city_to_lonlat.reset(proj_create(impl->context.get(), pipeline.c_str()));
   if (impl->city_to_lonlat == nullptr) {

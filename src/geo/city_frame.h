@@ -13,13 +13,17 @@
 
 namespace hivt::geo {
 
-// One city frame: the values of data/geo/av2_city_frames.json (the tests compare them).
+// One UTM-north frame. The six AV2 frames are the values of data/geo/av2_city_frames.json (the
+// tests compare them); other regions make theirs with UtmFrameAt or FrameAroundPoint
+// (geo/utm_frame.h) or MgrsFrame (geo/mgrs.h).
 struct CityFrameParams {
-  std::string_view code;       // AV2 city code: "ATX", "DTW", "MIA", "PAO", "PIT", "WDC"
-  std::string_view city_name;  // as in the scene CSV's city column: "austin", "palo-alto", ...
+  // AV2 city code ("ATX", "DTW", "MIA", "PAO", "PIT", "WDC"); for any other frame its region name.
+  std::string code;
+  // As in the scene CSV's city column ("austin", "palo-alto", ...); empty outside AV2.
+  std::string city_name;
   double origin_lat_deg = 0.0;
   double origin_lon_deg = 0.0;
-  int utm_zone = 0;  // northern hemisphere, WGS84 ellipsoid
+  int utm_zone = 0;  // UTM north on WGS84; south of the equator northings are negative
   double origin_easting_m = 0.0;
   double origin_northing_m = 0.0;
 };
@@ -70,8 +74,7 @@ class CityFrame {
  public:
   // The AV2 frame of `code_or_city_name` (see FindAv2CityFrame).
   static absl::StatusOr<std::unique_ptr<CityFrame>> Create(std::string_view code_or_city_name);
-  // Any UTM-north frame, for data outside the six AV2 cities (benchmarks on other extracts).
-  // `params.code` and `params.city_name` must outlive the CityFrame.
+  // Any UTM-north frame, for data outside the six AV2 cities.
   static absl::StatusOr<std::unique_ptr<CityFrame>> Create(const CityFrameParams& params);
 
   CityFrame(const CityFrame&) = delete;

@@ -12,27 +12,13 @@
 
 #include "common/error_reason.h"
 #include "common/status_macros.h"
+#include "map/piece_search.h"
 
 namespace hivt::map {
 namespace {
 
-bool IsFinite(const Point2& p) { return std::isfinite(p.x_m) && std::isfinite(p.y_m); }
-
-// Cell coordinate of `value` along one axis, clamped to [0, num_cells - 1] before the cast so that
-// far-away query points cannot overflow the integer conversion.
-int64_t CellCoordinate(double value_m, double min_m, double cell_size_m, int64_t num_cells) {
-  const double cell = std::floor((value_m - min_m) / cell_size_m);
-  if (!(cell > 0.0)) return 0;  // also catches NaN
-  if (cell >= static_cast<double>(num_cells - 1)) return num_cells - 1;
-  return static_cast<int64_t>(cell);
-}
-
-// Clamps a piece number computed in floating point into [0, max_piece] before the cast.
-int64_t ClampPiece(double piece, int64_t max_piece) {
-  if (!(piece > 0.0)) return 0;
-  if (piece >= static_cast<double>(max_piece)) return max_piece;
-  return static_cast<int64_t>(piece);
-}
+using internal::CellCoordinate;
+using internal::IsFinite;
 
 absl::Status CheckPolyline(const LanePolyline& polyline, size_t position) {
   const std::string field = absl::StrCat("polylines[", position, "] (id ", polyline.id, ")");
@@ -197,37 +183,13 @@ void LaneIndex::CollectPiecesNear(uint32_t vertex, const Point2& point, double r
   if (pieces == 0) return;
   const Point2& a = vertices_[vertex];
   const Point2& b = vertices_[vertex + 1];
-  int64_t lo = 0;
-  int64_t hi = pieces - 1;
-  if (pieces > 2) {
-    // The starts a + t (b - a), t = k / pieces, within the circle have t in [t0, t1], the roots
-    // of |a - point + t (b - a)|^2 = r^2. The radius is padded and the range widened by a piece on
-    // each side: this only narrows which pieces the exact test below looks at.
-    const double dx = b.x_m - a.x_m;
-    const double dy = b.y_m - a.y_m;
-    const double fx = a.x_m - point.x_m;
-    const double fy = a.y_m - point.y_m;
-    const double dd = dx * dx + dy * dy;
-    const double fd = fx * dx + fy * dy;
-    const double padded_m = radius_m + 1e-3;
-    const double discriminant = fd * fd - dd * (fx * fx + fy * fy - padded_m * padded_m);
-    if (discriminant < 0.0) return;
-    const double root = std::sqrt(discriminant);
-    const double t0 = (-fd - root) / dd;
-    const double t1 = (-fd + root) / dd;
-    if (t1 < 0.0 || t0 > 1.0) return;
-    const double n = static_cast<double>(pieces);
-    lo = ClampPiece(std::floor(t0 * n) - 1.0, pieces - 1);
-    hi = ClampPiece(std::ceil(t1 * n) + 1.0, pieces - 1);
-  }
-  for (int64_t k = lo; k <= hi; ++k) {
+  const internal::PieceRange range = internal::CandidatePieces(a, b, pieces, point, radius_m);
+  for (int64_t k = range.first; k <= range.last; ++k) {
     const int32_t s = first + static_cast<int32_t>(k);
     if ((seen[s / 64] >> (s % 64) & 1) != 0) continue;
     const Point2 start =
         PointAlongEdge(a, b, static_cast<uint32_t>(k), static_cast<uint32_t>(pieces));
-    const double ex = start.x_m - point.x_m;
-    const double ey = start.y_m - point.y_m;
-    if (std::sqrt(ex * ex + ey * ey) < radius_m) {
+    if (internal::StartsWithin(start, point, radius_m)) {
       seen[s / 64] |= uint64_t{1} << (s % 64);
       found.push_back(s);
     }
@@ -295,6 +257,11 @@ std::vector<LaneSegment> LaneIndex::Segments(absl::Span<const int32_t> ascending
     segments.push_back(segment);
   }
   return segments;
+}
+
+absl::StatusOr<std::vector<LaneSegment>> LaneIndex::LaneSegmentsNear(
+    absl::Span<const Point2> points_city_m, double radius_m) const {
+  return Segments(SegmentsNear(points_city_m, radius_m));
 }
 
 std::vector<LaneSegment> LaneIndex::AllSegments() const {

@@ -15,17 +15,9 @@
 #include <absl/types/span.h>
 
 #include "map/lane_polyline.h"
+#include "map/lane_source.h"
 
 namespace hivt::map {
-
-// One directed lane segment (docs/spec/preprocessing.md 7): from `start` to `end`, city frame.
-struct LaneSegment {
-  int64_t polyline_id = 0;  // HD: lane segment id; OSM: way id
-  int segment_index = 0;    // along its source polyline (LanePolyline::first_segment_index + k)
-  Point2 start_city_m;
-  Point2 end_city_m;
-  uint8_t is_intersection = 0;
-};
 
 struct LaneIndexOptions {
   // Grid cell edge. About the query radius keeps a query at a few cells per point; the result does
@@ -36,7 +28,7 @@ struct LaneIndexOptions {
 
 // Immutable after Build, so any number of threads may query one index concurrently. Owns a copy of
 // the geometry: the polylines it was built from need not outlive it.
-class LaneIndex {
+class LaneIndex final : public LaneSource {
  public:
   // An index over no segments (a map without lanes, or map source NONE).
   LaneIndex() = default;
@@ -61,6 +53,10 @@ class LaneIndex {
   // Numbers (ascending, hence in preprocessing order) of the segments whose start point lies at
   // Euclidean distance strictly less than `radius_m` from at least one of `points_city_m`.
   std::vector<int32_t> SegmentsNear(absl::Span<const Point2> points_city_m, double radius_m) const;
+
+  // Segments(SegmentsNear(points_city_m, radius_m)); never fails.
+  absl::StatusOr<std::vector<LaneSegment>> LaneSegmentsNear(absl::Span<const Point2> points_city_m,
+                                                            double radius_m) const override;
 
   // Heap bytes held, for memory budgets.
   size_t ApproximateBytes() const;

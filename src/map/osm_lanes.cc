@@ -15,7 +15,9 @@ namespace hivt::map {
 namespace {
 
 // Markers sorted by x: a point's candidates are one binary search and a short scan away. Marker
-// counts are small (tens to a few thousand per file), so this beats a grid on build cost.
+// counts are small (tens to a few thousand per file), so this beats a grid on build cost. An
+// edge first narrows them to those near its box (NearBox), most often none, so that a country's
+// hundreds of millions of pieces are not each a search of every marker.
 class MarkerLookup {
  public:
   MarkerLookup(const std::vector<OsmMarker>& markers, double radius_m)
@@ -26,11 +28,24 @@ class MarkerLookup {
               [](const Point2& a, const Point2& b) { return a.x_m < b.x_m; });
   }
 
-  // Inclusive: docs/spec/osm_map.md section 7 flags a point "<= 10 m" from a marker.
-  bool AnyWithin(const Point2& point) const {
-    auto it = std::lower_bound(points_.begin(), points_.end(), point.x_m - radius_m_,
+  // The markers, by x, that AnyWithin can find for a point of the box [lo, hi]: those within the
+  // radius and a metre of it (the metre covers the rounding of points interpolated on an edge).
+  void NearBox(const Point2& lo, const Point2& hi, std::vector<Point2>& near) const {
+    near.clear();
+    const double reach_m = radius_m_ + 1.0;
+    auto it = std::lower_bound(points_.begin(), points_.end(), lo.x_m - reach_m,
                                [](const Point2& p, double x_m) { return p.x_m < x_m; });
-    for (; it != points_.end() && it->x_m <= point.x_m + radius_m_; ++it) {
+    for (; it != points_.end() && it->x_m <= hi.x_m + reach_m; ++it) {
+      if (it->y_m >= lo.y_m - reach_m && it->y_m <= hi.y_m + reach_m) near.push_back(*it);
+    }
+  }
+
+  // Inclusive: docs/spec/osm_map.md section 7 flags a point "<= 10 m" from a marker. `near`:
+  // NearBox of a box holding `point`; the markers it leaves out are farther than the radius.
+  bool AnyWithin(const std::vector<Point2>& near, const Point2& point) const {
+    auto it = std::lower_bound(near.begin(), near.end(), point.x_m - radius_m_,
+                               [](const Point2& p, double x_m) { return p.x_m < x_m; });
+    for (; it != near.end() && it->x_m <= point.x_m + radius_m_; ++it) {
       const double dx = it->x_m - point.x_m;
       const double dy = it->y_m - point.y_m;
       if (dx * dx + dy * dy <= radius_sq_m2_) return true;
@@ -64,10 +79,20 @@ LanePolyline MakePolyline(int64_t way_id, OsmDirection direction, const std::vec
   line.edge_pieces = PiecesPerEdge(run, options.spacing_m);
   // A segment carries the flag of its start point (section 7).
   line.segment_is_intersection.reserve(line.NumSegments());
+  std::vector<Point2> near;
   for (size_t e = 0; e < line.edge_pieces.size(); ++e) {
+    const Point2& a = run[e];
+    const Point2& b = run[e + 1];
+    markers.NearBox(Point2{std::min(a.x_m, b.x_m), std::min(a.y_m, b.y_m)},
+                    Point2{std::max(a.x_m, b.x_m), std::max(a.y_m, b.y_m)}, near);
+    if (near.empty()) {
+      line.segment_is_intersection.resize(line.segment_is_intersection.size() +
+                                          line.edge_pieces[e]);
+      continue;
+    }
     for (uint32_t k = 0; k < line.edge_pieces[e]; ++k) {
-      const Point2 start = PointAlongEdge(run[e], run[e + 1], k, line.edge_pieces[e]);
-      line.segment_is_intersection.push_back(markers.AnyWithin(start) ? 1 : 0);
+      const Point2 start = PointAlongEdge(a, b, k, line.edge_pieces[e]);
+      line.segment_is_intersection.push_back(markers.AnyWithin(near, start) ? 1 : 0);
     }
   }
   return line;

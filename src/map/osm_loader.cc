@@ -3,32 +3,46 @@
 #include "map/osm_loader.h"
 
 #include <algorithm>
+#include <atomic>
+#include <cerrno>
 #include <cstdint>
 #include <cstring>
 #include <exception>
-#include <fstream>
-#include <iterator>
+#include <future>
 #include <limits>
+#include <memory>
 #include <new>
 #include <optional>
 #include <string>
 #include <system_error>
+#include <thread>
 #include <utility>
 
 #include <absl/strings/str_cat.h>
 #include <absl/strings/string_view.h>
+#include <fcntl.h>
 #include <osmium/handler.hpp>
 #include <osmium/index/map/flex_mem.hpp>
-#include <osmium/io/any_input.hpp>
+#include <osmium/io/any_input.hpp>  // registers every parser and decompressor
+#include <osmium/io/compression.hpp>
+#include <osmium/io/detail/input_format.hpp>
+#include <osmium/io/detail/queue_util.hpp>
+#include <osmium/io/detail/read_thread.hpp>
+#include <osmium/io/file.hpp>
+#include <osmium/io/header.hpp>
+#include <osmium/memory/buffer.hpp>
 #include <osmium/osm/location.hpp>
 #include <osmium/osm/node.hpp>
 #include <osmium/osm/tag.hpp>
 #include <osmium/osm/way.hpp>
+#include <osmium/thread/pool.hpp>
 #include <osmium/visitor.hpp>
 #include <protozero/exception.hpp>
 #include <protozero/pbf_reader.hpp>
+#include <unistd.h>
 
 #include "common/sha256.h"
+#include "common/status_macros.h"
 
 namespace hivt::map {
 namespace {
@@ -247,62 +261,227 @@ absl::Status CheckPbfBlobTypes(absl::string_view pbf, absl::string_view name) {
   return absl::OkStatus();
 }
 
+// libosmium's unit of raw input; ours are the same size.
+constexpr size_t kChunkBytes = osmium::io::Decompressor::input_buffer_size;
+
+// Raw chunks read ahead of the parser. Reading outpaces parsing, so this queue runs full: it is
+// what a streamed file costs in memory, and a few chunks keep the parser fed.
+constexpr size_t kRawChunksAhead = 4;
+
+// A file's bytes in chunks, each one hashed on its way to the parser, so the digest is of exactly
+// the bytes parsed while the file is never held whole. It owns the descriptor and closes it
+// whatever the parser makes of the bytes (libosmium's Reader leaves the descriptor of a PBF file it
+// fails to parse open, found by fuzz/osm_pbf_fuzzer: a server retrying a broken region would run
+// out). read() runs on libosmium's read thread; the accessors are for after that thread ended.
+class HashingFileInput final : public osmium::io::Decompressor {
+ public:
+  explicit HashingFileInput(int fd) : fd_(fd) {}
+  ~HashingFileInput() noexcept override { close(); }
+
+  // The next chunk; empty at the end of the file and after a read error.
+  std::string read() override {
+    std::string chunk(kChunkBytes, '\0');
+    ssize_t length = 0;
+    do {
+      length = ::read(fd_, chunk.data(), chunk.size());
+    } while (length < 0 && errno == EINTR);
+    if (length < 0) {
+      read_errno_ = errno;
+      length = 0;
+    }
+    chunk.resize(static_cast<size_t>(length));
+    hasher_.Update(chunk);
+    return chunk;
+  }
+
+  void close() override {
+    if (fd_ >= 0) ::close(fd_);
+    fd_ = -1;
+  }
+
+  int read_errno() const { return read_errno_; }
+  std::string HexDigest() { return hasher_.HexDigest(); }
+
+ private:
+  int fd_;
+  Sha256Hasher hasher_;
+  int read_errno_ = 0;
+};
+
+// Bytes already in memory, in chunks: libosmium's own input for a buffer hands the parser one copy
+// of all of them at once, and the XML parser (expat) then makes another.
+class MemoryInput final : public osmium::io::Decompressor {
+ public:
+  explicit MemoryInput(absl::string_view bytes) : rest_(bytes) {}
+
+  std::string read() override {
+    const absl::string_view chunk = rest_.substr(0, kChunkBytes);
+    rest_.remove_prefix(chunk.size());
+    return std::string(chunk);
+  }
+
+  void close() override {}
+
+ private:
+  absl::string_view rest_;
+};
+
+// What osmium::io::Reader does with its input (libosmium 2.19's internals, as Reader uses them),
+// for an input it does not open itself: `input` is read on one thread and parsed as `format` on
+// another (PBF blobs are decoded on libosmium's pool), while `collector` sees the objects in file
+// order on this one. Metadata (versions, timestamps, users) is not decoded. Throws what libosmium
+// throws.
+void CollectObjects(osmium::io::Decompressor& input, const osmium::io::File& format,
+                    RoadCollector& collector) {
+  namespace osmium_io = osmium::io::detail;
+  osmium_io::future_string_queue_type raw_chunks(kRawChunksAhead, "raw_input");
+  osmium_io::future_buffer_queue_type parsed_buffers(osmium_io::get_osmdata_queue_size(),
+                                                     "parser_results");
+  std::promise<osmium::io::Header> header;
+  std::atomic<size_t> offset{0};
+  osmium_io::parser_arguments arguments{
+      osmium::thread::Pool::default_instance(),
+      /*fd=*/-1,
+      raw_chunks,
+      parsed_buffers,
+      header,
+      &offset,
+      osmium::osm_entity_bits::node | osmium::osm_entity_bits::way,
+      osmium::io::read_meta::no,
+      osmium::io::buffers_type::any,
+      /*want_buffered_pages_removed=*/false};
+  const std::unique_ptr<osmium_io::Parser> parser =
+      osmium_io::ParserFactory::instance().get_creator_function(format)(arguments);
+  osmium_io::ReadThreadManager reader(input, raw_chunks);
+  osmium_io::queue_wrapper<osmium::memory::Buffer> parsed(parsed_buffers);
+  std::thread parsing;
+  try {
+    parsing = std::thread([&parser] { parser->parse(); });  // reports its errors through `parsed`
+    for (osmium::memory::Buffer buffer = parsed.pop(); buffer; buffer = parsed.pop()) {
+      // Nested buffers first, innermost first, as Reader::read() returns them.
+      while (buffer.has_nested_buffers()) osmium::apply(*buffer.get_last_nested(), collector);
+      osmium::apply(buffer, collector);
+    }
+  } catch (...) {
+    // Both threads may wait on a full queue whose other end has stopped: shut both queues down
+    // (the parser then sees the end of its input) before joining.
+    reader.stop();
+    raw_chunks.shutdown();
+    parsed.shutdown();
+    if (parsing.joinable()) parsing.join();
+    throw;
+  }
+  parsing.join();
+  reader.close();
+}
+
+// The format a name's suffix selects.
+absl::StatusOr<osmium::io::File> FormatOf(const std::string& name) {
+  osmium::io::File format(name);
+  if (format.format() == osmium::io::file_format::unknown) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(name, ": unknown OSM format (expected .osm, .osm.bz2, .osm.gz or .osm.pbf)"));
+  }
+  return format;
+}
+
+// Formats parsed from memory: PBF, whose blob types are checked before libosmium sees them, and
+// compressed files, which libosmium decompresses from a descriptor or a buffer, not from chunks
+// we hash. Both are a fraction of the size of the network they decode to.
+bool IsReadWhole(const osmium::io::File& format) {
+  return format.format() == osmium::io::file_format::pbf ||
+         format.compression() != osmium::io::file_compression::none;
+}
+
+// osmium::io_error, xml_error, pbf_error, bzip2_error, gzip_error, std::system_error: the bytes are
+// not OSM data we can read.
+absl::Status CannotRead(const std::string& name, const std::exception& e) {
+  return absl::InvalidArgumentError(absl::StrCat(name, ": cannot read as OSM data: ", e.what()));
+}
+
+// The network from `input`, without its digest: the caller has the bytes, or their hash.
+absl::StatusOr<OsmRoadNetwork> Parse(osmium::io::Decompressor& input,
+                                     const osmium::io::File& format, const std::string& name) {
+  try {
+    LocationIndex locations;
+    RoadCollector collector(locations);
+    CollectObjects(input, format, collector);
+    return Resolve(collector, locations, name);
+  } catch (const std::bad_alloc&) {
+    return absl::ResourceExhaustedError(absl::StrCat(name, ": out of memory while reading"));
+  } catch (const std::exception& e) {
+    return CannotRead(name, e);
+  }
+}
+
+// libosmium reads empty input as an empty map; an empty file is always a broken one.
+absl::Status EmptyFileError(const std::string& name) {
+  return absl::InvalidArgumentError(absl::StrCat(name, ": empty file, not OSM data"));
+}
+
+// ParseOsmRoadNetwork without the digest.
+absl::StatusOr<OsmRoadNetwork> ParseBytes(absl::string_view bytes, const std::string& name) {
+  if (bytes.empty()) return EmptyFileError(name);
+  HIVT_ASSIGN_OR_RETURN(const osmium::io::File format, FormatOf(name));
+  if (format.compression() != osmium::io::file_compression::none) {
+    std::unique_ptr<osmium::io::Decompressor> decompressor;
+    try {
+      decompressor = osmium::io::CompressionFactory::instance().create_decompressor(
+          format.compression(), bytes.data(), bytes.size());
+    } catch (const std::exception& e) {
+      return CannotRead(name, e);
+    }
+    return Parse(*decompressor, format, name);
+  }
+  if (format.format() == osmium::io::file_format::pbf) {
+    HIVT_RETURN_IF_ERROR(CheckPbfBlobTypes(bytes, name));
+  }
+  MemoryInput input(bytes);
+  return Parse(input, format, name);
+}
+
+absl::Status ReadError(const std::filesystem::path& file, int read_errno) {
+  return absl::NotFoundError(
+      absl::StrCat(file.string(), ": read failed: ", std::generic_category().message(read_errno)));
+}
+
 }  // namespace
 
 absl::StatusOr<OsmRoadNetwork> ReadOsmRoadNetwork(const std::filesystem::path& file) {
-  if (absl::Status status = CheckReadable(file); !status.ok()) return status;
-  // The whole file is read into memory and parsed from there, in every format: the digest then
-  // names exactly the bytes parsed even when the file is replaced during the load, the file is
-  // read once, and libosmium never holds a descriptor (it leaves the one of a PBF file it fails to
-  // parse open, found by fuzz/osm_pbf_fuzzer: a server retrying a broken region would run out).
-  std::string bytes;
-  {
-    std::ifstream in(file, std::ios::binary);
-    if (!in.is_open()) {
-      return absl::NotFoundError(absl::StrCat(file.string(), ": cannot be opened for reading"));
-    }
-    bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
-    if (in.bad()) {
-      return absl::NotFoundError(absl::StrCat(file.string(), ": read failed"));
-    }
+  HIVT_RETURN_IF_ERROR(CheckReadable(file));
+  const std::string name = file.string();
+  HIVT_ASSIGN_OR_RETURN(const osmium::io::File format, FormatOf(name));
+  // Opened once, here, and read once: the digest names exactly the bytes parsed even when the file
+  // is replaced during the load.
+  const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return absl::NotFoundError(absl::StrCat(name, ": cannot be opened for reading"));
+  HashingFileInput input(fd);
+  ::posix_fadvise(fd, 0, 0, POSIX_FADV_SEQUENTIAL);
+  struct stat opened {};
+  if (::fstat(fd, &opened) == 0 && opened.st_size == 0) return EmptyFileError(name);
+  if (IsReadWhole(format)) {
+    std::string bytes;
+    bytes.reserve(static_cast<size_t>(std::max<off_t>(opened.st_size, 0)));
+    for (std::string chunk = input.read(); !chunk.empty(); chunk = input.read()) bytes += chunk;
+    input.close();
+    if (input.read_errno() != 0) return ReadError(file, input.read_errno());
+    absl::StatusOr<OsmRoadNetwork> network = ParseBytes(bytes, name);
+    if (network.ok()) network->report.source_sha256 = input.HexDigest();
+    return network;
   }
-  return ParseOsmRoadNetwork(bytes, file.string());
+  // XML and the other text formats stream: an XML extract is many times its PBF (19 times for
+  // Liechtenstein), and the reading overlaps the parsing.
+  absl::StatusOr<OsmRoadNetwork> network = Parse(input, format, name);
+  if (input.read_errno() != 0) return ReadError(file, input.read_errno());
+  if (network.ok()) network->report.source_sha256 = input.HexDigest();
+  return network;
 }
 
 absl::StatusOr<OsmRoadNetwork> ParseOsmRoadNetwork(absl::string_view bytes,
                                                    const std::string& name) {
-  if (bytes.empty()) {
-    // libosmium reads empty input as an empty map; an empty file is always a broken one.
-    return absl::InvalidArgumentError(absl::StrCat(name, ": empty file, not OSM data"));
-  }
-  try {
-    const osmium::io::File named(name);
-    if (named.format() == osmium::io::file_format::unknown) {
-      return absl::InvalidArgumentError(absl::StrCat(
-          name, ": unknown OSM format (expected .osm, .osm.bz2, .osm.gz or .osm.pbf)"));
-    }
-    if (named.format() == osmium::io::file_format::pbf &&
-        named.compression() == osmium::io::file_compression::none) {
-      if (absl::Status status = CheckPbfBlobTypes(bytes, name); !status.ok()) return status;
-    }
-    osmium::io::File input(bytes.data(), bytes.size());
-    input.set_format(named.format());
-    input.set_compression(named.compression());
-    LocationIndex locations;
-    RoadCollector collector(locations);
-    osmium::io::Reader reader(input, osmium::osm_entity_bits::node | osmium::osm_entity_bits::way);
-    osmium::apply(reader, collector);
-    reader.close();
-    absl::StatusOr<OsmRoadNetwork> network = Resolve(collector, locations, name);
-    if (network.ok()) network->report.source_sha256 = Sha256Hex(bytes);
-    return network;
-  } catch (const std::bad_alloc&) {
-    return absl::ResourceExhaustedError(absl::StrCat(name, ": out of memory while reading"));
-  } catch (const std::exception& e) {
-    // osmium::io_error, xml_error, pbf_error, bzip2_error, gzip_error, std::system_error: the
-    // bytes are not OSM data we can read.
-    return absl::InvalidArgumentError(absl::StrCat(name, ": cannot read as OSM data: ", e.what()));
-  }
+  absl::StatusOr<OsmRoadNetwork> network = ParseBytes(bytes, name);
+  if (network.ok()) network->report.source_sha256 = Sha256Hex(bytes);
+  return network;
 }
 
 }  // namespace hivt::map

@@ -77,8 +77,9 @@ struct OsmRoadNetwork {
 //
 // Errors name the file: NotFound when it does not exist or cannot be opened, InvalidArgument when
 // it does not parse as OSM (not OSM at all, truncated, corrupt compression, unknown suffix).
-// Missing node references are not an error; they are counted. The file is read once, whole, and
-// parsed from memory (ParseOsmRoadNetwork).
+// Missing node references are not an error; they are counted. The file is opened and read once:
+// uncompressed XML streams to the parser in 1 MiB chunks, hashed on the way; PBF and compressed
+// files, a fraction of the size of what they decode to, are read whole and parsed from memory.
 absl::StatusOr<OsmRoadNetwork> ReadOsmRoadNetwork(const std::filesystem::path& file);
 
 // The same from the file's bytes; `name` selects the format by its suffix as above and names the

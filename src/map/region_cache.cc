@@ -12,6 +12,20 @@
 #include "geo/city_frame.h"
 
 namespace hivt::map {
+namespace {
+
+// A region's file is a tiled store when it is a directory (hivt-map build writes one).
+bool IsTiledStore(const std::filesystem::path& path) {
+  std::error_code error;
+  return std::filesystem::is_directory(path, error);
+}
+
+// The file whose size and time tell a change: the store's one file, or the extract itself.
+std::filesystem::path WatchedFile(const std::filesystem::path& path) {
+  return IsTiledStore(path) ? TiledLaneStore::StoreFile(path) : path;
+}
+
+}  // namespace
 
 absl::string_view RegionStateName(RegionState state) {
   switch (state) {
@@ -47,22 +61,50 @@ absl::StatusOr<std::unique_ptr<RegionCache>> RegionCache::Create(const RegionCac
   {
     hivt::MutexLock lock(&cache->mu_);
     for (size_t i = 0; i < options.regions.size(); ++i) {
-      const RegionConfig& config = options.regions[i];
-      absl::StatusOr<geo::CityFrameParams> frame = geo::FindAv2CityFrame(config.city_code);
-      if (!frame.ok()) {
-        return absl::InvalidArgumentError(
-            absl::StrCat("regions[", i, "].city: ", frame.status().message()));
+      RegionConfig config = options.regions[i];
+      const std::string field = absl::StrCat("regions[", i, "]");
+      HIVT_RETURN_IF_ERROR(ValidateRegionName(config.name, field + ".name"));
+      absl::StatusOr<geo::CityFrameParams> av2 = geo::FindAv2CityFrame(config.name);
+      if (av2.ok()) {
+        if (config.frame && (config.frame->utm_zone != av2->utm_zone ||
+                             config.frame->origin_easting_m != av2->origin_easting_m ||
+                             config.frame->origin_northing_m != av2->origin_northing_m)) {
+          return absl::InvalidArgumentError(
+              absl::StrCat(field, ".frame: ", config.name,
+                           " is an AV2 city, served in its AV2 frame; leave "
+                           "its frame out"));
+        }
+        config.frame = *av2;
+      } else if (!config.frame) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            field, ".frame: required for the region ", config.name,
+            " ({utm_zone, origin_lat, origin_lon}, pinned so that an edit of the extract never "
+            "moves it; `hivt-map frame --osm FILE` prints one)"));
       }
-      const std::string code(frame->code);
-      if (cache->slots_.count(code) > 0) {
+      config.frame->code = config.name;
+      if (cache->slots_.count(config.name) > 0) {
         return absl::InvalidArgumentError(
-            absl::StrCat("regions[", i, "].city: a second region for ", code));
+            absl::StrCat(field, ".name: a second region named ", config.name));
       }
-      cache->slots_[code].config = config;
+      cache->frames_[config.name] = *config.frame;
+      Slot& slot = cache->slots_[config.name];
+      slot.config = std::move(config);
     }
-    if (options.preload) {
-      for (auto& [code, slot] : cache->slots_) cache->EnqueueLocked(code, slot);
+    for (auto& [name, slot] : cache->slots_) {
+      // An unreadable file is not an error here: its load fails with the reason, and only its
+      // region is FAILED.
+      bool area_unknown = false;
+      if (IsTiledStore(slot.config.osm_path)) {
+        absl::StatusOr<TiledLaneStoreInfo> info = TiledLaneStore::ReadInfo(slot.config.osm_path);
+        if (info.ok()) slot.area = info->area;
+      } else {
+        absl::StatusOr<std::optional<LonLatBox>> bounds = ReadOsmFileBounds(slot.config.osm_path);
+        if (bounds.ok() && *bounds) slot.area = AreaOfBox(**bounds);
+        area_unknown = bounds.ok() && !*bounds;
+      }
+      if (options.preload || area_unknown) cache->EnqueueLocked(name, slot);
     }
+    cache->RebuildLocatorLocked();
   }
   cache->loader_ = std::thread([raw = cache.get()] { raw->LoaderLoop(); });
   return cache;
@@ -89,15 +131,16 @@ void RegionCache::EnqueueLocked(const std::string& code, Slot& slot) {
 
 bool RegionCache::FileChangedLocked(const Slot& slot) const {
   std::error_code error;
-  const auto mtime = std::filesystem::last_write_time(slot.config.osm_path, error);
+  const std::filesystem::path file = WatchedFile(slot.config.osm_path);
+  const auto mtime = std::filesystem::last_write_time(file, error);
   if (error) return false;  // a vanished file keeps serving the loaded version
-  const uintmax_t size = std::filesystem::file_size(slot.config.osm_path, error);
+  const uintmax_t size = std::filesystem::file_size(file, error);
   return !error && (mtime != slot.loaded_mtime || size != slot.loaded_size);
 }
 
 void RegionCache::LoaderLoop() {
   for (;;) {
-    std::string code;
+    std::string name;
     RegionConfig config;
     int64_t version = 0;
     std::filesystem::file_time_type mtime;
@@ -106,24 +149,28 @@ void RegionCache::LoaderLoop() {
       hivt::MutexLock lock(&mu_);
       mu_.Await([this]() ABSL_NO_THREAD_SAFETY_ANALYSIS { return stopping_ || !queue_.empty(); });
       if (stopping_) return;
-      code = queue_.front();
+      name = queue_.front();
       queue_.erase(queue_.begin());
-      Slot& slot = slots_.at(code);
+      Slot& slot = slots_.at(name);
       slot.queued = false;  // a Load from now on queues a load after this one
       slot.loading = true;
       ++slot.loads_started;
       config = slot.config;
       version = slot.next_version;
       std::error_code error;
-      mtime = std::filesystem::last_write_time(config.osm_path, error);
-      size = std::filesystem::file_size(config.osm_path, error);
+      const std::filesystem::path file = WatchedFile(config.osm_path);
+      mtime = std::filesystem::last_write_time(file, error);
+      size = std::filesystem::file_size(file, error);
     }
     // Outside the lock.
     absl::StatusOr<std::shared_ptr<const OsmRegion>> loaded =
-        LoadOsmRegion(config.osm_path, code, options_.region, version);
-    if (options_.test_hooks.before_publish) options_.test_hooks.before_publish(code);
+        IsTiledStore(config.osm_path)
+            ? OpenTiledRegion(config.osm_path, name, *config.frame,
+                              TiledLaneStoreOptions{options_.memory_budget_bytes}, version)
+            : LoadOsmRegion(config.osm_path, name, *config.frame, options_.region, version);
+    if (options_.test_hooks.before_publish) options_.test_hooks.before_publish(name);
     hivt::MutexLock lock(&mu_);
-    Slot& slot = slots_[code];
+    Slot& slot = slots_[name];
     slot.loading = false;
     ++slot.loads_finished;
     slot.last_load = loaded.status();
@@ -136,7 +183,9 @@ void RegionCache::LoaderLoop() {
       slot.reason.clear();
       ++slot.next_version;
       slot.last_used = ++tick_;
-      evicted = EvictOverBudgetLocked(code);
+      slot.area = slot.region->area;
+      RebuildLocatorLocked();
+      evicted = EvictOverBudgetLocked(name);
     } else if (slot.region == nullptr) {
       // A load queued meanwhile (the file changed again, or a Load) may still succeed.
       slot.state = slot.queued ? RegionState::kLoading : RegionState::kFailed;
@@ -148,8 +197,8 @@ void RegionCache::LoaderLoop() {
     // Reported before the lock is released, so that whoever waited for this load (Get, Load)
     // sees metrics and health that already include it.
     if (observer_ != nullptr) {
-      observer_->OnLoaded(code, loaded.status(), loaded.ok() ? (*loaded)->load_seconds : 0.0);
-      for (const std::string& city : evicted) observer_->OnEvicted(city);
+      observer_->OnLoaded(name, loaded.status(), loaded.ok() ? (*loaded)->load_seconds : 0.0);
+      for (const std::string& gone : evicted) observer_->OnEvicted(gone);
       observer_->OnResidentBytes(ResidentBytesLocked());
     }
   }
@@ -185,10 +234,9 @@ int64_t RegionCache::ResidentBytesLocked() const {
   return total;
 }
 
-absl::StatusOr<std::shared_ptr<const OsmRegion>> RegionCache::Get(const std::string& city_code,
+absl::StatusOr<std::shared_ptr<const OsmRegion>> RegionCache::Get(const std::string& name,
                                                                   absl::Time deadline) {
-  absl::StatusOr<geo::CityFrameParams> frame = geo::FindAv2CityFrame(city_code);
-  const std::string code = frame.ok() ? std::string(frame->code) : city_code;
+  const std::string& code = name;
   std::shared_ptr<const OsmRegion> region;
   absl::Status status;
   bool hit = false;
@@ -197,7 +245,7 @@ absl::StatusOr<std::shared_ptr<const OsmRegion>> RegionCache::Get(const std::str
     auto it = slots_.find(code);
     if (it == slots_.end()) {
       return MakeError(absl::StatusCode::kNotFound, ErrorReason::kMapUnavailable,
-                       absl::StrCat("no OSM region is configured for ", city_code));
+                       absl::StrCat("no OSM region is configured for ", name));
     }
     Slot& slot = it->second;
     if (stopping_) {
@@ -251,13 +299,12 @@ absl::StatusOr<std::shared_ptr<const OsmRegion>> RegionCache::Get(const std::str
   return region;
 }
 
-absl::Status RegionCache::Load(const std::string& city_code) {
-  absl::StatusOr<geo::CityFrameParams> frame = geo::FindAv2CityFrame(city_code);
-  const std::string code = frame.ok() ? std::string(frame->code) : city_code;
+absl::Status RegionCache::Load(const std::string& name) {
+  const std::string& code = name;
   hivt::MutexLock lock(&mu_);
   auto it = slots_.find(code);
   if (it == slots_.end()) {
-    return absl::NotFoundError(absl::StrCat("no OSM region is configured for ", city_code));
+    return absl::NotFoundError(absl::StrCat("no OSM region is configured for ", name));
   }
   Slot& slot = it->second;
   if (stopping_) {
@@ -284,19 +331,53 @@ std::vector<RegionStatus> RegionCache::List() {
   std::vector<RegionStatus> list;
   for (const auto& [code, slot] : slots_) {
     RegionStatus status;
-    status.city_code = code;
+    status.name = code;
+    status.frame = *slot.config.frame;
+    status.area = slot.area;
     status.state = slot.state;
     status.reason = slot.reason;
     status.source_path = slot.config.osm_path;
     if (slot.region != nullptr) {
       status.source_sha256 = slot.region->source_sha256;
       status.version = slot.region->version;
-      status.lane_segments = static_cast<int64_t>(slot.region->index.num_segments());
+      status.lane_segments = slot.region->num_segments();
       status.resident_bytes = slot.region->resident_bytes;
+      if (slot.region->store != nullptr) {
+        const TiledLaneStoreUsage usage = slot.region->store->Usage();
+        status.tiles_total = slot.region->store->Info().tiles_total;
+        status.tiles_mapped = usage.tiles_mapped;
+        status.resident_bytes += usage.resident_bytes;
+      }
     }
     list.push_back(std::move(status));
   }
   return list;
+}
+
+std::optional<geo::CityFrameParams> RegionCache::Frame(const std::string& name) const {
+  auto it = frames_.find(name);
+  if (it == frames_.end()) return std::nullopt;
+  return it->second;
+}
+
+std::optional<RegionArea> RegionCache::Area(const std::string& name) {
+  hivt::MutexLock lock(&mu_);
+  auto it = slots_.find(name);
+  if (it == slots_.end()) return std::nullopt;
+  return it->second.area;
+}
+
+std::optional<std::string> RegionCache::Find(const geo::LonLat& point) {
+  hivt::MutexLock lock(&mu_);
+  return locator_.Find(point);
+}
+
+void RegionCache::RebuildLocatorLocked() {
+  std::vector<RegionLocator::Entry> entries;
+  for (const auto& [name, slot] : slots_) {
+    if (slot.area) entries.push_back({name, *slot.area});
+  }
+  locator_ = RegionLocator(std::move(entries));
 }
 
 }  // namespace hivt::map

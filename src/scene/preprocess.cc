@@ -252,28 +252,28 @@ bool StrictlyWithin(double dx, double dy, double radius_m) {
 // lane-actor pairs, decided in the scene frame. A first pass marks the pairs of every candidate
 // segment so that the tensors are allocated once at their final size; it stops at the first
 // segment over options.max_lane_segments, before any tensor of lanes x agents exists.
-absl::Status BuildLaneTensors(const map::LaneIndex* lanes, const SceneFrame& frame,
+absl::Status BuildLaneTensors(const map::LaneSource* lanes, const SceneFrame& frame,
                               const std::vector<Vec2>& now_scene, const PreprocessOptions& options,
                               EncodedScene& encoded) {
   const double map_radius_m = options.map_radius_m;
   const int64_t n = encoded.num_nodes;
   const int64_t words = (n + 63) / 64;
-  std::vector<int32_t> candidates;
-  std::vector<map::LaneSegment> candidate_segments;
-  if (lanes != nullptr && lanes->num_segments() > 0) {
+  std::vector<map::LaneSegment> candidates;
+  if (lanes != nullptr) {
     std::vector<map::Point2> now_city;
     now_city.reserve(n);
     for (const SceneNode& node : encoded.meta.nodes) {
       now_city.push_back({node.x_city_m, node.y_city_m});
     }
-    candidates = lanes->SegmentsNear(now_city, map_radius_m + kCandidateMarginM);
-    candidate_segments = lanes->Segments(candidates);
+    HIVT_ASSIGN_OR_RETURN(candidates,
+                          lanes->LaneSegmentsNear(now_city, map_radius_m + kCandidateMarginM));
   }
+  std::vector<size_t> kept_candidates;  // positions in `candidates`, in tensor order
   std::vector<Vec2> start(candidates.size());
   std::vector<uint64_t> paired(candidates.size() * words, 0);  // bit i of row c: pair (c, node i)
   int64_t num_pairs = 0;
   for (size_t c = 0; c < candidates.size(); ++c) {
-    const map::LaneSegment& segment = candidate_segments[c];
+    const map::LaneSegment& segment = candidates[c];
     start[c] = frame.ToScene(segment.start_city_m.x_m, segment.start_city_m.y_m);
     bool kept = false;
     for (int64_t i = 0; i < n; ++i) {
@@ -292,7 +292,8 @@ absl::Status BuildLaneTensors(const map::LaneIndex* lanes, const SceneFrame& fra
                        "limits.max_lane_segments_per_scene (", options.max_lane_segments,
                        "); the map has ", candidates.size(), " candidates near them"));
     }
-    encoded.lane_segments.push_back(candidates[c]);
+    encoded.lane_segments.push_back(segment);
+    kept_candidates.push_back(c);
   }
 
   const int64_t num_lanes = static_cast<int64_t>(encoded.lane_segments.size());
@@ -310,11 +311,10 @@ absl::Status BuildLaneTensors(const map::LaneIndex* lanes, const SceneFrame& fra
   int64_t* pair_lanes = input.lane_actor_index.data_ptr<int64_t>();
   int64_t* pair_nodes = pair_lanes + num_pairs;
   float* pair_vectors = input.lane_actor_vectors.data_ptr<float>();
-  int64_t lane = 0;
   int64_t pair = 0;
-  for (size_t c = 0; c < candidates.size(); ++c) {
-    if (lane == num_lanes || encoded.lane_segments[lane] != candidates[c]) continue;
-    const map::LaneSegment& segment = candidate_segments[c];
+  for (int64_t lane = 0; lane < num_lanes; ++lane) {
+    const size_t c = kept_candidates[lane];
+    const map::LaneSegment& segment = candidates[c];
     const Vec2 vector = frame.VectorToScene(segment.end_city_m.x_m - segment.start_city_m.x_m,
                                             segment.end_city_m.y_m - segment.start_city_m.y_m);
     positions[2 * lane] = static_cast<float>(start[c].x);
@@ -330,7 +330,6 @@ absl::Status BuildLaneTensors(const map::LaneIndex* lanes, const SceneFrame& fra
       pair_vectors[2 * pair + 1] = static_cast<float>(start[c].y - now_scene[i].y);
       ++pair;
     }
-    ++lane;
   }
   return absl::OkStatus();
 }
@@ -349,7 +348,7 @@ absl::Status PreprocessOptions::Validate() const {
   return absl::OkStatus();
 }
 
-absl::StatusOr<EncodedScene> PreprocessScene(const SceneInput& scene, const map::LaneIndex* lanes,
+absl::StatusOr<EncodedScene> PreprocessScene(const SceneInput& scene, const map::LaneSource* lanes,
                                              const PreprocessOptions& options,
                                              const GroundTruth& truth) {
   HIVT_RETURN_IF_ERROR(options.Validate());

@@ -11,7 +11,7 @@
 #include <absl/status/statusor.h>
 #include <absl/types/span.h>
 
-#include "map/lane_index.h"
+#include "map/lane_source.h"
 #include "model/hivt_input.h"
 #include "scene/scene_input.h"
 
@@ -88,8 +88,8 @@ struct EncodedScene {
   int64_t num_nodes = 0;
   int64_t agent_index = 0;  // the reference node
   int64_t av_index = -1;    // node of the ego vehicle, -1 when absent or not observed now
-  // Kept lane segments in tensor order, by their numbers in the LaneIndex (LaneIndex::Segments).
-  std::vector<int32_t> lane_segments;
+  // Kept lane segments in tensor order, as the map's LaneSource gave them.
+  std::vector<map::LaneSegment> lane_segments;
 };
 
 // Builds the scene's tensors. `lanes` holds the map's segments in the city frame (nullptr or empty:
@@ -100,7 +100,7 @@ struct EncodedScene {
 // now, a focal agent not observed now, more lane segments than
 // options.max_lane_segments (reason invalid_map, naming options.map_field), or ground truth of the
 // wrong size.
-absl::StatusOr<EncodedScene> PreprocessScene(const SceneInput& scene, const map::LaneIndex* lanes,
+absl::StatusOr<EncodedScene> PreprocessScene(const SceneInput& scene, const map::LaneSource* lanes,
                                              const PreprocessOptions& options,
                                              const GroundTruth& truth = {});
 

@@ -10,6 +10,7 @@
 #include <absl/types/span.h>
 
 #include "common/csv.h"
+#include "common/region_name.h"
 #include "common/status_macros.h"
 
 namespace hivt::scene {
@@ -148,9 +149,16 @@ class ScenarioBuilder {
     if (file_.scenario_id.empty()) {
       file_.scenario_id = Value(kScenarioId);
       file_.focal_track_id = Value(kFocalTrackId);
-      std::optional<City> city = CityFromCodeOrName(Value(kCity));
-      if (!city) return RowError(kCity, absl::StrCat("unknown city '", Value(kCity), "'"));
-      file_.scene.city = *city;
+      // An AV2 city name, or the name of the region a scene was made in (hivt-synth-traffic).
+      file_.scene.city = CityFromCodeOrName(Value(kCity));
+      if (file_.scene.city) {
+        file_.scene.region = std::string(CityCode(*file_.scene.city));
+      } else if (IsWellFormedRegionName(Value(kCity))) {
+        file_.scene.region = Value(kCity);
+      } else {
+        return RowError(
+            kCity, absl::StrCat("neither an AV2 city nor a region name: '", Value(kCity), "'"));
+      }
       file_.scene.scene_id = file_.scenario_id;
     }
 

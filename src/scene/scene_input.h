@@ -69,7 +69,11 @@ struct AgentInput {
 // serving/hivt_predictor.cc WithoutInlineMap copies every field but hd_map_json: keep it in step.
 struct SceneInput {
   std::string scene_id;
-  City city = City::kAustin;
+  // The AV2 city the scene is in, when it is in one: its states are then in that city's frame.
+  std::optional<City> city;
+  // The region whose frame the states are in and whose OSM lanes serve it: the city's code for an
+  // AV2 city, a configured region's name, or empty when no region holds the scene (no OSM rung).
+  std::string region;
   MapSource map_source = MapSource::kAuto;
   std::vector<AgentInput> agents;
   std::string hd_map_json;  // an inline AV2 log map archive, or empty
@@ -121,7 +125,7 @@ struct ModelRef {
 // The map a forecast used, as fields (SceneForecast::map_version is its one-line form).
 struct MapUsed {
   MapSource source = MapSource::kNone;
-  std::string name;        // OSM region (city code) or HD log map id; empty for an inline map
+  std::string name;        // OSM region name or HD log map id; empty for an inline map
   int64_t version = 0;     // OSM region version; 0 for HD
   std::string content_id;  // "sha256:<64 hex>" of an inline HD map; empty otherwise
 };
@@ -133,7 +137,7 @@ struct SceneForecast {
   MapSource map_source_used = MapSource::kNone;
   bool fallback = false;
   std::string fallback_reason;
-  std::string map_version;  // "hd:<log id>", "osm:<city>@<version> sha256:<12 hex>", or empty
+  std::string map_version;  // "hd:<log id>", "osm:<region>@<version> sha256:<12 hex>", or empty
   int lane_segments = 0;    // lane segments within the receptive field that the model saw
   std::vector<AgentForecast> agents;
   std::vector<std::string> not_forecast_track_ids;  // context-only or not observed now

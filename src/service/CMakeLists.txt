@@ -2,7 +2,7 @@
 hivt_add_library(service
   SOURCES grpc_status.cc predict_admission.cc proto_convert.cc services.cc session_options.cc
           session_service.cc
-          wgs84_frame.cc
+          frames.cc
   PUBLIC_DEPS hivt::proto hivt::serving hivt::map hivt::scene hivt::geo gRPC::grpc++
   PRIVATE_DEPS spdlog::spdlog absl::str_format)
 

@@ -132,12 +132,14 @@ absl::Status CheckResponseBytes(int64_t answer_bytes, int64_t max_message_bytes,
 }
 
 absl::StatusOr<AdmittedRequest> AdmitPredictRequest(const v1::PredictRequest& request,
-                                                    const AdmissionLimits& limits) {
+                                                    const AdmissionLimits& limits,
+                                                    map::RegionDirectory* regions) {
   if (absl::Status counts = CheckRequestCounts(request, limits.limits); !counts.ok()) {
     return counts;
   }
   AdmittedRequest admitted;
-  absl::StatusOr<std::vector<scene::SceneInput>> scenes = FromProto(request, &admitted.frames);
+  absl::StatusOr<std::vector<scene::SceneInput>> scenes =
+      FromProto(request, regions, &admitted.frames);
   if (!scenes.ok()) return scenes.status();
   if (absl::Status valid = scene::ValidateScenes(*scenes, limits.limits); !valid.ok()) {
     return valid;

@@ -15,7 +15,7 @@
 #include "hivt/v1/prediction_service.pb.h"
 #include "scene/scene_input.h"
 #include "scene/validation.h"
-#include "service/wgs84_frame.h"
+#include "service/frames.h"
 
 namespace hivt::service {
 
@@ -65,6 +65,7 @@ struct AdmittedRequest {
 // A decoded request through the count limits, FromProto, scene::ValidateScenes and the answer
 // size bound, in that order; the first failure is returned.
 absl::StatusOr<AdmittedRequest> AdmitPredictRequest(const v1::PredictRequest& request,
-                                                    const AdmissionLimits& limits);
+                                                    const AdmissionLimits& limits,
+                                                    map::RegionDirectory* regions);
 
 }  // namespace hivt::service

@@ -70,24 +70,11 @@ absl::StatusOr<scene::AgentSelection> SelectionFromProto(v1::AgentSelection sele
   }
 }
 
-// Whether the scene is in WGS84 (else its city's AV2 frame).
-absl::StatusOr<bool> IsWgs84(v1::CoordinateFrame frame, const std::string& field) {
-  switch (frame) {
-    case v1::COORDINATE_FRAME_UNSPECIFIED:
-    case v1::COORDINATE_FRAME_AV2_CITY:
-      return false;
-    case v1::COORDINATE_FRAME_WGS84:
-      return true;
-    default:
-      return InvalidArgument(ErrorReason::kInvalidScene, field,
-                             absl::StrCat("unknown frame ", static_cast<int>(frame)));
-  }
-}
-
 absl::StatusOr<scene::SceneInput> SceneFromProto(const v1::Scene& in, const std::string& field,
+                                                 map::RegionDirectory* regions,
                                                  ResponseFrame* frame) {
-  bool wgs84 = false;
-  HIVT_ASSIGN_OR_RETURN(scene::SceneInput out, SceneSettingsFromProto(in, field, &wgs84));
+  CallerFrame caller;
+  HIVT_ASSIGN_OR_RETURN(scene::SceneInput out, SceneSettingsFromProto(in, field, &caller));
   out.agents.reserve(in.agents_size());
   for (int i = 0; i < in.agents_size(); ++i) {
     const v1::Agent& agent_in = in.agents(i);
@@ -113,21 +100,43 @@ absl::StatusOr<scene::SceneInput> SceneFromProto(const v1::Scene& in, const std:
     }
     out.agents.push_back(std::move(agent));
   }
-  *frame = ResponseFrame{out.city, false, {}};
-  if (wgs84) {
-    if (auto status = SceneToCityFrame(field, &out, frame); !status.ok()) return status;
-  }
+  HIVT_RETURN_IF_ERROR(SceneToCoreFrame(field, caller, regions, &out, frame));
   return out;
 }
 
 }  // namespace
 
 absl::StatusOr<scene::SceneInput> SceneSettingsFromProto(const v1::Scene& in,
-                                                         const std::string& field, bool* wgs84) {
+                                                         const std::string& field,
+                                                         CallerFrame* caller) {
   scene::SceneInput out;
   out.scene_id = in.scene_id();
-  HIVT_ASSIGN_OR_RETURN(*wgs84, IsWgs84(in.frame(), field + ".frame"));
-  HIVT_ASSIGN_OR_RETURN(out.city, CityFromProto(in.city(), field + ".city"));
+  HIVT_ASSIGN_OR_RETURN(*caller, CallerFrameFromProto(in, field));
+  if (in.city() != v1::CITY_UNSPECIFIED) {
+    HIVT_ASSIGN_OR_RETURN(out.city, CityFromProto(in.city(), field + ".city"));
+  }
+  if (!in.region().empty()) {
+    if (absl::Status name = map::ValidateRegionName(in.region(), field + ".region"); !name.ok()) {
+      return MakeError(absl::StatusCode::kInvalidArgument, ErrorReason::kInvalidScene,
+                       name.message());
+    }
+    if (out.city && in.region() != scene::CityCode(*out.city)) {
+      return InvalidArgument(
+          ErrorReason::kInvalidScene, field + ".region",
+          absl::StrCat("\"", in.region(), "\" is not the region of city ",
+                       std::string(scene::CityCode(*out.city)), "; give one of the two"));
+    }
+    out.region = in.region();
+  }
+  if (caller->kind == CallerFrame::Kind::kAv2City && !out.city) {
+    return InvalidArgument(ErrorReason::kInvalidScene, field + ".city",
+                           "required for the AV2_CITY frame (one of the six AV2 cities); name a "
+                           "region or send WGS84 for places elsewhere");
+  }
+  if (caller->kind == CallerFrame::Kind::kRegion && out.region.empty() && !out.city) {
+    return InvalidArgument(ErrorReason::kInvalidScene, field + ".region",
+                           "required for the REGION frame (a region of ListRegions)");
+  }
   HIVT_ASSIGN_OR_RETURN(out.map_source, MapSourceFromProto(in.map_source(), field + ".map_source"));
   HIVT_ASSIGN_OR_RETURN(out.predict,
                         SelectionFromProto(in.predict_agents(), field + ".predict_agents"));
@@ -189,12 +198,13 @@ std::vector<scene::AgentForecast> AgentForecastsFromProto(const v1::SceneForecas
 }
 
 absl::StatusOr<std::vector<scene::SceneInput>> FromProto(const v1::PredictRequest& request,
+                                                         map::RegionDirectory* regions,
                                                          std::vector<ResponseFrame>* frames) {
   std::vector<scene::SceneInput> scenes;
   scenes.reserve(request.scenes_size());
   std::vector<ResponseFrame> scene_frames(request.scenes_size());
   for (int i = 0; i < request.scenes_size(); ++i) {
-    auto scene = SceneFromProto(request.scenes(i), absl::StrCat("scenes[", i, "]"),
+    auto scene = SceneFromProto(request.scenes(i), absl::StrCat("scenes[", i, "]"), regions,
                                 &scene_frames[static_cast<size_t>(i)]);
     if (!scene.ok()) return scene.status();
     scenes.push_back(*std::move(scene));
@@ -269,9 +279,8 @@ void ToProto(const scene::SceneForecast& forecast, v1::SceneForecast* out) {
 absl::Status ToProto(const scene::SceneForecast& forecast, const ResponseFrame& frame,
                      v1::SceneForecast* out) {
   ToProto(forecast, out);
-  // Every scene is served in its city's frame, the city's region.
-  if (out->has_map()) out->mutable_map()->set_region(std::string(scene::CityCode(frame.city)));
-  return frame.wgs84 ? ForecastToWgs84(frame, out) : absl::OkStatus();
+  if (out->has_map()) out->mutable_map()->set_region(frame.region);
+  return ForecastToCallerFrame(frame, out);
 }
 
 void ToProto(const serving::PredictorInfo& info, bool is_default, v1::ModelInfo* out) {
@@ -315,8 +324,27 @@ v1::City ToProto(scene::City city) {
 }
 
 void ToProto(const map::RegionStatus& status, v1::Region* out) {
-  if (std::optional<scene::City> city = scene::CityFromCodeOrName(status.city_code)) {
+  out->set_name(status.name);
+  if (std::optional<scene::City> city = scene::CityFromCodeOrName(status.name)) {
     out->set_city(ToProto(*city));
+  }
+  v1::UtmFrame* frame = out->mutable_frame();
+  frame->set_utm_zone(status.frame.utm_zone);
+  frame->set_origin_easting_m(status.frame.origin_easting_m);
+  frame->set_origin_northing_m(status.frame.origin_northing_m);
+  frame->mutable_origin()->set_lon_deg(status.frame.origin_lon_deg);
+  frame->mutable_origin()->set_lat_deg(status.frame.origin_lat_deg);
+  if (status.area) {
+    v1::LonLatBox* box = out->mutable_bbox();
+    box->set_min_lon_deg(status.area->box.min_lon_deg);
+    box->set_min_lat_deg(status.area->box.min_lat_deg);
+    box->set_max_lon_deg(status.area->box.max_lon_deg);
+    box->set_max_lat_deg(status.area->box.max_lat_deg);
+    for (const geo::LonLat& point : status.area->polygon) {
+      v1::LonLat* vertex = out->add_polygon();
+      vertex->set_lon_deg(point.lon_deg);
+      vertex->set_lat_deg(point.lat_deg);
+    }
   }
   out->set_source(v1::MAP_SOURCE_OSM);
   switch (status.state) {
@@ -339,6 +367,8 @@ void ToProto(const map::RegionStatus& status, v1::Region* out) {
   out->set_source_path(status.source_path.string());
   out->set_source_sha256(status.source_sha256);
   out->set_version(status.version);
+  out->set_tiles_total(status.tiles_total);
+  out->set_tiles_mapped(status.tiles_mapped);
 }
 
 }  // namespace hivt::service

@@ -11,20 +11,24 @@
 #include "map/region_cache.h"
 #include "scene/scene_input.h"
 #include "scene/track_history.h"
-#include "service/wgs84_frame.h"
+#include "service/frames.h"
 #include "serving/predictor.h"
 
 namespace hivt::service {
 
-// The core's scenes, in city frames: a WGS84 scene is converted here (service/wgs84_frame.h).
-// `frames`, when given, receives each scene's ResponseFrame, in request order, for its answer.
+// The core's scenes, each in its core frame (service/frames.h): scenes in WGS84 or a local frame
+// are converted here, finding their region in `regions` (null: none configured). `frames`, when
+// given, receives each scene's ResponseFrame, in request order, for its answer.
 absl::StatusOr<std::vector<scene::SceneInput>> FromProto(
-    const v1::PredictRequest& request, std::vector<ResponseFrame>* frames = nullptr);
+    const v1::PredictRequest& request, map::RegionDirectory* regions,
+    std::vector<ResponseFrame>* frames = nullptr);
 
 // A scene's settings without its agents (session opens; Predict's scenes start here): id, city,
-// map source and map, selection, horizon and modes. `*wgs84` tells the scene's frame.
+// map source and map, selection, horizon and modes, city and region as sent (checked against
+// each other and the frame). `*caller` receives the frame the scene's states come in.
 absl::StatusOr<scene::SceneInput> SceneSettingsFromProto(const v1::Scene& in,
-                                                         const std::string& field, bool* wgs84);
+                                                         const std::string& field,
+                                                         CallerFrame* caller);
 
 // A session frame's objects as sent (in the session's frame); enum values checked, naming
 // `field` ("frame") and the object's path.
@@ -34,7 +38,7 @@ absl::StatusOr<scene::TrackedFrame> FromProto(const v1::SessionFrame& in, const 
 // frame it was answered in.
 std::vector<scene::AgentForecast> AgentForecastsFromProto(const v1::SceneForecast& in);
 
-// In the city frame, as the core answers.
+// In the core frame, as the core answers.
 void ToProto(const scene::SceneForecast& forecast, v1::SceneForecast* out);
 // In the frame its scene came in (`frame`, from FromProto); INTERNAL when PROJ fails.
 absl::Status ToProto(const scene::SceneForecast& forecast, const ResponseFrame& frame,

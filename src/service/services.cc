@@ -3,6 +3,7 @@
 #include <atomic>
 #include <chrono>
 #include <exception>
+#include <optional>
 
 #include <absl/strings/str_cat.h>
 #include <absl/time/clock.h>
@@ -11,6 +12,7 @@
 #include <spdlog/spdlog.h>
 
 #include "common/error_reason.h"
+#include "common/status_macros.h"
 #include "service/grpc_status.h"
 #include "service/proto_convert.h"
 #include "serving/constant_velocity_predictor.h"
@@ -20,6 +22,34 @@ namespace {
 
 // The trailing-metadata key of the retry hint sent with RESOURCE_EXHAUSTED (milliseconds).
 constexpr char kRetryAfterKey[] = "retry-after-ms";
+
+// The region all `frames` were served in; nullopt when they differ or one has none.
+std::optional<std::string> SharedRegion(const std::vector<ResponseFrame>& frames) {
+  if (frames.empty() || frames.front().region.empty()) return std::nullopt;
+  for (const ResponseFrame& frame : frames) {
+    if (frame.region != frames.front().region) return std::nullopt;
+  }
+  return frames.front().region;
+}
+
+// LoadRegion's region: `name`, else the AV2 code of `city`; both given must agree.
+absl::StatusOr<std::string> RegionNameOf(const v1::LoadRegionRequest& request) {
+  if (request.city() == v1::CITY_UNSPECIFIED) {
+    if (request.name().empty()) {
+      return InvalidArgument(ErrorReason::kInvalidRequest, "name",
+                             "required: a region of ListRegions (or its city)");
+    }
+    return request.name();
+  }
+  HIVT_ASSIGN_OR_RETURN(scene::City city, CityFromProto(request.city(), "city"));
+  const std::string code(scene::CityCode(city));
+  if (!request.name().empty() && request.name() != code) {
+    return InvalidArgument(ErrorReason::kInvalidRequest, "name",
+                           absl::StrCat("\"", request.name(), "\" is not the region of city ", code,
+                                        "; give one of the two"));
+  }
+  return code;
+}
 
 void LogFailure(serving::Method method, const absl::Status& status) {
   if (!status.ok()) {
@@ -107,6 +137,9 @@ class PredictionServiceImpl::PredictReactor final : public grpc::ServerUnaryReac
     for (const scene::SceneInput& input : admitted->scenes) {
       metrics.RecordSceneAgents(static_cast<int>(input.agents.size()));
     }
+    for (const ResponseFrame& frame : admitted->frames) {
+      metrics.RecordRegionResolution(frame.resolution);
+    }
     frames_ = std::move(admitted->frames);
     const double validate_s = absl::ToDoubleSeconds(absl::Now() - started_);
     ticket_ = service_.batcher_.Submit(
@@ -146,7 +179,7 @@ class PredictionServiceImpl::PredictReactor final : public grpc::ServerUnaryReac
       google::protobuf::Arena arena(CallArenaOptions());
       auto* request = google::protobuf::Arena::CreateMessage<v1::PredictRequest>(&arena);
       if (absl::Status parsed = ParsePredictRequest(bytes, request); !parsed.ok()) return parsed;
-      return AdmitPredictRequest(*request, service_.admission_);
+      return AdmitPredictRequest(*request, service_.admission_, service_.regions_);
     } catch (const std::exception& e) {
       return InternalFromException("admitting the request", e);
     }
@@ -200,6 +233,9 @@ class PredictionServiceImpl::PredictReactor final : public grpc::ServerUnaryReac
                                     service_.admission_.max_message_bytes, false);
       }
       if (status.ok()) {
+        if (std::optional<std::string> region = SharedRegion(frames_)) {
+          context_->AddTrailingMetadata(kRegionMetadataKey, *region);
+        }
         bool own_buffer = false;
         const grpc::Status encoded = grpc::SerializationTraits<v1::PredictResponse>::Serialize(
             *response, response_, &own_buffer);
@@ -246,8 +282,10 @@ PredictionServiceImpl::PredictionServiceImpl(serving::DynamicBatcher& batcher,
                                              const serving::PredictorInfo& model,
                                              const scene::ValidationLimits& limits,
                                              serving::Metrics& metrics, int64_t max_message_bytes,
-                                             SessionService* sessions)
+                                             SessionService* sessions,
+                                             map::RegionDirectory* regions)
     : sessions_(sessions),
+      regions_(regions),
       batcher_(batcher),
       model_(model),
       admission_{limits, max_message_bytes, {model.name, model.version}},
@@ -304,15 +342,15 @@ grpc::ServerUnaryReactor* MapServiceImpl::LoadRegion(grpc::CallbackServerContext
                                                      v1::Region* response) {
   const absl::Time started = absl::Now();
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  absl::StatusOr<scene::City> city = CityFromProto(request->city(), "city");
-  if (!city.ok()) {
-    return FinishWith(reactor, metrics_, serving::Method::kLoadRegion, started, city.status());
+  absl::StatusOr<std::string> name = RegionNameOf(*request);
+  if (!name.ok()) {
+    return FinishWith(reactor, metrics_, serving::Method::kLoadRegion, started, name.status());
   }
-  const std::string code(scene::CityCode(*city));
+  const std::string code = *std::move(name);
   if (regions_ == nullptr) {
     return FinishWith(reactor, metrics_, serving::Method::kLoadRegion, started,
                       MakeError(absl::StatusCode::kNotFound, ErrorReason::kMapUnavailable,
-                                absl::StrCat("city: no OSM region is configured for ", code)));
+                                absl::StrCat("name: no OSM region is configured named ", code)));
   }
   // A load reads and indexes a whole OSM file: seconds, off the gRPC threads.
   loads_.Schedule([this, reactor, response, started, code] {
@@ -322,7 +360,7 @@ grpc::ServerUnaryReactor* MapServiceImpl::LoadRegion(grpc::CallbackServerContext
       // The region's state answers, READY or FAILED with the reason.
       status = absl::OkStatus();
       for (const map::RegionStatus& region : regions_->List()) {
-        if (region.city_code == code) ToProto(region, response);
+        if (region.name == code) ToProto(region, response);
       }
     }
     FinishWith(reactor, metrics_, serving::Method::kLoadRegion, started, status);
@@ -330,8 +368,11 @@ grpc::ServerUnaryReactor* MapServiceImpl::LoadRegion(grpc::CallbackServerContext
   return reactor;
 }
 
-std::string RegionHealth::ServiceName(const std::string& city_code) {
-  return absl::StrCat("hivt.v1.map/", city_code);
+std::vector<std::string> RegionHealth::ServiceNames(const std::string& name) {
+  std::vector<std::string> names = {absl::StrCat("hivt.v1.map/osm/", name)};
+  // The name of v1's first release, kept for the six AV2 regions.
+  if (scene::CityFromCodeOrName(name)) names.push_back(absl::StrCat("hivt.v1.map/", name));
+  return names;
 }
 
 void RegionHealth::Attach(grpc::HealthCheckServiceInterface* health,
@@ -341,27 +382,25 @@ void RegionHealth::Attach(grpc::HealthCheckServiceInterface* health,
   for (const std::string& code : configured) SetLocked(code, ready_[code]);
 }
 
-void RegionHealth::SetLocked(const std::string& city_code, bool ready) {
-  ready_[city_code] = ready;
-  if (health_ != nullptr) health_->SetServingStatus(ServiceName(city_code), ready);
+void RegionHealth::SetLocked(const std::string& name, bool ready) {
+  ready_[name] = ready;
+  if (health_ == nullptr) return;
+  for (const std::string& service : ServiceNames(name)) health_->SetServingStatus(service, ready);
 }
 
-void RegionHealth::OnLookup(const std::string& city_code, bool hit) {
-  metrics_.OnLookup(city_code, hit);
-}
+void RegionHealth::OnLookup(const std::string& name, bool hit) { metrics_.OnLookup(name, hit); }
 
-void RegionHealth::OnLoaded(const std::string& city_code, const absl::Status& status,
-                            double seconds) {
-  metrics_.OnLoaded(city_code, status, seconds);
+void RegionHealth::OnLoaded(const std::string& name, const absl::Status& status, double seconds) {
+  metrics_.OnLoaded(name, status, seconds);
   hivt::MutexLock lock(&mu_);
   // A failed reload keeps serving the version already loaded.
-  SetLocked(city_code, status.ok() || ready_[city_code]);
+  SetLocked(name, status.ok() || ready_[name]);
 }
 
-void RegionHealth::OnEvicted(const std::string& city_code) {
-  metrics_.OnEvicted(city_code);
+void RegionHealth::OnEvicted(const std::string& name) {
+  metrics_.OnEvicted(name);
   hivt::MutexLock lock(&mu_);
-  SetLocked(city_code, false);
+  SetLocked(name, false);
 }
 
 void RegionHealth::OnResidentBytes(int64_t bytes) { metrics_.OnResidentBytes(bytes); }

@@ -42,7 +42,8 @@ class PredictionServiceImpl final : public v1::PredictionService::WithRawCallbac
  public:
   PredictionServiceImpl(serving::DynamicBatcher& batcher, const serving::PredictorInfo& model,
                         const scene::ValidationLimits& limits, serving::Metrics& metrics,
-                        int64_t max_message_bytes, SessionService* sessions = nullptr);
+                        int64_t max_message_bytes, SessionService* sessions = nullptr,
+                        map::RegionDirectory* regions = nullptr);
 
   grpc::ServerUnaryReactor* Predict(grpc::CallbackServerContext* context,
                                     const grpc::ByteBuffer* request,
@@ -54,6 +55,7 @@ class PredictionServiceImpl final : public v1::PredictionService::WithRawCallbac
  private:
   class PredictReactor;
   SessionService* const sessions_;
+  map::RegionDirectory* const regions_;  // null: no regions configured
   serving::DynamicBatcher& batcher_;
   const serving::PredictorInfo& model_;
   const AdmissionLimits admission_;
@@ -95,26 +97,28 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
 };
 
 // Forwards the region cache's reports to its metrics and keeps one grpc.health.v1 service per
-// configured city, "hivt.v1.map/<city code>": SERVING while a version of the region is ready.
+// configured region, "hivt.v1.map/osm/<name>": SERVING while a version of the region is ready
+// (and, for the six AV2 regions, "hivt.v1.map/<code>" as before).
 // Thread-safe.
 class RegionHealth final : public map::RegionCacheObserver {
  public:
   explicit RegionHealth(map::RegionCacheObserver& metrics) : metrics_(metrics) {}
 
-  // Publishes to `health` from now on, starting with the current state of every city in
-  // `configured` (by code; NOT_SERVING until a load succeeds).
+  // Publishes to `health` from now on, starting with the current state of every region in
+  // `configured` (by name; NOT_SERVING until a load succeeds).
   void Attach(grpc::HealthCheckServiceInterface* health,
               const std::vector<std::string>& configured);
 
-  void OnLookup(const std::string& city_code, bool hit) override;
-  void OnLoaded(const std::string& city_code, const absl::Status& status, double seconds) override;
-  void OnEvicted(const std::string& city_code) override;
+  void OnLookup(const std::string& name, bool hit) override;
+  void OnLoaded(const std::string& name, const absl::Status& status, double seconds) override;
+  void OnEvicted(const std::string& name) override;
   void OnResidentBytes(int64_t bytes) override;
 
-  static std::string ServiceName(const std::string& city_code);
+  // The health service names of region `name`.
+  static std::vector<std::string> ServiceNames(const std::string& name);
 
  private:
-  void SetLocked(const std::string& city_code, bool ready) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+  void SetLocked(const std::string& name, bool ready) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   map::RegionCacheObserver& metrics_;
   hivt::Mutex mu_;

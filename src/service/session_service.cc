@@ -22,9 +22,9 @@
 #include "map/hd_map_store.h"
 #include "scene/mode_ids.h"
 #include "scene/track_history.h"
+#include "service/frames.h"
 #include "service/grpc_status.h"
 #include "service/proto_convert.h"
-#include "service/wgs84_frame.h"
 
 namespace hivt::service {
 namespace {
@@ -341,8 +341,12 @@ class SessionService::Session final
   absl::Status OpenLocked(const v1::SessionOpen& open, std::shared_ptr<const map::HdMap> pinned,
                           const std::string& pinned_id) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     const SessionOptions& options = service_.options_;
-    HIVT_ASSIGN_OR_RETURN(scene_, SceneSettingsFromProto(open.scene(), "open.scene", &wgs84_));
+    CallerFrame caller;
+    HIVT_ASSIGN_OR_RETURN(scene_, SceneSettingsFromProto(open.scene(), "open.scene", &caller));
     HIVT_RETURN_IF_ERROR(scene::ValidateSceneSettings(scene_, "open.scene", service_.limits_));
+    HIVT_RETURN_IF_ERROR(
+        SettleSessionFrame("open.scene", caller, service_.regions_, &scene_, &session_frame_));
+    service_.metrics_.RecordRegionResolution(session_frame_.resolution);
     if (open.scene().agents_size() > 0) {
       return InvalidArgument(ErrorReason::kInvalidScene, "open.scene.agents",
                              "a session's agents come in its frames; the open has none");
@@ -384,7 +388,7 @@ class SessionService::Session final
                             TrackedFrameOf(open.replay_frames(i), field));
       HIVT_RETURN_IF_ERROR(InReplay(tracks_->Apply(frame).status(), field));
     }
-    if (open.has_previous_forecast() && !tracks_->empty() && !wgs84_) {
+    if (open.has_previous_forecast() && !tracks_->empty() && !session_frame_.caller.converts()) {
       HIVT_RETURN_IF_ERROR(modes_.Seed(tracks_->last_timestamp_ns(),
                                        AgentForecastsFromProto(open.previous_forecast())));
     }
@@ -393,9 +397,13 @@ class SessionService::Session final
     last_frame_at_ = absl::Now();
     session_id_ = NewSessionId();
 
+    if (!session_frame_.region.empty()) {
+      // Sent with the open's answer, the stream's first message.
+      context_->AddInitialMetadata(kRegionMetadataKey, session_frame_.region);
+    }
     v1::SessionOpened* opened = PushAnswerLocked()->mutable_opened();
     opened->set_session_id(session_id_);
-    opened->set_region(std::string(scene::CityCode(scene_.city)));
+    opened->set_region(session_frame_.region);
     opened->set_max_tracks(options.max_tracks);
     opened->set_frame_deadline_ms(static_cast<int>(absl::ToInt64Milliseconds(frame_deadline_)));
     opened->set_idle_timeout_ms(static_cast<int>(absl::ToInt64Milliseconds(options.idle_timeout)));
@@ -408,11 +416,11 @@ class SessionService::Session final
       } else {
         map->set_name(pinned_id);
       }
-      map->set_region(std::string(scene::CityCode(scene_.city)));
+      map->set_region(session_frame_.region);
     }
     spdlog::info(
-        "session_opened id={} scene={} city={} map={} replay_frames={} tracks={}", session_id_,
-        scene_.scene_id, scene::CityCode(scene_.city),
+        "session_opened id={} scene={} region={} map={} replay_frames={} tracks={}", session_id_,
+        scene_.scene_id, session_frame_.region,
         scene_.hd_map_pinned != nullptr ? pinned_id : std::string(MapSourceName(scene_.map_source)),
         open.replay_frames_size(), tracks_->live_tracks());
     return absl::OkStatus();
@@ -425,11 +433,10 @@ class SessionService::Session final
                                                      ResponseFrame* response_frame = nullptr)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_) {
     HIVT_ASSIGN_OR_RETURN(scene::TrackedFrame frame, FromProto(in, field));
-    ResponseFrame converted{scene_.city, false, {}};
-    if (wgs84_) {
+    ResponseFrame converted = session_frame_;
+    if (converted.caller.converts()) {
       // One state per object, through the same edge conversion as a Predict scene.
       scene::SceneInput objects;
-      objects.city = scene_.city;
       objects.agents.resize(frame.objects.size());
       for (size_t i = 0; i < frame.objects.size(); ++i) {
         const scene::TrackedObject& object = frame.objects[i];
@@ -443,7 +450,7 @@ class SessionService::Session final
         objects.agents[i].track_id = object.track_id;
         objects.agents[i].history.push_back(state);
       }
-      HIVT_RETURN_IF_ERROR(SceneToCityFrame(field, &objects, &converted));
+      HIVT_RETURN_IF_ERROR(StatesToSessionFrame(field, service_.regions_, &objects, &converted));
       for (size_t i = 0; i < frame.objects.size(); ++i) {
         scene::TrackedObject& object = frame.objects[i];
         const scene::AgentState& state = objects.agents[i].history.back();
@@ -743,7 +750,8 @@ class SessionService::Session final
   bool opened_ ABSL_GUARDED_BY(mu_) = false;
   std::string session_id_;
   scene::SceneInput scene_ ABSL_GUARDED_BY(mu_);  // the open's settings and pinned map
-  bool wgs84_ ABSL_GUARDED_BY(mu_) = false;
+  // The frame the session's states come in and its core frame, settled at the open.
+  ResponseFrame session_frame_ ABSL_GUARDED_BY(mu_);
   absl::Duration frame_deadline_ ABSL_GUARDED_BY(mu_);
   int64_t pinned_bytes_ ABSL_GUARDED_BY(mu_) = 0;
   int64_t accounted_bytes_ = 0;  // in the bytes gauge; read in OnDone
@@ -779,13 +787,15 @@ class SessionService::Session final
 
 SessionService::SessionService(const SessionOptions& options, serving::DynamicBatcher& batcher,
                                map::HdMapStore* hd_maps, serving::Scheduler& cpu,
-                               const scene::ValidationLimits& limits, serving::Metrics& metrics)
+                               const scene::ValidationLimits& limits, serving::Metrics& metrics,
+                               map::RegionDirectory* regions)
     : options_(options),
       batcher_(batcher),
       hd_maps_(hd_maps),
       cpu_(cpu),
       limits_(limits),
-      metrics_(metrics) {}
+      metrics_(metrics),
+      regions_(regions) {}
 
 SessionService::~SessionService() = default;
 

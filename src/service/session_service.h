@@ -23,6 +23,7 @@
 
 namespace hivt::map {
 class HdMapStore;
+class RegionDirectory;
 }  // namespace hivt::map
 
 namespace hivt::service {
@@ -32,10 +33,12 @@ namespace hivt::service {
 // Shutdown has returned.
 class SessionService {
  public:
-  // `hd_maps` parses a session's inline map once at its open (may be null: no HD maps).
+  // `hd_maps` parses a session's inline map once at its open (may be null: no HD maps);
+  // `regions` settles a session's frame (may be null: no regions configured).
   SessionService(const SessionOptions& options, serving::DynamicBatcher& batcher,
                  map::HdMapStore* hd_maps, serving::Scheduler& cpu,
-                 const scene::ValidationLimits& limits, serving::Metrics& metrics);
+                 const scene::ValidationLimits& limits, serving::Metrics& metrics,
+                 map::RegionDirectory* regions = nullptr);
   SessionService(const SessionService&) = delete;
   SessionService& operator=(const SessionService&) = delete;
   ~SessionService();
@@ -62,6 +65,7 @@ class SessionService {
   serving::Scheduler& cpu_;
   const scene::ValidationLimits limits_;
   serving::Metrics& metrics_;
+  map::RegionDirectory* const regions_;
 
   mutable hivt::Mutex mu_;
   std::unordered_set<Session*> sessions_ ABSL_GUARDED_BY(mu_);

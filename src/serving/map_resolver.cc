@@ -63,7 +63,7 @@ absl::StatusOr<HdLookup> LookupHdMap(const scene::SceneInput& scene, map::HdMapS
 }
 
 std::string OsmVersion(const map::OsmRegion& region) {
-  return absl::StrCat("osm:", region.city_code, "@", region.version,
+  return absl::StrCat("osm:", region.name, "@", region.version,
                       " sha256:", region.source_sha256.substr(0, 12));
 }
 
@@ -137,16 +137,21 @@ absl::StatusOr<ResolvedMap> MapResolver::Resolve(const scene::SceneInput& scene,
   if (!found && wants_osm &&
       (scene.map_source != scene::MapSource::kHd ||
        policy_.on_missing_map == MissingMapPolicy::kFallback)) {
+    // The edge settles every scene's region; a scene made in the core may name only its city.
+    const std::string region = !scene.region.empty() || !scene.city
+                                   ? scene.region
+                                   : std::string(scene::CityCode(*scene.city));
     const absl::Time wait_until =
         policy_.while_osm_loading == WhileOsmLoading::kWait ? deadline : absl::InfinitePast();
     absl::StatusOr<std::shared_ptr<const map::OsmRegion>> osm =
-        osm_regions_ ? osm_regions_(scene.city, wait_until)
-                     : absl::NotFoundError("no OSM regions are configured");
+        region.empty() ? absl::NotFoundError("no OSM region contains the scene")
+        : osm_regions_ ? osm_regions_(region, wait_until)
+                       : absl::NotFoundError("no OSM regions are configured");
     if (osm.ok()) {
       resolved.source = scene::MapSource::kOsm;
-      resolved.lanes = &(*osm)->index;
+      resolved.lanes = &(*osm)->lanes();
       resolved.version = OsmVersion(**osm);
-      resolved.used.name = (*osm)->city_code;
+      resolved.used.name = (*osm)->name;
       resolved.used.version = (*osm)->version;
       resolved.keep_alive = *osm;
       found = true;

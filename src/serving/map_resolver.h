@@ -1,5 +1,5 @@
 // MapResolver: the map ladder. A scene asks for a map source (HD, OSM, none or AUTO); the resolver
-// finds the lanes it gets: its inline or preloaded HD map from the store, its city's OSM region
+// finds the lanes it gets: its inline or preloaded HD map from the store, its OSM region
 // from the region cache, or none, taking the next rung when the requested map cannot be had (HD ->
 // OSM -> none) under a MapPolicy, and saying why in the fallback reason.
 #pragma once
@@ -15,7 +15,7 @@
 
 namespace hivt::map {
 class HdMapStore;
-class LaneIndex;
+class LaneSource;
 struct OsmRegion;
 }  // namespace hivt::map
 
@@ -27,7 +27,7 @@ enum class MissingMapPolicy {
   kFailedPrecondition,  // FAILED_PRECONDITION naming the missing map
 };
 
-// What a scene asking for OSM gets while its city's region is still loading.
+// What a scene asking for OSM gets while its region is still loading.
 enum class WhileOsmLoading {
   kWait,         // wait for the load until the request's deadline, then UNAVAILABLE
   kUnavailable,  // UNAVAILABLE at once (retriable)
@@ -39,12 +39,12 @@ struct MapPolicy {
   WhileOsmLoading while_osm_loading = WhileOsmLoading::kWait;     // maps.osm.while_loading
 };
 
-// The ready OSM region of a city, waiting for a load in progress until `deadline`: NOT_FOUND
+// The ready OSM region by name, waiting for a load in progress until `deadline`: NOT_FOUND
 // without a configured region, FAILED_PRECONDITION when it failed to load, UNAVAILABLE while it
 // is still loading (map::RegionCache::Get). The shared pointer keeps the region alive for the
 // request even if the cache evicts or reloads it.
 using OsmRegionLookup = std::function<absl::StatusOr<std::shared_ptr<const map::OsmRegion>>(
-    scene::City city, absl::Time deadline)>;
+    const std::string& region, absl::Time deadline)>;
 
 // How a scene's inline HD map or content id was answered (hivt_inline_map_checks_total).
 enum class InlineMapCheck {
@@ -62,9 +62,9 @@ class InlineMapObserver {
 // The lanes a scene gets.
 struct ResolvedMap {
   scene::MapSource source = scene::MapSource::kNone;  // the map used: HD, OSM or none
-  const map::LaneIndex* lanes = nullptr;              // null for none
+  const map::LaneSource* lanes = nullptr;             // null for none
   std::shared_ptr<const void> keep_alive;             // holds `lanes` until the forward is done
-  std::string version;          // "hd:<map id>" or "osm:<city>@<version> sha256:<12 hex>"
+  std::string version;          // "hd:<map id>" or "osm:<region>@<version> sha256:<12 hex>"
   std::string fallback_reason;  // empty: the requested map was used
   scene::MapUsed used;          // the map used, as fields (SceneForecast::map)
 };

@@ -103,29 +103,65 @@ void BatcherMetrics::OnRejected(Rejection reason) {
   rejections_[static_cast<int>(reason)]->Increment();
 }
 
-RegionMetrics::City* RegionMetrics::Find(const std::string& city_code) {
-  auto found = cities_.find(city_code);
-  return found == cities_.end() ? nullptr : &found->second;
+RegionMetrics::Children RegionMetrics::AddChildren(const Families& families, const char* key,
+                                                   const std::string& value, bool with_source) {
+  prometheus::Labels labels = {{key, value}};
+  if (with_source) labels["source"] = "osm";
+  auto with = [&labels](const char* result) {
+    prometheus::Labels more = labels;
+    more["result"] = result;
+    return more;
+  };
+  Children children;
+  children.hits = &families.lookups->Add(with("hit"));
+  children.misses = &families.lookups->Add(with("miss"));
+  children.loads_ok = &families.loads->Add(with("ok"));
+  children.loads_failed = &families.loads->Add(with("failed"));
+  children.evictions = &families.evictions->Add(labels);
+  children.load_seconds = &families.load_seconds->Add(labels, kLoadBuckets);
+  return children;
 }
 
-void RegionMetrics::OnLookup(const std::string& city_code, bool hit) {
-  if (City* city = Find(city_code)) (hit ? city->hits : city->misses)->Increment();
+void RegionMetrics::AddRegions(const std::vector<std::string>& names) {
+  for (const std::string& name : names) {
+    std::vector<Children>& children = children_[name];
+    if (!children.empty()) continue;
+    children.push_back(AddChildren(by_region_, "region", name, true));
+    if (scene::CityFromCodeOrName(name)) {
+      children.push_back(AddChildren(by_city_, "city", name, false));
+    }
+  }
 }
 
-void RegionMetrics::OnLoaded(const std::string& city_code, const absl::Status& status,
-                             double seconds) {
-  City* city = Find(city_code);
-  if (city == nullptr) return;
-  (status.ok() ? city->loads_ok : city->loads_failed)->Increment();
-  if (status.ok()) city->load_seconds->Observe(seconds);
+const std::vector<RegionMetrics::Children>* RegionMetrics::Find(const std::string& name) const {
+  auto found = children_.find(name);
+  return found == children_.end() ? nullptr : &found->second;
 }
 
-void RegionMetrics::OnEvicted(const std::string& city_code) {
-  if (City* city = Find(city_code)) city->evictions->Increment();
+void RegionMetrics::OnLookup(const std::string& name, bool hit) {
+  if (const auto* found = Find(name)) {
+    for (const Children& c : *found) (hit ? c.hits : c.misses)->Increment();
+  }
+}
+
+void RegionMetrics::OnLoaded(const std::string& name, const absl::Status& status, double seconds) {
+  const auto* found = Find(name);
+  if (found == nullptr) return;
+  for (const Children& c : *found) {
+    (status.ok() ? c.loads_ok : c.loads_failed)->Increment();
+    if (status.ok()) c.load_seconds->Observe(seconds);
+  }
+}
+
+void RegionMetrics::OnEvicted(const std::string& name) {
+  if (const auto* found = Find(name)) {
+    for (const Children& c : *found) c.evictions->Increment();
+  }
 }
 
 void RegionMetrics::OnResidentBytes(int64_t bytes) {
   resident_bytes_->Set(static_cast<double>(bytes));
+  resident_bytes_by_source_->Set(static_cast<double>(bytes));
 }
 
 Metrics::~Metrics() = default;
@@ -232,6 +268,17 @@ Metrics::Metrics(prometheus::Registry& registry) {
   for (int s = 0; s < kNumMapSourceLabels; ++s) {
     lanes_per_scene_[s] = &lanes.Add({{"map_source", kMapSourceNames[s]}}, kLaneBuckets);
   }
+  auto& resolutions = prometheus::BuildCounter()
+                          .Name("hivt_scene_region_resolutions_total")
+                          .Help(
+                              "How scenes found the region they are served in: city, named, "
+                              "contained (found by position) or none")
+                          .Register(registry);
+  const char* const resolution_names[kNumRegionResolutions] = {"city", "named", "contained",
+                                                               "none"};
+  for (int r = 0; r < kNumRegionResolutions; ++r) {
+    region_resolutions_[r] = &resolutions.Add({{"result", resolution_names[r]}});
+  }
   BuildRegionMetrics(registry);
   BuildSessionMetrics(registry);
 }
@@ -312,38 +359,60 @@ void SessionMetrics::AddBytes(int64_t delta) {
 }
 
 void Metrics::BuildRegionMetrics(prometheus::Registry& registry) {
-  auto& lookups = prometheus::BuildCounter()
-                      .Name("hivt_osm_region_lookups_total")
-                      .Help("OSM region lookups by city and result (hit: a version was ready)")
-                      .Register(registry);
-  auto& loads = prometheus::BuildCounter()
-                    .Name("hivt_osm_region_loads_total")
-                    .Help("OSM region loads and reloads by city and result")
-                    .Register(registry);
-  auto& evictions = prometheus::BuildCounter()
-                        .Name("hivt_osm_region_evictions_total")
-                        .Help("OSM regions evicted to stay within the memory budget, by city")
-                        .Register(registry);
-  auto& load_seconds = prometheus::BuildHistogram()
-                           .Name("hivt_osm_region_load_seconds")
-                           .Help("Time to read an OSM file and build its lanes and index")
-                           .Register(registry);
   regions_ = std::unique_ptr<RegionMetrics>(new RegionMetrics());
-  for (int c = 0; c < scene::kNumCities; ++c) {
-    const std::string code(scene::CityCode(static_cast<scene::City>(c)));
-    RegionMetrics::City& city = regions_->cities_[code];
-    city.hits = &lookups.Add({{"city", code}, {"result", "hit"}});
-    city.misses = &lookups.Add({{"city", code}, {"result", "miss"}});
-    city.loads_ok = &loads.Add({{"city", code}, {"result", "ok"}});
-    city.loads_failed = &loads.Add({{"city", code}, {"result", "failed"}});
-    city.evictions = &evictions.Add({{"city", code}});
-    city.load_seconds = &load_seconds.Add({{"city", code}}, kLoadBuckets);
-  }
+  RegionMetrics::Families& by_region = regions_->by_region_;
+  by_region.lookups = &prometheus::BuildCounter()
+                           .Name("hivt_map_region_lookups_total")
+                           .Help(
+                               "Map region lookups by source, region and result (hit: a "
+                               "version was ready)")
+                           .Register(registry);
+  by_region.loads = &prometheus::BuildCounter()
+                         .Name("hivt_map_region_loads_total")
+                         .Help("Map region loads and reloads by source, region and result")
+                         .Register(registry);
+  by_region.evictions = &prometheus::BuildCounter()
+                             .Name("hivt_map_region_evictions_total")
+                             .Help("Map regions evicted to stay within the memory budget")
+                             .Register(registry);
+  by_region.load_seconds = &prometheus::BuildHistogram()
+                                .Name("hivt_map_region_load_seconds")
+                                .Help("Time to read a region's file and build its lanes and index")
+                                .Register(registry);
+  RegionMetrics::Families& by_city = regions_->by_city_;
+  by_city.lookups = &prometheus::BuildCounter()
+                         .Name("hivt_osm_region_lookups_total")
+                         .Help(
+                             "OSM region lookups of the AV2 cities by city and result "
+                             "(hivt_map_region_lookups_total has every region)")
+                         .Register(registry);
+  by_city.loads = &prometheus::BuildCounter()
+                       .Name("hivt_osm_region_loads_total")
+                       .Help("OSM region loads and reloads of the AV2 cities by city and result")
+                       .Register(registry);
+  by_city.evictions = &prometheus::BuildCounter()
+                           .Name("hivt_osm_region_evictions_total")
+                           .Help("OSM regions of the AV2 cities evicted, by city")
+                           .Register(registry);
+  by_city.load_seconds = &prometheus::BuildHistogram()
+                              .Name("hivt_osm_region_load_seconds")
+                              .Help("Time to read an AV2 city's OSM file and build its lanes")
+                              .Register(registry);
   regions_->resident_bytes_ = &prometheus::BuildGauge()
                                    .Name("hivt_osm_region_resident_bytes")
                                    .Help("Memory held by the loaded OSM regions")
                                    .Register(registry)
                                    .Add({});
+  regions_->resident_bytes_by_source_ = &prometheus::BuildGauge()
+                                             .Name("hivt_map_region_resident_bytes")
+                                             .Help("Memory held by the loaded map regions")
+                                             .Register(registry)
+                                             .Add({{"source", "osm"}});
+  std::vector<std::string> av2;
+  for (int c = 0; c < scene::kNumCities; ++c) {
+    av2.emplace_back(scene::CityCode(static_cast<scene::City>(c)));
+  }
+  regions_->AddRegions(av2);
 }
 
 void Metrics::RecordRequest(Method method, const absl::Status& status, double duration_s,
@@ -370,6 +439,10 @@ void Metrics::RecordSceneLanes(scene::MapSource map_source, int lane_segments) {
                                : map_source == scene::MapSource::kOsm ? MapSourceLabel::kOsm
                                                                       : MapSourceLabel::kNone;
   lanes_per_scene_[static_cast<int>(label)]->Observe(lane_segments);
+}
+
+void Metrics::RecordRegionResolution(RegionResolution resolution) {
+  region_resolutions_[static_cast<int>(resolution)]->Increment();
 }
 
 void Metrics::RecordStages(const scene::StageTimings& timings) {

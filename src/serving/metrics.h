@@ -69,17 +69,31 @@ class BatcherMetrics final : public BatchObserver {
   std::array<prometheus::Counter*, kNumRejections> rejections_{};
 };
 
-// The OSM region cache's metrics, per city (AV2 codes), children resolved once. Thread-safe.
+// How a scene's region was settled at the service edge (hivt_scene_region_resolutions_total).
+enum class RegionResolution {
+  kCity,       // its AV2 city
+  kNamed,      // the region it names
+  kContained,  // the smallest region holding its reference agent (a session: its frame's origin)
+  kNone,       // no region holds it: a frame of its own, no OSM rung
+};
+inline constexpr int kNumRegionResolutions = 4;
+
+// The OSM region cache's metrics, children resolved once: hivt_map_region_*{source="osm", region}
+// for the regions named in AddRegions, and, for the six AV2 regions, the first release's
+// hivt_osm_region_*{city} alongside. Thread-safe once AddRegions is done.
 class RegionMetrics final : public map::RegionCacheObserver {
  public:
-  void OnLookup(const std::string& city_code, bool hit) override;
-  void OnLoaded(const std::string& city_code, const absl::Status& status, double seconds) override;
-  void OnEvicted(const std::string& city_code) override;
+  // Makes the children of `names` (configured regions); call before the cache reports.
+  void AddRegions(const std::vector<std::string>& names);
+
+  void OnLookup(const std::string& name, bool hit) override;
+  void OnLoaded(const std::string& name, const absl::Status& status, double seconds) override;
+  void OnEvicted(const std::string& name) override;
   void OnResidentBytes(int64_t bytes) override;
 
  private:
   friend class Metrics;
-  struct City {
+  struct Children {
     prometheus::Counter* hits = nullptr;
     prometheus::Counter* misses = nullptr;
     prometheus::Counter* loads_ok = nullptr;
@@ -87,10 +101,23 @@ class RegionMetrics final : public map::RegionCacheObserver {
     prometheus::Counter* evictions = nullptr;
     prometheus::Histogram* load_seconds = nullptr;
   };
+  // One metric family set: lookups, loads, evictions, load seconds.
+  struct Families {
+    prometheus::Family<prometheus::Counter>* lookups = nullptr;
+    prometheus::Family<prometheus::Counter>* loads = nullptr;
+    prometheus::Family<prometheus::Counter>* evictions = nullptr;
+    prometheus::Family<prometheus::Histogram>* load_seconds = nullptr;
+  };
+  // The children of one region in `families`, labelled with the pair (key, value).
+  static Children AddChildren(const Families& families, const char* key, const std::string& value,
+                              bool with_source);
   RegionMetrics() = default;
-  City* Find(const std::string& city_code);
-  std::map<std::string, City> cities_;  // filled at construction, read-only after
+  const std::vector<Children>* Find(const std::string& name) const;
+  Families by_region_;
+  Families by_city_;
+  std::map<std::string, std::vector<Children>> children_;  // by region name
   prometheus::Gauge* resident_bytes_ = nullptr;
+  prometheus::Gauge* resident_bytes_by_source_ = nullptr;
 };
 
 // How inline HD maps and content ids were answered (hivt_inline_map_checks_total{map_source,
@@ -152,6 +179,8 @@ class Metrics {
   void RecordStage(Stage stage, double seconds);
   // Lane segments the model saw for one scene, by the map it used.
   void RecordSceneLanes(scene::MapSource map_source, int lane_segments);
+  // How one scene (or a session, at its open) found the region it is served in.
+  void RecordRegionResolution(RegionResolution resolution);
 
   // The OSM region cache's observer; lives as long as this Metrics.
   RegionMetrics& ForRegions() { return *regions_; }
@@ -172,6 +201,7 @@ class Metrics {
   prometheus::Histogram* scenes_per_request_ = nullptr;
   prometheus::Histogram* agents_per_scene_ = nullptr;
   std::array<prometheus::Histogram*, kNumMapSourceLabels> lanes_per_scene_{};
+  std::array<prometheus::Counter*, kNumRegionResolutions> region_resolutions_{};
   std::unique_ptr<RegionMetrics> regions_;
   std::unique_ptr<SessionMetrics> sessions_;
   std::unique_ptr<InlineMapMetrics> inline_maps_;

@@ -610,7 +610,7 @@ absl::Status TrafficOptions::Validate() const {
   return absl::OkStatus();
 }
 
-absl::StatusOr<SimulatedScene> SimulateTraffic(const RoadGraph& graph, scene::City city,
+absl::StatusOr<SimulatedScene> SimulateTraffic(const RoadGraph& graph, std::string city,
                                                const TrafficOptions& options, uint64_t seed,
                                                std::string scenario_id) {
   if (absl::Status valid = options.Validate(); !valid.ok()) return valid;
@@ -640,7 +640,7 @@ std::string ScenarioCsv(const SimulatedScene& scene) {
       "observed,track_id,object_type,object_category,timestep,position_x,position_y,heading,"
       "velocity_x,velocity_y,scenario_id,focal_track_id,city,start_timestamp,end_timestamp,"
       "num_timestamps\n";
-  const std::string city(scene::CityName(scene.city));
+  const std::string& city = scene.city;
   constexpr long long kLastTimestampNs = (kScenarioSteps - 1) * 100'000'000LL;
   char row[512];
   for (const SimulatedTrack& track : scene.tracks) {

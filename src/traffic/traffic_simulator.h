@@ -58,7 +58,9 @@ struct SimulatedTrack {
 
 struct SimulatedScene {
   std::string scenario_id;
-  scene::City city = scene::City::kAustin;
+  // The scenario's city column: an AV2 city's name ("miami"), or the name of the region whose
+  // frame the positions are in ("liechtenstein").
+  std::string city;
   std::string focal_track_id;
   std::vector<SimulatedTrack> tracks;  // the ego vehicle "AV" first
 };
@@ -66,7 +68,7 @@ struct SimulatedScene {
 // One scene drawn from `seed`; the same graph, options and seed give the same scene. Fails with
 // INVALID_ARGUMENT for invalid options and FAILED_PRECONDITION when the graph has no vehicle lane
 // or no draw gives a moving vehicle observed throughout near the ego (the focal agent).
-absl::StatusOr<SimulatedScene> SimulateTraffic(const RoadGraph& graph, scene::City city,
+absl::StatusOr<SimulatedScene> SimulateTraffic(const RoadGraph& graph, std::string city,
                                                const TrafficOptions& options, uint64_t seed,
                                                std::string scenario_id);
 

@@ -29,3 +29,13 @@ add_test(NAME deploy_session_failover
                  --source-dir ${PROJECT_SOURCE_DIR})
 set_tests_properties(deploy_session_failover PROPERTIES LABELS integration TIMEOUT 300
                      RUN_SERIAL TRUE ENVIRONMENT PYTHONPATH=${hivt_python_path})
+
+# Region affinity: nginx-region-affinity.conf in front of two replicas with the bundled config
+# (HiVT and the bundled OSM regions), driven with the generated stubs and client/python's
+# scenario reader. RUN_SERIAL: HiVT on two replicas takes both cores.
+add_test(NAME deploy_region_affinity
+         COMMAND ${HIVT_DEBIAN_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/region_affinity_test.py
+                 --server $<TARGET_FILE:hivt-server> --client $<TARGET_FILE:hivt-client>
+                 --source-dir ${PROJECT_SOURCE_DIR})
+set_tests_properties(deploy_region_affinity PROPERTIES LABELS integration TIMEOUT 300
+                     RUN_SERIAL TRUE ENVIRONMENT PYTHONPATH=${hivt_python_path})

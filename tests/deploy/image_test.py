@@ -33,7 +33,7 @@ import time
 import urllib.request
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-import load_balancer_test as lb  # noqa: E402  (its nginx setup and process handling)
+import loopback_deployment as lb  # noqa: E402  (nginx setup and process handling)
 
 MAX_IMAGE_BYTES = 1_500_000_000
 USER = "10001:10001"
@@ -239,7 +239,7 @@ class Container:
 
 
 class ImageDeployment(lb.Deployment):
-    """load_balancer_test's process handling, with hivt-client run inside a container."""
+    """The loopback tests' process handling, with hivt-client run inside a container."""
 
     def __init__(self, args, work):
         super().__init__(args, work)

@@ -21,8 +21,14 @@ try:
 except ImportError:
     sys.exit("python3-yaml is missing: install it (scripts/debian-packages.txt lists it)")
 
-GRPC_PORT = 50051
+from loopback_deployment import (
+    GRPC_PORT, Failure, compose_nginx_path, loopback_nginx_config, upstream_server_names)
+
 METRICS_PORT = 9464
+REGION_AFFINITY_CONFIG = "nginx-region-affinity.conf"
+REGION_AFFINITY_COMPOSE = "compose.region-affinity.yaml"
+# The compose nginx configs: round robin, and the region-affinity variant.
+NGINX_CONFIGS = ("nginx.conf", REGION_AFFINITY_CONFIG)
 # docker/healthcheck.sh in the images.
 HEALTHCHECK_BINARY = "hivt-healthcheck"
 # Sanitizer runtimes are in the ci build only, never in the release images.
@@ -96,10 +102,7 @@ def check_nginx_config(checks):
     nginx = checks.tool("nginx", "nginx")
     if not nginx:
         return
-    source = checks.path("deploy", "compose", "nginx")
-    with open(os.path.join(source, "nginx.conf")) as f:
-        config = f.read()
-    with open(os.path.join(source, "grpc_proxy.conf")) as f:
+    with open(compose_nginx_path(checks.root, "grpc_proxy.conf")) as f:
         proxy = f.read()
     size = re.search(r"client_max_body_size\s+(\d+)m;", proxy)
     defaults = checks.effective_config("deploy/server.yaml", checks.path("deploy", "server.yaml"))
@@ -107,20 +110,28 @@ def check_nginx_config(checks):
     if not size or (limit and int(size.group(1)) << 20 != limit):
         checks.fail("grpc_proxy.conf", "client_max_body_size differs from max_message_bytes")
     with tempfile.TemporaryDirectory() as work:
-        # The replicas' name resolves inside compose only, and the pid and temp paths of the
-        # official image may be someone else's here: they are replaced for the check.
-        temp_paths = "".join(f"    {kind}_temp_path {work}/{kind};\n"
-                             for kind in ("client_body", "proxy", "fastcgi", "uwsgi", "scgi"))
-        config = config.replace("server hivt:50051", "server 127.0.0.1:50051")
-        config = re.sub(r"^pid .*;$", f"pid {work}/nginx.pid;", config, flags=re.M)
-        config = config.replace("http {\n", "http {\n" + temp_paths, 1)
-        with open(os.path.join(work, "nginx.conf"), "w") as f:
-            f.write(config)
-        shutil.copy(os.path.join(source, "grpc_proxy.conf"), work)
-        result = checks.run([nginx, "-t", "-p", work, "-c", os.path.join(work, "nginx.conf"),
-                             "-e", os.path.join(work, "error.log")])
-        if result.returncode != 0:
-            checks.fail("deploy/compose/nginx/nginx.conf", result.stderr)
+        for name in NGINX_CONFIGS:
+            where = f"deploy/compose/nginx/{name}"
+            # The replicas' names resolve inside compose only, and the pid and temp paths of the
+            # official image may be someone else's here: as the loopback tests run it.
+            with open(compose_nginx_path(checks.root, name)) as f:
+                servers = upstream_server_names(f.read())
+            prefix = os.path.join(work, name)
+            os.makedirs(prefix)
+            try:
+                config = loopback_nginx_config(
+                    checks.root, name, prefix, f"127.0.0.1:{GRPC_PORT}",
+                    [f"127.0.0.1:{GRPC_PORT + 1 + i}" for i in range(len(servers))])
+            except Failure as error:
+                checks.fail(where, str(error))
+                continue
+            path = os.path.join(prefix, "nginx.conf")
+            with open(path, "w") as f:
+                f.write(config)
+            result = checks.run([nginx, "-t", "-p", prefix, "-c", path, "-e",
+                                 os.path.join(prefix, "error.log")])
+            if result.returncode != 0:
+                checks.fail(where, result.stderr)
 
 
 def dockerfile_instructions(path):
@@ -332,6 +343,35 @@ def check_compose(checks, image_healthcheck):
             checks.fail("hivt.json", f"panel {panel['title']!r} names another datasource")
 
 
+def check_region_affinity(checks):
+    """The region-affinity variant names compose.yaml's replicas one by one, and its compose
+    override puts it where the lb service reads nginx.conf."""
+    compose_dir = checks.path("deploy", "compose")
+    compose = load_yaml_documents(os.path.join(compose_dir, "compose.yaml"))[0]
+    default = re.fullmatch(r"\$\{HIVT_REPLICAS:-(\d+)\}",
+                           str(compose["services"]["hivt"]["deploy"]["replicas"]))
+    if not default:
+        checks.fail("deploy/compose/compose.yaml", "hivt: replicas is not ${HIVT_REPLICAS:-N}")
+        return
+    # Compose names a service's containers PROJECT-SERVICE-N.
+    containers = [f"{compose['name']}-hivt-{n}:{GRPC_PORT}"
+                  for n in range(1, int(default.group(1)) + 1)]
+    with open(compose_nginx_path(checks.root, REGION_AFFINITY_CONFIG)) as f:
+        servers = upstream_server_names(f.read())
+    if servers != containers:
+        checks.fail(f"deploy/compose/nginx/{REGION_AFFINITY_CONFIG}",
+                    f"lists {servers}; compose.yaml's default replicas are {containers}")
+    override = load_yaml_documents(os.path.join(compose_dir, REGION_AFFINITY_COMPOSE))[0]
+    where = f"deploy/compose/{REGION_AFFINITY_COMPOSE}"
+    mounts = [v.split(":") for v in override["services"]["lb"]["volumes"]]
+    base_targets = [v.split(":")[1] for v in compose["services"]["lb"]["volumes"]]
+    wanted = [f"./nginx/{REGION_AFFINITY_CONFIG}", "/etc/nginx/nginx.conf", "ro"]
+    if mounts != [wanted]:
+        checks.fail(where, f"lb: volumes {mounts}; want only {':'.join(wanted)}")
+    elif wanted[1] not in base_targets:
+        checks.fail(where, f"lb: compose.yaml mounts nothing at {wanted[1]} to replace")
+
+
 def by_kind(documents):
     found = {}
     for document in documents:
@@ -453,6 +493,7 @@ def main():
              lambda: check_dockerfile(checks, "Dockerfile.cuda"),
              lambda: check_runtime_packages(checks), lambda: check_healthcheck_script(checks),
              lambda: check_compose(checks, image.get("healthcheck", [])),
+             lambda: check_region_affinity(checks),
              lambda: check_kubernetes(checks, image.get("user", ""))]
     for step in steps:
         try:

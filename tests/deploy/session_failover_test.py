@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Planner sessions (StreamForecasts) behind deploy/compose's load balancer, all on loopback:
 two real hivt-server replicas behind a real nginx with deploy/compose's gRPC proxy settings, as
-tests/deploy/load_balancer_test.py sets them up. A session through nginx is answered frame after
+tests/deploy/loopback_deployment.py sets them up. A session through nginx is answered frame after
 frame with stable mode ids, and lives on across a pause without frames. Killing the replica that
 holds it (SIGKILL) breaks the stream at once; reopened through nginx with its frames as
 replay_frames and its last forecast, the session is rebuilt on the survivor and the focal agent
@@ -9,15 +9,11 @@ keeps its mode ids. Also checks that grpc_proxy.conf lets session streams grow a
 hours while Predict keeps nginx's defaults. The stream is driven with the generated stubs, so
 that the test states what a client sees on the wire; run by ctest with them on PYTHONPATH."""
 
-import argparse
 import collections
 import os
 import queue
 import re
-import shutil
-import signal
 import sys
-import tempfile
 import threading
 import time
 
@@ -26,10 +22,9 @@ import grpc
 from hivt.v1 import prediction_service_pb2_grpc, scene_pb2, session_pb2
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-# The deployment on loopback, as the load balancer test starts it.
-from load_balancer_test import (  # noqa: E402
-    START_TIMEOUT_S, Deployment, Failure, Replica, Stopped, find_binary, http_get, on_signal,
-    start_nginx)
+from loopback_deployment import (  # noqa: E402
+    START_TIMEOUT_S, Deployment, Failure, argument_parser, find_binary, http_get, kill,
+    parse_args, run_test, start_nginx, start_replicas)
 
 SESSION_PATH = "/hivt.v1.PredictionService/StreamForecasts"
 FRAMES_BEFORE_KILL = 20
@@ -41,6 +36,8 @@ SPEED_MPS = 10.0
 PAUSE_S = 1.5
 # sessions.max_replay_frames (docs/api.md 5.1): the most frames a reopen may replay.
 MAX_REPLAY_FRAMES = 100
+# Constant velocity, as in the load balancer test: what is checked is the stream through nginx.
+REPLICA_FLAGS = ("--predictor", "constant_velocity")
 # The kernel resets the dead replica's connection to nginx at once, and nginx the client's
 # stream; the bound leaves room for a loaded 2-core ASan machine.
 BREAK_BOUND_S = 5.0
@@ -270,9 +267,7 @@ def check_session(deployment, target, replicas):
 
         before_kill = planner.mode_ids
         killed_at = time.monotonic()
-        victim.process.kill()
-        victim.process.wait()
-        victim.process.expected_exit = True
+        kill(victim.process)
         end, broke_s = expect_broken(planner.stream, killed_at)
         print(f"killed {victim.name}: the stream ended {end.code().name} ({end.details()}) "
               f"after {broke_s:.2f} s")
@@ -300,51 +295,22 @@ def check_session(deployment, target, replicas):
 
 
 def run(args, work):
-    deployment = Deployment(args, work)
-    try:
-        replicas = [Replica(deployment, "replica-a"), Replica(deployment, "replica-b")]
-        for replica in replicas:
-            deployment.wait_for(f"{replica.name} to log server_started", replica.read_ports,
-                                START_TIMEOUT_S)
-            deployment.wait_for(
-                f"{replica.name} health SERVING",
-                lambda r=replica: deployment.client("health", "--target", r.listen, "--timeout",
-                                                    "5").returncode == 0, START_TIMEOUT_S)
+    with Deployment(args, work) as deployment:
+        replicas = start_replicas(deployment, ["replica-a", "replica-b"], REPLICA_FLAGS)
         target = start_nginx(deployment, args.nginx, replicas)
         print(f"replicas {[(r.listen, r.metrics) for r in replicas]}, nginx {target}")
         check_session(deployment, target, replicas)
-    except (Failure, Stopped, OSError):
-        deployment.dump_logs()
-        raise
-    finally:
-        deployment.stop_all()
 
 
 def main():
-    parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--server", required=True, help="hivt-server binary")
-    parser.add_argument("--client", required=True, help="hivt-client binary (health probes)")
-    parser.add_argument("--source-dir", required=True, help="the repository root")
-    parser.add_argument("--config", help="server config (default: deploy/server.yaml)")
-    parser.add_argument("--nginx", help="nginx binary (default: from PATH or /usr/sbin)")
-    args = parser.parse_args()
-    args.config = args.config or os.path.join(args.source_dir, "deploy", "server.yaml")
-    for name in ("server", "client", "source_dir", "config"):
-        setattr(args, name, os.path.abspath(getattr(args, name)))
-    for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP):
-        signal.signal(sig, on_signal)
-    work = tempfile.mkdtemp(prefix="hivt-session-failover-")
-    started = time.monotonic()
-    try:
+    args = parse_args(argument_parser(__doc__))
+
+    def test(work):
         check_proxy_config(args.source_dir)
         args.nginx = find_binary("nginx", args.nginx)
         run(args, work)
-    except (Failure, Stopped, OSError) as error:
-        print(f"FAILED: {error}\n(logs kept in {work})", file=sys.stderr)
-        return 1
-    shutil.rmtree(work, ignore_errors=True)
-    print(f"passed in {time.monotonic() - started:.1f} s")
-    return 0
+
+    return run_test("hivt-session-failover-", test)
 
 
 if __name__ == "__main__":

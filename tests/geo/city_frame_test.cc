@@ -15,12 +15,10 @@
 #include <proj.h>
 
 #include "common/paths.h"
+#include "geo/geo_test_util.h"
 
 namespace hivt::geo {
 namespace {
-
-// Metres per degree of latitude (and of longitude at the equator), close enough for tolerances.
-constexpr double kMetresPerDegree = 111'320.0;
 
 struct TestPoint {
   std::string code;
@@ -28,10 +26,6 @@ struct TestPoint {
   CityPoint city;
   LonLat wgs84;
 };
-
-// Skips (with the path) when the shared data are absent; the embedded frames work without them.
-#define HIVT_SKIP_IF_MISSING(path) \
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << "shared data absent: " << (path)
 
 std::vector<TestPoint> ReadTestPoints(const std::filesystem::path& path) {
   std::ifstream in(path);
@@ -51,15 +45,6 @@ std::vector<TestPoint> ReadTestPoints(const std::filesystem::path& path) {
                                LonLat{std::stod(f[5]), std::stod(f[4])}});
   }
   return points;
-}
-
-double DistanceM(CityPoint a, CityPoint b) { return std::hypot(a.x_m - b.x_m, a.y_m - b.y_m); }
-
-double DistanceM(LonLat a, LonLat b) {
-  const double east_m =
-      (a.lon_deg - b.lon_deg) * kMetresPerDegree * std::cos(a.lat_deg * M_PI / 180.0);
-  const double north_m = (a.lat_deg - b.lat_deg) * kMetresPerDegree;
-  return std::hypot(east_m, north_m);
 }
 
 std::unique_ptr<CityFrame> MakeFrame(std::string_view code) {
@@ -160,6 +145,7 @@ TEST(CityFrameTest, BatchedConversionEqualsPointByPointConversion) {
   std::unique_ptr<CityFrame> frame = MakeFrame("MIA");
   ASSERT_NE(frame, nullptr);
   std::vector<LonLat> wgs84;
+  wgs84.reserve(100);
   for (int i = 0; i < 100; ++i) {
     wgs84.push_back(LonLat{-80.19 + 0.0003 * i, 25.77 + 0.0002 * i});
   }
@@ -217,6 +203,19 @@ TEST(CityFrameTest, CreatesFramesFromCustomUtmParameters) {
   EXPECT_NEAR(utm->y_m, 0.0, 1e-6);
   EXPECT_EQ(CityFrame::Create(CityFrameParams{"BAD", "bad", 0, 0, 61, 0, 0}).status().code(),
             absl::StatusCode::kInvalidArgument);
+}
+
+TEST(CityFrameTest, FrameKeepsItsOwnCopyOfTheNames) {
+  std::unique_ptr<CityFrame> frame;
+  {
+    CityFrameParams params{std::string("region-") + "vaduz", "", 47.14, 9.52, 32, 0.0, 0.0};
+    absl::StatusOr<std::unique_ptr<CityFrame>> created = CityFrame::Create(params);
+    ASSERT_TRUE(created.ok()) << created.status();
+    frame = *std::move(created);
+    params.code.assign(params.code.size(), 'x');  // the caller's strings may change or go
+  }
+  EXPECT_EQ(frame->Params().code, "region-vaduz");
+  EXPECT_EQ(frame->Params().city_name, "");
 }
 
 // PROJ's own grid factors for a UTM-north zone, the reference for ToCity's probe-based ones.

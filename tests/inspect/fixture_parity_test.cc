@@ -135,7 +135,7 @@ TEST_P(OsmFixtureCompareTest, WritesEverySourceAtBothReceptiveFieldsAndComparesC
       for (double radius : {125.0, 100.0}) {
         SCOPED_TRACE(name + " from " + osm + " at " + std::to_string(radius) + " m");
         const std::filesystem::path osm_file = FixturePath(osm);
-        const map::OsmLanes& lanes = CachedOsm(osm_file, scenario->scene.city);
+        const map::OsmLanes& lanes = CachedOsm(osm_file, *scenario->scene.city);
         const std::filesystem::path out = FreshTempDir() / std::to_string(static_cast<int>(radius));
         OsmWriteOptions options;
         options.name = name;

@@ -1,6 +1,7 @@
 // OSM regions in the real hivt-server: MapService reports and loads them, grpc.health.v1 has a
 // service per city, a broken file fails only its own city, and (with the HiVT fixture weights)
 // Predict with map source OSM runs on the real Pittsburgh OpenStreetMap extract.
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 
@@ -8,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include "common/paths.h"
+#include "geo/city_frame.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
 #include "scene/scenario_csv.h"
@@ -176,6 +178,117 @@ TEST_F(OsmServerTest, PredictsWithTheOsmRegionOfTheScenesCity) {
   EXPECT_NE(metrics->find(R"(hivt_scene_lane_segments_count{map_source="osm"} 1)"),
             std::string::npos)
       << *metrics;
+}
+
+// Liechtenstein, the bundled region outside the AV2 cities, end to end with the bundled HiVT OSM
+// model: a synthetic Vaduz scene sent in WGS84 without a city or region is found in the region,
+// served on its OSM lanes in its own frame, and answered in WGS84; converted back, the answer is
+// the one the same scene gets in the region's frame, to well under a centimetre.
+TEST(OsmRegionOutsideTheAv2CitiesTest, AVaduzSceneSentInWgs84IsFoundAndAnsweredInWgs84) {
+  const fs::path config = fs::path(::testing::TempDir()) / "osm_server_liechtenstein.yaml";
+  std::ofstream(config) << "maps:\n  osm:\n    regions:\n      liechtenstein:\n        file: \""
+                        << (SourceDir() / "data/osm/liechtenstein-2024-03-04.osm.pbf").string()
+                        << "\"\n        frame: {utm_zone: 32, origin_lat: 47.141, "
+                           "origin_lon: 9.521}\n";
+  absl::StatusOr<std::unique_ptr<testing::ServerProcess>> server =
+      testing::ServerProcess::Start({"--config", config.string()});
+  ASSERT_TRUE(server.ok()) << server.status();
+  auto channel = grpc::CreateChannel((*server)->grpc_address(), grpc::InsecureChannelCredentials());
+  auto maps = v1::MapService::NewStub(channel);
+  v1::Region region;
+  {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+    v1::LoadRegionRequest request;
+    request.set_name("liechtenstein");
+    const grpc::Status status = maps->LoadRegion(&context, request, &region);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+  }
+  ASSERT_EQ(region.state(), v1::REGION_STATE_READY) << region.reason();
+  EXPECT_EQ(region.city(), v1::CITY_UNSPECIFIED);
+  EXPECT_EQ(region.frame().utm_zone(), 32);
+  EXPECT_EQ(region.frame().origin().lat_deg(), 47.141);
+  EXPECT_GT(region.lane_segments(), 100'000) << "the whole country's roads";
+  EXPECT_EQ(region.polygon_size(), 4) << "the file's stated bounds";
+  EXPECT_LT(region.bbox().min_lon_deg(), 9.521);
+  EXPECT_GT(region.bbox().max_lat_deg(), 47.141);
+
+  absl::StatusOr<scene::ScenarioFile> scenario = scene::ReadScenarioCsv(
+      SourceDir() / "data/synthetic/liechtenstein/vaduz_000042/scenario.csv");
+  ASSERT_TRUE(scenario.ok()) << scenario.status();
+  ASSERT_FALSE(scenario->scene.city.has_value());
+  ASSERT_EQ(scenario->scene.region, "liechtenstein");
+  client::SceneRequestOptions options;
+  options.map_source = v1::MAP_SOURCE_OSM;
+  absl::StatusOr<v1::Scene> in_region = client::SceneFromScenario(*scenario, options);
+  ASSERT_TRUE(in_region.ok()) << in_region.status();
+  EXPECT_EQ(in_region->frame(), v1::COORDINATE_FRAME_REGION);
+  v1::Scene in_wgs84 = *in_region;
+  const geo::CityFrameParams frame = client::FrameOfRegion(region);
+  ASSERT_TRUE(client::SceneToWgs84(frame, &in_wgs84).ok());
+
+  auto predict = [&channel](const v1::Scene& scene, std::string* trailer) {
+    auto stub = v1::PredictionService::NewStub(channel);
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+    v1::PredictRequest request;
+    *request.add_scenes() = scene;
+    v1::PredictResponse response;
+    const grpc::Status status = stub->Predict(&context, request, &response);
+    EXPECT_TRUE(status.ok()) << status.error_message();
+    const auto found = context.GetServerTrailingMetadata().find("x-hivt-region");
+    if (found != context.GetServerTrailingMetadata().end()) {
+      trailer->assign(found->second.data(), found->second.size());
+    }
+    return response;
+  };
+  std::string region_trailer;
+  std::string wgs84_trailer;
+  const v1::PredictResponse want = predict(*in_region, &region_trailer);
+  v1::PredictResponse got = predict(in_wgs84, &wgs84_trailer);
+  ASSERT_EQ(want.scenes_size(), 1);
+  ASSERT_EQ(got.scenes_size(), 1);
+  EXPECT_EQ(region_trailer, "liechtenstein");
+  EXPECT_EQ(wgs84_trailer, "liechtenstein") << "found by the scene's position";
+  for (const v1::SceneForecast* forecast : {&want.scenes(0), &got.scenes(0)}) {
+    EXPECT_EQ(forecast->map_source_used(), v1::MAP_SOURCE_OSM) << forecast->fallback_reason();
+    EXPECT_EQ(forecast->map_version().rfind("osm:liechtenstein@1 sha256:", 0), 0u)
+        << forecast->map_version();
+    EXPECT_EQ(forecast->map().region(), "liechtenstein");
+  }
+  // The WGS84 answer is in degrees around Vaduz.
+  ASSERT_GT(got.scenes(0).agents_size(), 5);
+  const v1::TrajectoryPoint& first = got.scenes(0).agents(0).trajectories(0).points(0);
+  EXPECT_NEAR(first.x(), 9.52, 0.05);
+  EXPECT_NEAR(first.y(), 47.14, 0.05);
+  ASSERT_TRUE(client::ForecastFromWgs84(frame, got.mutable_scenes(0)).ok());
+  ASSERT_EQ(got.scenes(0).agents_size(), want.scenes(0).agents_size());
+  double max_error_m = 0.0;
+  for (int a = 0; a < want.scenes(0).agents_size(); ++a) {
+    const v1::AgentForecast& w = want.scenes(0).agents(a);
+    const v1::AgentForecast& g = got.scenes(0).agents(a);
+    ASSERT_EQ(g.track_id(), w.track_id());
+    EXPECT_NEAR(std::remainder(g.heading_rad() - w.heading_rad(), 2 * M_PI), 0.0, 1e-5);
+    ASSERT_EQ(g.trajectories_size(), w.trajectories_size());
+    for (int k = 0; k < w.trajectories_size(); ++k) {
+      ASSERT_EQ(g.trajectories(k).points_size(), w.trajectories(k).points_size());
+      for (int p = 0; p < w.trajectories(k).points_size(); ++p) {
+        max_error_m =
+            std::max(max_error_m,
+                     std::hypot(g.trajectories(k).points(p).x() - w.trajectories(k).points(p).x(),
+                                g.trajectories(k).points(p).y() - w.trajectories(k).points(p).y()));
+      }
+    }
+  }
+  EXPECT_LT(max_error_m, 0.01);
+
+  auto health = grpc::health::v1::Health::NewStub(channel);
+  grpc::ClientContext context;
+  grpc::health::v1::HealthCheckRequest request;
+  request.set_service("hivt.v1.map/osm/liechtenstein");
+  grpc::health::v1::HealthCheckResponse response;
+  ASSERT_TRUE(health->Check(&context, request, &response).ok());
+  EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
 }
 
 }  // namespace

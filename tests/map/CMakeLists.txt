@@ -2,8 +2,9 @@
 # line.
 set(hivt_map_hd_test_sources hd_map_loader_test.cc lane_index_test.cc hd_map_store_test.cc)
 set(hivt_map_osm_test_sources osm_test_support.cc osm_loader_test.cc osm_lanes_test.cc osm_parity_test.cc
-                              osm_region_test.cc region_cache_test.cc)
+                              osm_region_test.cc region_area_test.cc region_cache_test.cc)
+set(hivt_map_tiled_test_sources tiled_lane_store_test.cc)
 hivt_add_test(hivt_map_test
-  SOURCES ${hivt_map_hd_test_sources} ${hivt_map_osm_test_sources}
+  SOURCES ${hivt_map_hd_test_sources} ${hivt_map_osm_test_sources} ${hivt_map_tiled_test_sources}
   DEPS hivt::map hivt::common absl::synchronization
   LABEL unit)

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include <absl/strings/str_cat.h>
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
@@ -70,6 +71,22 @@ OsmRoadNetwork ReadAscii(const AsciiOsmMap& map, const testing::AsciiWriteOption
   absl::StatusOr<OsmRoadNetwork> network = ReadOsmRoadNetwork(file);
   EXPECT_TRUE(network.ok()) << network.status();
   return network.ok() ? *std::move(network) : OsmRoadNetwork{};
+}
+
+// More than the 1 MiB chunks XML is streamed in, several times over.
+constexpr size_t kManyChunksOfBytes = 5 << 20;
+
+// tests/data/osm/tiny.osm with untagged nodes 1001, 1002, ... before its first way until it has at
+// least `min_bytes`.
+std::string TinyXmlWithFillerNodes(size_t min_bytes) {
+  std::string xml = testing::ReadFile(TinyFile("tiny.osm"));
+  std::string filler;
+  for (int id = 1001; xml.size() + filler.size() < min_bytes; ++id) {
+    filler += " <node id=\"" + std::to_string(id) +
+              "\" version=\"1\" lat=\"40.4400000\" lon=\"-80.0100000\"/>\n";
+  }
+  xml.insert(xml.find(" <way "), filler);
+  return xml;
 }
 
 // One way per tag set, all over the same two nodes:  A---B
@@ -142,7 +159,7 @@ TEST(OsmLoaderTest, ReadsDirectionFromOnewayJunctionAndMotorwayTags) {
   ASSERT_EQ(network.ways.size(), cases.size());
   for (size_t i = 0; i < cases.size(); ++i) {
     std::string tags;
-    for (const auto& [k, v] : cases[i].tags) tags += k + "=" + v + " ";
+    for (const auto& [k, v] : cases[i].tags) absl::StrAppend(&tags, k, "=", v, " ");
     EXPECT_EQ(network.ways[i].direction, cases[i].expected) << "case " << i << ": " << tags;
   }
 }
@@ -280,6 +297,31 @@ TEST(OsmLoaderTest, ParsesBytesInEveryFormatAndNamesTheirDigest) {
   EXPECT_THAT(std::string(unnamed.status().message()), HasSubstr("unknown OSM format"));
 }
 
+TEST(OsmLoaderTest, StreamsXmlOfManyChunksToTheSameNetworkAndDigestAsItsBytes) {
+  const std::string xml = TinyXmlWithFillerNodes(kManyChunksOfBytes);
+  const std::filesystem::path file = FreshTempDir() / "large.osm";
+  testing::WriteFile(file, xml);
+  absl::StatusOr<OsmRoadNetwork> streamed = ReadOsmRoadNetwork(file);
+  ASSERT_TRUE(streamed.ok()) << streamed.status();
+  absl::StatusOr<OsmRoadNetwork> tiny = ReadOsmRoadNetwork(TinyFile("tiny.osm"));
+  ASSERT_TRUE(tiny.ok()) << tiny.status();
+  EXPECT_EQ(streamed->report.source_sha256, Sha256Hex(xml));
+  EXPECT_GT(streamed->report.num_nodes, 50000);
+  EXPECT_EQ(WayIds(*streamed), WayIds(*tiny));
+  ASSERT_EQ(streamed->way_nodes.size(), tiny->way_nodes.size());
+  for (size_t i = 0; i < tiny->way_nodes.size(); ++i) {
+    EXPECT_EQ(streamed->way_nodes[i].present(), tiny->way_nodes[i].present()) << i;
+    if (!tiny->way_nodes[i].present()) continue;
+    EXPECT_EQ(streamed->way_nodes[i].lon_deg, tiny->way_nodes[i].lon_deg) << i;
+    EXPECT_EQ(streamed->way_nodes[i].lat_deg, tiny->way_nodes[i].lat_deg) << i;
+  }
+  EXPECT_EQ(streamed->report.num_markers, tiny->report.num_markers);
+  absl::StatusOr<OsmRoadNetwork> from_bytes = ParseOsmRoadNetwork(xml, file.string());
+  ASSERT_TRUE(from_bytes.ok()) << from_bytes.status();
+  EXPECT_EQ(from_bytes->report.source_sha256, streamed->report.source_sha256);
+  EXPECT_EQ(from_bytes->report.num_nodes, streamed->report.num_nodes);
+}
+
 TEST(OsmLoaderTest, ReadsRealOverpassOutputWithWaysBeforeNodesLikeItsPbf) {
   const std::filesystem::path overpass =
       FixturePath("data/osm/real/miami_downtown_2024-08.overpass.osm");
@@ -361,18 +403,28 @@ TEST_F(OsmLoaderBadInputTest, PbfBlobWithoutATypeIsInvalid) {
 }
 
 // Found by fuzz/osm_pbf_fuzzer: libosmium kept the descriptor of every PBF file it failed to
-// parse, so a server retrying a broken region ran out of them.
-TEST_F(OsmLoaderBadInputTest, FailedPbfReadsLeaveNoDescriptorOpen) {
+// parse, so a server retrying a broken region ran out of them. Streamed XML that breaks in its
+// first chunk, with megabytes still to read, must end its reading and close the file too.
+TEST_F(OsmLoaderBadInputTest, FailedReadsLeaveNoDescriptorOpen) {
   const std::string pbf = testing::ReadFile(TinyFile("tiny.osm.pbf"));
-  const std::filesystem::path file = dir_ / "cut.osm.pbf";
-  testing::WriteFile(file, std::string_view(pbf).substr(0, pbf.size() / 2));
+  testing::WriteFile(dir_ / "cut.osm.pbf", std::string_view(pbf).substr(0, pbf.size() / 2));
+  testing::WriteFile(dir_ / "broken_early.osm", "<osm><node id=\"1\" lat=\"1\"></way>" +
+                                                    std::string(kManyChunksOfBytes, '\n'));
   auto open_descriptors = [] {
     return std::distance(std::filesystem::directory_iterator("/proc/self/fd"),
                          std::filesystem::directory_iterator());
   };
   const auto before = open_descriptors();
-  for (int i = 0; i < 50; ++i) ASSERT_FALSE(ReadOsmRoadNetwork(file).ok());
+  for (const char* name : {"cut.osm.pbf", "broken_early.osm"}) {
+    for (int i = 0; i < 20; ++i) ASSERT_FALSE(ReadOsmRoadNetwork(dir_ / name).ok()) << name;
+  }
   EXPECT_EQ(open_descriptors(), before);
+}
+
+TEST_F(OsmLoaderBadInputTest, XmlTruncatedAfterManyChunksIsInvalid) {
+  const std::string xml = TinyXmlWithFillerNodes(kManyChunksOfBytes);
+  testing::WriteFile(dir_ / "cut_late.osm", std::string_view(xml).substr(0, xml.size() - 100));
+  ExpectError(dir_ / "cut_late.osm", absl::StatusCode::kInvalidArgument, "cannot read as OSM data");
 }
 
 TEST_F(OsmLoaderBadInputTest, TruncatedBzip2IsInvalid) {

@@ -1,6 +1,6 @@
 // Tests for map/osm_region: the region a tool loads (hivt-train, hivt-synth-traffic,
 // hivt-inspect call LoadOsmRegion / LoadOsmLanesInCity with RegionCacheOptions().region) is the
-// one the server's RegionCache serves, segment for segment; and loader errors.
+// one the server's RegionCache serves, segment for segment; its area; and loader errors.
 #include "map/osm_region.h"
 
 #include <memory>
@@ -11,6 +11,8 @@
 #include <gtest/gtest.h>
 
 #include "common/paths.h"
+#include "geo/city_frame.h"
+#include "geo/utm_frame.h"
 #include "map/region_cache.h"
 
 namespace hivt::map {
@@ -18,6 +20,10 @@ namespace {
 
 const std::filesystem::path kPittsburgh =
     SourceDir() / "data/osm/3bffdcff-c3a7-38b6-a0f2-64196d130958.derived.osm";
+
+geo::CityFrameParams PittsburghFrame() { return *geo::FindAv2CityFrame("PIT"); }
+
+using ::testing::HasSubstr;
 
 void ExpectSameSegments(const LaneIndex& served, const LaneIndex& loaded) {
   ASSERT_EQ(served.num_segments(), loaded.num_segments());
@@ -47,7 +53,7 @@ TEST(OsmRegionTest, TheToolsLoadTheRegionTheServerServes) {
   ASSERT_TRUE(served.ok()) << served.status();
 
   absl::StatusOr<std::shared_ptr<const OsmRegion>> loaded =
-      LoadOsmRegion(kPittsburgh, "PIT", RegionCacheOptions().region);
+      LoadOsmRegion(kPittsburgh, "PIT", PittsburghFrame(), RegionCacheOptions().region);
   ASSERT_TRUE(loaded.ok()) << loaded.status();
   EXPECT_EQ((*loaded)->source_sha256, (*served)->source_sha256);
   EXPECT_EQ((*loaded)->report.num_polylines, (*served)->report.num_polylines);
@@ -63,17 +69,34 @@ TEST(OsmRegionTest, TheToolsLoadTheRegionTheServerServes) {
   ExpectSameSegments((*served)->index, *index);
 }
 
-TEST(OsmRegionTest, RecordsTheLoadAndFailsOnAnUnknownCityOrFile) {
+TEST(OsmRegionTest, RecordsTheLoadAndItsAreaAndFailsOnAMissingFile) {
   absl::StatusOr<std::shared_ptr<const OsmRegion>> region =
-      LoadOsmRegion(kPittsburgh, "PIT", OsmRegionOptions(), /*version=*/3);
+      LoadOsmRegion(kPittsburgh, "PIT", PittsburghFrame(), OsmRegionOptions(), /*version=*/3);
   ASSERT_TRUE(region.ok()) << region.status();
-  EXPECT_EQ((*region)->city_code, "PIT");
+  EXPECT_EQ((*region)->name, "PIT");
+  EXPECT_EQ((*region)->frame.utm_zone, 17);
   EXPECT_EQ((*region)->source_path, kPittsburgh);
   EXPECT_EQ((*region)->version, 3);
   EXPECT_GT((*region)->resident_bytes, 0);
-  EXPECT_FALSE(LoadOsmRegion(kPittsburgh, "XYZ", OsmRegionOptions()).ok());
-  EXPECT_EQ(LoadOsmRegion("/nonexistent.osm", "PIT", OsmRegionOptions()).status().code(),
+  // The file states its bounds: the area is that box (osmium fileinfo -g header.boxes).
+  const LonLatBox& box = (*region)->area.box;
+  EXPECT_DOUBLE_EQ(box.min_lon_deg, -79.9552481);
+  EXPECT_DOUBLE_EQ(box.max_lat_deg, 40.4645685);
+  EXPECT_EQ((*region)->area.polygon.size(), 4u);
+  EXPECT_EQ(LoadOsmRegion("/nonexistent.osm", "PIT", PittsburghFrame(), OsmRegionOptions())
+                .status()
+                .code(),
             absl::StatusCode::kNotFound);
+}
+
+TEST(OsmRegionTest, ARegionFarFromItsZonesCentralMeridianIsRefused) {
+  // Pittsburgh (80 W) in zone 14 (99 W central meridian): about 1600 km off, scale error ~3 %.
+  absl::StatusOr<geo::CityFrameParams> far = geo::UtmFrameAt({-79.95, 40.46}, 14, "far");
+  ASSERT_TRUE(far.ok()) << far.status();
+  absl::StatusOr<std::shared_ptr<const OsmRegion>> region =
+      LoadOsmRegion(kPittsburgh, "far", *far, OsmRegionOptions());
+  EXPECT_EQ(region.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(region.status().message()), HasSubstr("central meridian of UTM zone 14"));
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
 #include "map/region_cache.h"
 
+#include <cmath>
 #include <fstream>
 #include <map>
 #include <thread>
@@ -11,6 +12,8 @@
 #include "common/mutex.h"
 #include "common/paths.h"
 #include "common/sha256.h"
+#include "geo/utm_frame.h"
+#include "map/tiled_lane_store_builder.h"
 
 namespace hivt::map {
 namespace {
@@ -153,7 +156,7 @@ class RegionCacheOrderTest : public ::testing::Test {
 
 RegionStatus StatusOf(RegionCache& cache, const std::string& city) {
   for (const RegionStatus& status : cache.List()) {
-    if (status.city_code == city) return status;
+    if (status.name == city) return status;
   }
   return RegionStatus{};
 }
@@ -163,7 +166,7 @@ TEST(RegionCacheTest, LoadsARegionOnFirstUseAndServesItFromMemoryAfterwards) {
   auto cache = RegionCache::Create(OptionsFor({{"PIT", kPittsburgh}}), &observer);
   ASSERT_TRUE(cache.ok()) << cache.status();
   EXPECT_EQ((*cache)->List()[0].state, RegionState::kAbsent);
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> first = (*cache)->Get("pittsburgh", Soon());
+  absl::StatusOr<std::shared_ptr<const OsmRegion>> first = (*cache)->Get("PIT", Soon());
   ASSERT_TRUE(first.ok()) << first.status();
   EXPECT_EQ((*first)->version, 1);
   EXPECT_GT((*first)->index.num_segments(), 100);
@@ -191,6 +194,144 @@ TEST(RegionCacheTest, RejectsAnUnknownCityInTheConfig) {
             absl::StatusCode::kInvalidArgument);
 }
 
+// Bloomfield's extract as a region of its own, in a frame pinned near it (not an AV2 frame).
+geo::CityFrameParams BloomfieldFrame() {
+  absl::StatusOr<geo::CityFrameParams> frame =
+      geo::UtmFrameAt(geo::LonLat{-79.952, 40.463}, 0, "bloomfield");
+  EXPECT_TRUE(frame.ok()) << frame.status();
+  return frame.ok() ? *frame : geo::CityFrameParams{};
+}
+
+TEST(RegionCacheTest, ANamedRegionWithAFrameServesAndListsItsNameFrameAndArea) {
+  const geo::CityFrameParams frame = BloomfieldFrame();
+  auto cache = RegionCache::Create(OptionsFor({{"bloomfield", kPittsburgh, frame}}), nullptr);
+  ASSERT_TRUE(cache.ok()) << cache.status();
+  const RegionStatus listed = StatusOf(**cache, "bloomfield");
+  EXPECT_EQ(listed.name, "bloomfield");
+  EXPECT_EQ(listed.frame.utm_zone, 17);
+  EXPECT_EQ(listed.frame.origin_easting_m, frame.origin_easting_m);
+  EXPECT_EQ(listed.frame.origin_northing_m, frame.origin_northing_m);
+  ASSERT_TRUE(listed.area.has_value()) << "known from the file's bounds before any load";
+  EXPECT_NEAR(listed.area->box.min_lon_deg, -79.9590815, 1e-7);
+  EXPECT_NEAR(listed.area->box.min_lat_deg, 40.4588319, 1e-7);
+  EXPECT_NEAR(listed.area->box.max_lon_deg, -79.9452743, 1e-7);
+  EXPECT_NEAR(listed.area->box.max_lat_deg, 40.4672439, 1e-7);
+  EXPECT_EQ(listed.area->polygon.size(), 4u);
+  EXPECT_EQ(listed.state, RegionState::kAbsent) << "bounds alone do not load the file";
+
+  absl::StatusOr<std::shared_ptr<const OsmRegion>> region = (*cache)->Get("bloomfield", Soon());
+  ASSERT_TRUE(region.ok()) << region.status();
+  EXPECT_EQ((*region)->name, "bloomfield");
+  EXPECT_EQ((*region)->frame.origin_easting_m, frame.origin_easting_m);
+  EXPECT_GT((*region)->index.num_segments(), 100);
+  EXPECT_EQ(StatusOf(**cache, "bloomfield").state, RegionState::kReady);
+}
+
+// The same file in the AV2 PIT frame and in Bloomfield's own frame: its lanes move by the
+// difference of the origins (one zone, so a translation).
+TEST(RegionCacheTest, ANamedRegionsLanesAreInItsOwnFrame) {
+  const geo::CityFrameParams frame = BloomfieldFrame();
+  auto cache = RegionCache::Create(
+      OptionsFor({{"PIT", kPittsburgh}, {"bloomfield", kPittsburgh, frame}}), nullptr);
+  ASSERT_TRUE(cache.ok()) << cache.status();
+  absl::StatusOr<std::shared_ptr<const OsmRegion>> pit = (*cache)->Get("PIT", Soon());
+  absl::StatusOr<std::shared_ptr<const OsmRegion>> own = (*cache)->Get("bloomfield", Soon());
+  ASSERT_TRUE(pit.ok() && own.ok());
+  const geo::CityFrameParams av2 = *geo::FindAv2CityFrame("PIT");
+  EXPECT_EQ((*pit)->frame.origin_easting_m, av2.origin_easting_m);
+  const std::vector<LaneSegment> in_pit = (*pit)->index.AllSegments();
+  const std::vector<LaneSegment> in_own = (*own)->index.AllSegments();
+  ASSERT_EQ(in_pit.size(), in_own.size());
+  ASSERT_GT(in_pit.size(), 100u);
+  const double dx = av2.origin_easting_m - frame.origin_easting_m;
+  const double dy = av2.origin_northing_m - frame.origin_northing_m;
+  for (size_t i = 0; i < in_pit.size(); ++i) {
+    ASSERT_EQ(in_pit[i].polyline_id, in_own[i].polyline_id);
+    ASSERT_NEAR(in_own[i].start_city_m.x_m, in_pit[i].start_city_m.x_m + dx, 1e-6) << i;
+    ASSERT_NEAR(in_own[i].start_city_m.y_m, in_pit[i].start_city_m.y_m + dy, 1e-6) << i;
+  }
+  EXPECT_LT(std::hypot(in_own[0].start_city_m.x_m, in_own[0].start_city_m.y_m), 1500.0)
+      << "near Bloomfield's own origin";
+}
+
+TEST(RegionCacheTest, ANamedRegionWithoutAFrameIsRefusedNamingTheFrameField) {
+  const absl::StatusOr<std::unique_ptr<RegionCache>> cache =
+      RegionCache::Create(OptionsFor({{"PIT", kPittsburgh}, {"bloomfield", kPittsburgh}}), nullptr);
+  EXPECT_EQ(cache.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(cache.status().message()), ::testing::HasSubstr("regions[1].frame"));
+}
+
+TEST(RegionCacheTest, AnAv2CodeWithAnotherFrameIsRefused) {
+  const absl::StatusOr<std::unique_ptr<RegionCache>> cache =
+      RegionCache::Create(OptionsFor({{"PIT", kPittsburgh, BloomfieldFrame()}}), nullptr);
+  EXPECT_EQ(cache.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(cache.status().message()), ::testing::HasSubstr("regions[0].frame"));
+  // Its own AV2 frame, given, is accepted.
+  EXPECT_TRUE(RegionCache::Create(OptionsFor({{"PIT", kPittsburgh, *geo::FindAv2CityFrame("PIT")}}),
+                                  nullptr)
+                  .ok());
+}
+
+TEST(RegionCacheTest, ARepeatedNameIsRefused) {
+  const absl::StatusOr<std::unique_ptr<RegionCache>> cache =
+      RegionCache::Create(OptionsFor({{"bloomfield", kPittsburgh, BloomfieldFrame()},
+                                      {"bloomfield", kPittsburghA, BloomfieldFrame()}}),
+                          nullptr);
+  EXPECT_EQ(cache.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(cache.status().message()), ::testing::HasSubstr("regions[1].name"));
+}
+
+TEST(RegionCacheTest, ANameSpellingAnAv2CityIsRefusedNamingTheNameField) {
+  const absl::StatusOr<std::unique_ptr<RegionCache>> cache =
+      RegionCache::Create(OptionsFor({{"pittsburgh", kPittsburgh, BloomfieldFrame()}}), nullptr);
+  EXPECT_EQ(cache.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_THAT(std::string(cache.status().message()), ::testing::HasSubstr("regions[0].name"));
+  EXPECT_THAT(std::string(cache.status().message()), ::testing::HasSubstr("\"PIT\""));
+}
+
+TEST(RegionCacheTest, FindGivesTheRegionWhoseBoxHoldsAPointAndNothingOutside) {
+  auto cache = RegionCache::Create(
+      OptionsFor({{"bloomfield", kPittsburgh, BloomfieldFrame()}, {"MIA", kMiami}}), nullptr);
+  ASSERT_TRUE(cache.ok()) << cache.status();
+  EXPECT_EQ((*cache)->Find(geo::LonLat{-79.952, 40.463}), "bloomfield");
+  EXPECT_EQ((*cache)->Find(geo::LonLat{-79.940, 40.463}), std::nullopt) << "1 km east of its box";
+  EXPECT_EQ((*cache)->Find(geo::LonLat{-80.0129, 40.4418}), std::nullopt) << "downtown Pittsburgh";
+  EXPECT_EQ((*cache)->Find(geo::LonLat{9.52, 47.14}), std::nullopt) << "Vaduz";
+  ASSERT_TRUE((*cache)->Area("bloomfield").has_value());
+  EXPECT_EQ((*cache)->Area("nowhere"), std::nullopt);
+}
+
+TEST(RegionCacheTest, ARegionsFrameIsTheConfiguredOneNotDerivedFromItsFile) {
+  // An origin 30 km from the extract, in the neighbouring zone: nothing in the file suggests it.
+  absl::StatusOr<geo::CityFrameParams> pinned =
+      geo::UtmFrameAt(geo::LonLat{-79.6, 40.2}, 18, "whatever");
+  ASSERT_TRUE(pinned.ok()) << pinned.status();
+  auto cache = RegionCache::Create(OptionsFor({{"bloomfield", kPittsburgh, *pinned}}), nullptr);
+  ASSERT_TRUE(cache.ok()) << cache.status();
+  const std::optional<geo::CityFrameParams> frame = (*cache)->Frame("bloomfield");
+  ASSERT_TRUE(frame.has_value());
+  EXPECT_EQ(frame->code, "bloomfield") << "the frame takes its region's name";
+  EXPECT_EQ(frame->utm_zone, 18);
+  EXPECT_EQ(frame->origin_easting_m, pinned->origin_easting_m);
+  EXPECT_EQ(frame->origin_northing_m, pinned->origin_northing_m);
+  EXPECT_EQ(frame->origin_lon_deg, pinned->origin_lon_deg);
+  EXPECT_EQ(frame->origin_lat_deg, pinned->origin_lat_deg);
+  EXPECT_EQ((*cache)->Frame("nowhere"), std::nullopt);
+  EXPECT_EQ((*cache)->Frame("PIT"), std::nullopt) << "not configured";
+}
+
+TEST(RegionCacheTest, AnAv2RegionsFrameIsItsAv2Frame) {
+  auto cache = RegionCache::Create(OptionsFor({{"PIT", kPittsburgh}}), nullptr);
+  ASSERT_TRUE(cache.ok()) << cache.status();
+  const std::optional<geo::CityFrameParams> frame = (*cache)->Frame("PIT");
+  ASSERT_TRUE(frame.has_value());
+  const geo::CityFrameParams av2 = *geo::FindAv2CityFrame("PIT");
+  EXPECT_EQ(frame->utm_zone, av2.utm_zone);
+  EXPECT_EQ(frame->origin_easting_m, av2.origin_easting_m);
+  EXPECT_EQ(frame->origin_northing_m, av2.origin_northing_m);
+  EXPECT_EQ(frame->city_name, "pittsburgh");
+}
+
 TEST(RegionCacheTest, ABrokenFileFailsThatRegionWithTheReasonAndLeavesOthersServing) {
   const std::filesystem::path broken =
       std::filesystem::temp_directory_path() / "hivt_region_cache_broken.osm";
@@ -203,7 +344,7 @@ TEST(RegionCacheTest, ABrokenFileFailsThatRegionWithTheReasonAndLeavesOthersServ
       << miami.status();
   EXPECT_TRUE((*cache)->Get("PIT", Soon()).ok());
   for (const RegionStatus& status : (*cache)->List()) {
-    if (status.city_code == "MIA") {
+    if (status.name == "MIA") {
       EXPECT_EQ(status.state, RegionState::kFailed);
       EXPECT_FALSE(status.reason.empty());
     }
@@ -250,10 +391,10 @@ TEST(RegionCacheTest, EvictsTheLeastRecentlyUsedRegionOverBudget) {
     auto measure = RegionCache::Create(OptionsFor(regions), nullptr);
     ASSERT_TRUE(measure.ok());
     for (const RegionConfig& region : regions) {
-      ASSERT_TRUE((*measure)->Get(region.city_code, Soon()).ok()) << region.city_code;
+      ASSERT_TRUE((*measure)->Get(region.name, Soon()).ok()) << region.name;
     }
     for (const RegionStatus& status : (*measure)->List()) {
-      ASSERT_GT(status.resident_bytes, 1) << status.city_code;
+      ASSERT_GT(status.resident_bytes, 1) << status.name;
       total_bytes += status.resident_bytes;
     }
   }
@@ -279,12 +420,12 @@ TEST(RegionCacheTest, PreloadLoadsEveryRegionAtStart) {
   auto cache = RegionCache::Create(options, &watcher);
   ASSERT_TRUE(cache.ok());
   for (const RegionStatus& status : (*cache)->List()) {
-    EXPECT_NE(status.state, RegionState::kAbsent) << status.city_code << ": queued at start";
+    EXPECT_NE(status.state, RegionState::kAbsent) << status.name << ": queued at start";
   }
   ASSERT_TRUE(watcher.AwaitLoads(2)) << "preload did not load every region";
   for (const RegionStatus& status : (*cache)->List()) {
-    EXPECT_EQ(status.state, RegionState::kReady) << status.city_code;
-    EXPECT_EQ(status.version, 1) << status.city_code;
+    EXPECT_EQ(status.state, RegionState::kReady) << status.name;
+    EXPECT_EQ(status.version, 1) << status.name;
   }
   EXPECT_EQ(watcher.lookups(), 0);
 }
@@ -450,6 +591,70 @@ TEST_F(RegionCacheOrderTest, ShutdownEndsEveryWait) {
   EXPECT_EQ(loaded.code(), absl::StatusCode::kUnavailable) << loaded;
   EXPECT_EQ(cache_->Get("PIT", Soon()).status().code(), absl::StatusCode::kUnavailable);
   EXPECT_EQ(cache_->Load("PIT").code(), absl::StatusCode::kUnavailable);
+}
+
+// A region whose file is a tiled store (hivt-map build): opened without a rebuild, served tile by
+// tile with the whole-region segments, listed with its tiles, refused in another frame, and
+// reloaded when the store is rebuilt.
+TEST(RegionCacheTest, ATiledStoreServesTheWholeRegionsLanesAndIsReloadedWhenRebuilt) {
+  const std::filesystem::path dir =
+      std::filesystem::path(::testing::TempDir()) / "hivt_region_cache_tiled_pit";
+  std::filesystem::remove_all(dir);
+  TiledLaneStoreBuildOptions build;
+  build.name = "PIT";
+  build.tile_size_m = 200.0;
+  build.region = RegionCacheOptions().region;
+  const geo::CityFrameParams pit = *geo::FindAv2CityFrame("PIT");
+  ASSERT_TRUE(BuildTiledLaneStore(kPittsburgh, pit, build, dir).ok());
+
+  auto cache = RegionCache::Create(OptionsFor({{"PIT", dir}}), nullptr);
+  ASSERT_TRUE(cache.ok()) << cache.status();
+  ASSERT_TRUE((*cache)->Area("PIT").has_value()) << "the store's header states its area";
+  absl::StatusOr<std::shared_ptr<const OsmRegion>> tiled = (*cache)->Get("PIT", Soon());
+  ASSERT_TRUE(tiled.ok()) << tiled.status();
+  ASSERT_NE((*tiled)->store, nullptr);
+  absl::StatusOr<std::shared_ptr<const OsmRegion>> whole =
+      LoadOsmRegion(kPittsburgh, "PIT", pit, RegionCacheOptions().region);
+  ASSERT_TRUE(whole.ok()) << whole.status();
+  EXPECT_EQ((*tiled)->num_segments(), (*whole)->num_segments());
+  EXPECT_EQ((*tiled)->source_sha256, (*whole)->source_sha256);
+  const std::vector<LaneSegment> all = (*whole)->index.AllSegments();
+  ASSERT_FALSE(all.empty());
+  for (size_t i = 0; i < all.size(); i += all.size() / 40 + 1) {
+    const std::vector<Point2> points = {all[i].start_city_m};
+    absl::StatusOr<std::vector<LaneSegment>> got = (*tiled)->lanes().LaneSegmentsNear(points, 150);
+    absl::StatusOr<std::vector<LaneSegment>> want = (*whole)->lanes().LaneSegmentsNear(points, 150);
+    ASSERT_TRUE(got.ok() && want.ok());
+    ASSERT_EQ(got->size(), want->size()) << "segment " << i;
+    for (size_t k = 0; k < got->size(); ++k) {
+      EXPECT_EQ((*got)[k].polyline_id, (*want)[k].polyline_id);
+      EXPECT_EQ((*got)[k].segment_index, (*want)[k].segment_index);
+      EXPECT_EQ((*got)[k].start_city_m.x_m, (*want)[k].start_city_m.x_m);
+      EXPECT_EQ((*got)[k].end_city_m.y_m, (*want)[k].end_city_m.y_m);
+      EXPECT_EQ((*got)[k].is_intersection, (*want)[k].is_intersection);
+    }
+  }
+  const RegionStatus listed = StatusOf(**cache, "PIT");
+  EXPECT_EQ(listed.state, RegionState::kReady);
+  EXPECT_GT(listed.tiles_total, 4);
+  EXPECT_GT(listed.tiles_mapped, 0);
+  EXPECT_EQ(listed.lane_segments, (*whole)->num_segments());
+
+  // Rebuilt in place: the next Get queues a reload and, once it is done, serves version 2.
+  ASSERT_TRUE(BuildTiledLaneStore(kPittsburgh, pit, build, dir).ok());
+  ASSERT_TRUE((*cache)->Load("PIT").ok());
+  absl::StatusOr<std::shared_ptr<const OsmRegion>> reloaded = (*cache)->Get("PIT", Soon());
+  ASSERT_TRUE(reloaded.ok()) << reloaded.status();
+  EXPECT_EQ((*reloaded)->version, 2);
+  EXPECT_NE((*reloaded)->store->Info().store_version, (*tiled)->store->Info().store_version);
+
+  // A store built in another frame is that region's failure, with the reason.
+  auto elsewhere =
+      RegionCache::Create(OptionsFor({{"bloomfield", dir, BloomfieldFrame()}}), nullptr);
+  ASSERT_TRUE(elsewhere.ok()) << elsewhere.status();
+  const absl::Status refused = (*elsewhere)->Get("bloomfield", Soon()).status();
+  EXPECT_EQ(refused.code(), absl::StatusCode::kFailedPrecondition) << refused;
+  EXPECT_THAT(std::string(refused.message()), ::testing::HasSubstr("rebuild it with that frame"));
 }
 
 }  // namespace

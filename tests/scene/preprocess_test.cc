@@ -167,9 +167,7 @@ TEST_P(PreprocessFixtureTest, SelectsTheFixtureLaneSegmentsInOrder) {
   const CsvTable lanes = Table("lanes.csv");
   ASSERT_EQ(encoded().lane_segments.size(), lanes.rows.size()) << What("lane count");
   ASSERT_NE(fixture_->map == nullptr, !lanes.rows.empty()) << What("map presence");
-  const std::vector<map::LaneSegment> kept =
-      fixture_->map == nullptr ? std::vector<map::LaneSegment>()
-                               : fixture_->map->index.Segments(encoded().lane_segments);
+  const std::vector<map::LaneSegment>& kept = encoded().lane_segments;
   for (size_t l = 0; l < lanes.rows.size(); ++l) {
     const map::LaneSegment& segment = kept[l];
     EXPECT_EQ(segment.polyline_id, lanes.Int(l, "polyline_id")) << What(absl::StrCat("lane ", l));

@@ -222,10 +222,17 @@ TEST(ServerConfigTest, DefaultsServeTheBundledModelDirectoryOfEveryMapSource) {
     distinct.insert(source->dir);
   }
   EXPECT_EQ(distinct.size(), 3u) << "one model per map source";
-  EXPECT_EQ(config->maps.osm.regions.size(), 3u);
+  // The three AV2 cities' extracts and the whole of Liechtenstein in its pinned frame.
+  ASSERT_EQ(config->maps.osm.regions.size(), 4u);
   for (const map::RegionConfig& region : config->maps.osm.regions) {
     EXPECT_TRUE(std::filesystem::exists(region.osm_path)) << region.osm_path;
   }
+  const map::RegionConfig& liechtenstein = config->maps.osm.regions.back();
+  EXPECT_EQ(liechtenstein.name, "liechtenstein");
+  ASSERT_TRUE(liechtenstein.frame.has_value());
+  EXPECT_EQ(liechtenstein.frame->utm_zone, 32);
+  EXPECT_EQ(liechtenstein.frame->origin_lat_deg, 47.141);
+  EXPECT_EQ(liechtenstein.frame->origin_lon_deg, 9.521);
 }
 
 TEST(ServerConfigTest, ReadsModelDirectoriesPerMapSourceRelativeToTheFile) {
@@ -320,13 +327,47 @@ TEST(ServerConfigTest, ReadsOsmRegionsByCityWithPathsRelativeToTheFile) {
   ASSERT_TRUE(config.ok()) << config.status();
   const map::RegionCacheOptions& osm = config->maps.osm;
   ASSERT_EQ(osm.regions.size(), 2u);
-  EXPECT_EQ(osm.regions[0].city_code, "PIT");
+  EXPECT_EQ(osm.regions[0].name, "PIT");
   EXPECT_EQ(osm.regions[0].osm_path, "/osm/pit.osm.pbf");
-  EXPECT_EQ(osm.regions[1].city_code, "MIA");
+  EXPECT_EQ(osm.regions[1].name, "MIA");
   EXPECT_EQ(osm.memory_budget_bytes, int64_t{64} << 20);
   EXPECT_TRUE(osm.preload);
   EXPECT_EQ(config->predictor.map_policy.while_osm_loading, WhileOsmLoading::kFallback);
   ExpectRoundTrip(*config);
+}
+
+TEST(ServerConfigTest, ReadsANamedRegionWithItsPinnedFrameBesideAv2Cities) {
+  absl::StatusOr<ServerConfig> config = ParseServerConfig(
+      "maps:\n  osm:\n    regions:\n      PIT: /osm/pit.osm\n"
+      "      liechtenstein:\n        file: /osm/li.osm.pbf\n"
+      "        frame: {utm_zone: 32, origin_lat: 47.14, origin_lon: 9.52}\n",
+      "t.yaml");
+  ASSERT_TRUE(config.ok()) << config.status();
+  const std::vector<map::RegionConfig>& regions = config->maps.osm.regions;
+  ASSERT_EQ(regions.size(), 2u);
+  EXPECT_FALSE(regions[0].frame.has_value()) << "an AV2 code takes its AV2 frame in the cache";
+  EXPECT_EQ(regions[1].name, "liechtenstein");
+  EXPECT_EQ(regions[1].osm_path, "/osm/li.osm.pbf");
+  ASSERT_TRUE(regions[1].frame.has_value());
+  EXPECT_EQ(regions[1].frame->utm_zone, 32);
+  EXPECT_EQ(regions[1].frame->origin_lat_deg, 47.14);
+  EXPECT_EQ(regions[1].frame->origin_lon_deg, 9.52);
+  // 9.52 E lies 0.52 degrees east of zone 32's central meridian (9 E): easting about 539.4 km.
+  EXPECT_NEAR(regions[1].frame->origin_easting_m, 539'430.0, 100.0);
+  ExpectRoundTrip(*config);
+
+  for (const char* bad :
+       {"      li:\n        file: /x.osm\n        frame: {utm_zone: 61, origin_lat: 47, "
+        "origin_lon: 9}\n",
+        "      li:\n        file: /x.osm\n        frame: {utm_zone: 32, origin_lon: 9}\n",
+        "      li:\n        frame: {utm_zone: 32, origin_lat: 47, origin_lon: 9}\n",
+        "      li:\n        file: /x.osm\n        zone: 32\n"}) {
+    const absl::StatusOr<ServerConfig> refused =
+        ParseServerConfig(absl::StrCat("maps:\n  osm:\n    regions:\n", bad), "t.yaml");
+    EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument) << bad;
+    EXPECT_NE(refused.status().message().find("maps.osm.regions.li"), std::string::npos)
+        << refused.status();
+  }
 }
 
 // The deprecated predictor keys (deployed configs have them) keep their meaning.

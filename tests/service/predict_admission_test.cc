@@ -49,7 +49,7 @@ std::vector<v1::Scene> BundledScenes() {
 // The answer of the constant-velocity predictor to `request`, as the service serializes it.
 int64_t RealAnswerBytes(const v1::PredictRequest& request, const ResponseHeader& header) {
   std::vector<ResponseFrame> frames;
-  absl::StatusOr<std::vector<scene::SceneInput>> scenes = FromProto(request, &frames);
+  absl::StatusOr<std::vector<scene::SceneInput>> scenes = FromProto(request, nullptr, &frames);
   EXPECT_TRUE(scenes.ok()) << scenes.status();
   serving::ConstantVelocityPredictor predictor;
   absl::StatusOr<std::vector<scene::SceneForecast>> forecasts = predictor.Predict(*scenes);
@@ -77,7 +77,7 @@ TEST(PredictAdmissionTest, TheAnswerEstimateIsAnUpperBoundWithinTwentyPercentOnR
         *request.add_scenes() = scene;
         request.mutable_scenes(0)->set_num_modes(modes);
         request.mutable_scenes(0)->set_horizon_steps(horizon);
-        absl::StatusOr<std::vector<scene::SceneInput>> inputs = FromProto(request);
+        absl::StatusOr<std::vector<scene::SceneInput>> inputs = FromProto(request, nullptr);
         ASSERT_TRUE(inputs.ok()) << inputs.status();
         const int64_t estimate = EstimateResponseBytes(*inputs, kHeader);
         const int64_t actual = RealAnswerBytes(request, kHeader);
@@ -88,9 +88,9 @@ TEST(PredictAdmissionTest, TheAnswerEstimateIsAnUpperBoundWithinTwentyPercentOnR
     // Fewer agents selected, a smaller estimate: the focal agent alone.
     v1::PredictRequest request;
     *request.add_scenes() = scene;
-    absl::StatusOr<std::vector<scene::SceneInput>> all = FromProto(request);
+    absl::StatusOr<std::vector<scene::SceneInput>> all = FromProto(request, nullptr);
     request.mutable_scenes(0)->set_predict_agents(v1::AGENT_SELECTION_FOCAL);
-    absl::StatusOr<std::vector<scene::SceneInput>> focal = FromProto(request);
+    absl::StatusOr<std::vector<scene::SceneInput>> focal = FromProto(request, nullptr);
     ASSERT_TRUE(all.ok() && focal.ok());
     EXPECT_LT(EstimateResponseBytes(*focal, kHeader) * 10, EstimateResponseBytes(*all, kHeader));
     EXPECT_GE(EstimateResponseBytes(*focal, kHeader), RealAnswerBytes(request, kHeader));
@@ -106,11 +106,11 @@ TEST(PredictAdmissionTest, ARequestWhoseAnswerWouldExceedTheMessageLimitIsRefuse
   while (request.scenes_size() < 64) {
     *request.add_scenes() = scene;
     request.mutable_scenes()->rbegin()->set_scene_id(std::to_string(request.scenes_size()));
-    absl::StatusOr<std::vector<scene::SceneInput>> inputs = FromProto(request);
+    absl::StatusOr<std::vector<scene::SceneInput>> inputs = FromProto(request, nullptr);
     ASSERT_TRUE(inputs.ok());
     if (EstimateResponseBytes(*inputs, kHeader) > limits.max_message_bytes) break;
   }
-  absl::StatusOr<AdmittedRequest> admitted = AdmitPredictRequest(request, limits);
+  absl::StatusOr<AdmittedRequest> admitted = AdmitPredictRequest(request, limits, nullptr);
   ASSERT_FALSE(admitted.ok());
   EXPECT_EQ(admitted.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(ReasonOf(admitted.status()), ErrorReason::kInvalidRequest);
@@ -123,7 +123,7 @@ TEST(PredictAdmissionTest, ARequestWhoseAnswerWouldExceedTheMessageLimitIsRefuse
   // One scene fewer fits and is admitted, with its estimate.
   request.mutable_scenes()->RemoveLast();
   ASSERT_GE(request.scenes_size(), 1);
-  admitted = AdmitPredictRequest(request, limits);
+  admitted = AdmitPredictRequest(request, limits, nullptr);
   ASSERT_TRUE(admitted.ok()) << admitted.status();
   EXPECT_LE(admitted->estimated_response_bytes, limits.max_message_bytes);
   EXPECT_EQ(admitted->scenes.size(), static_cast<size_t>(request.scenes_size()));
@@ -163,7 +163,7 @@ TEST(PredictAdmissionTest, TheDeployedSceneLimitFitsTheMessageLimitWithRealScene
     *request.add_scenes() = largest_scene;
   }
   AdmissionLimits limits{validation, max_message_bytes, kHeader};
-  absl::StatusOr<AdmittedRequest> admitted = AdmitPredictRequest(request, limits);
+  absl::StatusOr<AdmittedRequest> admitted = AdmitPredictRequest(request, limits, nullptr);
   ASSERT_TRUE(admitted.ok()) << admitted.status();
   EXPECT_LE(RealAnswerBytes(request, kHeader), max_message_bytes);
 }
@@ -226,17 +226,18 @@ TEST(PredictAdmissionTest, CountLimitsAreCheckedBeforeConversion) {
   limits.limits.max_agents_per_scene = 4;
   limits.limits.max_scenes_per_request = 2;
   // Within every limit, the latitude is what fails: conversion ran.
-  absl::Status status = AdmitPredictRequest(Wgs84RequestWithABadLatitude(4, 50), limits).status();
+  absl::Status status =
+      AdmitPredictRequest(Wgs84RequestWithABadLatitude(4, 50), limits, nullptr).status();
   EXPECT_NE(status.message().find("latitude 91"), std::string::npos) << status;
 
-  status = AdmitPredictRequest(Wgs84RequestWithABadLatitude(5, 50), limits).status();
+  status = AdmitPredictRequest(Wgs84RequestWithABadLatitude(5, 50), limits, nullptr).status();
   EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(status.message().find(
                 "scenes[0].agents: 5 agents exceed the limit of 4 (limits.max_agents_per_scene)"),
             std::string::npos)
       << status;
 
-  status = AdmitPredictRequest(Wgs84RequestWithABadLatitude(4, 51), limits).status();
+  status = AdmitPredictRequest(Wgs84RequestWithABadLatitude(4, 51), limits, nullptr).status();
   EXPECT_EQ(ReasonOf(status), ErrorReason::kInvalidHistory);
   EXPECT_NE(status.message().find("scenes[0].agents[0].states: 51 states, at most 50"),
             std::string::npos)
@@ -245,7 +246,7 @@ TEST(PredictAdmissionTest, CountLimitsAreCheckedBeforeConversion) {
   v1::PredictRequest three = Wgs84RequestWithABadLatitude(1, 50);
   *three.add_scenes() = three.scenes(0);
   *three.add_scenes() = three.scenes(0);
-  status = AdmitPredictRequest(three, limits).status();
+  status = AdmitPredictRequest(three, limits, nullptr).status();
   EXPECT_NE(status.message().find("scenes: 3 scenes exceed the limit of 2 "
                                   "(limits.max_scenes_per_request)"),
             std::string::npos)

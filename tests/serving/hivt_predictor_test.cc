@@ -517,14 +517,14 @@ OsmRegionLookup PittsburghRegion() {
       map::LoadOsmLanes(SourceDir() / "data/osm/pit_bloomfield.navmap.osm", **frame);
   EXPECT_TRUE(lanes.ok()) << lanes.status();
   auto region = std::make_shared<map::OsmRegion>();
-  region->city_code = "PIT";
+  region->name = "PIT";
   region->version = 1;
   region->source_sha256 = std::string(64, '0');
   region->index = *map::LaneIndex::Build(lanes->polylines);
-  return
-      [region](scene::City, absl::Time) -> absl::StatusOr<std::shared_ptr<const map::OsmRegion>> {
-        return region;
-      };
+  return [region](const std::string&,
+                  absl::Time) -> absl::StatusOr<std::shared_ptr<const map::OsmRegion>> {
+    return region;
+  };
 }
 
 TEST_F(HivtPredictorTest, OsmScenesUseTheReceptiveFieldOfTheirModel) {

@@ -25,7 +25,7 @@ std::shared_ptr<const map::OsmRegion> MakeRegion() {
   lane.points_city_m = {{0.0, 0.0}, {30.0, 0.0}};
   lane.segment_is_intersection = {0};
   auto region = std::make_shared<map::OsmRegion>();
-  region->city_code = "PIT";
+  region->name = "PIT";
   region->version = 3;
   region->source_sha256 = "0123456789abcdef";
   region->index = *map::LaneIndex::Build({lane});
@@ -45,11 +45,11 @@ class MapResolverTest : public ::testing::Test {
 
   // A region cache stand-in answering `status` (OK: the region).
   static OsmRegionLookup Regions(const absl::Status& status = absl::OkStatus()) {
-    return
-        [status](scene::City, absl::Time) -> absl::StatusOr<std::shared_ptr<const map::OsmRegion>> {
-          if (!status.ok()) return status;
-          return MakeRegion();
-        };
+    return [status](const std::string&,
+                    absl::Time) -> absl::StatusOr<std::shared_ptr<const map::OsmRegion>> {
+      if (!status.ok()) return status;
+      return MakeRegion();
+    };
   }
 
   std::unique_ptr<map::HdMapStore> store_;
@@ -73,7 +73,7 @@ TEST_F(MapResolverTest, AnHdSceneGetsItsPreloadedOrInlineMap) {
   EXPECT_EQ(resolved->source, scene::MapSource::kHd);
   EXPECT_EQ(resolved->version, "hd:log-1");
   ASSERT_NE(resolved->lanes, nullptr);
-  EXPECT_GT(resolved->lanes->num_segments(), 0);
+  EXPECT_FALSE(resolved->lanes->LaneSegmentsNear({{0.0, 0.0}}, 1e9)->empty());
   EXPECT_NE(resolved->keep_alive, nullptr);
   EXPECT_TRUE(resolved->fallback_reason.empty());
 

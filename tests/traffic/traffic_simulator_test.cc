@@ -33,7 +33,7 @@ const RoadGraph& MiamiGraph() {
 
 SimulatedScene Simulate(uint64_t seed, const TrafficOptions& options = {}) {
   absl::StatusOr<SimulatedScene> scene =
-      SimulateTraffic(MiamiGraph(), scene::City::kMiami, options, seed, "synthetic_test");
+      SimulateTraffic(MiamiGraph(), "miami", options, seed, "synthetic_test");
   EXPECT_TRUE(scene.ok()) << scene.status();
   return scene.ok() ? *std::move(scene) : SimulatedScene{};
 }
@@ -150,7 +150,7 @@ TEST(TrafficSimulatorTest, RedSignalsHoldTrafficBeforeTheStopLine) {
   int held = 0, stopped_at_the_line = 0;
   for (uint64_t seed = 0; seed < 5; ++seed) {
     absl::StatusOr<SimulatedScene> scene =
-        SimulateTraffic(StraightApproach(), scene::City::kMiami, options, seed, "red");
+        SimulateTraffic(StraightApproach(), "miami", options, seed, "red");
     ASSERT_TRUE(scene.ok()) << scene.status();
     for (const SimulatedTrack& track : scene->tracks) {
       const scene::AgentState& end = track.states.back();
@@ -169,15 +169,15 @@ TEST(TrafficSimulatorTest, RedSignalsHoldTrafficBeforeTheStopLine) {
 TEST(TrafficSimulatorTest, RejectsInvalidOptionsAndGraphsWithoutVehicleLanes) {
   TrafficOptions options;
   options.max_vehicles = options.min_vehicles - 1;
-  EXPECT_EQ(SimulateTraffic(MiamiGraph(), scene::City::kMiami, options, 1, "x").status().code(),
+  EXPECT_EQ(SimulateTraffic(MiamiGraph(), "miami", options, 1, "x").status().code(),
             absl::StatusCode::kInvalidArgument);
   options = {};
   options.signal_share = 1.5;
-  EXPECT_EQ(SimulateTraffic(MiamiGraph(), scene::City::kMiami, options, 1, "x").status().code(),
+  EXPECT_EQ(SimulateTraffic(MiamiGraph(), "miami", options, 1, "x").status().code(),
             absl::StatusCode::kInvalidArgument);
   RoadGraph bike_only = StraightApproach();
   for (RoadLane& lane : bike_only.lanes) lane.use = LaneUse::kBike;
-  EXPECT_EQ(SimulateTraffic(bike_only, scene::City::kMiami, {}, 1, "x").status().code(),
+  EXPECT_EQ(SimulateTraffic(bike_only, "miami", {}, 1, "x").status().code(),
             absl::StatusCode::kFailedPrecondition);
 }
 

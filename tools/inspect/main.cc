@@ -125,9 +125,8 @@ int RunOsmLanes(const OsmLanesFlags& flags) {
       flags.scenario.empty() ? flags.scene_dir / hivt::scene::kScenarioFileName : flags.scenario;
   absl::StatusOr<hivt::scene::ScenarioFile> scenario = hivt::scene::ReadScenarioCsv(scenario_path);
   if (!scenario.ok()) return Fail(scenario.status());
-  absl::StatusOr<hivt::map::OsmLanes> lanes =
-      hivt::map::LoadOsmLanesInCity(flags.osm, hivt::scene::CityCode(scenario->scene.city),
-                                    hivt::map::RegionCacheOptions().region.lanes);
+  absl::StatusOr<hivt::map::OsmLanes> lanes = hivt::map::LoadOsmLanesInCity(
+      flags.osm, scenario->scene.region, hivt::map::RegionCacheOptions().region.lanes);
   if (!lanes.ok()) return Fail(lanes.status());
   inspect::OsmWriteOptions options;
   options.name = flags.name;

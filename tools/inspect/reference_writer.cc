@@ -265,7 +265,7 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
     std::ofstream& out = (*file)->stream();
     out << "lane,polyline_id,segment,pos_x,pos_y,vec_x,vec_y,is_intersection,turn_direction,"
            "traffic_control,num_agent_edges,agents\n";
-    const std::vector<map::LaneSegment> kept = scene.lanes->Segments(encoded.lane_segments);
+    const std::vector<map::LaneSegment>& kept = encoded.lane_segments;
     for (int64_t l = 0; l < num_lanes; ++l) {
       const map::LaneSegment& segment = kept[l];
       out << absl::StrCat(l, ",", segment.polyline_id, ",", segment.segment_index, ",",
@@ -311,7 +311,7 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
   nlohmann::json meta_json;
   meta_json["spec_version"] = "1.0";
   meta_json["scene_id"] = scene.scenario.scenario_id;
-  meta_json["city"] = std::string(scene::CityName(input.city));
+  meta_json["city"] = input.city ? std::string(scene::CityName(*input.city)) : input.region;
   meta_json["source"] = {{"scenario", source.scenario_file.string()},
                          {"map", source.map_source == scene::MapSource::kHd
                                      ? nlohmann::json(source.hd_map_file.string())
@@ -339,7 +339,7 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
   meta_json["num_agent_edges_t49_within_local_radius"] = aa.steps[scene::kNowStep].edges;
   meta_json["num_map_polylines"] = [&] {
     std::map<int64_t, bool> ids;
-    for (const map::LaneSegment& s : scene.lanes->Segments(encoded.lane_segments)) {
+    for (const map::LaneSegment& s : encoded.lane_segments) {
       ids[s.polyline_id] = true;
     }
     return static_cast<int64_t>(ids.size());

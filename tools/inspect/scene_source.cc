@@ -5,6 +5,7 @@
 #include <absl/strings/str_cat.h>
 #include <absl/strings/str_format.h>
 
+#include "geo/city_frame.h"
 #include "map/hd_map_store.h"
 #include "map/region_cache.h"
 #include "scene/rules.h"
@@ -65,9 +66,15 @@ absl::StatusOr<std::unique_ptr<LoadedScene>> LoadScene(const SceneSourceOptions&
       break;
     }
     case scene::MapSource::kOsm: {
+      const std::string& region = loaded->scenario.scene.region;
+      absl::StatusOr<geo::CityFrameParams> frame = geo::FindAv2CityFrame(region);
+      if (!frame.ok()) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(resolved.scenario_file.string(), ": OSM lanes of the region ", region,
+                         " need its frame; inspect reads OSM lanes in the AV2 cities"));
+      }
       absl::StatusOr<std::shared_ptr<const map::OsmRegion>> osm =
-          map::LoadOsmRegion(resolved.osm_file, scene::CityCode(loaded->scenario.scene.city),
-                             map::RegionCacheOptions().region);
+          map::LoadOsmRegion(resolved.osm_file, region, *frame, map::RegionCacheOptions().region);
       if (!osm.ok()) return osm.status();
       loaded->osm = *std::move(osm);
       loaded->lanes = &loaded->osm->index;
@@ -93,7 +100,7 @@ absl::StatusOr<std::unique_ptr<LoadedScene>> LoadScene(const SceneSourceOptions&
         "%s: does not cover the scene: no road segment within %g m of its %d agents in the %s "
         "city frame (%d road polylines in the file)",
         resolved.osm_file.string(), resolved.map_radius_m, loaded->encoded.num_nodes,
-        std::string(scene::CityCode(loaded->scenario.scene.city)), loaded->num_map_polylines));
+        loaded->scenario.scene.region, loaded->num_map_polylines));
   }
   return loaded;
 }

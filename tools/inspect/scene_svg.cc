@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <set>
+#include <utility>
 #include <vector>
 
 #include <ATen/ATen.h>
@@ -133,12 +134,13 @@ std::string RenderSceneSvg(const LoadedScene& loaded, const SvgOptions& options)
   // The map's other segments, converted with the scene frame, faint.
   if (loaded.lanes != nullptr) {
     const scene::SceneFrame frame(meta.origin_x_city_m, meta.origin_y_city_m, meta.theta_rad);
-    const std::set<int32_t> kept(encoded.lane_segments.begin(), encoded.lane_segments.end());
+    std::set<std::pair<int64_t, int>> kept;
+    for (const map::LaneSegment& segment : encoded.lane_segments) {
+      kept.emplace(segment.polyline_id, segment.segment_index);
+    }
     absl::StrAppendFormat(&svg, "<g stroke=\"%s\" stroke-width=\"1\">\n", kOuterLaneColour);
-    const std::vector<map::LaneSegment> segments = loaded.lanes->AllSegments();
-    for (int32_t s = 0; s < loaded.lanes->num_segments(); ++s) {
-      if (kept.count(s) > 0) continue;
-      const map::LaneSegment& segment = segments[s];
+    for (const map::LaneSegment& segment : loaded.lanes->AllSegments()) {
+      if (kept.count({segment.polyline_id, segment.segment_index}) > 0) continue;
       const scene::Vec2 a = frame.ToScene(segment.start_city_m.x_m, segment.start_city_m.y_m);
       const scene::Vec2 b = frame.ToScene(segment.end_city_m.x_m, segment.end_city_m.y_m);
       if (std::max(a.x, b.x) < min_x || std::min(a.x, b.x) > max_x || std::max(a.y, b.y) < min_y ||

@@ -1,7 +1,9 @@
 // hivt-synth-traffic: draws synthetic scenes on the lane graph of a real map (an AV2 log map
-// archive, or an OSM region in a city's frame) and writes each as a scene directory: scenario.csv
+// archive, or an OSM extract in an AV2 city's frame or a named region's own frame) and writes each
+// as a scene directory: scenario.csv
 // and, for HD maps, a link to the map archive. Exit 0 when every scene was written, 1 on failure,
 // 2 on usage errors.
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -9,14 +11,19 @@
 #include <optional>
 #include <string>
 #include <system_error>
+#include <utility>
 
 #include <CLI/CLI.hpp>
+#include <absl/strings/str_cat.h>
 #include <absl/strings/str_format.h>
 
 #include "common/atomic_file.h"
+#include "geo/city_frame.h"
+#include "geo/utm_frame.h"
 #include "map/hd_map_loader.h"
 #include "map/hd_map_store.h"
 #include "map/osm_region.h"
+#include "map/region_area.h"
 #include "map/region_cache.h"
 #include "scene/scene_dir.h"
 #include "traffic/road_graph.h"
@@ -32,6 +39,11 @@ struct Flags {
   std::filesystem::path hd_map;
   std::filesystem::path osm;
   std::string city;
+  // A region outside the AV2 cities: its name (the scenario's city column) and frame.
+  std::string region;
+  int utm_zone = 0;
+  double origin_lat = std::nan("");
+  double origin_lon = std::nan("");
   std::filesystem::path out_dir;
   std::string prefix = "synthetic";
   int scenes = 100;
@@ -47,29 +59,59 @@ std::optional<hivt::scene::City> CityOfMapFile(const std::filesystem::path& file
   return hivt::scene::CityFromCodeOrName(name.substr(mark - 3, 3));
 }
 
-// The lanes as the server reads the same map (its map store's and region cache's options).
-absl::StatusOr<hivt::traffic::RoadGraph> LoadGraph(const Flags& flags, hivt::scene::City city) {
+// The lanes as the server reads the same map (its map store's and region cache's options), in
+// `frame`.
+absl::StatusOr<hivt::traffic::RoadGraph> LoadGraph(const Flags& flags,
+                                                   const hivt::geo::CityFrameParams& frame) {
   if (!flags.hd_map.empty()) {
     absl::StatusOr<hivt::map::HdMap> map =
         hivt::map::LoadHdMapFile(flags.hd_map, hivt::map::HdMapStoreOptions().map);
     if (!map.ok()) return map.status();
     return hivt::traffic::RoadGraphFromHdMap(*map);
   }
-  absl::StatusOr<hivt::map::OsmLanes> lanes = hivt::map::LoadOsmLanesInCity(
-      flags.osm, hivt::scene::CityCode(city), hivt::map::RegionCacheOptions().region.lanes);
+  absl::StatusOr<std::unique_ptr<hivt::geo::CityFrame>> city_frame =
+      hivt::geo::CityFrame::Create(frame);
+  if (!city_frame.ok()) return city_frame.status();
+  absl::StatusOr<hivt::map::OsmLanes> lanes = hivt::map::LoadOsmLanes(
+      flags.osm, **city_frame, hivt::map::RegionCacheOptions().region.lanes);
   if (!lanes.ok()) return lanes.status();
   return hivt::traffic::RoadGraphFromOsm(*lanes);
 }
 
-int Run(const Flags& flags) {
+// The scenario's city column and the frame its positions are in: an AV2 city's, or the region's.
+absl::StatusOr<std::pair<std::string, hivt::geo::CityFrameParams>> SceneFrame(const Flags& flags) {
+  if (!flags.region.empty()) {
+    if (absl::Status name = hivt::map::ValidateRegionName(flags.region, "--region"); !name.ok()) {
+      return name;
+    }
+    absl::StatusOr<hivt::geo::CityFrameParams> frame = hivt::geo::UtmFrameAt(
+        hivt::geo::LonLat{flags.origin_lon, flags.origin_lat}, flags.utm_zone, flags.region);
+    if (!frame.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("--origin-lat/--origin-lon/--utm-zone: ", frame.status().message()));
+    }
+    return std::make_pair(flags.region, *std::move(frame));
+  }
   std::optional<hivt::scene::City> city = flags.city.empty()
                                               ? CityOfMapFile(flags.hd_map)
                                               : hivt::scene::CityFromCodeOrName(flags.city);
   if (!city) {
-    std::cerr << "error: --city: unknown or missing city (AV2 code or name)\n";
+    return absl::InvalidArgumentError("--city: unknown or missing city (AV2 code or name)");
+  }
+  absl::StatusOr<hivt::geo::CityFrameParams> frame =
+      hivt::geo::FindAv2CityFrame(hivt::scene::CityCode(*city));
+  if (!frame.ok()) return frame.status();
+  return std::make_pair(std::string(hivt::scene::CityName(*city)), *std::move(frame));
+}
+
+int Run(const Flags& flags) {
+  absl::StatusOr<std::pair<std::string, hivt::geo::CityFrameParams>> frame = SceneFrame(flags);
+  if (!frame.ok()) {
+    std::cerr << "error: " << frame.status().message() << "\n";
     return kExitUsage;
   }
-  absl::StatusOr<hivt::traffic::RoadGraph> graph = LoadGraph(flags, *city);
+  const auto& [city_column, frame_params] = *frame;
+  absl::StatusOr<hivt::traffic::RoadGraph> graph = LoadGraph(flags, frame_params);
   if (!graph.ok()) {
     std::cerr << "error: " << graph.status().message() << "\n";
     return kExitFailure;
@@ -86,7 +128,7 @@ int Run(const Flags& flags) {
   for (int k = 0; k < flags.scenes; ++k) {
     const std::string id = absl::StrFormat("%s_%06d", flags.prefix, k);
     absl::StatusOr<hivt::traffic::SimulatedScene> scene = hivt::traffic::SimulateTraffic(
-        *graph, *city, flags.traffic, flags.seed * 1000003 + static_cast<uint64_t>(k), id);
+        *graph, city_column, flags.traffic, flags.seed * 1000003 + static_cast<uint64_t>(k), id);
     if (!scene.ok()) {
       std::cerr << "error: scene " << id << ": " << scene.status().message() << "\n";
       return kExitFailure;
@@ -135,10 +177,22 @@ int main(int argc, char** argv) {
   CLI::App app{"hivt-synth-traffic: synthetic AV2 scenes on the lane graph of a real map"};
   auto* hd = app.add_option("--hd-map", flags.hd_map, "AV2 log_map_archive_*.json")
                  ->check(CLI::ExistingFile);
-  auto* osm = app.add_option("--osm", flags.osm, "OSM region (.osm, .osm.pbf) in --city's frame")
+  auto* osm = app.add_option("--osm", flags.osm,
+                             "OSM extract (.osm, .osm.pbf) in --city's or --region's frame")
                   ->check(CLI::ExistingFile);
   hd->excludes(osm);
-  app.add_option("--city", flags.city, "AV2 city code or name (default: from the HD map's name)");
+  auto* city = app.add_option("--city", flags.city,
+                              "AV2 city code or name (default: from the HD map's name)");
+  auto* region = app.add_option("--region", flags.region,
+                                "a region outside the AV2 cities (with --osm): its name, written "
+                                "as the scenes' city; needs --origin-lat and --origin-lon");
+  region->excludes(city)->excludes(hd);
+  app.add_option("--utm-zone", flags.utm_zone, "the region frame's UTM zone (0: the origin's)")
+      ->needs(region);
+  app.add_option("--origin-lat", flags.origin_lat, "the region frame's origin, degrees")
+      ->needs(region);
+  app.add_option("--origin-lon", flags.origin_lon, "the region frame's origin, degrees")
+      ->needs(region);
   app.add_option("--out", flags.out_dir, "directory for the scene directories")->required();
   app.add_option("--prefix", flags.prefix, "scene name prefix");
   app.add_option("--scenes", flags.scenes, "scenes to draw")->check(CLI::PositiveNumber);

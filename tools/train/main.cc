@@ -28,6 +28,7 @@
 #include "common/atomic_file.h"
 #include "common/sha256.h"
 #include "common/status_macros.h"
+#include "geo/city_frame.h"
 #include "map/hd_map_loader.h"
 #include "map/hd_map_store.h"
 #include "map/osm_region.h"
@@ -156,8 +157,7 @@ class OsmRegions {
   explicit OsmRegions(const std::map<std::string, std::filesystem::path>& files) : files_(files) {}
 
   absl::StatusOr<std::shared_ptr<const hivt::map::OsmRegion>> Of(
-      hivt::scene::City city, const std::filesystem::path& scene_dir) {
-    const std::string code(hivt::scene::CityCode(city));
+      const std::string& code, const std::filesystem::path& scene_dir) {
     std::shared_ptr<const hivt::map::OsmRegion>& region = regions_[code];
     if (region) return region;
     const auto file = files_.find(code);
@@ -166,7 +166,9 @@ class OsmRegions {
           absl::StrCat(scene_dir.string(), ": city ", code, " has no --osm ", code, "=FILE"));
     }
     // The lanes as the server's region cache builds them.
-    HIVT_ASSIGN_OR_RETURN(region, hivt::map::LoadOsmRegion(file->second, code,
+    HIVT_ASSIGN_OR_RETURN(const hivt::geo::CityFrameParams frame,
+                          hivt::geo::FindAv2CityFrame(code));
+    HIVT_ASSIGN_OR_RETURN(region, hivt::map::LoadOsmRegion(file->second, code, frame,
                                                            hivt::map::RegionCacheOptions().region));
     return region;
   }
@@ -201,7 +203,7 @@ absl::StatusOr<std::vector<hivt::training::TrainingScene>> LoadScenes(
                             hivt::map::LoadHdMapFile(map_file, hivt::map::HdMapStoreOptions().map));
       lanes = &hd_map->index;
     } else if (map_source == hivt::scene::MapSource::kOsm) {
-      HIVT_ASSIGN_OR_RETURN(osm_region, osm_regions.Of(scenario.scene.city, dir));
+      HIVT_ASSIGN_OR_RETURN(osm_region, osm_regions.Of(scenario.scene.region, dir));
       lanes = &osm_region->index;
     }
     const hivt::scene::GroundTruth truth{scenario.futures, scenario.object_categories};
