@@ -18,10 +18,11 @@ WORKDIR /src
 RUN --mount=type=cache,target=/root/.cache/ccache \
     cmake --preset release -DHIVT_BUILD_TESTS=OFF -DHIVT_BUILD_BENCH=OFF \
           -DHIVT_ASSETS_DIR=/opt/hivt \
-    && cmake --build --preset release --target hivt-server hivt-client \
+    && cmake --build --preset release --target hivt-server hivt-client hivt-map \
     && mkdir -p /out \
     && strip --strip-debug -o /out/hivt-server build/release/server/hivt-server \
-    && strip --strip-debug -o /out/hivt-client build/release/client/hivt-client
+    && strip --strip-debug -o /out/hivt-client build/release/client/hivt-client \
+    && strip --strip-debug -o /out/hivt-map build/release/tools/map/hivt-map
 
 FROM ${DEBIAN_IMAGE}
 COPY docker/runtime-packages.txt /tmp/runtime-packages.txt

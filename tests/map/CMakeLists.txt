@@ -8,3 +8,11 @@ hivt_add_test(hivt_map_test
   SOURCES ${hivt_map_hd_test_sources} ${hivt_map_osm_test_sources} ${hivt_map_tiled_test_sources}
   DEPS hivt::map hivt::common absl::synchronization
   LABEL unit)
+
+# hivt_map_cli_test: the hivt-map binary (tools/map) end to end.
+hivt_add_test(hivt_map_cli_test
+  SOURCES map_cli_test.cc
+  DEPS hivt::map hivt::common
+  LABEL unit)
+add_dependencies(hivt_map_cli_test hivt-map)
+target_compile_definitions(hivt_map_cli_test PRIVATE HIVT_MAP_BINARY="$<TARGET_FILE:hivt-map>")

@@ -3,19 +3,29 @@
 //   hivt-map build --osm FILE --out DIR --utm-zone Z --origin-lat LAT --origin-lon LON
 //                  [--name NAME] [--tile-size-m 2000]
 //   hivt-map info --store DIR
+//   hivt-map frame --osm FILE [--name NAME]
 //
 // build reads the extract, builds its lanes in the frame {zone Z, origin LAT/LON} with the
 // server's options (RegionCacheOptions().region) and writes the store to DIR atomically. Exit 0
-// on success, 1 on failure, 2 on usage errors.
+// on success, 1 on failure, 2 on usage errors. frame prints the maps.osm.regions entry of an
+// extract with a frame to pin in the config: the UTM zone and, rounded to 0.001 degrees, the centre
+// of the extract's area (its stated bounds, else the hull of its road nodes).
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 #include <absl/strings/str_format.h>
 
 #include "geo/utm_frame.h"
+#include "map/osm_loader.h"
+#include "map/osm_region.h"
+#include "map/region_area.h"
 #include "map/region_cache.h"
 #include "map/tiled_lane_store.h"
 #include "map/tiled_lane_store_builder.h"
@@ -94,6 +104,54 @@ int Info(const std::filesystem::path& dir) {
   return kExitOk;
 }
 
+// The area of an extract as the server finds it (map::LoadOsmRegion): its stated bounds, else the
+// convex hull of its road nodes.
+absl::StatusOr<hivt::map::RegionArea> AreaOfExtract(const std::filesystem::path& file) {
+  absl::StatusOr<std::optional<hivt::map::LonLatBox>> bounds = hivt::map::ReadOsmFileBounds(file);
+  if (!bounds.ok()) return bounds.status();
+  if (*bounds) return hivt::map::AreaOfBox(**bounds);
+  absl::StatusOr<hivt::map::OsmRoadNetwork> network = hivt::map::ReadOsmRoadNetwork(file);
+  if (!network.ok()) return network.status();
+  std::vector<hivt::geo::LonLat> nodes;
+  for (const hivt::map::OsmWayNode& node : network->way_nodes) {
+    if (node.present()) nodes.push_back({node.lon_deg, node.lat_deg});
+  }
+  return hivt::map::ConvexHullArea(nodes);
+}
+
+int Frame(const std::filesystem::path& osm, const std::string& name_flag) {
+  absl::StatusOr<hivt::map::RegionArea> area = AreaOfExtract(osm);
+  if (!area.ok()) {
+    std::cerr << "error: " << area.status().message() << "\n";
+    return kExitFailure;
+  }
+  const hivt::map::LonLatBox& box = area->box;
+  const double lat = std::round((box.min_lat_deg + box.max_lat_deg) / 2.0 * 1000.0) / 1000.0;
+  const double lon = std::round((box.min_lon_deg + box.max_lon_deg) / 2.0 * 1000.0) / 1000.0;
+  const int zone = hivt::geo::UtmZoneOfLongitude(lon);
+  const std::string name = name_flag.empty() ? osm.stem().stem().string() : name_flag;
+  if (absl::Status valid = hivt::map::ValidateRegionName(name, "--name"); !valid.ok()) {
+    std::cerr << "error: " << valid.message() << "\n";
+    return kExitUsage;
+  }
+  absl::PrintF("# maps.osm.regions entry for %s: lon %.6f to %.6f, lat %.6f to %.6f\n",
+               osm.string(), box.min_lon_deg, box.max_lon_deg, box.min_lat_deg, box.max_lat_deg);
+  absl::PrintF("%s:\n  file: \"%s\"\n  frame: {utm_zone: %d, origin_lat: %.3f, origin_lon: %.3f}\n",
+               name, osm.string(), zone, lat, lon);
+  const double central_lon = -183.0 + 6.0 * zone;
+  const double widest_lat = std::min(std::abs(box.min_lat_deg), std::abs(box.max_lat_deg));
+  const double reach_m =
+      std::max(std::abs(box.min_lon_deg - central_lon), std::abs(box.max_lon_deg - central_lon)) *
+      111'320.0 * std::cos(widest_lat * M_PI / 180.0);
+  if (reach_m > hivt::map::kMaxDistanceFromCentralMeridianM) {
+    absl::FPrintF(stderr,
+                  "warning: the extract reaches about %.0f km from zone %d's central meridian; "
+                  "the server refuses a region beyond %.0f km: split it\n",
+                  reach_m / 1000.0, zone, hivt::map::kMaxDistanceFromCentralMeridianM / 1000.0);
+  }
+  return kExitOk;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -119,6 +177,14 @@ int main(int argc, char** argv) {
   std::filesystem::path store;
   CLI::App* info_command = app.add_subcommand("info", "print a store's header");
   info_command->add_option("--store", store, "the store's directory")->required();
+  std::filesystem::path frame_osm;
+  std::string frame_name;
+  CLI::App* frame_command =
+      app.add_subcommand("frame", "print a regions entry with a frame to pin for an extract");
+  frame_command->add_option("--osm", frame_osm, "the extract (.osm.pbf, .osm, ...)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  frame_command->add_option("--name", frame_name, "region name (default: the file's stem)");
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& error) {
@@ -126,5 +192,6 @@ int main(int argc, char** argv) {
     return code == 0 ? kExitOk : kExitUsage;
   }
   if (build_command->parsed()) return Build(build);
+  if (frame_command->parsed()) return Frame(frame_osm, frame_name);
   return Info(store);
 }
