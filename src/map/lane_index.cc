@@ -178,22 +178,10 @@ absl::StatusOr<LaneIndex> LaneIndex::Build(absl::Span<const LanePolyline> polyli
 
 void LaneIndex::CollectPiecesNear(uint32_t vertex, const Point2& point, double radius_m,
                                   std::vector<uint64_t>& seen, std::vector<int32_t>& found) const {
-  const int32_t first = vertex_first_segment_[vertex];
-  const int64_t pieces = vertex_first_segment_[vertex + 1] - first;
-  if (pieces == 0) return;
-  const Point2& a = vertices_[vertex];
-  const Point2& b = vertices_[vertex + 1];
-  const internal::PieceRange range = internal::CandidatePieces(a, b, pieces, point, radius_m);
-  for (int64_t k = range.first; k <= range.last; ++k) {
-    const int32_t s = first + static_cast<int32_t>(k);
-    if ((seen[s / 64] >> (s % 64) & 1) != 0) continue;
-    const Point2 start =
-        PointAlongEdge(a, b, static_cast<uint32_t>(k), static_cast<uint32_t>(pieces));
-    if (internal::StartsWithin(start, point, radius_m)) {
-      seen[s / 64] |= uint64_t{1} << (s % 64);
-      found.push_back(s);
-    }
-  }
+  internal::CollectPiecesNear(
+      vertices_.data(), vertex_first_segment_.data(), vertex, point, radius_m, seen,
+      [](const Point2&) { return true; },
+      [&found](uint32_t s) { found.push_back(static_cast<int32_t>(s)); });
 }
 
 std::vector<int32_t> LaneIndex::SegmentsNear(absl::Span<const Point2> points_city_m,

@@ -78,8 +78,12 @@ absl::StatusOr<std::shared_ptr<const OsmRegion>> LoadOsmRegion(const std::filesy
     HIVT_RETURN_IF_ERROR(CheckNearCentralMeridian(nodes, frame));
     if (bounds) {
       region->area = AreaOfBox(*bounds);
-    } else {
-      HIVT_ASSIGN_OR_RETURN(region->area, ConvexHullArea(nodes));
+    } else if (absl::StatusOr<RegionArea> hull = ConvexHullArea(nodes); hull.ok()) {
+      region->area = *std::move(hull);
+    } else if (!nodes.empty()) {
+      // Roads along one line (or at one point) span no polygon: their box still says where they
+      // are. A file without road nodes has no area and is never found by position.
+      region->area = AreaOfBox(BoxOfPoints(nodes));
     }
     HIVT_ASSIGN_OR_RETURN(std::unique_ptr<geo::CityFrame> city_frame,
                           geo::CityFrame::Create(frame));

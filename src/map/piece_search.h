@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <vector>
 
 #include "map/lane_polyline.h"
 
@@ -64,5 +65,32 @@ inline bool StartsWithin(const Point2& start, const Point2& point, double radius
 }
 
 inline bool IsFinite(const Point2& p) { return std::isfinite(p.x_m) && std::isfinite(p.y_m); }
+
+// The pieces of the edge from `vertex` whose start lies strictly within `radius_m` of `point`,
+// are not in `seen` yet and that `keep(start)` admits: each is marked in `seen` and handed to
+// `found(s)`, s its segment number. `vertices` and `vertex_first_segment` are a LaneIndex's (or a
+// tile's) arrays: the edge from vertex v has vertex_first_segment[v + 1] - vertex_first_segment[v]
+// pieces.
+template <typename Keep, typename Found>
+void CollectPiecesNear(const Point2* vertices, const int32_t* vertex_first_segment, uint32_t vertex,
+                       const Point2& point, double radius_m, std::vector<uint64_t>& seen, Keep keep,
+                       Found found) {
+  const int32_t first = vertex_first_segment[vertex];
+  const int64_t pieces = vertex_first_segment[vertex + 1] - first;
+  if (pieces == 0) return;
+  const Point2& a = vertices[vertex];
+  const Point2& b = vertices[vertex + 1];
+  const PieceRange range = CandidatePieces(a, b, pieces, point, radius_m);
+  for (int64_t k = range.first; k <= range.last; ++k) {
+    const uint32_t s = static_cast<uint32_t>(first + k);
+    if ((seen[s / 64] >> (s % 64) & 1) != 0) continue;
+    const Point2 start =
+        PointAlongEdge(a, b, static_cast<uint32_t>(k), static_cast<uint32_t>(pieces));
+    if (keep(start) && StartsWithin(start, point, radius_m)) {
+      seen[s / 64] |= uint64_t{1} << (s % 64);
+      found(s);
+    }
+  }
+}
 
 }  // namespace hivt::map::internal

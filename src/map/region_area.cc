@@ -21,17 +21,6 @@ double Cross(const geo::LonLat& o, const geo::LonLat& a, const geo::LonLat& b) {
          (a.lat_deg - o.lat_deg) * (b.lon_deg - o.lon_deg);
 }
 
-LonLatBox BoxOf(absl::Span<const geo::LonLat> points) {
-  LonLatBox box{points[0].lon_deg, points[0].lat_deg, points[0].lon_deg, points[0].lat_deg};
-  for (const geo::LonLat& p : points) {
-    box.min_lon_deg = std::min(box.min_lon_deg, p.lon_deg);
-    box.min_lat_deg = std::min(box.min_lat_deg, p.lat_deg);
-    box.max_lon_deg = std::max(box.max_lon_deg, p.lon_deg);
-    box.max_lat_deg = std::max(box.max_lat_deg, p.lat_deg);
-  }
-  return box;
-}
-
 absl::Status NoArea(size_t distinct_positions) {
   return absl::InvalidArgumentError(
       absl::StrCat("the road nodes span no area (", distinct_positions, " distinct positions)"));
@@ -90,6 +79,17 @@ double RegionArea::SquareDegrees() const {
   return std::abs(twice) / 2.0;
 }
 
+LonLatBox BoxOfPoints(absl::Span<const geo::LonLat> points) {
+  LonLatBox box{points[0].lon_deg, points[0].lat_deg, points[0].lon_deg, points[0].lat_deg};
+  for (const geo::LonLat& p : points) {
+    box.min_lon_deg = std::min(box.min_lon_deg, p.lon_deg);
+    box.min_lat_deg = std::min(box.min_lat_deg, p.lat_deg);
+    box.max_lon_deg = std::max(box.max_lon_deg, p.lon_deg);
+    box.max_lat_deg = std::max(box.max_lat_deg, p.lat_deg);
+  }
+  return box;
+}
+
 RegionArea AreaOfBox(const LonLatBox& box) {
   RegionArea area;
   area.polygon = {{box.min_lon_deg, box.min_lat_deg},
@@ -132,7 +132,7 @@ absl::StatusOr<RegionArea> ConvexHullArea(absl::Span<const geo::LonLat> points) 
     hull = std::move(kept);
   }
   RegionArea area;
-  area.box = BoxOf(hull);
+  area.box = BoxOfPoints(hull);
   area.polygon = std::move(hull);
   return area;
 }

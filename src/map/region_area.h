@@ -44,6 +44,9 @@ struct RegionArea {
 };
 inline constexpr size_t kMaxAreaPoints = 1024;
 
+// The box of `points`, which must not be empty.
+LonLatBox BoxOfPoints(absl::Span<const geo::LonLat> points);
+
 // The area of a box.
 RegionArea AreaOfBox(const LonLatBox& box);
 

@@ -207,26 +207,15 @@ class MappedTile {
   // What LaneIndex::CollectPiecesNear does for an edge, for the pieces that start in this tile.
   void CollectPiecesNear(uint32_t vertex, const Point2& point, double radius_m,
                          std::vector<uint64_t>& seen, std::vector<Hit>& hits) const {
-    const int32_t first = vertex_first_segment_[vertex];
-    const int64_t pieces = vertex_first_segment_[vertex + 1] - first;
-    if (pieces == 0) return;
-    const Point2& a = vertices_[vertex];
-    const Point2& b = vertices_[vertex + 1];
-    const internal::PieceRange range = internal::CandidatePieces(a, b, pieces, point, radius_m);
-    for (int64_t k = range.first; k <= range.last; ++k) {
-      const uint32_t s = static_cast<uint32_t>(first + k);
-      if ((seen[s / 64] >> (s % 64) & 1) != 0) continue;
-      const Point2 start =
-          PointAlongEdge(a, b, static_cast<uint32_t>(k), static_cast<uint32_t>(pieces));
-      if (TileCoordinate(start.x_m, tile_size_m_) != tile_x_ ||
-          TileCoordinate(start.y_m, tile_size_m_) != tile_y_) {
-        continue;  // another tile's piece of a border edge
-      }
-      if (internal::StartsWithin(start, point, radius_m)) {
-        seen[s / 64] |= uint64_t{1} << (s % 64);
-        hits.push_back(Hit{s, vertex});
-      }
-    }
+    internal::CollectPiecesNear(
+        vertices_, vertex_first_segment_, vertex, point, radius_m, seen,
+        [this](const Point2& start) {  // not another tile's piece of a border edge
+          return TileCoordinate(start.x_m, tile_size_m_) == tile_x_ &&
+                 TileCoordinate(start.y_m, tile_size_m_) == tile_y_;
+        },
+        [&hits, vertex](uint32_t s) {
+          hits.push_back(Hit{s, vertex});
+        });
   }
 
   absl::Status Validate(const TileEntry& entry, const TiledLaneStoreInfo& info) {

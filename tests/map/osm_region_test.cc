@@ -3,6 +3,7 @@
 // one the server's RegionCache serves, segment for segment; its area; and loader errors.
 #include "map/osm_region.h"
 
+#include <fstream>
 #include <memory>
 #include <vector>
 
@@ -87,6 +88,26 @@ TEST(OsmRegionTest, RecordsTheLoadAndItsAreaAndFailsOnAMissingFile) {
                 .status()
                 .code(),
             absl::StatusCode::kNotFound);
+}
+
+TEST(OsmRegionTest, AFileWithoutBoundsWhoseRoadsLieOnALineStillLoadsWithTheirBoxAsItsArea) {
+  const std::filesystem::path file =
+      std::filesystem::path(::testing::TempDir()) / "hivt_osm_region_one_way.osm";
+  std::ofstream(file) << R"(<?xml version="1.0" encoding="UTF-8"?>
+<osm version="0.6">
+  <node id="1" lat="40.4600" lon="-79.9500"/>
+  <node id="2" lat="40.4610" lon="-79.9490"/>
+  <way id="10"><nd ref="1"/><nd ref="2"/><tag k="highway" v="residential"/></way>
+</osm>
+)";
+  absl::StatusOr<std::shared_ptr<const OsmRegion>> region =
+      LoadOsmRegion(file, "PIT", PittsburghFrame(), OsmRegionOptions());
+  ASSERT_TRUE(region.ok()) << region.status();
+  EXPECT_GT((*region)->num_segments(), 50);
+  const LonLatBox& box = (*region)->area.box;
+  EXPECT_EQ(box.min_lon_deg, -79.95);
+  EXPECT_EQ(box.max_lat_deg, 40.461);
+  EXPECT_TRUE((*region)->area.Contains({-79.9495, 40.4605}));
 }
 
 TEST(OsmRegionTest, ARegionFarFromItsZonesCentralMeridianIsRefused) {
