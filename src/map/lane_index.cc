@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstddef>
 #include <limits>
 #include <numeric>
 #include <string>
@@ -221,13 +222,14 @@ std::vector<LaneSegment> LaneIndex::Segments(absl::Span<const int32_t> ascending
   size_t vertex = 0;
   size_t run = 0;
   for (int32_t s : ascending_numbers) {
-    vertex = static_cast<size_t>(std::upper_bound(vertex_first_segment_.begin() + vertex,
+    vertex = static_cast<size_t>(std::upper_bound(vertex_first_segment_.begin() +
+                                                      static_cast<std::ptrdiff_t>(vertex),
                                                   vertex_first_segment_.end(), s) -
                                  vertex_first_segment_.begin()) -
              1;
     run = static_cast<size_t>(
-              std::upper_bound(runs_.begin() + run, runs_.end(), vertex,
-                               [](size_t v, const Run& r) { return v < r.first_vertex; }) -
+              std::upper_bound(runs_.begin() + static_cast<std::ptrdiff_t>(run), runs_.end(),
+                               vertex, [](size_t v, const Run& r) { return v < r.first_vertex; }) -
               runs_.begin()) -
           1;
     const uint32_t piece = static_cast<uint32_t>(s - vertex_first_segment_[vertex]);

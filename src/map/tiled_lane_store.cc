@@ -7,6 +7,7 @@
 #include <cstring>
 #include <limits>
 #include <string>
+#include <system_error>
 #include <utility>
 
 #include <absl/strings/str_cat.h>
@@ -22,6 +23,9 @@
 
 namespace hivt::map {
 namespace {
+
+// errno as text; std::strerror shares one buffer between threads.
+std::string ErrnoMessage() { return std::error_code(errno, std::generic_category()).message(); }
 
 using internal::TileCoordinate;
 using internal::TileEntry;
@@ -57,8 +61,7 @@ absl::Status ReadAt(int fd, char* out, size_t size, uint64_t offset, const std::
     const ssize_t n = pread(fd, out + done, size - done, static_cast<off_t>(offset + done));
     if (n < 0 && errno == EINTR) continue;
     if (n < 0) {
-      return absl::InvalidArgumentError(
-          absl::StrCat(file, ": cannot read: ", std::strerror(errno)));
+      return absl::InvalidArgumentError(absl::StrCat(file, ": cannot read: ", ErrnoMessage()));
     }
     if (n == 0) return absl::InvalidArgumentError(absl::StrCat(file, ": truncated"));
     done += static_cast<size_t>(n);
@@ -83,7 +86,7 @@ absl::StatusOr<std::shared_ptr<OpenFile>> OpenStoreFile(const std::string& file,
                                                         uint64_t& file_bytes) {
   const int fd = open(file.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) {
-    return absl::NotFoundError(absl::StrCat(file, ": cannot open: ", std::strerror(errno)));
+    return absl::NotFoundError(absl::StrCat(file, ": cannot open: ", ErrnoMessage()));
   }
   auto open_file = std::make_shared<OpenFile>(fd);
   struct stat st {};
@@ -111,7 +114,7 @@ absl::Status ReadHeader(int fd, uint64_t file_bytes, const std::string& file,
 class MappedTile {
  public:
   static absl::StatusOr<std::shared_ptr<const MappedTile>> Map(
-      std::shared_ptr<OpenFile> file, const TileEntry& entry, const TiledLaneStoreInfo& info,
+      const std::shared_ptr<OpenFile>& file, const TileEntry& entry, const TiledLaneStoreInfo& info,
       std::shared_ptr<std::atomic<int64_t>> live_bytes) {
     static const uint64_t kPage = static_cast<uint64_t>(sysconf(_SC_PAGESIZE));
     const uint64_t map_offset = entry.offset / kPage * kPage;
@@ -121,7 +124,7 @@ class MappedTile {
     if (base == MAP_FAILED) {
       return absl::ResourceExhaustedError(absl::StrCat(info.file.string(), ": cannot map tile (",
                                                        entry.tile_x, ", ", entry.tile_y,
-                                                       "): ", std::strerror(errno)));
+                                                       "): ", ErrnoMessage()));
     }
     std::shared_ptr<MappedTile> tile(new MappedTile(base, map_bytes, std::move(live_bytes)));
     tile->blob_ = static_cast<const char*>(base) + (entry.offset - map_offset);

@@ -139,21 +139,30 @@ int ExpectSameAnswers(const LaneIndex& whole, const LaneSource& tiled,
   return with_lanes;
 }
 
+// `first`, `first + step`, ... up to `last` (integer-counted, so rounding cannot add a step).
+std::vector<double> Steps(double first, double last, double step) {
+  std::vector<double> values;
+  for (int64_t i = 0; first + static_cast<double>(i) * step <= last; ++i) {
+    values.push_back(first + static_cast<double>(i) * step);
+  }
+  return values;
+}
+
 // Scene centres on every tile border crossing the box, every `step_m` along it, at offsets up to
 // 150 m either side of it.
 std::vector<std::vector<Point2>> ScenesAlongBorders(const CityBox& box, double tile_size_m,
                                                     double step_m, std::mt19937& random) {
   const double offsets_m[] = {-150.0, -60.0, -5.0, -0.5, 0.0, 0.5, 5.0, 60.0, 150.0};
   std::vector<std::vector<Point2>> scenes;
-  for (double x = std::ceil(box.min_x_m / tile_size_m) * tile_size_m; x <= box.max_x_m;
-       x += tile_size_m) {
-    for (double y = box.min_y_m; y <= box.max_y_m; y += step_m) {
+  for (double x :
+       Steps(std::ceil(box.min_x_m / tile_size_m) * tile_size_m, box.max_x_m, tile_size_m)) {
+    for (double y : Steps(box.min_y_m, box.max_y_m, step_m)) {
       for (double offset : offsets_m) scenes.push_back(SceneAround({x + offset, y}, random));
     }
   }
-  for (double y = std::ceil(box.min_y_m / tile_size_m) * tile_size_m; y <= box.max_y_m;
-       y += tile_size_m) {
-    for (double x = box.min_x_m; x <= box.max_x_m; x += step_m) {
+  for (double y :
+       Steps(std::ceil(box.min_y_m / tile_size_m) * tile_size_m, box.max_y_m, tile_size_m)) {
+    for (double x : Steps(box.min_x_m, box.max_x_m, step_m)) {
       for (double offset : offsets_m) scenes.push_back(SceneAround({x, y + offset}, random));
     }
   }
@@ -164,76 +173,80 @@ std::vector<std::vector<Point2>> RandomScenes(const CityBox& box, int count, std
   std::uniform_real_distribution<double> x(box.min_x_m - 200.0, box.max_x_m + 200.0);
   std::uniform_real_distribution<double> y(box.min_y_m - 200.0, box.max_y_m + 200.0);
   std::vector<std::vector<Point2>> scenes;
+  scenes.reserve(static_cast<size_t>(count));
   for (int i = 0; i < count; ++i) scenes.push_back(SceneAround({x(random), y(random)}, random));
   return scenes;
 }
 
-class LiechtensteinStoreTest : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    file_ = SourceDir() / kLiechtenstein;
-    if (!std::filesystem::exists(file_)) return;
-    whole_ = new LaneIndex(WholeRegionIndex(file_, VaduzFrame()));
+// The whole-region index and two stores of the bundled Liechtenstein extract, built once for the
+// suite (they take seconds); `whole` is null when the file is missing.
+struct LiechtensteinStores {
+  std::filesystem::path file;
+  std::unique_ptr<LaneIndex> whole;
+  std::filesystem::path store_dir;  // 2 km tiles
+  std::filesystem::path small_dir;  // 300 m tiles
+};
+
+const LiechtensteinStores& Liechtenstein() {
+  static const LiechtensteinStores stores = [] {
+    LiechtensteinStores built;
+    built.file = SourceDir() / kLiechtenstein;
+    if (!std::filesystem::exists(built.file)) return built;
+    built.whole = std::make_unique<LaneIndex>(WholeRegionIndex(built.file, VaduzFrame()));
     const std::filesystem::path dir =
         std::filesystem::path(::testing::TempDir()) / "hivt_tiled_lane_store_liechtenstein";
     std::filesystem::remove_all(dir);
-    store_dir_ = new std::filesystem::path(BuildStore(file_, VaduzFrame(), 2000.0, dir / "2km"));
-    small_dir_ = new std::filesystem::path(BuildStore(file_, VaduzFrame(), 300.0, dir / "300m"));
-  }
-  static void TearDownTestSuite() {
-    delete whole_;
-    delete store_dir_;
-    delete small_dir_;
-    whole_ = nullptr;
-    store_dir_ = small_dir_ = nullptr;
-  }
+    built.store_dir = BuildStore(built.file, VaduzFrame(), 2000.0, dir / "2km");
+    built.small_dir = BuildStore(built.file, VaduzFrame(), 300.0, dir / "300m");
+    return built;
+  }();
+  return stores;
+}
+
+class LiechtensteinStoreTest : public ::testing::Test {
+ protected:
   void SetUp() override {
-    if (whole_ == nullptr) {
-      GTEST_SKIP() << "no " << file_ << " (the bundled extract of data/osm)";
+    if (Liechtenstein().whole == nullptr) {
+      GTEST_SKIP() << "no " << Liechtenstein().file << " (the bundled extract of data/osm)";
     }
   }
-
-  static std::filesystem::path file_;
-  static LaneIndex* whole_;
-  static std::filesystem::path* store_dir_;
-  static std::filesystem::path* small_dir_;
+  const LaneIndex& whole() const { return *Liechtenstein().whole; }
+  const std::filesystem::path& store_dir() const { return Liechtenstein().store_dir; }
+  const std::filesystem::path& small_dir() const { return Liechtenstein().small_dir; }
+  const std::filesystem::path& file() const { return Liechtenstein().file; }
 };
 
-std::filesystem::path LiechtensteinStoreTest::file_;
-LaneIndex* LiechtensteinStoreTest::whole_ = nullptr;
-std::filesystem::path* LiechtensteinStoreTest::store_dir_ = nullptr;
-std::filesystem::path* LiechtensteinStoreTest::small_dir_ = nullptr;
-
 TEST_F(LiechtensteinStoreTest, ScenesNearEveryTileBorderGetTheWholeRegionsSegments) {
-  std::unique_ptr<TiledLaneStore> store = OpenStore(*store_dir_);
+  std::unique_ptr<TiledLaneStore> store = OpenStore(store_dir());
   ASSERT_NE(store, nullptr);
   ASSERT_GT(store->Info().tiles_total, 20);
   std::mt19937 random(1);
   const std::vector<std::vector<Point2>> scenes =
       ScenesAlongBorders(store->Info().bbox_city, store->Info().tile_size_m, 60.0, random);
-  EXPECT_GT(ExpectSameAnswers(*whole_, *store, scenes), 1000);
+  EXPECT_GT(ExpectSameAnswers(whole(), *store, scenes), 1000);
   std::vector<std::vector<Point2>> random_scenes =
       RandomScenes(store->Info().bbox_city, 500, random);
-  EXPECT_GT(ExpectSameAnswers(*whole_, *store, random_scenes), 50);
+  EXPECT_GT(ExpectSameAnswers(whole(), *store, random_scenes), 50);
 }
 
 TEST_F(LiechtensteinStoreTest, SmallTilesCrossedByEverySceneStillGiveTheSameSegments) {
-  std::unique_ptr<TiledLaneStore> store = OpenStore(*small_dir_);
+  std::unique_ptr<TiledLaneStore> store = OpenStore(small_dir());
   ASSERT_NE(store, nullptr);
   ASSERT_GT(store->Info().tiles_total, 500);
   std::mt19937 random(2);
-  EXPECT_GT(ExpectSameAnswers(*whole_, *store, RandomScenes(store->Info().bbox_city, 2000, random)),
+  EXPECT_GT(ExpectSameAnswers(whole(), *store, RandomScenes(store->Info().bbox_city, 2000, random)),
             200);
 }
 
 TEST_F(LiechtensteinStoreTest, EvictionUnderATinyBudgetWithConcurrentReadersKeepsAnswersEqual) {
-  std::unique_ptr<TiledLaneStore> store = OpenStore(*small_dir_, /*budget_bytes=*/1);
+  std::unique_ptr<TiledLaneStore> store = OpenStore(small_dir(), /*budget_bytes=*/1);
   ASSERT_NE(store, nullptr);
   std::vector<std::thread> readers;
+  readers.reserve(4);
   for (int r = 0; r < 4; ++r) {
     readers.emplace_back([&, r] {
       std::mt19937 random(10 + r);
-      ExpectSameAnswers(*whole_, *store, RandomScenes(store->Info().bbox_city, 150, random));
+      ExpectSameAnswers(whole(), *store, RandomScenes(store->Info().bbox_city, 150, random));
     });
   }
   for (std::thread& reader : readers) reader.join();
@@ -244,7 +257,7 @@ TEST_F(LiechtensteinStoreTest, EvictionUnderATinyBudgetWithConcurrentReadersKeep
 }
 
 TEST_F(LiechtensteinStoreTest, SceneLanesHoldTheirTilesMappedBeyondTheBudget) {
-  std::unique_ptr<TiledLaneStore> store = OpenStore(*store_dir_, /*budget_bytes=*/1);
+  std::unique_ptr<TiledLaneStore> store = OpenStore(store_dir(), /*budget_bytes=*/1);
   ASSERT_NE(store, nullptr);
   // A tile corner near Vaduz (the frame's origin): the scene reads four tiles.
   const std::vector<Point2> scene = {{0.0, 0.0}, {-30.0, 20.0}};
@@ -254,7 +267,7 @@ TEST_F(LiechtensteinStoreTest, SceneLanesHoldTheirTilesMappedBeyondTheBudget) {
   EXPECT_EQ(held.tiles_loaded, 4);
   EXPECT_EQ(held.tiles_mapped, 1) << "the budget keeps the newest tile only";
   std::mt19937 random(3);
-  EXPECT_EQ(ExpectSameAnswers(*whole_, **lanes, {scene, SceneAround(scene[0], random)}), 2);
+  EXPECT_EQ(ExpectSameAnswers(whole(), **lanes, {scene, SceneAround(scene[0], random)}), 2);
   EXPECT_EQ(store->Usage().tiles_loaded, 4) << "the scene's own tiles answered it";
   lanes->reset();
   const TiledLaneStoreUsage released = store->Usage();
@@ -263,7 +276,7 @@ TEST_F(LiechtensteinStoreTest, SceneLanesHoldTheirTilesMappedBeyondTheBudget) {
 }
 
 TEST_F(LiechtensteinStoreTest, TheHeaderDescribesTheRegionAndItsSource) {
-  std::unique_ptr<TiledLaneStore> store = OpenStore(*store_dir_);
+  std::unique_ptr<TiledLaneStore> store = OpenStore(store_dir());
   ASSERT_NE(store, nullptr);
   const TiledLaneStoreInfo& info = store->Info();
   EXPECT_EQ(info.format_version, 1u);
@@ -272,9 +285,9 @@ TEST_F(LiechtensteinStoreTest, TheHeaderDescribesTheRegionAndItsSource) {
   EXPECT_EQ(info.frame.utm_zone, 32);
   EXPECT_EQ(info.frame.origin_lat_deg, 47.14);
   EXPECT_EQ(info.frame.origin_easting_m, VaduzFrame().origin_easting_m);
-  EXPECT_EQ(info.source_sha256, *FileSha256Hex(file_));
-  EXPECT_EQ(info.source_bytes, static_cast<int64_t>(std::filesystem::file_size(file_)));
-  EXPECT_EQ(info.num_segments, whole_->num_segments());
+  EXPECT_EQ(info.source_sha256, *FileSha256Hex(file()));
+  EXPECT_EQ(info.source_bytes, static_cast<int64_t>(std::filesystem::file_size(file())));
+  EXPECT_EQ(info.num_segments, whole().num_segments());
   EXPECT_EQ(info.lanes.spacing_m, RegionCacheOptions().region.lanes.spacing_m);
   EXPECT_GE(info.area.polygon.size(), 4u);
   EXPECT_LE(info.area.polygon.size(), kMaxAreaPoints);
@@ -310,8 +323,8 @@ TEST_F(TiledLaneStoreTest, ABundledExtractGivesTheWholeRegionsSegmentsEverywhere
   ASSERT_GT(store->Info().tiles_total, 10);
   std::vector<std::vector<Point2>> scenes;
   const CityBox& box = store->Info().bbox_city;
-  for (double y = box.min_y_m - 120.0; y <= box.max_y_m + 120.0; y += 37.0) {
-    for (double x = box.min_x_m - 120.0; x <= box.max_x_m + 120.0; x += 37.0) {
+  for (double y : Steps(box.min_y_m - 120.0, box.max_y_m + 120.0, 37.0)) {
+    for (double x : Steps(box.min_x_m - 120.0, box.max_x_m + 120.0, 37.0)) {
       scenes.push_back({{x, y}});
     }
   }

@@ -67,28 +67,28 @@ double AngleDiff(double a, double b) { return std::abs(WrapAngle(a - b)); }
 class PreprocessFixtureTest : public ::testing::TestWithParam<std::string> {
  protected:
   static void TearDownTestSuite() {
-    scenes_.clear();
-    features_.clear();
+    Scenes().clear();
+    Features().clear();
   }
 
   void SetUp() override {
     const std::filesystem::path dir = FixturePath("fixtures/preprocess/" + GetParam());
     if (!std::filesystem::exists(dir)) GTEST_SKIP() << "shared fixture missing: " << dir;
-    std::unique_ptr<FixtureScene>& entry = scenes_[GetParam()];
+    std::unique_ptr<FixtureScene>& entry = Scenes()[GetParam()];
     if (entry == nullptr) {
       absl::StatusOr<std::unique_ptr<FixtureScene>> loaded = testing::LoadFixtureScene(GetParam());
       ASSERT_TRUE(loaded.ok()) << loaded.status();
       entry = *std::move(loaded);
       absl::StatusOr<model::TensorDict> features = model::LoadTensorDict(dir / "features.pt");
       ASSERT_TRUE(features.ok()) << features.status();
-      features_[GetParam()] = *std::move(features);
+      Features()[GetParam()] = *std::move(features);
     }
     fixture_ = entry.get();
   }
 
   const EncodedScene& encoded() const { return fixture_->encoded; }
   const at::Tensor& Expected(const std::string& name) const {
-    const at::Tensor* tensor = model::FindTensor(features_.at(GetParam()), name);
+    const at::Tensor* tensor = model::FindTensor(Features().at(GetParam()), name);
     EXPECT_NE(tensor, nullptr) << GetParam() << ": features.pt has no " << name;
     return *tensor;
   }
@@ -100,8 +100,15 @@ class PreprocessFixtureTest : public ::testing::TestWithParam<std::string> {
   std::string What(const std::string& item) const { return GetParam() + ": " + item; }
 
   const FixtureScene* fixture_ = nullptr;
-  static inline std::map<std::string, std::unique_ptr<FixtureScene>> scenes_;
-  static inline std::map<std::string, model::TensorDict> features_;
+  // Loaded once per fixture scene for the whole suite.
+  static std::map<std::string, std::unique_ptr<FixtureScene>>& Scenes() {
+    static std::map<std::string, std::unique_ptr<FixtureScene>> scenes;
+    return scenes;
+  }
+  static std::map<std::string, model::TensorDict>& Features() {
+    static std::map<std::string, model::TensorDict> features;
+    return features;
+  }
 };
 
 TEST_P(PreprocessFixtureTest, KeepsTheFixtureNodesInTheFixtureOrder) {

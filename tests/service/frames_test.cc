@@ -498,7 +498,7 @@ CallerView EnuNearSceneView() {
 // LOCAL_UTM with `grid` the caller's frame (a UTM zone minus an origin), sent as `set_origin`
 // sets it; the map goes through WGS84 and PROJ unless the zone is Pittsburgh's.
 CallerView UtmView(std::string name, const geo::CityFrameParams& grid,
-                   std::function<void(v1::LocalFrame*)> set_origin) {
+                   const std::function<void(v1::LocalFrame*)>& set_origin) {
   std::function<geo::CityPoint(geo::CityPoint)> from_city;
   const bool same_zone = grid.utm_zone == Pittsburgh().utm_zone;
   if (same_zone) {

@@ -250,6 +250,23 @@ TEST_F(SessionServiceTest, EveryFrameIsAnsweredFromTheHistoriesTheServerKeeps) {
   EXPECT_TRUE(stream->Finish().ok());
 }
 
+TEST_F(SessionServiceTest, TheOpenNamesTheSessionsRegionInItsAnswerAndInitialMetadata) {
+  Start();
+  grpc::ClientContext context;
+  std::unique_ptr<Stream> stream = Connect(&context);
+  ASSERT_TRUE(stream->Write(Open()));
+  v1::SessionResponse response;
+  ASSERT_TRUE(stream->Read(&response));
+  ASSERT_TRUE(response.has_opened()) << response.DebugString();
+  EXPECT_EQ(response.opened().region(), "PIT");
+  const auto found = context.GetServerInitialMetadata().find("x-hivt-region");
+  ASSERT_NE(found, context.GetServerInitialMetadata().end());
+  EXPECT_EQ(std::string(found->second.data(), found->second.size()), "PIT");
+  EXPECT_EQ(Metric("hivt_scene_region_resolutions_total", {{"result", "city"}}), 1);
+  stream->WritesDone();
+  EXPECT_TRUE(stream->Finish().ok());
+}
+
 TEST_F(SessionServiceTest, ModeIdsStayWithTheirHypothesisFromFrameToFrame) {
   Start();
   grpc::ClientContext context;

@@ -306,7 +306,7 @@ std::filesystem::path WriteChangedWeights(const std::filesystem::path& weights,
     changed.insert(name, value);
   }
   const std::vector<char> bytes = torch::pickle_save(changed);
-  const std::filesystem::path path =
+  std::filesystem::path path =
       std::filesystem::path(::testing::TempDir()) / (TestName() + suffix + ".pt");
   std::ofstream(path, std::ios::binary)
       .write(bytes.data(), static_cast<std::streamsize>(bytes.size()));

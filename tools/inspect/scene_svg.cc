@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <set>
 #include <utility>
 #include <vector>
@@ -71,7 +72,8 @@ std::string RenderSceneSvg(const LoadedScene& loaded, const SvgOptions& options)
 
   // Extent: what the model reads (nodes now and their histories, kept lane segments); the
   // receptive field around it is clipped by the picture.
-  double min_x = INFINITY, max_x = -INFINITY, min_y = INFINITY, max_y = -INFINITY;
+  constexpr double kInfinity = std::numeric_limits<double>::infinity();
+  double min_x = kInfinity, max_x = -kInfinity, min_y = kInfinity, max_y = -kInfinity;
   auto extend = [&](double px, double py) {
     min_x = std::min(min_x, px);
     max_x = std::max(max_x, px);

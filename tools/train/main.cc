@@ -5,6 +5,7 @@
 // --test is refused. Exit 0 when every epoch ran, 1 on failure, 2 on usage errors (a log in two
 // splits included).
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -224,7 +225,7 @@ absl::StatusOr<std::vector<hivt::training::TrainingScene>> LoadScenes(
 }
 
 std::string Duration(double seconds) {
-  const int total = static_cast<int>(seconds + 0.5);
+  const int total = static_cast<int>(std::lround(seconds));
   return total >= 3600 ? absl::StrFormat("%d:%02d:%02d", total / 3600, total / 60 % 60, total % 60)
                        : absl::StrFormat("%d:%02d", total / 60, total % 60);
 }
