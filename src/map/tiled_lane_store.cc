@@ -542,27 +542,37 @@ std::filesystem::path TiledLaneStore::StoreFile(const std::filesystem::path& dir
   return dir / internal::kStoreFileName;
 }
 
-absl::StatusOr<TiledLaneStoreInfo> TiledLaneStore::ReadInfo(const std::filesystem::path& dir) {
-  const std::string file = StoreFile(dir).string();
-  uint64_t file_bytes = 0;
-  HIVT_ASSIGN_OR_RETURN(std::shared_ptr<OpenFile> open_file, OpenStoreFile(file, file_bytes));
+namespace {
+
+// A store's file, open, with its header and tile directory read.
+struct OpenedStore {
+  std::shared_ptr<OpenFile> file;
   TiledLaneStoreInfo info;
   std::vector<TileEntry> tiles;
-  HIVT_RETURN_IF_ERROR(ReadHeader(open_file->fd(), file_bytes, file, info, tiles));
-  return info;
+};
+
+absl::StatusOr<OpenedStore> OpenAndReadHeader(const std::filesystem::path& dir) {
+  const std::string file = TiledLaneStore::StoreFile(dir).string();
+  uint64_t file_bytes = 0;
+  OpenedStore opened;
+  HIVT_ASSIGN_OR_RETURN(opened.file, OpenStoreFile(file, file_bytes));
+  HIVT_RETURN_IF_ERROR(ReadHeader(opened.file->fd(), file_bytes, file, opened.info, opened.tiles));
+  return opened;
+}
+
+}  // namespace
+
+absl::StatusOr<TiledLaneStoreInfo> TiledLaneStore::ReadInfo(const std::filesystem::path& dir) {
+  HIVT_ASSIGN_OR_RETURN(OpenedStore opened, OpenAndReadHeader(dir));
+  return std::move(opened.info);
 }
 
 absl::StatusOr<std::unique_ptr<TiledLaneStore>> TiledLaneStore::Open(
     const std::filesystem::path& dir, const TiledLaneStoreOptions& options) {
   HIVT_RETURN_IF_ERROR(options.Validate());
-  const std::string file = StoreFile(dir).string();
-  uint64_t file_bytes = 0;
-  HIVT_ASSIGN_OR_RETURN(std::shared_ptr<OpenFile> open_file, OpenStoreFile(file, file_bytes));
-  TiledLaneStoreInfo info;
-  std::vector<TileEntry> tiles;
-  HIVT_RETURN_IF_ERROR(ReadHeader(open_file->fd(), file_bytes, file, info, tiles));
-  return std::unique_ptr<TiledLaneStore>(new TiledLaneStore(
-      std::make_shared<Core>(std::move(info), std::move(tiles), std::move(open_file), options)));
+  HIVT_ASSIGN_OR_RETURN(OpenedStore opened, OpenAndReadHeader(dir));
+  return std::unique_ptr<TiledLaneStore>(new TiledLaneStore(std::make_shared<Core>(
+      std::move(opened.info), std::move(opened.tiles), std::move(opened.file), options)));
 }
 
 TiledLaneStore::TiledLaneStore(std::shared_ptr<Core> core) : core_(std::move(core)) {}
