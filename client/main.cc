@@ -2,6 +2,7 @@
 // (a table, or JSON with --json); logs and errors to stderr.
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
@@ -90,7 +91,7 @@ std::shared_ptr<grpc::Channel> MakeChannel(const CommonOptions& options) {
       hivt::client::MakeChannel(options.target, options.security, args);
   if (!channel.ok()) {
     std::fprintf(stderr, "error: %s\n", channel.status().ToString().c_str());
-    std::exit(kExitUsage);
+    std::exit(kExitUsage);  // NOLINT(concurrency-mt-unsafe): before any thread of the client
   }
   return *std::move(channel);
 }
@@ -388,7 +389,8 @@ double Percentile(std::vector<double> values, double q) {
   if (values.empty()) return 0.0;
   std::sort(values.begin(), values.end());
   const size_t index =
-      std::min(values.size() - 1, static_cast<size_t>(q * (values.size() - 1) + 0.5));
+      std::min(values.size() - 1,
+               static_cast<size_t>(std::llround(q * static_cast<double>(values.size() - 1))));
   return values[index];
 }
 
@@ -449,7 +451,7 @@ int RunEval(const CommonOptions& options, const EvalOptions& eval) {
   }
   // Table rows: group/class/k at the full horizon.
   const struct {
-    const char* name;
+    const char* name = nullptr;
     hivt::client::EvalKey key;
   } kGroups[] = {{"focal/k1", {"focal", "all", 1, 60}},
                  {"focal/k6", {"focal", "all", 6, 60}},

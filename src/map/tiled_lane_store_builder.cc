@@ -322,7 +322,8 @@ std::string NewStoreVersion() {
 }
 
 absl::Status ErrnoError(absl::string_view what, const std::filesystem::path& path) {
-  return absl::UnavailableError(absl::StrCat(what, " ", path.string(), ": ", std::strerror(errno)));
+  return absl::UnavailableError(absl::StrCat(
+      what, " ", path.string(), ": ", std::error_code(errno, std::generic_category()).message()));
 }
 
 absl::Status WriteAll(int fd, const std::string& bytes, uint64_t offset,

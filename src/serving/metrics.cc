@@ -409,6 +409,7 @@ void Metrics::BuildRegionMetrics(prometheus::Registry& registry) {
                                              .Register(registry)
                                              .Add({{"source", "osm"}});
   std::vector<std::string> av2;
+  av2.reserve(scene::kNumCities);
   for (int c = 0; c < scene::kNumCities; ++c) {
     av2.emplace_back(scene::CityCode(static_cast<scene::City>(c)));
   }

@@ -610,9 +610,9 @@ absl::Status TrafficOptions::Validate() const {
   return absl::OkStatus();
 }
 
-absl::StatusOr<SimulatedScene> SimulateTraffic(const RoadGraph& graph, std::string city,
+absl::StatusOr<SimulatedScene> SimulateTraffic(const RoadGraph& graph, const std::string& city,
                                                const TrafficOptions& options, uint64_t seed,
-                                               std::string scenario_id) {
+                                               const std::string& scenario_id) {
   if (absl::Status valid = options.Validate(); !valid.ok()) return valid;
   std::vector<int> vehicle_lanes;
   for (size_t k = 0; k < graph.lanes.size(); ++k) {

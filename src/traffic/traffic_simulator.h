@@ -68,9 +68,9 @@ struct SimulatedScene {
 // One scene drawn from `seed`; the same graph, options and seed give the same scene. Fails with
 // INVALID_ARGUMENT for invalid options and FAILED_PRECONDITION when the graph has no vehicle lane
 // or no draw gives a moving vehicle observed throughout near the ego (the focal agent).
-absl::StatusOr<SimulatedScene> SimulateTraffic(const RoadGraph& graph, std::string city,
+absl::StatusOr<SimulatedScene> SimulateTraffic(const RoadGraph& graph, const std::string& city,
                                                const TrafficOptions& options, uint64_t seed,
-                                               std::string scenario_id);
+                                               const std::string& scenario_id);
 
 // The scene as an AV2 scenario.csv: one row per track and observed step, the columns (and their
 // order) of the AV2 files, positions in millimetres.

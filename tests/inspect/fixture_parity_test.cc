@@ -7,6 +7,7 @@
 #include <string>
 #include <utility>
 
+#include <absl/strings/str_cat.h>
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -133,7 +134,7 @@ TEST_P(OsmFixtureCompareTest, WritesEverySourceAtBothReceptiveFieldsAndComparesC
     }
     for (const std::string& osm : files) {
       for (double radius : {125.0, 100.0}) {
-        SCOPED_TRACE(name + " from " + osm + " at " + std::to_string(radius) + " m");
+        SCOPED_TRACE(absl::StrCat(name, " from ", osm, " at ", radius, " m"));
         const std::filesystem::path osm_file = FixturePath(osm);
         const map::OsmLanes& lanes = CachedOsm(osm_file, *scenario->scene.city);
         const std::filesystem::path out = FreshTempDir() / std::to_string(static_cast<int>(radius));

@@ -32,7 +32,7 @@ std::string TestName() { return ::testing::UnitTest::GetInstance()->current_test
 
 // A file that is not OSM at all: its region must fail with a reason, the others stay up.
 fs::path WriteBrokenOsm() {
-  const fs::path path = fs::path(::testing::TempDir()) / (TestName() + "_broken.osm");
+  fs::path path = fs::path(::testing::TempDir()) / (TestName() + "_broken.osm");
   std::ofstream(path) << "this is not an OpenStreetMap file\n";
   return path;
 }

@@ -36,7 +36,7 @@ absl::Time Soon() { return absl::Now() + absl::Seconds(60); }  // safety net, ne
 std::filesystem::path TempCopy(const std::filesystem::path& source, const std::string& name) {
   const std::filesystem::path dir = std::filesystem::temp_directory_path() / "hivt_region_cache";
   std::filesystem::create_directories(dir);
-  const std::filesystem::path copy = dir / name;
+  std::filesystem::path copy = dir / name;
   std::filesystem::copy_file(source, copy, std::filesystem::copy_options::overwrite_existing);
   return copy;
 }
