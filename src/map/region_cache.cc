@@ -1,6 +1,7 @@
 #include "map/region_cache.h"
 
 #include <algorithm>
+#include <exception>
 #include <system_error>
 #include <utility>
 
@@ -26,6 +27,23 @@ std::filesystem::path WatchedFile(const std::filesystem::path& path) {
 }
 
 }  // namespace
+
+// On the loader thread: an exception (an allocation for a region too large) fails this load,
+// like any other reason, instead of ending the thread and the process with it.
+absl::StatusOr<std::shared_ptr<const OsmRegion>> RegionCache::LoadRegion(const RegionConfig& config,
+                                                                         const std::string& name,
+                                                                         int64_t version) const {
+  try {
+    if (IsTiledStore(config.osm_path)) {
+      return OpenTiledRegion(config.osm_path, name, *config.frame,
+                             TiledLaneStoreOptions{options_.memory_budget_bytes}, version);
+    }
+    return LoadOsmRegion(config.osm_path, name, *config.frame, options_.region, version);
+  } catch (const std::exception& e) {
+    return absl::ResourceExhaustedError(
+        absl::StrCat(config.osm_path.string(), ": loading the region failed: ", e.what()));
+  }
+}
 
 absl::string_view RegionStateName(RegionState state) {
   switch (state) {
@@ -163,11 +181,7 @@ void RegionCache::LoaderLoop() {
       size = std::filesystem::file_size(file, error);
     }
     // Outside the lock.
-    absl::StatusOr<std::shared_ptr<const OsmRegion>> loaded =
-        IsTiledStore(config.osm_path)
-            ? OpenTiledRegion(config.osm_path, name, *config.frame,
-                              TiledLaneStoreOptions{options_.memory_budget_bytes}, version)
-            : LoadOsmRegion(config.osm_path, name, *config.frame, options_.region, version);
+    absl::StatusOr<std::shared_ptr<const OsmRegion>> loaded = LoadRegion(config, name, version);
     if (options_.test_hooks.before_publish) options_.test_hooks.before_publish(name);
     hivt::MutexLock lock(&mu_);
     Slot& slot = slots_[name];

@@ -154,6 +154,9 @@ class RegionCache : public RegionDirectory {
 
   RegionCache(const RegionCacheOptions& options, RegionCacheObserver* observer);
   void LoaderLoop();
+  absl::StatusOr<std::shared_ptr<const OsmRegion>> LoadRegion(const RegionConfig& config,
+                                                              const std::string& name,
+                                                              int64_t version) const;
   void EnqueueLocked(const std::string& code, Slot& slot) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   bool FileChangedLocked(const Slot& slot) const ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   std::vector<std::string> EvictOverBudgetLocked(const std::string& keep)
