@@ -1,5 +1,6 @@
-# HD map (AV2 JSON) sources; OSM (libosmium) sources. Both produce map::LanePolyline.
-set(hivt_map_hd_sources hd_map_loader.cc lane_polyline.cc lane_index.cc hd_map_store.cc)
+# HD map (AV2 JSON, Lanelet2) sources; OSM (libosmium) sources. Both produce map::LanePolyline.
+set(hivt_map_hd_sources hd_map_loader.cc lane_polyline.cc lane_index.cc hd_map_store.cc
+                        lanelet2_map.cc)
 set(hivt_map_osm_sources osm_loader.cc osm_lanes.cc osm_region.cc region_area.cc region_cache.cc)
 # Tiled lane stores: country-scale OSM regions on disk, memory-mapped by tile.
 set(hivt_map_tiled_sources tiled_lane_store.cc tiled_lane_store_builder.cc

@@ -26,6 +26,7 @@ constexpr NamedValue<MapSource> kMapSourceNames[] = {
     {MapSource::kOsm, "osm"},
     {MapSource::kNone, "none"},
     {MapSource::kAuto, "auto"},
+    {MapSource::kLanelet2, "lanelet2"},
 };
 
 struct CityNames {

@@ -44,7 +44,8 @@ inline constexpr int kNumObjectTypes = 10;
 // The agent's part in the scene (AV2 object_category 3 focal, 2 scored; the ego vehicle).
 enum class AgentRole { kOther, kFocal, kScored, kAv };
 
-enum class MapSource { kHd, kOsm, kNone, kAuto };
+// kLanelet2: a Lanelet2 map (inline or preloaded by name), served like an HD map.
+enum class MapSource { kHd, kOsm, kNone, kAuto, kLanelet2 };
 
 // Which agents the caller wants forecast.
 enum class AgentSelection { kAll, kScored, kFocal };
@@ -151,7 +152,7 @@ std::optional<ObjectType> ObjectTypeFromName(std::string_view name);
 std::string_view CityCode(City city);
 std::string_view CityName(City city);
 std::optional<City> CityFromCodeOrName(std::string_view code_or_name);
-// "hd", "osm", "none", "auto" and back; nullopt for any other name.
+// "hd", "osm", "none", "auto", "lanelet2" and back; nullopt for any other name.
 std::string_view MapSourceName(MapSource source);
 std::optional<MapSource> MapSourceFromName(std::string_view name);
 
