@@ -160,8 +160,35 @@ absl::Status HivtServer::LoadMaps() {
       return cache->Get(region, deadline);
     };
   }
+  // Preloaded Lanelet2 maps: a region cache of their own, loaded at start off the request path.
+  lanelet2_health_ =
+      std::make_unique<service::RegionHealth>(metrics_->ForLanelet2Maps(), "lanelet2");
+  serving::Lanelet2Maps lanelet2;
+  lanelet2.options = config_.maps.lanelet2.Options();
+  if (!config_.maps.lanelet2.maps.empty()) {
+    std::vector<std::string> names;
+    for (const auto& preloaded : config_.maps.lanelet2.maps) names.push_back(preloaded.name);
+    metrics_->ForLanelet2Maps().AddRegions(names);
+    absl::StatusOr<std::unique_ptr<map::RegionCache>> cache =
+        map::RegionCache::Create(config_.maps.Lanelet2CacheOptions(), lanelet2_health_.get());
+    if (!cache.ok()) {
+      spdlog::error("lanelet2_maps_failed status={}", cache.status().ToString());
+      return cache.status();
+    }
+    lanelet2_maps_ = *std::move(cache);
+    for (const auto& preloaded : config_.maps.lanelet2.maps) {
+      lanelet2_map_names_.push_back(preloaded.name);
+      spdlog::info("lanelet2_map name={} file={} region={}", preloaded.name,
+                   preloaded.file.string(), preloaded.region);
+    }
+    lanelet2.preloaded = [cache = lanelet2_maps_.get()](const std::string& name,
+                                                        absl::Time deadline) {
+      return cache->Get(name, deadline);
+    };
+  }
   map_resolver_ = std::make_unique<serving::MapResolver>(
-      config_.predictor.map_policy, *hd_maps_, std::move(osm_lookup), &metrics_->ForInlineMaps());
+      config_.predictor.map_policy, *hd_maps_, std::move(osm_lookup), &metrics_->ForInlineMaps(),
+      std::move(lanelet2));
   return absl::OkStatus();
 }
 
@@ -192,8 +219,8 @@ void HivtServer::StartBatching() {
       sessions_.get(), osm_regions_.get());
   model_service_ = std::make_unique<service::ModelServiceImpl>(predictor_->Models(), *metrics_);
   region_loads_ = std::make_unique<serving::ThreadPoolScheduler>("region-load", 1);
-  map_service_ =
-      std::make_unique<service::MapServiceImpl>(osm_regions_.get(), *region_loads_, *metrics_);
+  map_service_ = std::make_unique<service::MapServiceImpl>(osm_regions_.get(), *region_loads_,
+                                                           *metrics_, lanelet2_maps_.get());
 }
 
 absl::Status HivtServer::Serve() {
@@ -225,6 +252,7 @@ absl::Status HivtServer::Serve() {
   health_->SetServingStatus(true);
   health_->SetServingStatus(kPredictionServiceName, true);
   region_health_->Attach(health_, osm_region_names_);
+  lanelet2_health_->Attach(health_, lanelet2_map_names_);
   spdlog::info(
       "server_started listen={}:{} metrics={} predictor={} workers={} intra_op_threads={} "
       "max_batch_scenes={} max_batch_delay_ms={} tls={}",
@@ -263,6 +291,7 @@ absl::Status HivtServer::Drain(absl::Time deadline) {
   // A prepare thread waiting for an OSM load would hold prepare_pool_->Stop() until its call's
   // deadline: the cache ends such waits first.
   if (osm_regions_ != nullptr) osm_regions_->Shutdown();
+  if (lanelet2_maps_ != nullptr) lanelet2_maps_->Shutdown();
   pool_stopper_ = std::thread([this] {
     batch_pool_->Stop();
     prepare_pool_->Stop();
@@ -274,7 +303,9 @@ absl::Status HivtServer::Drain(absl::Time deadline) {
         "work still running at the drain deadline; every call was answered");
   }
   pool_stopper_.join();
-  osm_regions_.reset();  // its loader reports to the health service, which goes with the server
+  // Their loaders report to the health service, which goes with the server.
+  osm_regions_.reset();
+  lanelet2_maps_.reset();
   return absl::OkStatus();
 }
 

@@ -51,8 +51,8 @@ inline constexpr char kPredictionServiceName[] = "hivt.v1.PredictionService";
 class HivtServer {
  public:
   // Everything but the gRPC port, the predictor warmed up. A step that fails logs one error line
-  // naming it (metrics_listen_failed, hd_maps_failed, osm_regions_failed, model_load_failed,
-  // warm_up_failed) and its status is returned.
+  // naming it (metrics_listen_failed, hd_maps_failed, osm_regions_failed, lanelet2_maps_failed,
+  // model_load_failed, warm_up_failed) and its status is returned.
   static absl::StatusOr<std::unique_ptr<HivtServer>> Create(const ServerConfig& config);
   HivtServer(const HivtServer&) = delete;
   HivtServer& operator=(const HivtServer&) = delete;
@@ -87,6 +87,9 @@ class HivtServer {
   std::unique_ptr<service::RegionHealth> region_health_;
   std::unique_ptr<map::RegionCache> osm_regions_;  // null without OSM regions
   std::vector<std::string> osm_region_names_;
+  std::unique_ptr<service::RegionHealth> lanelet2_health_;
+  std::unique_ptr<map::RegionCache> lanelet2_maps_;  // null without preloaded Lanelet2 maps
+  std::vector<std::string> lanelet2_map_names_;
   std::unique_ptr<serving::MapResolver> map_resolver_;
   std::unique_ptr<serving::Predictor> predictor_;
   RealClock clock_;

@@ -20,6 +20,7 @@
 #include "common/status_macros.h"
 #include "geo/city_frame.h"
 #include "geo/utm_frame.h"
+#include "map/region_area.h"
 
 namespace hivt::server {
 
@@ -416,6 +417,69 @@ Field Regions(absl::string_view doc) {
   return field;
 }
 
+// maps.lanelet2.maps: name -> {file, region}. None by default.
+Field Lanelet2Maps(absl::string_view doc) {
+  Field field = Blank("maps", doc);
+  field.read = [](const ConfigNode& lanelet2, Draft& draft) -> absl::Status {
+    HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> maps, lanelet2.Child("maps"));
+    if (!maps) return absl::OkStatus();
+    std::vector<Lanelet2Config::Preloaded>& listed = draft.config.maps.lanelet2.maps;
+    listed.clear();
+    for (const std::string& name : maps->Keys()) {
+      const std::string path = absl::StrCat("maps.lanelet2.maps.", name);
+      if (!maps->HasMapping(name)) {
+        return absl::InvalidArgumentError(path + ": expected {file: FILE, region: REGION}");
+      }
+      HIVT_ASSIGN_OR_RETURN(std::optional<ConfigNode> entry, maps->Child(name));
+      HIVT_RETURN_IF_ERROR(entry->CheckKeys({"file", "region"}));
+      Lanelet2Config::Preloaded map;
+      map.name = name;
+      HIVT_RETURN_IF_ERROR(ReadPathValue(*entry, "file", &map.file));
+      HIVT_RETURN_IF_ERROR(entry->Read("region", &map.region));
+      if (map.file.empty()) return absl::InvalidArgumentError(path + ".file: required");
+      if (map.region.empty()) {
+        return absl::InvalidArgumentError(
+            path +
+            ".region: required (a region of maps.osm.regions or an AV2 code: the map is "
+            "built in its frame)");
+      }
+      listed.push_back(std::move(map));
+    }
+    return absl::OkStatus();
+  };
+  field.print = [](const Draft& draft, const std::filesystem::path& base) {
+    Printed printed;
+    printed.entries.emplace();
+    for (const Lanelet2Config::Preloaded& map : draft.config.maps.lanelet2.maps) {
+      printed.entries->emplace_back(
+          map.name,
+          absl::StrFormat("file: %s\nregion: %s", PrintedPath(map.file, base), map.region));
+    }
+    return printed;
+  };
+  field.check = [](const Draft& draft) -> absl::Status {
+    for (const Lanelet2Config::Preloaded& map : draft.config.maps.lanelet2.maps) {
+      HIVT_RETURN_IF_ERROR(map::ValidateRegionName(map.name, map.name));
+      if (geo::FindAv2CityFrame(map.name).ok()) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(map.name, ": an AV2 code names an OSM region; give the map a name"));
+      }
+      const std::vector<map::RegionConfig>& regions = draft.config.maps.osm.regions;
+      const bool known =
+          geo::FindAv2CityFrame(map.region).ok() ||
+          std::any_of(regions.begin(), regions.end(),
+                      [&](const map::RegionConfig& region) { return region.name == map.region; });
+      if (!known) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(map.name, ".region: \"", map.region,
+                         "\" is neither a region of maps.osm.regions nor an AV2 code"));
+      }
+    }
+    return absl::OkStatus();
+  };
+  return field;
+}
+
 // predictor.models.osm and .none: a model directory, or none (the hd model serves).
 template <typename Access>
 Field OptionalModel(absl::string_view key, Access access, absl::string_view doc) {
@@ -621,7 +685,7 @@ Field ModelsSection() {
   Field models = Section(
       "models",
       "model directories (card.json + weights.pt, docs/model-card.md) per map source a scene "
-      "ends up with; osm or none left out: the hd model serves those scenes",
+      "ends up with; osm, none or lanelet2 left out: the hd model serves those scenes",
       {
           std::move(hd),
           OptionalModel(
@@ -629,12 +693,16 @@ Field ModelsSection() {
               "OpenStreetMap lanes"),
           OptionalModel(
               "none", [](auto& d) -> auto& { return d.config.predictor.hivt.none; }, "no map"),
+          OptionalModel(
+              "lanelet2", [](auto& d) -> auto& { return d.config.predictor.hivt.lanelet2; },
+              "Lanelet2 lanes (HD-like: the hd model serves them unless named)"),
       });
   models.replace = [](Draft& draft) {
     serving::HivtPredictorOptions& hivt = draft.config.predictor.hivt;
     hivt.hd = {};
     hivt.osm.reset();
     hivt.none.reset();
+    hivt.lanelet2.reset();
   };
   models.shown = [](const Draft& draft) { return !StatesModelInConfig(draft); };
   return models;
@@ -661,7 +729,7 @@ std::vector<Field> PredictorFields() {
           std::vector<Name<serving::MissingMapPolicy>>{
               {"fallback", serving::MissingMapPolicy::kFallback},
               {"fail", serving::MissingMapPolicy::kFailedPrecondition}},
-          "fallback: HD->OSM->none, flagged; fail: FAILED_PRECONDITION"),
+          "fallback: HD->Lanelet2->OSM->none, flagged; fail: FAILED_PRECONDITION"),
       Names(
           "on_model_failure",
           [](auto& d) -> auto& { return d.config.predictor.hivt.on_model_failure; },
@@ -712,6 +780,30 @@ std::vector<Field> MapsFields() {
                           {"unavailable", serving::WhileOsmLoading::kUnavailable},
                           {"fallback", serving::WhileOsmLoading::kFallback}},
                       "wait (until the request's deadline), unavailable, fallback"),
+              }),
+      Section("lanelet2", "Lanelet2 maps (map source LANELET2 and AUTO), inline and preloaded",
+              {
+                  Lanelet2Maps("preloaded maps: name -> {file: FILE.osm, region: REGION}, built "
+                               "in that OSM region's (or AV2 city's) frame; none by default"),
+                  Text(
+                      "lane_subtypes",
+                      [](auto& d) -> auto& { return d.config.maps.lanelet2.lane_subtypes; },
+                      "comma-separated lanelet subtypes that become lanes; others are dropped",
+                      Quoting::kPlain,
+                      [](const std::string& subtypes) {
+                        return subtypes.empty() ? absl::InvalidArgumentError(
+                                                      "name at least one subtype (road, ...)")
+                                                : absl::OkStatus();
+                      }),
+                  Value(
+                      "max_piece_length_m",
+                      [](auto& d) -> auto& { return d.config.maps.lanelet2.max_piece_length_m; },
+                      "a longer lanelet is cut into pieces no longer, as AV2 lane segments are",
+                      AtLeast(1)),
+                  Value(
+                      "reload_on_change",
+                      [](auto& d) -> auto& { return d.config.maps.lanelet2.reload_on_change; },
+                      "a changed preloaded file is reloaded; requests keep their version"),
               }),
   };
 }
@@ -1110,6 +1202,35 @@ std::string ToYaml(const ServerConfig& config, const std::filesystem::path& path
   std::string out;
   PrintFields(ConfigTable(), DraftOf(config), paths_relative_to, 0, out);
   return out;
+}
+
+map::Lanelet2Options Lanelet2Config::Options() const {
+  map::Lanelet2Options options;
+  options.lane_subtypes = absl::StrSplit(
+      lane_subtypes, ',', [](absl::string_view subtype) { return !subtype.empty(); });
+  options.max_piece_length_m = max_piece_length_m;
+  return options;
+}
+
+map::RegionCacheOptions MapsConfig::Lanelet2CacheOptions() const {
+  map::RegionCacheOptions options;
+  options.preload = true;
+  options.reload_on_change = lanelet2.reload_on_change;
+  for (const Lanelet2Config::Preloaded& preloaded : lanelet2.maps) {
+    std::optional<geo::CityFrameParams> frame;
+    if (absl::StatusOr<geo::CityFrameParams> av2 = geo::FindAv2CityFrame(preloaded.region);
+        av2.ok()) {
+      frame = *av2;
+    }
+    for (const map::RegionConfig& region : osm.regions) {
+      if (region.name == preloaded.region && region.frame) frame = *region.frame;
+    }
+    options.regions.emplace_back(preloaded.name, preloaded.file, std::move(frame));
+  }
+  options.load = [read = lanelet2.Options()](const map::RegionConfig& config, int64_t version) {
+    return map::LoadLanelet2Region(config.osm_path, config.name, *config.frame, read, version);
+  };
+  return options;
 }
 
 }  // namespace hivt::server

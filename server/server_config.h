@@ -9,9 +9,11 @@
 #include <vector>
 
 #include <absl/status/statusor.h>
+#include <absl/strings/str_join.h>
 #include <absl/strings/string_view.h>
 #include <absl/time/time.h>
 
+#include "map/lanelet2_map.h"
 #include "map/region_cache.h"
 #include "scene/validation.h"
 #include "service/session_options.h"
@@ -51,10 +53,33 @@ struct PredictorConfig {
   serving::MapPolicy map_policy;  // predictor.on_missing_map, maps.osm.while_loading
 };
 
+// maps.lanelet2: how Lanelet2 maps are read (inline and preloaded), and the preloaded ones.
+struct Lanelet2Config {
+  struct Preloaded {
+    std::string name;
+    std::filesystem::path file;
+    // An OSM region of maps.osm.regions or an AV2 code: the map is built in its frame, and a
+    // scene naming the map is served in it.
+    std::string region;
+  };
+  std::vector<Preloaded> maps;  // by name
+  // Comma-separated lanelet subtypes that become lanes (map::Lanelet2Options::lane_subtypes).
+  std::string lane_subtypes = absl::StrJoin(map::Lanelet2Options().lane_subtypes, ",");
+  double max_piece_length_m = map::Lanelet2Options().max_piece_length_m;
+  bool reload_on_change = true;
+
+  map::Lanelet2Options Options() const;
+};
+
 struct MapsConfig {
   std::string hd_map_dir;  // every log_map_archive_*.json here is preloaded at start (pinned)
   int hd_memory_budget_mb = 256;  // parsed HD maps (inline ones with their JSON); inline: LRU
   map::RegionCacheOptions osm = BundledOsmOptions();  // OSM regions per city (maps.osm)
+  Lanelet2Config lanelet2;
+
+  // The cache of the preloaded Lanelet2 maps, each in its region's frame (loaded at start, off
+  // the request path); NOT_FOUND-free: an unknown region was refused when the config was read.
+  map::RegionCacheOptions Lanelet2CacheOptions() const;
 };
 
 struct ServerConfig {

@@ -11,8 +11,9 @@ hivt_add_library(map
   PRIVATE_DEPS nlohmann_json::nlohmann_json Osmium::Osmium absl::synchronization absl::hash)
 # libosmium 2.18's XML coordinate parser multiplies by 10 per exponent digit before its range
 # check, a signed overflow on input such as lon="1e99999" (fuzz/corpus/osm_xml_fuzzer); the value
-# is then rejected. Its template is instantiated here, so sanitizer builds skip that one check here.
+# is then rejected (fuzz/corpus/lanelet2_fuzzer too). Its template is instantiated in the two
+# readers, so sanitizer builds skip that one check there.
 if(HIVT_SANITIZE MATCHES "undefined")
-  set_source_files_properties(osm_loader.cc PROPERTIES COMPILE_OPTIONS
+  set_source_files_properties(osm_loader.cc lanelet2_map.cc PROPERTIES COMPILE_OPTIONS
                               -fno-sanitize=signed-integer-overflow)
 endif()

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include <absl/hash/hash.h>
+#include <absl/strings/match.h>
 #include <absl/strings/str_cat.h>
 #include <absl/strings/strip.h>
 
@@ -151,9 +152,9 @@ absl::StatusOr<std::shared_ptr<const HdMap>> HdMapStore::Get(absl::string_view m
 }
 
 absl::StatusOr<std::shared_ptr<const HdMap>> HdMapStore::GetByContentId(
-    absl::string_view content_id) {
+    absl::string_view content_id, absl::string_view key_prefix) {
   hivt::MutexLock lock(&mu_);
-  const auto it = entries_.find(std::string(content_id));
+  const auto it = entries_.find(absl::StrCat(key_prefix, content_id));
   if (it == entries_.end() || !it->second.json_hash.has_value()) {
     return MakeError(absl::StatusCode::kNotFound, ErrorReason::kMapUnavailable,
                      absl::StrCat(content_id, " not held"));
@@ -164,7 +165,9 @@ absl::StatusOr<std::shared_ptr<const HdMap>> HdMapStore::GetByContentId(
 
 std::optional<HdMapStore::Inserted> HdMapStore::FindSameBytes(absl::string_view json,
                                                               absl::string_view map_id,
-                                                              std::optional<size_t> json_hash) {
+                                                              std::optional<size_t> json_hash,
+                                                              absl::string_view key_prefix) {
+  const std::string content_keys = absl::StrCat(key_prefix, kContentIdPrefix);
   struct Candidate {
     std::string map_id;
     std::shared_ptr<const HdMap> map;
@@ -181,7 +184,10 @@ std::optional<HdMapStore::Inserted> HdMapStore::FindSameBytes(absl::string_view 
     };
     if (json_hash.has_value()) {
       const auto [begin, end] = content_index_.equal_range(*json_hash);
-      for (auto it = begin; it != end; ++it) consider(it->second);
+      for (auto it = begin; it != end; ++it) {
+        // Equal bytes of another format, or built in another frame, are another map.
+        if (absl::StartsWith(it->second, content_keys)) consider(it->second);
+      }
     } else {
       consider(std::string(map_id));
     }
@@ -192,22 +198,42 @@ std::optional<HdMapStore::Inserted> HdMapStore::FindSameBytes(absl::string_view 
     // Unless evicted or replaced meanwhile; the caller gets the map either way.
     const auto it = entries_.find(candidate.map_id);
     if (it != entries_.end() && it->second.map == candidate.map) TouchLocked(it->second);
-    return Inserted{std::move(candidate.map_id), std::move(candidate.map), /*parsed=*/false};
+    return Inserted{candidate.map_id.substr(key_prefix.size()), std::move(candidate.map),
+                    /*parsed=*/false};
   }
   return std::nullopt;
 }
 
 absl::StatusOr<HdMapStore::Inserted> HdMapStore::Insert(absl::string_view json,
                                                         absl::string_view map_id) {
+  return InsertBytes(json, map_id, /*key_prefix=*/{}, [this](absl::string_view bytes) {
+    return ParseHdMapJson(bytes, options_.map);
+  });
+}
+
+absl::StatusOr<HdMapStore::Inserted> HdMapStore::InsertAs(const Format& format,
+                                                          absl::string_view bytes) {
+  if (format.key_prefix.empty() || absl::StartsWith(format.key_prefix, kContentIdPrefix)) {
+    return absl::InternalError("HdMapStore::InsertAs: a format needs its own key prefix");
+  }
+  return InsertBytes(bytes, /*map_id=*/{}, format.key_prefix, format.parse);
+}
+
+absl::StatusOr<HdMapStore::Inserted> HdMapStore::InsertBytes(
+    absl::string_view json, absl::string_view map_id, absl::string_view key_prefix,
+    const std::function<absl::StatusOr<HdMap>(absl::string_view)>& parse) {
   // Hashed outside the lock; only maps stored under their content id are filed by it.
   const std::optional<size_t> json_hash =
       map_id.empty() ? std::optional<size_t>(FastHash(json)) : std::nullopt;
-  if (std::optional<Inserted> held = FindSameBytes(json, map_id, json_hash)) {
+  if (std::optional<Inserted> held = FindSameBytes(json, map_id, json_hash, key_prefix)) {
     return *std::move(held);
   }
 
   std::string digest = Sha256Hex(json);
-  std::string key = map_id.empty() ? KeyOfDigest(digest) : std::string(map_id);
+  std::string key =
+      map_id.empty() ? absl::StrCat(key_prefix, KeyOfDigest(digest)) : std::string(map_id);
+  // What the caller knows the map by.
+  auto public_id = [&key, key_prefix] { return key.substr(key_prefix.size()); };
   auto pinned_conflict = [&key] {
     return MakeError(absl::StatusCode::kFailedPrecondition, ErrorReason::kInvalidMap,
                      absl::StrCat("hd_map.log_map_id: \"", key,
@@ -221,13 +247,13 @@ absl::StatusOr<HdMapStore::Inserted> HdMapStore::Insert(absl::string_view json,
       // A preloaded file's bytes, or bytes another request stored since FindSameBytes looked.
       if (it->second.content_digest == digest) {
         TouchLocked(it->second);
-        return Inserted{key, it->second.map, /*parsed=*/false};
+        return Inserted{public_id(), it->second.map, /*parsed=*/false};
       }
       if (it->second.pinned) return pinned_conflict();
     }
   }
 
-  HIVT_ASSIGN_OR_RETURN(HdMap parsed, ParseHdMapJson(json, options_.map));
+  HIVT_ASSIGN_OR_RETURN(HdMap parsed, parse(json));
   Entry entry;
   entry.bytes = static_cast<int64_t>(parsed.ApproximateBytes() + json.size());
   entry.map = std::make_shared<const HdMap>(std::move(parsed));
@@ -240,14 +266,14 @@ absl::StatusOr<HdMapStore::Inserted> HdMapStore::Insert(absl::string_view json,
     return MakeError(
         absl::StatusCode::kResourceExhausted, ErrorReason::kInvalidMap,
         absl::StrCat("the map takes ", entry.bytes,
-                     " bytes parsed and as JSON; the map budget has ",
+                     " bytes parsed and as sent; the map budget has ",
                      options_.memory_budget_bytes - pinned_bytes_, " bytes for inline maps"));
   }
   // Another request may have stored this id while we parsed.
   if (const auto it = entries_.find(key); it != entries_.end()) {
     if (it->second.content_digest == entry.content_digest) {
       TouchLocked(it->second);
-      return Inserted{key, it->second.map, /*parsed=*/true};
+      return Inserted{public_id(), it->second.map, /*parsed=*/true};
     }
     if (it->second.pinned) return pinned_conflict();
     EraseLocked(key);
@@ -259,7 +285,7 @@ absl::StatusOr<HdMapStore::Inserted> HdMapStore::Insert(absl::string_view json,
   std::shared_ptr<const HdMap> map = entry.map;
   entries_.emplace(key, std::move(entry));
   EvictOverBudgetLocked();
-  return Inserted{std::move(key), std::move(map), /*parsed=*/true};
+  return Inserted{public_id(), std::move(map), /*parsed=*/true};
 }
 
 HdMapStore::Stats HdMapStore::GetStats() {

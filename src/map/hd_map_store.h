@@ -5,6 +5,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <list>
 #include <memory>
 #include <optional>
@@ -66,10 +67,22 @@ class HdMapStore {
   // RESOURCE_EXHAUSTED for a map (parsed and JSON) larger than the budget left by pinned maps.
   absl::StatusOr<Inserted> Insert(absl::string_view json, absl::string_view map_id = {});
 
+  // Another format of inline map, read into an HdMap: Lanelet2 XML, built in one frame. Its content
+  // ids live under `key_prefix` (one per format and frame), apart from the AV2 maps' and from
+  // each other's, and share the one budget.
+  struct Format {
+    std::string key_prefix;  // not empty, not starting with "sha256:"
+    std::function<absl::StatusOr<HdMap>(absl::string_view bytes)> parse;
+  };
+  // As Insert without an id, for bytes of `format`: the map stored under `format.key_prefix` and
+  // the bytes' content id, which the returned map_id is (without the prefix).
+  absl::StatusOr<Inserted> InsertAs(const Format& format, absl::string_view bytes);
+
   // The inline map stored under the content id `content_id` by an Insert without id; NOT_FOUND
   // (reason map_unavailable) when it was never sent or has been evicted. A map a caller stored
   // under an explicit id that looks like a content id is not returned.
-  absl::StatusOr<std::shared_ptr<const HdMap>> GetByContentId(absl::string_view content_id);
+  absl::StatusOr<std::shared_ptr<const HdMap>> GetByContentId(absl::string_view content_id,
+                                                              absl::string_view key_prefix = {});
 
   Stats GetStats();
 
@@ -98,7 +111,12 @@ class HdMapStore {
   // under their content id) when given, else the one under `map_id`. The bytes are compared
   // outside the lock.
   std::optional<Inserted> FindSameBytes(absl::string_view json, absl::string_view map_id,
-                                        std::optional<size_t> json_hash);
+                                        std::optional<size_t> json_hash,
+                                        absl::string_view key_prefix);
+  // Insert and InsertAs: `key_prefix` empty for AV2 JSON under `map_id` (or its content id).
+  absl::StatusOr<Inserted> InsertBytes(
+      absl::string_view bytes, absl::string_view map_id, absl::string_view key_prefix,
+      const std::function<absl::StatusOr<HdMap>(absl::string_view)>& parse);
   void TouchLocked(Entry& entry) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void EraseLocked(const std::string& map_id) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
   void EvictOverBudgetLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);

@@ -15,6 +15,8 @@
 #include <absl/strings/numbers.h>
 #include <absl/strings/str_cat.h>
 #include <absl/strings/strip.h>
+#include <absl/time/clock.h>
+#include <absl/time/time.h>
 #include <osmium/io/any_input.hpp>
 #include <osmium/io/xml_input.hpp>
 #include <osmium/osm/location.hpp>
@@ -27,6 +29,7 @@
 #include "common/status_macros.h"
 #include "geo/mgrs.h"
 #include "geo/utm_frame.h"
+#include "map/osm_region.h"
 
 namespace hivt::map {
 namespace {
@@ -983,6 +986,24 @@ absl::StatusOr<Lanelet2Map> LoadLanelet2File(const std::filesystem::path& path,
                      absl::StrCat(path.string(), ": ", StatusDetail(map.status())));
   }
   return map;
+}
+
+absl::StatusOr<std::shared_ptr<const MapRegion>> LoadLanelet2Region(
+    const std::filesystem::path& file, std::string_view name, const geo::CityFrameParams& frame,
+    const Lanelet2Options& options, int64_t version) {
+  const absl::Time start = absl::Now();
+  HIVT_ASSIGN_OR_RETURN(Lanelet2Map map, LoadLanelet2File(file, frame, options));
+  auto region = std::make_shared<MapRegion>();
+  region->name = std::string(name);
+  region->frame = frame;
+  region->area = std::move(map.area);
+  region->source_path = file;
+  region->source_sha256 = map.report.source_sha256;
+  region->version = version;
+  region->resident_bytes = static_cast<int64_t>(map.lanes.index.ApproximateBytes());
+  region->index = std::move(map.lanes.index);
+  region->load_seconds = absl::ToDoubleSeconds(absl::Now() - start);
+  return region;
 }
 
 absl::StatusOr<geo::CityFrameParams> Lanelet2OwnFrame(absl::string_view osm_xml) {

@@ -8,8 +8,10 @@
 #include <cstdint>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <absl/status/status.h>
@@ -122,6 +124,15 @@ absl::StatusOr<Lanelet2Map> ParseLanelet2Map(absl::string_view osm_xml,
 absl::StatusOr<Lanelet2Map> LoadLanelet2File(const std::filesystem::path& path,
                                              const geo::CityFrameParams& frame,
                                              const Lanelet2Options& options = {});
+
+struct MapRegion;
+
+// A preloaded Lanelet2 map as a region of the RegionCache that holds them
+// (RegionCacheOptions::load): the lanes of `file` built in `frame`, as load `version` of the map
+// `name`. Fails as LoadLanelet2File does.
+absl::StatusOr<std::shared_ptr<const MapRegion>> LoadLanelet2Region(
+    const std::filesystem::path& file, std::string_view name, const geo::CityFrameParams& frame,
+    const Lanelet2Options& options, int64_t version = 1);
 
 // The frame a Lanelet2 file declares for its own nodes, for tools that read a map without a scene:
 // the LOCAL_UTM frame of the MGRS square in its nodes' `mgrs_code`, the AV2 city frame in their

@@ -60,13 +60,13 @@ absl::Status CheckNearCentralMeridian(absl::Span<const geo::LonLat> nodes,
 
 }  // namespace
 
-absl::StatusOr<std::shared_ptr<const OsmRegion>> LoadOsmRegion(const std::filesystem::path& file,
+absl::StatusOr<std::shared_ptr<const MapRegion>> LoadOsmRegion(const std::filesystem::path& file,
                                                                std::string_view name,
                                                                const geo::CityFrameParams& frame,
                                                                const OsmRegionOptions& options,
                                                                int64_t version) {
   const absl::Time start = absl::Now();
-  auto region = std::make_shared<OsmRegion>();
+  auto region = std::make_shared<MapRegion>();
   region->name = std::string(name);
   region->frame = frame;
   region->source_path = file;
@@ -93,16 +93,16 @@ absl::StatusOr<std::shared_ptr<const OsmRegion>> LoadOsmRegion(const std::filesy
     region->report = std::move(lanes.report);
   }
   region->resident_bytes = static_cast<int64_t>(
-      sizeof(OsmRegion) + region->name.capacity() + region->source_sha256.capacity() +
+      sizeof(MapRegion) + region->name.capacity() + region->source_sha256.capacity() +
       region->source_path.native().capacity() + region->report.file.capacity() +
       region->report.source_sha256.capacity() +
       region->area.polygon.capacity() * sizeof(geo::LonLat) + region->index.ApproximateBytes() -
       sizeof(LaneIndex));
   region->load_seconds = absl::ToDoubleSeconds(absl::Now() - start);
-  return std::shared_ptr<const OsmRegion>(std::move(region));
+  return std::shared_ptr<const MapRegion>(std::move(region));
 }
 
-absl::StatusOr<std::shared_ptr<const OsmRegion>> OpenTiledRegion(
+absl::StatusOr<std::shared_ptr<const MapRegion>> OpenTiledRegion(
     const std::filesystem::path& dir, std::string_view name, const geo::CityFrameParams& frame,
     const TiledLaneStoreOptions& store_options, int64_t version) {
   const absl::Time start = absl::Now();
@@ -120,7 +120,7 @@ absl::StatusOr<std::shared_ptr<const OsmRegion>> OpenTiledRegion(
         ", not in the region's frame (zone ", frame.utm_zone, ", origin ", frame.origin_lat_deg,
         ", ", frame.origin_lon_deg, "): rebuild it with that frame"));
   }
-  auto region = std::make_shared<OsmRegion>();
+  auto region = std::make_shared<MapRegion>();
   region->name = std::string(name);
   region->frame = frame;
   region->area = info.area;
@@ -136,12 +136,12 @@ absl::StatusOr<std::shared_ptr<const OsmRegion>> OpenTiledRegion(
   region->report.num_intersection_segments = info.num_intersection_segments;
   region->store = std::move(store);
   region->resident_bytes = static_cast<int64_t>(
-      sizeof(OsmRegion) + region->name.capacity() + region->source_sha256.capacity() +
+      sizeof(MapRegion) + region->name.capacity() + region->source_sha256.capacity() +
       region->source_path.native().capacity() +
       region->area.polygon.capacity() * sizeof(geo::LonLat) +
       static_cast<size_t>(info.tiles_total) * 32);  // the tile directory, about
   region->load_seconds = absl::ToDoubleSeconds(absl::Now() - start);
-  return std::shared_ptr<const OsmRegion>(std::move(region));
+  return std::shared_ptr<const MapRegion>(std::move(region));
 }
 
 }  // namespace hivt::map

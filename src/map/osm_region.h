@@ -30,7 +30,9 @@ struct OsmRegionOptions {
   absl::Status Validate() const;
 };
 
-struct OsmRegion {
+// The lanes a RegionCache holds under one name: an OSM region, or a preloaded Lanelet2 map
+// (RegionCacheOptions::load), whose `report` then stays empty.
+struct MapRegion {
   std::string name;            // the region's name: an AV2 code ("PIT") or the configured name
   geo::CityFrameParams frame;  // the frame its lanes are in
   RegionArea area;             // where it serves: the file's stated bounds, else its roads' hull
@@ -59,7 +61,7 @@ struct OsmRegion {
 // `name`: its header and directory only, the tiles mapped later within `store_options`' budget.
 // Fails as TiledLaneStore::Open does, and with INVALID_ARGUMENT when the store was built in
 // another frame than `frame`.
-absl::StatusOr<std::shared_ptr<const OsmRegion>> OpenTiledRegion(
+absl::StatusOr<std::shared_ptr<const MapRegion>> OpenTiledRegion(
     const std::filesystem::path& dir, std::string_view name, const geo::CityFrameParams& frame,
     const TiledLaneStoreOptions& store_options, int64_t version = 1);
 
@@ -78,7 +80,7 @@ absl::StatusOr<OsmLanes> LoadOsmLanesInCity(const std::filesystem::path& file,
 // The lanes of `file` in `frame` and the index over them, as load `version` of the region
 // `name`. Fails as LoadOsmLanes does, and when a road node lies farther than
 // kMaxDistanceFromCentralMeridianM from the frame's central meridian.
-absl::StatusOr<std::shared_ptr<const OsmRegion>> LoadOsmRegion(const std::filesystem::path& file,
+absl::StatusOr<std::shared_ptr<const MapRegion>> LoadOsmRegion(const std::filesystem::path& file,
                                                                std::string_view name,
                                                                const geo::CityFrameParams& frame,
                                                                const OsmRegionOptions& options,

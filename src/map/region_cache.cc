@@ -30,10 +30,11 @@ std::filesystem::path WatchedFile(const std::filesystem::path& path) {
 
 // On the loader thread: an exception (an allocation for a region too large) fails this load,
 // like any other reason, instead of ending the thread and the process with it.
-absl::StatusOr<std::shared_ptr<const OsmRegion>> RegionCache::LoadRegion(const RegionConfig& config,
+absl::StatusOr<std::shared_ptr<const MapRegion>> RegionCache::LoadRegion(const RegionConfig& config,
                                                                          const std::string& name,
                                                                          int64_t version) const {
   try {
+    if (options_.load) return options_.load(config, version);
     if (IsTiledStore(config.osm_path)) {
       return OpenTiledRegion(config.osm_path, name, *config.frame,
                              TiledLaneStoreOptions{options_.memory_budget_bytes}, version);
@@ -112,7 +113,9 @@ absl::StatusOr<std::unique_ptr<RegionCache>> RegionCache::Create(const RegionCac
       // An unreadable file is not an error here: its load fails with the reason, and only its
       // region is FAILED.
       bool area_unknown = false;
-      if (IsTiledStore(slot.config.osm_path)) {
+      if (options.load) {
+        area_unknown = true;
+      } else if (IsTiledStore(slot.config.osm_path)) {
         absl::StatusOr<TiledLaneStoreInfo> info = TiledLaneStore::ReadInfo(slot.config.osm_path);
         if (info.ok()) slot.area = info->area;
       } else {
@@ -181,7 +184,7 @@ void RegionCache::LoaderLoop() {
       size = std::filesystem::file_size(file, error);
     }
     // Outside the lock.
-    absl::StatusOr<std::shared_ptr<const OsmRegion>> loaded = LoadRegion(config, name, version);
+    absl::StatusOr<std::shared_ptr<const MapRegion>> loaded = LoadRegion(config, name, version);
     if (options_.test_hooks.before_publish) options_.test_hooks.before_publish(name);
     hivt::MutexLock lock(&mu_);
     Slot& slot = slots_[name];
@@ -248,10 +251,10 @@ int64_t RegionCache::ResidentBytesLocked() const {
   return total;
 }
 
-absl::StatusOr<std::shared_ptr<const OsmRegion>> RegionCache::Get(const std::string& name,
+absl::StatusOr<std::shared_ptr<const MapRegion>> RegionCache::Get(const std::string& name,
                                                                   absl::Time deadline) {
   const std::string& code = name;
-  std::shared_ptr<const OsmRegion> region;
+  std::shared_ptr<const MapRegion> region;
   absl::Status status;
   bool hit = false;
   {

@@ -62,6 +62,12 @@ struct RegionCacheOptions {
   // the pool that every other scene needs. 0: never wait.
   int max_waiters = 1;
   OsmRegionOptions region;  // how each file is read; the tools read theirs with the same
+  // How a region's file becomes its lanes, on the loader thread, instead of as OSM: the cache of
+  // preloaded Lanelet2 maps loads each with LoadLanelet2Region. Such regions' areas come from
+  // their first load, so they are all loaded at start.
+  std::function<absl::StatusOr<std::shared_ptr<const MapRegion>>(const RegionConfig& config,
+                                                                 int64_t version)>
+      load;
   RegionCacheTestHooks test_hooks;
   absl::Status Validate() const;
 };
@@ -113,7 +119,7 @@ class RegionCache : public RegionDirectory {
   // deadline, when enough calls wait already, or once the cache shuts down),
   // FAILED_PRECONDITION when the load failed (with the reason; the next Get retries once the
   // file changes).
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> Get(const std::string& name,
+  absl::StatusOr<std::shared_ptr<const MapRegion>> Get(const std::string& name,
                                                        absl::Time deadline);
 
   // Loads (or reloads) the file as it is now and waits for that load, also when another load of
@@ -140,7 +146,7 @@ class RegionCache : public RegionDirectory {
     std::optional<RegionArea> area;
     RegionState state = RegionState::kAbsent;
     std::string reason;
-    std::shared_ptr<const OsmRegion> region;
+    std::shared_ptr<const MapRegion> region;
     int64_t next_version = 1;
     std::filesystem::file_time_type loaded_mtime;
     uintmax_t loaded_size = 0;
@@ -154,7 +160,7 @@ class RegionCache : public RegionDirectory {
 
   RegionCache(const RegionCacheOptions& options, RegionCacheObserver* observer);
   void LoaderLoop();
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> LoadRegion(const RegionConfig& config,
+  absl::StatusOr<std::shared_ptr<const MapRegion>> LoadRegion(const RegionConfig& config,
                                                               const std::string& name,
                                                               int64_t version) const;
   void EnqueueLocked(const std::string& code, Slot& slot) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);

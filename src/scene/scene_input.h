@@ -10,6 +10,8 @@
 #include <string_view>
 #include <vector>
 
+#include "geo/city_frame.h"
+
 namespace hivt::map {
 struct HdMap;
 }  // namespace hivt::map
@@ -67,7 +69,8 @@ struct AgentInput {
   std::vector<AgentState> history;
 };
 
-// serving/hivt_predictor.cc WithoutInlineMap copies every field but hd_map_json: keep it in step.
+// serving/hivt_predictor.cc WithoutInlineMap copies every field but the inline maps' bytes: keep it
+// in step.
 struct SceneInput {
   std::string scene_id;
   // The AV2 city the scene is in, when it is in one: its states are then in that city's frame.
@@ -87,6 +90,14 @@ struct SceneInput {
   // place of the three fields above.
   std::shared_ptr<const map::HdMap> hd_map_pinned;
   std::string hd_map_pinned_id;
+  // A Lanelet2 map (Scene.lanelet2_map), at most one of: the bytes of a whole .osm file, the name
+  // of a map the server preloads, the content id ("sha256:<64 hex>") of bytes sent before.
+  std::string lanelet2_xml;
+  std::string lanelet2_name;
+  std::string lanelet2_content_id;
+  // The scene's core frame as the edge settled it (service/frames.h), in which an inline Lanelet2
+  // map is built. Unset for scenes made in the core, which are in their city's frame.
+  std::optional<geo::CityFrameParams> frame;
   int horizon_steps = kFutureSteps;
   int num_modes = kMaxModes;
   AgentSelection predict = AgentSelection::kAll;

@@ -263,6 +263,7 @@ absl::Status SettleRegion(const std::string& field, const std::optional<geo::Lon
     frame->resolution = RegionResolution::kNone;
   }
   frame->region = scene->region;
+  scene->frame = frame->core;  // what an inline Lanelet2 map is built in
   return absl::OkStatus();
 }
 

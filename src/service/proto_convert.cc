@@ -48,6 +48,8 @@ absl::StatusOr<scene::MapSource> MapSourceFromProto(v1::MapSource source,
       return scene::MapSource::kOsm;
     case v1::MAP_SOURCE_NONE:
       return scene::MapSource::kNone;
+    case v1::MAP_SOURCE_LANELET2:
+      return scene::MapSource::kLanelet2;
     default:
       return InvalidArgument(ErrorReason::kInvalidScene, field,
                              absl::StrCat("unknown map source ", static_cast<int>(source)));
@@ -147,6 +149,20 @@ absl::StatusOr<scene::SceneInput> SceneSettingsFromProto(const v1::Scene& in,
     out.hd_map_id = in.hd_map().log_map_id();
     out.hd_map_content_id = in.hd_map().content_id();
   }
+  if (in.has_lanelet2_map()) {
+    const v1::Lanelet2Map& lanelet2 = in.lanelet2_map();
+    out.lanelet2_xml = lanelet2.osm_xml();
+    out.lanelet2_name = lanelet2.name();
+    out.lanelet2_content_id = lanelet2.content_id();
+    if (lanelet2.source_case() == v1::Lanelet2Map::SOURCE_NOT_SET) {
+      return InvalidArgument(ErrorReason::kInvalidMap, field + ".lanelet2_map",
+                             "set but empty: give osm_xml, name or content_id");
+    }
+  }
+  if (out.map_source == scene::MapSource::kLanelet2 && !in.has_lanelet2_map()) {
+    return InvalidArgument(ErrorReason::kInvalidMap, field + ".lanelet2_map",
+                           "required for MAP_SOURCE_LANELET2 (osm_xml, name or content_id)");
+  }
   return out;
 }
 
@@ -223,6 +239,8 @@ v1::MapSource ToProto(scene::MapSource source) {
       return v1::MAP_SOURCE_NONE;
     case scene::MapSource::kAuto:
       return v1::MAP_SOURCE_AUTO;
+    case scene::MapSource::kLanelet2:
+      return v1::MAP_SOURCE_LANELET2;
   }
   return v1::MAP_SOURCE_UNSPECIFIED;
 }
@@ -323,9 +341,10 @@ v1::City ToProto(scene::City city) {
   return static_cast<v1::City>(static_cast<int>(city) + 1);
 }
 
-void ToProto(const map::RegionStatus& status, v1::Region* out) {
+void ToProto(const map::RegionStatus& status, v1::MapSource source, v1::Region* out) {
   out->set_name(status.name);
-  if (std::optional<scene::City> city = scene::CityFromCodeOrName(status.name)) {
+  std::optional<scene::City> city = scene::CityFromCodeOrName(status.name);
+  if (source == v1::MAP_SOURCE_OSM && city) {
     out->set_city(ToProto(*city));
   }
   v1::UtmFrame* frame = out->mutable_frame();
@@ -346,7 +365,7 @@ void ToProto(const map::RegionStatus& status, v1::Region* out) {
       vertex->set_lat_deg(point.lat_deg);
     }
   }
-  out->set_source(v1::MAP_SOURCE_OSM);
+  out->set_source(source);
   switch (status.state) {
     case map::RegionState::kAbsent:
       out->set_state(v1::REGION_STATE_ABSENT);

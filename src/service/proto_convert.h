@@ -52,6 +52,7 @@ v1::MapSource ToProto(scene::MapSource source);
 absl::StatusOr<scene::City> CityFromProto(v1::City city, const std::string& field);
 v1::City ToProto(scene::City city);
 
-void ToProto(const map::RegionStatus& status, v1::Region* out);
+// `source`: MAP_SOURCE_OSM for an OSM region, MAP_SOURCE_LANELET2 for a preloaded Lanelet2 map.
+void ToProto(const map::RegionStatus& status, v1::MapSource source, v1::Region* out);
 
 }  // namespace hivt::service

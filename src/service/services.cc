@@ -321,8 +321,8 @@ grpc::ServerUnaryReactor* ModelServiceImpl::GetModelInfo(grpc::CallbackServerCon
 }
 
 MapServiceImpl::MapServiceImpl(map::RegionCache* regions, serving::Scheduler& loads,
-                               serving::Metrics& metrics)
-    : regions_(regions), loads_(loads), metrics_(metrics) {}
+                               serving::Metrics& metrics, map::RegionCache* lanelet2_maps)
+    : regions_(regions), loads_(loads), metrics_(metrics), lanelet2_maps_(lanelet2_maps) {}
 
 grpc::ServerUnaryReactor* MapServiceImpl::ListRegions(grpc::CallbackServerContext* context,
                                                       const v1::ListRegionsRequest*,
@@ -330,7 +330,12 @@ grpc::ServerUnaryReactor* MapServiceImpl::ListRegions(grpc::CallbackServerContex
   const absl::Time started = absl::Now();
   if (regions_ != nullptr) {
     for (const map::RegionStatus& status : regions_->List()) {
-      ToProto(status, response->add_regions());
+      ToProto(status, v1::MAP_SOURCE_OSM, response->add_regions());
+    }
+  }
+  if (lanelet2_maps_ != nullptr) {
+    for (const map::RegionStatus& status : lanelet2_maps_->List()) {
+      ToProto(status, v1::MAP_SOURCE_LANELET2, response->add_regions());
     }
   }
   return FinishWith(context->DefaultReactor(), metrics_, serving::Method::kListRegions, started,
@@ -347,20 +352,32 @@ grpc::ServerUnaryReactor* MapServiceImpl::LoadRegion(grpc::CallbackServerContext
     return FinishWith(reactor, metrics_, serving::Method::kLoadRegion, started, name.status());
   }
   const std::string code = *std::move(name);
-  if (regions_ == nullptr) {
+  const bool lanelet2 = request->source() == v1::MAP_SOURCE_LANELET2;
+  if (!lanelet2 && request->source() != v1::MAP_SOURCE_UNSPECIFIED &&
+      request->source() != v1::MAP_SOURCE_OSM) {
+    return FinishWith(reactor, metrics_, serving::Method::kLoadRegion, started,
+                      InvalidArgument(ErrorReason::kInvalidRequest, "source",
+                                      "OSM (or unspecified) for a region, LANELET2 for a "
+                                      "preloaded Lanelet2 map"));
+  }
+  map::RegionCache* const cache = lanelet2 ? lanelet2_maps_ : regions_;
+  if (cache == nullptr || (lanelet2 && request->city() != v1::CITY_UNSPECIFIED)) {
     return FinishWith(reactor, metrics_, serving::Method::kLoadRegion, started,
                       MakeError(absl::StatusCode::kNotFound, ErrorReason::kMapUnavailable,
-                                absl::StrCat("name: no OSM region is configured named ", code)));
+                                absl::StrCat("name: no ", lanelet2 ? "Lanelet2 map" : "OSM region",
+                                             " is configured named ", code)));
   }
-  // A load reads and indexes a whole OSM file: seconds, off the gRPC threads.
-  loads_.Schedule([this, reactor, response, started, code] {
-    const absl::Status loaded = regions_->Load(code);
+  // A load reads and indexes a whole map file: up to seconds, off the gRPC threads.
+  loads_.Schedule([this, reactor, response, started, code, cache, lanelet2] {
+    const absl::Status loaded = cache->Load(code);
     absl::Status status = loaded;
     if (loaded.code() != absl::StatusCode::kNotFound) {
       // The region's state answers, READY or FAILED with the reason.
       status = absl::OkStatus();
-      for (const map::RegionStatus& region : regions_->List()) {
-        if (region.name == code) ToProto(region, response);
+      for (const map::RegionStatus& region : cache->List()) {
+        if (region.name == code) {
+          ToProto(region, lanelet2 ? v1::MAP_SOURCE_LANELET2 : v1::MAP_SOURCE_OSM, response);
+        }
       }
     }
     FinishWith(reactor, metrics_, serving::Method::kLoadRegion, started, status);
@@ -368,10 +385,13 @@ grpc::ServerUnaryReactor* MapServiceImpl::LoadRegion(grpc::CallbackServerContext
   return reactor;
 }
 
-std::vector<std::string> RegionHealth::ServiceNames(const std::string& name) {
-  std::vector<std::string> names = {absl::StrCat("hivt.v1.map/osm/", name)};
+std::vector<std::string> RegionHealth::ServiceNames(const std::string& name,
+                                                    const std::string& source) {
+  std::vector<std::string> names = {absl::StrCat("hivt.v1.map/", source, "/", name)};
   // The name of v1's first release, kept for the six AV2 regions.
-  if (scene::CityFromCodeOrName(name)) names.push_back(absl::StrCat("hivt.v1.map/", name));
+  if (source == "osm" && scene::CityFromCodeOrName(name)) {
+    names.push_back(absl::StrCat("hivt.v1.map/", name));
+  }
   return names;
 }
 
@@ -385,7 +405,9 @@ void RegionHealth::Attach(grpc::HealthCheckServiceInterface* health,
 void RegionHealth::SetLocked(const std::string& name, bool ready) {
   ready_[name] = ready;
   if (health_ == nullptr) return;
-  for (const std::string& service : ServiceNames(name)) health_->SetServingStatus(service, ready);
+  for (const std::string& service : ServiceNames(name, source_)) {
+    health_->SetServingStatus(service, ready);
+  }
 }
 
 void RegionHealth::OnLookup(const std::string& name, bool hit) { metrics_.OnLookup(name, hit); }

@@ -76,12 +76,13 @@ class ModelServiceImpl final : public v1::ModelService::CallbackService {
   serving::Metrics& metrics_;
 };
 
-// Reports and loads the OSM regions of the server's region cache. LoadRegion waits for the
-// load on `loads` (never on a gRPC thread). `regions` may be null (no regions configured).
-// Thread-safe.
+// Reports and loads the OSM regions of the server's region cache and its preloaded Lanelet2 maps
+// (source MAP_SOURCE_LANELET2). LoadRegion waits for the load on `loads` (never on a gRPC
+// thread). `regions` and `lanelet2_maps` may be null (none configured). Thread-safe.
 class MapServiceImpl final : public v1::MapService::CallbackService {
  public:
-  MapServiceImpl(map::RegionCache* regions, serving::Scheduler& loads, serving::Metrics& metrics);
+  MapServiceImpl(map::RegionCache* regions, serving::Scheduler& loads, serving::Metrics& metrics,
+                 map::RegionCache* lanelet2_maps = nullptr);
 
   grpc::ServerUnaryReactor* ListRegions(grpc::CallbackServerContext* context,
                                         const v1::ListRegionsRequest* request,
@@ -94,15 +95,17 @@ class MapServiceImpl final : public v1::MapService::CallbackService {
   map::RegionCache* const regions_;
   serving::Scheduler& loads_;
   serving::Metrics& metrics_;
+  map::RegionCache* const lanelet2_maps_;
 };
 
-// Forwards the region cache's reports to its metrics and keeps one grpc.health.v1 service per
-// configured region, "hivt.v1.map/osm/<name>": SERVING while a version of the region is ready
-// (and, for the six AV2 regions, "hivt.v1.map/<code>" as before).
-// Thread-safe.
+// Forwards a region cache's reports to its metrics and keeps one grpc.health.v1 service per
+// configured region, "hivt.v1.map/<source>/<name>" (source "osm", or "lanelet2" for the cache of
+// preloaded Lanelet2 maps): SERVING while a version of the region is ready (and, for the six AV2
+// OSM regions, "hivt.v1.map/<code>" as before). Thread-safe.
 class RegionHealth final : public map::RegionCacheObserver {
  public:
-  explicit RegionHealth(map::RegionCacheObserver& metrics) : metrics_(metrics) {}
+  explicit RegionHealth(map::RegionCacheObserver& metrics, std::string source = "osm")
+      : metrics_(metrics), source_(std::move(source)) {}
 
   // Publishes to `health` from now on, starting with the current state of every region in
   // `configured` (by name; NOT_SERVING until a load succeeds).
@@ -114,13 +117,15 @@ class RegionHealth final : public map::RegionCacheObserver {
   void OnEvicted(const std::string& name) override;
   void OnResidentBytes(int64_t bytes) override;
 
-  // The health service names of region `name`.
-  static std::vector<std::string> ServiceNames(const std::string& name);
+  // The health service names of region `name` of `source`.
+  static std::vector<std::string> ServiceNames(const std::string& name,
+                                               const std::string& source = "osm");
 
  private:
   void SetLocked(const std::string& name, bool ready) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
 
   map::RegionCacheObserver& metrics_;
+  const std::string source_;
   hivt::Mutex mu_;
   grpc::HealthCheckServiceInterface* health_ ABSL_GUARDED_BY(mu_) = nullptr;
   std::map<std::string, bool> ready_ ABSL_GUARDED_BY(mu_);

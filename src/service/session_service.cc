@@ -289,7 +289,8 @@ class SessionService::Session final
                       std::string* pinned_id) {
     const v1::Scene& scene = open.scene();
     if (!scene.has_hd_map() || scene.map_source() == v1::MAP_SOURCE_NONE ||
-        scene.map_source() == v1::MAP_SOURCE_OSM) {
+        scene.map_source() == v1::MAP_SOURCE_OSM ||
+        scene.map_source() == v1::MAP_SOURCE_LANELET2) {
       return absl::OkStatus();
     }
     const v1::HdMap& hd_map = scene.hd_map();
@@ -307,6 +308,7 @@ class SessionService::Session final
               absl::StrCat("open.scene.hd_map.av2_map_json: ", StatusDetail(inserted.status())));
         }
         service_.metrics_.ForInlineMaps().OnInlineMapCheck(
+            scene::MapSource::kHd,
             inserted->parsed ? serving::InlineMapCheck::kParsed : serving::InlineMapCheck::kSame);
         *pinned = inserted->map;
         *pinned_id = inserted->map_id;
@@ -322,6 +324,7 @@ class SessionService::Session final
             by_content ? service_.hd_maps_->GetByContentId(id) : service_.hd_maps_->Get(id);
         if (by_content) {
           service_.metrics_.ForInlineMaps().OnInlineMapCheck(
+              scene::MapSource::kHd,
               held.ok() ? serving::InlineMapCheck::kSame : serving::InlineMapCheck::kNotFound);
         }
         if (!held.ok()) {
@@ -368,8 +371,11 @@ class SessionService::Session final
     scene_.hd_map_json.clear();
     scene_.hd_map_id.clear();
     scene_.hd_map_content_id.clear();
+    // A Lanelet2 map stays as sent (name, content id or bytes): each frame resolves it in the
+    // session's frame, an inline one from the store after the first (its bytes recognised).
+    pinned_bytes_ = static_cast<int64_t>(scene_.lanelet2_xml.size());
     if (pinned != nullptr) {
-      pinned_bytes_ = static_cast<int64_t>(pinned->ApproximateBytes());
+      pinned_bytes_ += static_cast<int64_t>(pinned->ApproximateBytes());
       scene_.hd_map_pinned = std::move(pinned);
       scene_.hd_map_pinned_id = pinned_id;
     }

@@ -66,6 +66,10 @@ scene::SceneInput WithoutInlineMap(const scene::SceneInput& scene) {
   copy.hd_map_content_id = scene.hd_map_content_id;
   copy.hd_map_pinned = scene.hd_map_pinned;
   copy.hd_map_pinned_id = scene.hd_map_pinned_id;
+  copy.region = scene.region;
+  copy.lanelet2_name = scene.lanelet2_name;
+  copy.lanelet2_content_id = scene.lanelet2_content_id;
+  copy.frame = scene.frame;
   copy.horizon_steps = scene.horizon_steps;
   copy.num_modes = scene.num_modes;
   copy.predict = scene.predict;
@@ -78,6 +82,8 @@ const char* SourceKey(scene::MapSource source) {
       return "hd";
     case scene::MapSource::kOsm:
       return "osm";
+    case scene::MapSource::kLanelet2:
+      return "lanelet2";
     default:
       return "none";
   }
@@ -209,11 +215,13 @@ absl::StatusOr<std::unique_ptr<HivtPredictor>> HivtPredictor::Create(
   HIVT_RETURN_IF_ERROR(options.Validate());
   std::vector<std::shared_ptr<LoadedModel>> loaded;
   // The hd model first: it is the default, and serves the sources that name no model of their own.
-  for (const scene::MapSource source :
-       {scene::MapSource::kHd, scene::MapSource::kOsm, scene::MapSource::kNone}) {
+  for (const scene::MapSource source : {scene::MapSource::kHd, scene::MapSource::kOsm,
+                                        scene::MapSource::kNone, scene::MapSource::kLanelet2}) {
     const std::optional<ModelSource>& own = source == scene::MapSource::kOsm    ? options.osm
                                             : source == scene::MapSource::kNone ? options.none
-                                                                                : std::nullopt;
+                                            : source == scene::MapSource::kLanelet2
+                                                ? options.lanelet2
+                                                : std::nullopt;
     const ModelSource& wanted = source == scene::MapSource::kHd || !own ? options.hd : *own;
     const auto failure = [source](const absl::Status& status) {
       return absl::Status(status.code(),

@@ -41,11 +41,12 @@ enum class OnModelFailure {
 };
 
 struct HivtPredictorOptions {
-  // The model of each map source a scene ends up with (predictor.models); osm and none left out:
-  // the hd model serves those scenes too, at its own receptive field.
+  // The model of each map source a scene ends up with (predictor.models); osm, none and lanelet2
+  // left out: the hd model serves those scenes too, at its own receptive field.
   ModelSource hd;
   std::optional<ModelSource> osm;
   std::optional<ModelSource> none;
+  std::optional<ModelSource> lanelet2;
   std::string device = "cpu";  // "cpu", "cuda" or "cuda:<index>"
   OnModelFailure on_model_failure = OnModelFailure::kConstantVelocity;
   // Lane segments one scene may bring into the model (limits.max_lane_segments_per_scene): the
@@ -86,7 +87,7 @@ class HivtPredictor final : public Predictor {
                 std::vector<std::shared_ptr<const LoadedModel>> models,
                 std::vector<PredictorInfo> infos);
 
-  // The model serving scenes whose map source used is `source` (kHd, kOsm or kNone).
+  // The model serving scenes whose map source used is `source` (kHd, kOsm, kNone, kLanelet2).
   const LoadedModel& ModelFor(scene::MapSource source) const;
   // Forecasts of one model's scenes, one result per scene, in order.
   std::vector<absl::StatusOr<scene::SceneForecast>> RunModel(

@@ -29,8 +29,8 @@ const prometheus::Histogram::BucketBoundaries kLaneBuckets = {0,   16,  32,   64
 const prometheus::Histogram::BucketBoundaries kLoadBuckets = {0.01, 0.05, 0.1, 0.5, 1,
                                                               5,    10,   30,  60,  300};
 
-constexpr const char* kMapSourceNames[kNumMapSourceLabels] = {"hd", "osm", "none", "mixed",
-                                                              "unknown"};
+constexpr const char* kMapSourceNames[kNumMapSourceLabels] = {"hd",    "osm",     "none",
+                                                              "mixed", "unknown", "lanelet2"};
 constexpr const char* kRejectionNames[kNumRejections] = {"queue_full", "deadline_exceeded",
                                                          "cancelled", "shutting_down", "failed"};
 
@@ -78,6 +78,8 @@ MapSourceLabel MapSourceLabelOf(const std::vector<scene::SceneForecast>& forecas
       return MapSourceLabel::kOsm;
     case scene::MapSource::kNone:
       return MapSourceLabel::kNone;
+    case scene::MapSource::kLanelet2:
+      return MapSourceLabel::kLanelet2;
     case scene::MapSource::kAuto:
       break;
   }
@@ -104,9 +106,10 @@ void BatcherMetrics::OnRejected(Rejection reason) {
 }
 
 RegionMetrics::Children RegionMetrics::AddChildren(const Families& families, const char* key,
-                                                   const std::string& value, bool with_source) {
+                                                   const std::string& value,
+                                                   const std::string& source) {
   prometheus::Labels labels = {{key, value}};
-  if (with_source) labels["source"] = "osm";
+  if (!source.empty()) labels["source"] = source;
   auto with = [&labels](const char* result) {
     prometheus::Labels more = labels;
     more["result"] = result;
@@ -126,9 +129,10 @@ void RegionMetrics::AddRegions(const std::vector<std::string>& names) {
   for (const std::string& name : names) {
     std::vector<Children>& children = children_[name];
     if (!children.empty()) continue;
-    children.push_back(AddChildren(by_region_, "region", name, true));
-    if (scene::CityFromCodeOrName(name)) {
-      children.push_back(AddChildren(by_city_, "city", name, false));
+    children.push_back(AddChildren(by_region_, "region", name, source_));
+    // The first release's families name the OSM regions of the AV2 cities only.
+    if (by_city_.lookups != nullptr && scene::CityFromCodeOrName(name)) {
+      children.push_back(AddChildren(by_city_, "city", name, /*source=*/""));
     }
   }
 }
@@ -160,7 +164,7 @@ void RegionMetrics::OnEvicted(const std::string& name) {
 }
 
 void RegionMetrics::OnResidentBytes(int64_t bytes) {
-  resident_bytes_->Set(static_cast<double>(bytes));
+  if (resident_bytes_ != nullptr) resident_bytes_->Set(static_cast<double>(bytes));
   resident_bytes_by_source_->Set(static_cast<double>(bytes));
 }
 
@@ -321,12 +325,16 @@ void Metrics::BuildSessionMetrics(prometheus::Registry& registry) {
                                     .Add({});
   auto& checks = prometheus::BuildCounter()
                      .Name("hivt_inline_map_checks_total")
-                     .Help("Inline HD maps and content ids by how the store answered them")
+                     .Help(
+                         "Inline HD and Lanelet2 maps and content ids by how the store "
+                         "answered them")
                      .Register(registry);
   inline_maps_ = std::unique_ptr<InlineMapMetrics>(new InlineMapMetrics());
   constexpr const char* kCheckNames[] = {"same", "parsed", "not_found"};
   for (int c = 0; c < 3; ++c) {
-    inline_maps_->checks_[c] = &checks.Add({{"map_source", "hd"}, {"result", kCheckNames[c]}});
+    inline_maps_->hd_checks_[c] = &checks.Add({{"map_source", "hd"}, {"result", kCheckNames[c]}});
+    inline_maps_->lanelet2_checks_[c] =
+        &checks.Add({{"map_source", "lanelet2"}, {"result", kCheckNames[c]}});
   }
   sessions_->bytes_ = &prometheus::BuildGauge()
                            .Name("hivt_session_bytes")
@@ -335,8 +343,9 @@ void Metrics::BuildSessionMetrics(prometheus::Registry& registry) {
                            .Add({});
 }
 
-void InlineMapMetrics::OnInlineMapCheck(InlineMapCheck result) {
-  checks_[static_cast<int>(result)]->Increment();
+void InlineMapMetrics::OnInlineMapCheck(scene::MapSource source, InlineMapCheck result) {
+  (source == scene::MapSource::kLanelet2 ? lanelet2_checks_ : hd_checks_)[static_cast<int>(result)]
+      ->Increment();
 }
 
 void SessionMetrics::OnOpened() { active_->Increment(); }
@@ -359,7 +368,7 @@ void SessionMetrics::AddBytes(int64_t delta) {
 }
 
 void Metrics::BuildRegionMetrics(prometheus::Registry& registry) {
-  regions_ = std::unique_ptr<RegionMetrics>(new RegionMetrics());
+  regions_ = std::unique_ptr<RegionMetrics>(new RegionMetrics("osm"));
   RegionMetrics::Families& by_region = regions_->by_region_;
   by_region.lookups = &prometheus::BuildCounter()
                            .Name("hivt_map_region_lookups_total")
@@ -403,11 +412,14 @@ void Metrics::BuildRegionMetrics(prometheus::Registry& registry) {
                                    .Help("Memory held by the loaded OSM regions")
                                    .Register(registry)
                                    .Add({});
-  regions_->resident_bytes_by_source_ = &prometheus::BuildGauge()
-                                             .Name("hivt_map_region_resident_bytes")
-                                             .Help("Memory held by the loaded map regions")
-                                             .Register(registry)
-                                             .Add({{"source", "osm"}});
+  auto& resident_by_source = prometheus::BuildGauge()
+                                 .Name("hivt_map_region_resident_bytes")
+                                 .Help("Memory held by the loaded map regions")
+                                 .Register(registry);
+  regions_->resident_bytes_by_source_ = &resident_by_source.Add({{"source", "osm"}});
+  lanelet2_maps_ = std::unique_ptr<RegionMetrics>(new RegionMetrics("lanelet2"));
+  lanelet2_maps_->by_region_ = by_region;
+  lanelet2_maps_->resident_bytes_by_source_ = &resident_by_source.Add({{"source", "lanelet2"}});
   std::vector<std::string> av2;
   av2.reserve(scene::kNumCities);
   for (int c = 0; c < scene::kNumCities; ++c) {
@@ -438,7 +450,9 @@ void Metrics::RecordSceneAgents(int agents) { agents_per_scene_->Observe(agents)
 void Metrics::RecordSceneLanes(scene::MapSource map_source, int lane_segments) {
   const MapSourceLabel label = map_source == scene::MapSource::kHd    ? MapSourceLabel::kHd
                                : map_source == scene::MapSource::kOsm ? MapSourceLabel::kOsm
-                                                                      : MapSourceLabel::kNone;
+                               : map_source == scene::MapSource::kLanelet2
+                                   ? MapSourceLabel::kLanelet2
+                                   : MapSourceLabel::kNone;
   lanes_per_scene_[static_cast<int>(label)]->Observe(lane_segments);
 }
 

@@ -45,8 +45,8 @@ inline constexpr int kNumSessionStages = 6;
 
 // The map a Predict was answered with (its scenes' map_source_used; "mixed" when they differ,
 // "unknown" when it failed); other methods use kNone.
-enum class MapSourceLabel { kHd, kOsm, kNone, kMixed, kUnknown };
-inline constexpr int kNumMapSourceLabels = 5;
+enum class MapSourceLabel { kHd, kOsm, kNone, kMixed, kUnknown, kLanelet2 };
+inline constexpr int kNumMapSourceLabels = 6;
 MapSourceLabel MapSourceLabelOf(const std::vector<scene::SceneForecast>& forecasts);
 
 // The batch metrics of one model on one device, children resolved once. Thread-safe.
@@ -108,10 +108,12 @@ class RegionMetrics final : public map::RegionCacheObserver {
     prometheus::Family<prometheus::Counter>* evictions = nullptr;
     prometheus::Family<prometheus::Histogram>* load_seconds = nullptr;
   };
-  // The children of one region in `families`, labelled with the pair (key, value).
+  // The children of one region in `families`, labelled with the pair (key, value) and, unless
+  // empty, `source`.
   static Children AddChildren(const Families& families, const char* key, const std::string& value,
-                              bool with_source);
-  RegionMetrics() = default;
+                              const std::string& source);
+  explicit RegionMetrics(std::string source) : source_(std::move(source)) {}
+  const std::string source_;  // the label: "osm" or "lanelet2"
   const std::vector<Children>* Find(const std::string& name) const;
   Families by_region_;
   Families by_city_;
@@ -120,16 +122,17 @@ class RegionMetrics final : public map::RegionCacheObserver {
   prometheus::Gauge* resident_bytes_by_source_ = nullptr;
 };
 
-// How inline HD maps and content ids were answered (hivt_inline_map_checks_total{map_source,
-// result}). Thread-safe.
+// How inline HD and Lanelet2 maps and content ids were answered
+// (hivt_inline_map_checks_total{map_source, result}). Thread-safe.
 class InlineMapMetrics final : public InlineMapObserver {
  public:
-  void OnInlineMapCheck(InlineMapCheck result) override;
+  void OnInlineMapCheck(scene::MapSource source, InlineMapCheck result) override;
 
  private:
   friend class Metrics;
   InlineMapMetrics() = default;
-  std::array<prometheus::Counter*, 3> checks_{};  // by InlineMapCheck
+  std::array<prometheus::Counter*, 3> hd_checks_{};  // by InlineMapCheck
+  std::array<prometheus::Counter*, 3> lanelet2_checks_{};
 };
 
 // The planner sessions' metrics (StreamForecasts), children resolved once. Thread-safe.
@@ -184,6 +187,8 @@ class Metrics {
 
   // The OSM region cache's observer; lives as long as this Metrics.
   RegionMetrics& ForRegions() { return *regions_; }
+  // The preloaded Lanelet2 maps' cache: hivt_map_region_*{source="lanelet2"}.
+  RegionMetrics& ForLanelet2Maps() { return *lanelet2_maps_; }
   SessionMetrics& ForSessions() { return *sessions_; }
   InlineMapMetrics& ForInlineMaps() { return *inline_maps_; }
 
@@ -203,6 +208,7 @@ class Metrics {
   std::array<prometheus::Histogram*, kNumMapSourceLabels> lanes_per_scene_{};
   std::array<prometheus::Counter*, kNumRegionResolutions> region_resolutions_{};
   std::unique_ptr<RegionMetrics> regions_;
+  std::unique_ptr<RegionMetrics> lanelet2_maps_;
   std::unique_ptr<SessionMetrics> sessions_;
   std::unique_ptr<InlineMapMetrics> inline_maps_;
   prometheus::Family<prometheus::Gauge>* queued_scenes_ = nullptr;

@@ -49,11 +49,11 @@ TEST(OsmRegionTest, TheToolsLoadTheRegionTheServerServes) {
   options.regions = {{"PIT", kPittsburgh}};
   absl::StatusOr<std::unique_ptr<RegionCache>> cache = RegionCache::Create(options, nullptr);
   ASSERT_TRUE(cache.ok()) << cache.status();
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> served =
+  absl::StatusOr<std::shared_ptr<const MapRegion>> served =
       (*cache)->Get("PIT", absl::Now() + absl::Seconds(60));
   ASSERT_TRUE(served.ok()) << served.status();
 
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> loaded =
+  absl::StatusOr<std::shared_ptr<const MapRegion>> loaded =
       LoadOsmRegion(kPittsburgh, "PIT", PittsburghFrame(), RegionCacheOptions().region);
   ASSERT_TRUE(loaded.ok()) << loaded.status();
   EXPECT_EQ((*loaded)->source_sha256, (*served)->source_sha256);
@@ -71,7 +71,7 @@ TEST(OsmRegionTest, TheToolsLoadTheRegionTheServerServes) {
 }
 
 TEST(OsmRegionTest, RecordsTheLoadAndItsAreaAndFailsOnAMissingFile) {
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> region =
+  absl::StatusOr<std::shared_ptr<const MapRegion>> region =
       LoadOsmRegion(kPittsburgh, "PIT", PittsburghFrame(), OsmRegionOptions(), /*version=*/3);
   ASSERT_TRUE(region.ok()) << region.status();
   EXPECT_EQ((*region)->name, "PIT");
@@ -100,7 +100,7 @@ TEST(OsmRegionTest, AFileWithoutBoundsWhoseRoadsLieOnALineStillLoadsWithTheirBox
   <way id="10"><nd ref="1"/><nd ref="2"/><tag k="highway" v="residential"/></way>
 </osm>
 )";
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> region =
+  absl::StatusOr<std::shared_ptr<const MapRegion>> region =
       LoadOsmRegion(file, "PIT", PittsburghFrame(), OsmRegionOptions());
   ASSERT_TRUE(region.ok()) << region.status();
   EXPECT_GT((*region)->num_segments(), 50);
@@ -114,7 +114,7 @@ TEST(OsmRegionTest, ARegionFarFromItsZonesCentralMeridianIsRefused) {
   // Pittsburgh (80 W) in zone 14 (99 W central meridian): about 1600 km off, scale error ~3 %.
   absl::StatusOr<geo::CityFrameParams> far = geo::UtmFrameAt({-79.95, 40.46}, 14, "far");
   ASSERT_TRUE(far.ok()) << far.status();
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> region =
+  absl::StatusOr<std::shared_ptr<const MapRegion>> region =
       LoadOsmRegion(kPittsburgh, "far", *far, OsmRegionOptions());
   EXPECT_EQ(region.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_THAT(std::string(region.status().message()), HasSubstr("central meridian of UTM zone 14"));

@@ -166,12 +166,12 @@ TEST(RegionCacheTest, LoadsARegionOnFirstUseAndServesItFromMemoryAfterwards) {
   auto cache = RegionCache::Create(OptionsFor({{"PIT", kPittsburgh}}), &observer);
   ASSERT_TRUE(cache.ok()) << cache.status();
   EXPECT_EQ((*cache)->List()[0].state, RegionState::kAbsent);
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> first = (*cache)->Get("PIT", Soon());
+  absl::StatusOr<std::shared_ptr<const MapRegion>> first = (*cache)->Get("PIT", Soon());
   ASSERT_TRUE(first.ok()) << first.status();
   EXPECT_EQ((*first)->version, 1);
   EXPECT_GT((*first)->index.num_segments(), 100);
   EXPECT_EQ((*first)->source_sha256, *FileSha256Hex(kPittsburgh));  // the bytes it was built from
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> second = (*cache)->Get("PIT", Soon());
+  absl::StatusOr<std::shared_ptr<const MapRegion>> second = (*cache)->Get("PIT", Soon());
   ASSERT_TRUE(second.ok());
   EXPECT_EQ(first->get(), second->get())
       << "the second lookup must not load again";  // loads run on the loader thread, reported after
@@ -219,7 +219,7 @@ TEST(RegionCacheTest, ANamedRegionWithAFrameServesAndListsItsNameFrameAndArea) {
   EXPECT_EQ(listed.area->polygon.size(), 4u);
   EXPECT_EQ(listed.state, RegionState::kAbsent) << "bounds alone do not load the file";
 
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> region = (*cache)->Get("bloomfield", Soon());
+  absl::StatusOr<std::shared_ptr<const MapRegion>> region = (*cache)->Get("bloomfield", Soon());
   ASSERT_TRUE(region.ok()) << region.status();
   EXPECT_EQ((*region)->name, "bloomfield");
   EXPECT_EQ((*region)->frame.origin_easting_m, frame.origin_easting_m);
@@ -234,8 +234,8 @@ TEST(RegionCacheTest, ANamedRegionsLanesAreInItsOwnFrame) {
   auto cache = RegionCache::Create(
       OptionsFor({{"PIT", kPittsburgh}, {"bloomfield", kPittsburgh, frame}}), nullptr);
   ASSERT_TRUE(cache.ok()) << cache.status();
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> pit = (*cache)->Get("PIT", Soon());
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> own = (*cache)->Get("bloomfield", Soon());
+  absl::StatusOr<std::shared_ptr<const MapRegion>> pit = (*cache)->Get("PIT", Soon());
+  absl::StatusOr<std::shared_ptr<const MapRegion>> own = (*cache)->Get("bloomfield", Soon());
   ASSERT_TRUE(pit.ok() && own.ok());
   const geo::CityFrameParams av2 = *geo::FindAv2CityFrame("PIT");
   EXPECT_EQ((*pit)->frame.origin_easting_m, av2.origin_easting_m);
@@ -338,7 +338,7 @@ TEST(RegionCacheTest, ABrokenFileFailsThatRegionWithTheReasonAndLeavesOthersServ
   std::ofstream(broken) << "<osm version=\"0.6\"><node id=\"1\" lat=";  // truncated XML
   auto cache = RegionCache::Create(OptionsFor({{"MIA", broken}, {"PIT", kPittsburgh}}), nullptr);
   ASSERT_TRUE(cache.ok());
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> miami = (*cache)->Get("MIA", Soon());
+  absl::StatusOr<std::shared_ptr<const MapRegion>> miami = (*cache)->Get("MIA", Soon());
   EXPECT_EQ(miami.status().code(), absl::StatusCode::kFailedPrecondition);
   EXPECT_NE(miami.status().message().find("hivt_region_cache_broken.osm"), std::string::npos)
       << miami.status();
@@ -364,15 +364,15 @@ TEST(RegionCacheTest, GetReloadsAChangedFileWhileEarlierRequestsKeepTheirVersion
   LoadWatcher watcher;
   auto cache = RegionCache::Create(OptionsFor({{"PIT", file}}), &watcher);
   ASSERT_TRUE(cache.ok());
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> old_version = (*cache)->Get("PIT", Soon());
+  absl::StatusOr<std::shared_ptr<const MapRegion>> old_version = (*cache)->Get("PIT", Soon());
   ASSERT_TRUE(old_version.ok());
   ASSERT_TRUE(watcher.AwaitLoads(1));
   std::filesystem::copy_file(kPittsburghB, file, std::filesystem::copy_options::overwrite_existing);
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> during = (*cache)->Get("PIT", Soon());
+  absl::StatusOr<std::shared_ptr<const MapRegion>> during = (*cache)->Get("PIT", Soon());
   ASSERT_TRUE(during.ok()) << during.status();
   EXPECT_EQ((*during)->version, 1) << "the reload runs in the background";
   ASSERT_TRUE(watcher.AwaitLoads(2)) << "the changed file was not reloaded";
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> new_version = (*cache)->Get("PIT", Soon());
+  absl::StatusOr<std::shared_ptr<const MapRegion>> new_version = (*cache)->Get("PIT", Soon());
   ASSERT_TRUE(new_version.ok());
   EXPECT_EQ((*new_version)->version, 2);
   EXPECT_EQ((*new_version)->source_sha256, *FileSha256Hex(kPittsburghB));
@@ -462,13 +462,13 @@ TEST_F(RegionCacheOrderTest, AnEvictedRegionWhoseReloadIsQueuedIsWaitedFor) {
   options.memory_budget_bytes = 1;  // room for the newest region only
   Create(options);
   gate_.Release("PIT");
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> first = cache_->Get("PIT", Soon());
+  absl::StatusOr<std::shared_ptr<const MapRegion>> first = cache_->Get("PIT", Soon());
   ASSERT_TRUE(first.ok()) << first.status();
   EXPECT_EQ(cache_->Get("MIA", absl::InfinitePast()).status().code(),
             absl::StatusCode::kUnavailable);  // queued, not waited for
   ASSERT_TRUE(gate_.AwaitRead("MIA", 1));
   std::filesystem::copy_file(kPittsburghB, pit, std::filesystem::copy_options::overwrite_existing);
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> during = cache_->Get("PIT", Soon());
+  absl::StatusOr<std::shared_ptr<const MapRegion>> during = cache_->Get("PIT", Soon());
   ASSERT_TRUE(during.ok()) << during.status();  // the reload is queued behind MIA
   EXPECT_EQ((*during)->version, 1);
   gate_.Release("MIA");
@@ -479,7 +479,7 @@ TEST_F(RegionCacheOrderTest, AnEvictedRegionWhoseReloadIsQueuedIsWaitedFor) {
     ++waits;
     gate_.Release(city);
   };
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> reloaded = cache_->Get("PIT", Soon());
+  absl::StatusOr<std::shared_ptr<const MapRegion>> reloaded = cache_->Get("PIT", Soon());
   ASSERT_TRUE(reloaded.ok()) << reloaded.status();
   EXPECT_EQ(waits, 1);
   EXPECT_EQ((*reloaded)->version, 2);
@@ -531,11 +531,11 @@ TEST_F(RegionCacheOrderTest, AtMostMaxWaitersCallsWaitForLoads) {
       gate_.Release(city);  // a second waiter: let the load end, so that the test fails, not hangs
     }
   };
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> first;
+  absl::StatusOr<std::shared_ptr<const MapRegion>> first;
   std::thread waiter([&] { first = cache_->Get("PIT", Soon()); });
   EXPECT_TRUE(first_waits.WaitForNotificationWithTimeout(kSafetyNet));
   const absl::Time start = absl::Now();
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> second = cache_->Get("PIT", Soon());
+  absl::StatusOr<std::shared_ptr<const MapRegion>> second = cache_->Get("PIT", Soon());
   EXPECT_EQ(second.status().code(), absl::StatusCode::kUnavailable) << second.status();
   EXPECT_THAT(std::string(second.status().message()), ::testing::HasSubstr("max_waiters"));
   EXPECT_LT(absl::Now() - start, absl::Seconds(30)) << "answered without waiting";
@@ -570,7 +570,7 @@ TEST_F(RegionCacheOrderTest, ShutdownEndsEveryWait) {
     hivt::MutexLock lock(&mu);
     ++waits;
   };
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> got;
+  absl::StatusOr<std::shared_ptr<const MapRegion>> got;
   absl::Status loaded;
   std::thread getter([&] { got = cache_->Get("PIT", absl::InfiniteFuture()); });
   {
@@ -610,10 +610,10 @@ TEST(RegionCacheTest, ATiledStoreServesTheWholeRegionsLanesAndIsReloadedWhenRebu
   auto cache = RegionCache::Create(OptionsFor({{"PIT", dir}}), nullptr);
   ASSERT_TRUE(cache.ok()) << cache.status();
   ASSERT_TRUE((*cache)->Area("PIT").has_value()) << "the store's header states its area";
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> tiled = (*cache)->Get("PIT", Soon());
+  absl::StatusOr<std::shared_ptr<const MapRegion>> tiled = (*cache)->Get("PIT", Soon());
   ASSERT_TRUE(tiled.ok()) << tiled.status();
   ASSERT_NE((*tiled)->store, nullptr);
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> whole =
+  absl::StatusOr<std::shared_ptr<const MapRegion>> whole =
       LoadOsmRegion(kPittsburgh, "PIT", pit, RegionCacheOptions().region);
   ASSERT_TRUE(whole.ok()) << whole.status();
   EXPECT_EQ((*tiled)->num_segments(), (*whole)->num_segments());
@@ -643,7 +643,7 @@ TEST(RegionCacheTest, ATiledStoreServesTheWholeRegionsLanesAndIsReloadedWhenRebu
   // Rebuilt in place: the next Get queues a reload and, once it is done, serves version 2.
   ASSERT_TRUE(BuildTiledLaneStore(kPittsburgh, pit, build, dir).ok());
   ASSERT_TRUE((*cache)->Load("PIT").ok());
-  absl::StatusOr<std::shared_ptr<const OsmRegion>> reloaded = (*cache)->Get("PIT", Soon());
+  absl::StatusOr<std::shared_ptr<const MapRegion>> reloaded = (*cache)->Get("PIT", Soon());
   ASSERT_TRUE(reloaded.ok()) << reloaded.status();
   EXPECT_EQ((*reloaded)->version, 2);
   EXPECT_NE((*reloaded)->store->Info().store_version, (*tiled)->store->Info().store_version);

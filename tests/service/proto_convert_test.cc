@@ -207,7 +207,7 @@ TEST(ProtoConvertTest, ARegionsStatusListsItsNameFrameBoxAndPolygon) {
   status.frame.origin_lat_deg = 40.463;
   status.area = map::AreaOfBox(map::LonLatBox{-79.96, 40.45, -79.94, 40.47});
   v1::Region out;
-  ToProto(status, &out);
+  ToProto(status, v1::MAP_SOURCE_OSM, &out);
   EXPECT_EQ(out.name(), "bloomfield");
   EXPECT_EQ(out.city(), v1::CITY_UNSPECIFIED);
   EXPECT_EQ(out.frame().utm_zone(), 17);
@@ -224,7 +224,7 @@ TEST(ProtoConvertTest, ARegionsStatusListsItsNameFrameBoxAndPolygon) {
   status.name = "PIT";
   status.area.reset();
   v1::Region pit;
-  ToProto(status, &pit);
+  ToProto(status, v1::MAP_SOURCE_OSM, &pit);
   EXPECT_EQ(pit.city(), v1::CITY_PITTSBURGH);
   EXPECT_FALSE(pit.has_bbox()) << "an extent not known yet";
   EXPECT_EQ(pit.polygon_size(), 0);

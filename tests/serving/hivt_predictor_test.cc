@@ -516,13 +516,13 @@ OsmRegionLookup PittsburghRegion() {
   absl::StatusOr<map::OsmLanes> lanes =
       map::LoadOsmLanes(SourceDir() / "data/osm/pit_bloomfield.navmap.osm", **frame);
   EXPECT_TRUE(lanes.ok()) << lanes.status();
-  auto region = std::make_shared<map::OsmRegion>();
+  auto region = std::make_shared<map::MapRegion>();
   region->name = "PIT";
   region->version = 1;
   region->source_sha256 = std::string(64, '0');
   region->index = *map::LaneIndex::Build(lanes->polylines);
   return [region](const std::string&,
-                  absl::Time) -> absl::StatusOr<std::shared_ptr<const map::OsmRegion>> {
+                  absl::Time) -> absl::StatusOr<std::shared_ptr<const map::MapRegion>> {
     return region;
   };
 }

@@ -5,11 +5,14 @@
 #include <vector>
 
 #include <absl/strings/match.h>
+#include <absl/strings/str_cat.h>
 #include <gtest/gtest.h>
 
+#include "geo/city_frame.h"
 #include "map/hd_map_loader.h"
 #include "map/hd_map_store.h"
 #include "map/lane_index.h"
+#include "map/lanelet2_map.h"
 #include "map/region_cache.h"
 
 namespace hivt::serving {
@@ -19,12 +22,12 @@ constexpr char kMapJson[] = R"({"lane_segments": {"7": {"id": 7, "is_intersectio
     "left_lane_boundary": [{"x": 0, "y": 1, "z": 0}, {"x": 20, "y": 1, "z": 0}],
     "right_lane_boundary": [{"x": 0, "y": -1, "z": 0}, {"x": 20, "y": -1, "z": 0}]}}})";
 
-std::shared_ptr<const map::OsmRegion> MakeRegion() {
+std::shared_ptr<const map::MapRegion> MakeRegion() {
   map::LanePolyline lane;
   lane.id = 1;
   lane.points_city_m = {{0.0, 0.0}, {30.0, 0.0}};
   lane.segment_is_intersection = {0};
-  auto region = std::make_shared<map::OsmRegion>();
+  auto region = std::make_shared<map::MapRegion>();
   region->name = "PIT";
   region->version = 3;
   region->source_sha256 = "0123456789abcdef";
@@ -46,7 +49,7 @@ class MapResolverTest : public ::testing::Test {
   // A region cache stand-in answering `status` (OK: the region).
   static OsmRegionLookup Regions(const absl::Status& status = absl::OkStatus()) {
     return [status](const std::string&,
-                    absl::Time) -> absl::StatusOr<std::shared_ptr<const map::OsmRegion>> {
+                    absl::Time) -> absl::StatusOr<std::shared_ptr<const map::MapRegion>> {
       if (!status.ok()) return status;
       return MakeRegion();
     };
@@ -58,7 +61,9 @@ class MapResolverTest : public ::testing::Test {
 
 class RecordingObserver : public InlineMapObserver {
  public:
-  void OnInlineMapCheck(InlineMapCheck result) override { checks.push_back(result); }
+  void OnInlineMapCheck(scene::MapSource, InlineMapCheck result) override {
+    checks.push_back(result);
+  }
   std::vector<InlineMapCheck> checks;
 };
 
@@ -277,6 +282,195 @@ TEST_F(MapResolverTest, ABrokenInlineMapIsInvalidArgumentNamingTheSceneField) {
   EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(status.message(),
             "invalid_map: hd_map.av2_map_json: lane_segments[\"3\"].left_lane_boundary: missing");
+}
+
+// A one-lanelet Lanelet2 map in the PIT frame: its nodes carry their PIT-frame coordinates
+// (city_frame, as converted AV2 maps do), so its lanes there are exact; lat / lon near the origin.
+std::string Lanelet2Xml(double length_m = 20.0) {
+  std::string xml = "<?xml version='1.0'?>\n<osm version='0.6'>\n";
+  const double xs[] = {0.0, length_m, 0.0, length_m};
+  const double ys[] = {1.0, 1.0, -1.0, -1.0};
+  for (int n = 0; n < 4; ++n) {
+    absl::StrAppend(&xml, "<node id='", n + 1, "' lat='40.44' lon='-80.0'><tag k='local_x' v='",
+                    xs[n], "'/><tag k='local_y' v='", ys[n],
+                    "'/><tag k='city_frame' v='PIT'/></node>\n");
+  }
+  absl::StrAppend(&xml,
+                  "<way id='1'><nd ref='1'/><nd ref='2'/></way>\n<way id='2'><nd ref='3'/><nd "
+                  "ref='4'/></way>\n<relation id='7'><member type='way' ref='1' role='left'/>"
+                  "<member type='way' ref='2' role='right'/><tag k='type' v='lanelet'/>"
+                  "<tag k='subtype' v='road'/></relation>\n</osm>\n");
+  return xml;
+}
+
+// A preloaded Lanelet2 map stand-in: the map `name` in `frame`, or `status`.
+Lanelet2Maps Preloaded(const geo::CityFrameParams& frame,
+                       const absl::Status& status = absl::OkStatus()) {
+  Lanelet2Maps maps;
+  maps.preloaded = [frame, status](
+                       const std::string& name,
+                       absl::Time) -> absl::StatusOr<std::shared_ptr<const map::MapRegion>> {
+    if (!status.ok()) return status;
+    absl::StatusOr<map::Lanelet2Map> parsed = map::ParseLanelet2Map(Lanelet2Xml(), frame);
+    if (!parsed.ok()) return parsed.status();
+    auto region = std::make_shared<map::MapRegion>();
+    region->name = name;
+    region->frame = frame;
+    region->version = 2;
+    region->source_sha256 = parsed->report.source_sha256;
+    region->index = std::move(parsed->lanes.index);
+    return region;
+  };
+  return maps;
+}
+
+geo::CityFrameParams Pittsburgh() { return *geo::FindAv2CityFrame("PIT"); }
+
+TEST_F(MapResolverTest, AnInlineLanelet2MapIsBuiltInTheScenesFrameAndFoundByItsContentId) {
+  RecordingObserver observer;
+  MapResolver resolver({}, *store_, Regions(), &observer);
+  scene_.map_source = scene::MapSource::kLanelet2;
+  scene_.lanelet2_xml = Lanelet2Xml();
+  absl::StatusOr<ResolvedMap> inline_map = resolver.Resolve(scene_, absl::InfiniteFuture());
+  ASSERT_TRUE(inline_map.ok()) << inline_map.status();
+  const std::string content_id = map::HdMapStore::ContentKey(scene_.lanelet2_xml);
+  EXPECT_EQ(inline_map->source, scene::MapSource::kLanelet2);
+  EXPECT_EQ(inline_map->version, "lanelet2:" + content_id);
+  EXPECT_EQ(inline_map->used.source, scene::MapSource::kLanelet2);
+  EXPECT_EQ(inline_map->used.content_id, content_id);
+  EXPECT_TRUE(inline_map->fallback_reason.empty());
+  // The city frame's own coordinates: the lane runs from x = 0 to 20 along y = 0.
+  absl::StatusOr<std::vector<map::LaneSegment>> lanes =
+      inline_map->lanes->LaneSegmentsNear({{10.0, 0.0}}, 50.0);
+  ASSERT_TRUE(lanes.ok());
+  ASSERT_EQ(lanes->size(), 9u);
+  EXPECT_EQ(lanes->front().polyline_id, 7);
+  EXPECT_EQ(lanes->front().start_city_m.x_m, 0.0);
+  EXPECT_EQ(lanes->back().end_city_m.x_m, 20.0);
+  EXPECT_EQ(lanes->back().end_city_m.y_m, 0.0);
+
+  // The same bytes again: recognised, not parsed; then by content id.
+  ASSERT_TRUE(resolver.Resolve(scene_, absl::InfiniteFuture()).ok());
+  scene_.lanelet2_xml.clear();
+  scene_.lanelet2_content_id = content_id;
+  absl::StatusOr<ResolvedMap> by_id = resolver.Resolve(scene_, absl::InfiniteFuture());
+  ASSERT_TRUE(by_id.ok()) << by_id.status();
+  EXPECT_EQ(by_id->lanes, inline_map->lanes);
+  EXPECT_EQ(by_id->used.content_id, content_id);
+  EXPECT_EQ(observer.checks,
+            (std::vector<InlineMapCheck>{InlineMapCheck::kParsed, InlineMapCheck::kSame,
+                                         InlineMapCheck::kSame}));
+
+  // Built in another frame, the same content id is another map: not held there.
+  scene_.frame = *geo::FindAv2CityFrame("MIA");
+  const absl::Status elsewhere = resolver.Resolve(scene_, absl::InfiniteFuture()).status();
+  EXPECT_EQ(elsewhere.code(), absl::StatusCode::kNotFound);
+  EXPECT_EQ(elsewhere.message(), "map_unavailable: lanelet2_map.content_id: " + content_id +
+                                     " not held; send the map inline");
+  // And as an AV2 content id it is not held either: the formats keep their own keys.
+  scene_.frame.reset();
+  scene_.lanelet2_content_id.clear();
+  scene_.map_source = scene::MapSource::kHd;
+  scene_.hd_map_content_id = content_id;
+  EXPECT_EQ(resolver.Resolve(scene_, absl::InfiniteFuture()).status().code(),
+            absl::StatusCode::kNotFound);
+}
+
+TEST_F(MapResolverTest, APreloadedLanelet2MapServesScenesInItsRegionsFrameOnly) {
+  MapResolver resolver({}, *store_, Regions(), nullptr, Preloaded(Pittsburgh()));
+  scene_.map_source = scene::MapSource::kLanelet2;
+  scene_.lanelet2_name = "bloomfield";
+  absl::StatusOr<ResolvedMap> resolved = resolver.Resolve(scene_, absl::InfiniteFuture());
+  ASSERT_TRUE(resolved.ok()) << resolved.status();
+  EXPECT_EQ(resolved->source, scene::MapSource::kLanelet2);
+  EXPECT_TRUE(absl::StartsWith(resolved->version, "lanelet2:bloomfield@2 sha256:"))
+      << resolved->version;
+  EXPECT_EQ(resolved->version.size(), std::string("lanelet2:bloomfield@2 sha256:").size() + 12);
+  EXPECT_EQ(resolved->used.name, "bloomfield");
+  EXPECT_EQ(resolved->used.version, 2);
+  EXPECT_EQ(MapField(scene_, scene::MapSource::kLanelet2), "lanelet2_map.name");
+
+  scene_.frame = *geo::FindAv2CityFrame("MIA");
+  const absl::Status status = resolver.Resolve(scene_, absl::InfiniteFuture()).status();
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_TRUE(absl::StartsWith(status.message(),
+                               "invalid_map: lanelet2_map.name: map \"bloomfield\" is built in "))
+      << status;
+
+  // Still loading: unavailable (while_loading wait, at the deadline) unless it falls back.
+  scene_.frame.reset();
+  const absl::Status loading =
+      MapResolver({}, *store_, Regions(), nullptr,
+                  Preloaded(Pittsburgh(), absl::UnavailableError("bloomfield is loading")))
+          .Resolve(scene_, absl::InfiniteFuture())
+          .status();
+  EXPECT_EQ(loading.code(), absl::StatusCode::kUnavailable);
+  EXPECT_EQ(loading.message(), "map_unavailable: lanelet2_map.name: bloomfield is loading");
+}
+
+TEST_F(MapResolverTest, TheLadderRunsHdThenLanelet2ThenOsm) {
+  MapResolver resolver({}, *store_, Regions(), nullptr, Preloaded(Pittsburgh()));
+  // AUTO with both: HD, unflagged.
+  scene_.map_source = scene::MapSource::kAuto;
+  scene_.hd_map_id = "log-1";
+  scene_.lanelet2_name = "bloomfield";
+  absl::StatusOr<ResolvedMap> both = resolver.Resolve(scene_, absl::InfiniteFuture());
+  ASSERT_TRUE(both.ok()) << both.status();
+  EXPECT_EQ(both->source, scene::MapSource::kHd);
+  // AUTO with a Lanelet2 map only: Lanelet2, unflagged.
+  scene_.hd_map_id.clear();
+  absl::StatusOr<ResolvedMap> lanelet2 = resolver.Resolve(scene_, absl::InfiniteFuture());
+  ASSERT_TRUE(lanelet2.ok()) << lanelet2.status();
+  EXPECT_EQ(lanelet2->source, scene::MapSource::kLanelet2);
+  EXPECT_TRUE(lanelet2->fallback_reason.empty());
+  // HD asked for and missing: the Lanelet2 map, flagged.
+  scene_.map_source = scene::MapSource::kHd;
+  scene_.hd_map_id = "no-such-log";
+  absl::StatusOr<ResolvedMap> from_hd = resolver.Resolve(scene_, absl::InfiniteFuture());
+  ASSERT_TRUE(from_hd.ok()) << from_hd.status();
+  EXPECT_EQ(from_hd->source, scene::MapSource::kLanelet2);
+  EXPECT_TRUE(absl::StartsWith(from_hd->fallback_reason, "HD map unavailable: "));
+  EXPECT_TRUE(absl::EndsWith(from_hd->fallback_reason, "; used lanelet2"))
+      << from_hd->fallback_reason;
+  // Lanelet2 asked for and missing: OSM, flagged with why.
+  scene_.hd_map_id.clear();
+  scene_.map_source = scene::MapSource::kLanelet2;
+  absl::StatusOr<ResolvedMap> to_osm =
+      MapResolver({}, *store_, Regions(), nullptr,
+                  Preloaded(Pittsburgh(), absl::NotFoundError("no map named bloomfield")))
+          .Resolve(scene_, absl::InfiniteFuture());
+  ASSERT_TRUE(to_osm.ok()) << to_osm.status();
+  EXPECT_EQ(to_osm->source, scene::MapSource::kOsm);
+  EXPECT_EQ(to_osm->fallback_reason, "Lanelet2 map unavailable: no map named bloomfield; used osm");
+  // Under on_missing_map fail: FAILED_PRECONDITION naming the Lanelet2 map.
+  MapPolicy fail;
+  fail.on_missing_map = MissingMapPolicy::kFailedPrecondition;
+  const absl::Status failed =
+      MapResolver(fail, *store_, Regions(), nullptr,
+                  Preloaded(Pittsburgh(), absl::NotFoundError("no map named bloomfield")))
+          .Resolve(scene_, absl::InfiniteFuture())
+          .status();
+  EXPECT_EQ(failed.code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(failed.message(),
+            "map_unavailable: lanelet2_map: Lanelet2 map unavailable: no map named bloomfield");
+  // A Lanelet2 request without any Lanelet2 map falls through to OSM too.
+  scene_.lanelet2_name.clear();
+  absl::StatusOr<ResolvedMap> without = resolver.Resolve(scene_, absl::InfiniteFuture());
+  ASSERT_TRUE(without.ok()) << without.status();
+  EXPECT_EQ(without->source, scene::MapSource::kOsm);
+  EXPECT_TRUE(absl::StrContains(without->fallback_reason, "the scene carries no Lanelet2 map"));
+}
+
+TEST_F(MapResolverTest, ABrokenInlineLanelet2MapIsInvalidArgumentNamingTheElement) {
+  scene_.map_source = scene::MapSource::kAuto;
+  std::string xml = Lanelet2Xml();
+  xml.replace(xml.find("ref='2' role='right'"), 7, "ref='99'");
+  scene_.lanelet2_xml = xml;
+  const absl::Status status =
+      MapResolver({}, *store_, Regions()).Resolve(scene_, absl::InfiniteFuture()).status();
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(status.message(),
+            "invalid_map: lanelet2_map.osm_xml: relation 7: member way 99 is not in the file");
 }
 
 }  // namespace
