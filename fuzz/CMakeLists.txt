@@ -37,6 +37,7 @@ file(GLOB hivt_seed_osm_xml CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/data/osm/*.o
      ${PROJECT_SOURCE_DIR}/tests/data/osm/*.osm)
 file(GLOB hivt_seed_osm_pbf CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/data/osm/*.osm.pbf
      ${PROJECT_SOURCE_DIR}/tests/data/osm/*.osm.pbf)
+file(GLOB hivt_seed_lanelet2 CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/data/lanelet2/*.osm)
 
 # The predict seeds are requests made from the bundled scenes at test time.
 add_executable(make_predict_seeds make_predict_seeds.cc)
@@ -77,6 +78,10 @@ hivt_add_fuzzer(osm_pbf_fuzzer
   DEPS hivt::map hivt::geo
   DEFINITIONS HIVT_FUZZ_OSM_SUFFIX=".osm.pbf"
   SEEDS ${CMAKE_CURRENT_SOURCE_DIR}/seeds/osm_pbf_fuzzer ${hivt_seed_osm_pbf})
+hivt_add_fuzzer(lanelet2_fuzzer
+  SOURCES lanelet2_fuzzer.cc
+  DEPS hivt::map hivt::geo
+  SEEDS ${CMAKE_CURRENT_SOURCE_DIR}/seeds/lanelet2_fuzzer ${hivt_seed_lanelet2})
 hivt_add_fuzzer(scenario_csv_fuzzer
   SOURCES scenario_csv_fuzzer.cc
   DEPS hivt::scene

@@ -7,7 +7,8 @@
 #
 # A target stops after --seconds or, when given, after --runs executions, whichever comes first.
 #
-# Targets: predict_request_fuzzer hd_map_json_fuzzer osm_xml_fuzzer osm_pbf_fuzzer
+# Targets: predict_request_fuzzer predict_bytes_fuzzer hd_map_json_fuzzer hd_map_prepare_fuzzer
+#          osm_xml_fuzzer osm_pbf_fuzzer tiled_lane_store_fuzzer lanelet2_fuzzer
 #          scenario_csv_fuzzer (default: all). Working corpora stay in DIR/corpus/<target>.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -27,7 +28,7 @@ while [[ $# -gt 0 ]]; do
 done
 [[ ${#targets[@]} -gt 0 ]] || targets=(predict_request_fuzzer predict_bytes_fuzzer hd_map_json_fuzzer
                                        hd_map_prepare_fuzzer osm_xml_fuzzer osm_pbf_fuzzer
-                                       scenario_csv_fuzzer)
+                                       tiled_lane_store_fuzzer lanelet2_fuzzer scenario_csv_fuzzer)
 
 scripts/install-deps.sh
 # libFuzzer comes with clang's runtime libraries; only this script needs them.

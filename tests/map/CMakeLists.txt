@@ -10,10 +10,11 @@ hivt_add_test(hivt_map_test
   DEPS hivt::map hivt::common absl::synchronization
   LABEL unit)
 
-# hivt_map_cli_test: the hivt-map binary (tools/map) end to end, and its AV2 -> Lanelet2 conversion.
+# hivt_map_cli_test: the hivt-map binary (tools/map) end to end, its AV2 -> Lanelet2 conversion and
+# the parity of the Lanelet2 lanes with the HD ones.
 hivt_add_test(hivt_map_cli_test
-  SOURCES map_cli_test.cc lanelet2_from_av2_test.cc
-  DEPS hivt::map_tool hivt::map hivt::common Osmium::Osmium nlohmann_json::nlohmann_json
+  SOURCES map_cli_test.cc lanelet2_from_av2_test.cc lanelet2_parity_test.cc
+  DEPS hivt::map_tool hivt::map hivt::scene hivt::common Osmium::Osmium nlohmann_json::nlohmann_json
   LABEL unit)
 add_dependencies(hivt_map_cli_test hivt-map)
 target_compile_definitions(hivt_map_cli_test PRIVATE HIVT_MAP_BINARY="$<TARGET_FILE:hivt-map>")

@@ -1,5 +1,6 @@
 // The hivt-map binary (tools/map): build writes a store that info describes and the region cache
-// serves; frame prints a regions entry whose frame the server accepts; exit 2 on usage errors.
+// serves; frame prints a regions entry whose frame the server accepts; lanelet2 writes the
+// conversion of tools/map/lanelet2_from_av2; exit 2 on usage errors.
 #include <filesystem>
 #include <string>
 
@@ -9,6 +10,9 @@
 
 #include "common/config_reader.h"
 #include "common/paths.h"
+#include "geo/city_frame.h"
+#include "map/hd_map_loader.h"
+#include "map/lanelet2_from_av2.h"
 #include "map/tiled_lane_store.h"
 #include "support/binary_test.h"
 
@@ -23,6 +27,10 @@ class MapCliTest : public testing::BinaryTest {
   MapCliTest() : BinaryTest(HIVT_MAP_BINARY, "hivt_map_cli") {}
 
   const fs::path osm_ = SourceDir() / "data/osm/pit_bloomfield.navmap.osm";
+  // A motion-forecasting log map of Austin: its name does not give the city.
+  const fs::path av2_map_ = SourceDir() /
+                            "data/scenes/0a1e6f0a-1817-4a98-b02e-db8c9327d151/"
+                            "log_map_archive_0a1e6f0a-1817-4a98-b02e-db8c9327d151.json";
 };
 
 TEST_F(MapCliTest, BuildWritesAStoreThatInfoDescribes) {
@@ -65,6 +73,54 @@ TEST_F(MapCliTest, UsageErrorsExitTwo) {
             2);
   EXPECT_EQ(Run(absl::StrCat("frame --osm '", osm_.string(), "' --name Bloomfield")), 2);
   EXPECT_THAT(Stderr(), HasSubstr("--name"));
+}
+
+TEST_F(MapCliTest, Lanelet2WritesTheConversionOfTheArchive) {
+  const fs::path out = dir_ / "austin.osm";
+  ASSERT_EQ(Run(absl::StrCat("lanelet2 --from-av2 '", av2_map_.string(), "' --city austin --out '",
+                             out.string(), "'")),
+            0)
+      << Stderr();
+  absl::StatusOr<map::HdMap> map = map::LoadHdMapFile(av2_map_);
+  ASSERT_TRUE(map.ok()) << map.status();
+  absl::StatusOr<map_tool::Lanelet2Conversion> conversion =
+      map_tool::ConvertAv2ToLanelet2(*map, *geo::FindAv2CityFrame("ATX"));
+  ASSERT_TRUE(conversion.ok()) << conversion.status();
+  EXPECT_EQ(ReadFile(out), conversion->osm_xml);
+  EXPECT_THAT(Stdout(), HasSubstr(absl::StrCat(
+                            conversion->num_lanes, " lanes, ", conversion->num_nodes, " nodes, ",
+                            conversion->num_ways, " ways, ", conversion->num_intersection_lanes,
+                            " intersection lanes, frame ATX")));
+}
+
+TEST_F(MapCliTest, Lanelet2TakesTheCityFromASensorLogArchiveName) {
+  const fs::path archive = dir_ / "log_map_archive_0a1e6f0a____ATX_city_74806.json";
+  fs::copy_file(av2_map_, archive);
+  ASSERT_EQ(Run(absl::StrCat("lanelet2 --from-av2 '", archive.string(), "' --out '",
+                             (dir_ / "out.osm").string(), "'")),
+            0)
+      << Stderr();
+  EXPECT_THAT(Stdout(), HasSubstr("frame ATX"));
+}
+
+TEST_F(MapCliTest, Lanelet2WithoutAKnownCityIsAUsageError) {
+  const std::string out = (dir_ / "out.osm").string();
+  EXPECT_EQ(Run(absl::StrCat("lanelet2 --from-av2 '", av2_map_.string(), "' --city Gotham --out '",
+                             out, "'")),
+            2);
+  EXPECT_THAT(Stderr(), HasSubstr("Gotham"));
+  EXPECT_EQ(Run(absl::StrCat("lanelet2 --from-av2 '", av2_map_.string(), "' --out '", out, "'")),
+            2);
+  EXPECT_THAT(Stderr(), HasSubstr("--city"));
+  EXPECT_FALSE(fs::exists(out));
+}
+
+TEST_F(MapCliTest, Lanelet2FailsNamingAMissingArchive) {
+  const fs::path missing = dir_ / "no_such_log_map_archive.json";
+  EXPECT_EQ(Run(absl::StrCat("lanelet2 --from-av2 '", missing.string(), "' --city PIT --out '",
+                             (dir_ / "out.osm").string(), "'")),
+            1);
+  EXPECT_THAT(Stderr(), HasSubstr(missing.string()));
 }
 
 }  // namespace

@@ -1,15 +1,20 @@
-// hivt-map: tiled lane stores of OSM extracts, for regions too large to load whole.
+// hivt-map: tiled lane stores of OSM extracts, for regions too large to load whole, and AV2 log
+// maps as Lanelet2 files.
 //
 //   hivt-map build --osm FILE --out DIR --utm-zone Z --origin-lat LAT --origin-lon LON
 //                  [--name NAME] [--tile-size-m 2000]
 //   hivt-map info --store DIR
 //   hivt-map frame --osm FILE [--name NAME]
+//   hivt-map lanelet2 --from-av2 FILE.json [--city CODE] --out FILE.osm
 //
 // build reads the extract, builds its lanes in the frame {zone Z, origin LAT/LON} with the
 // server's options (RegionCacheOptions().region) and writes the store to DIR atomically. Exit 0
 // on success, 1 on failure, 2 on usage errors. frame prints the maps.osm.regions entry of an
 // extract with a frame to pin in the config: the UTM zone and, rounded to 0.001 degrees, the centre
-// of the extract's area (its stated bounds, else the hull of its road nodes).
+// of the extract's area (its stated bounds, else the hull of its road nodes). lanelet2 writes an
+// AV2 log map archive as a Lanelet2 file for parity tests and demos (tools/map/lanelet2_from_av2.h)
+// in the frame of --city, an AV2 code or city name ("PIT", "pittsburgh"), by default the city in
+// the archive's name (`..._<CITY>_city_<n>.json`, sensor logs), and prints what it wrote.
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -22,7 +27,11 @@
 #include <CLI/CLI.hpp>
 #include <absl/strings/str_format.h>
 
+#include "common/atomic_file.h"
+#include "geo/city_frame.h"
 #include "geo/utm_frame.h"
+#include "map/hd_map_loader.h"
+#include "map/lanelet2_from_av2.h"
 #include "map/osm_loader.h"
 #include "map/osm_region.h"
 #include "map/region_area.h"
@@ -152,10 +161,52 @@ int Frame(const std::filesystem::path& osm, const std::string& name_flag) {
   return kExitOk;
 }
 
+struct Lanelet2Flags {
+  std::filesystem::path av2_archive;
+  std::string city;
+  std::filesystem::path out;
+};
+
+int Lanelet2(const Lanelet2Flags& flags) {
+  std::optional<std::string> city = hivt::map_tool::CityCodeOfArchiveName(flags.av2_archive);
+  if (!flags.city.empty()) city = flags.city;
+  if (!city) {
+    std::cerr << "error: --city is required: " << flags.av2_archive.filename().string()
+              << " does not name its city (..._<CITY>_city_<n>.json)\n";
+    return kExitUsage;
+  }
+  absl::StatusOr<hivt::geo::CityFrameParams> frame = hivt::geo::FindAv2CityFrame(*city);
+  if (!frame.ok()) {
+    std::cerr << "error: --city: " << frame.status().message() << "\n";
+    return kExitUsage;
+  }
+  absl::StatusOr<hivt::map::HdMap> map = hivt::map::LoadHdMapFile(flags.av2_archive);
+  if (!map.ok()) {
+    std::cerr << "error: " << map.status().message() << "\n";
+    return kExitFailure;
+  }
+  absl::StatusOr<hivt::map_tool::Lanelet2Conversion> conversion =
+      hivt::map_tool::ConvertAv2ToLanelet2(*map, *frame);
+  if (!conversion.ok()) {
+    std::cerr << "error: " << flags.av2_archive.string() << ": " << conversion.status().message()
+              << "\n";
+    return kExitFailure;
+  }
+  if (absl::Status written = hivt::WriteFileAtomically(flags.out, conversion->osm_xml);
+      !written.ok()) {
+    std::cerr << "error: " << written.message() << "\n";
+    return kExitFailure;
+  }
+  absl::PrintF("%s: %d lanes, %d nodes, %d ways, %d intersection lanes, frame %s\n",
+               flags.out.string(), conversion->num_lanes, conversion->num_nodes,
+               conversion->num_ways, conversion->num_intersection_lanes, frame->code);
+  return kExitOk;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"hivt-map: tiled lane stores of OSM extracts"};
+  CLI::App app{"hivt-map: tiled lane stores of OSM extracts, AV2 log maps as Lanelet2"};
   app.require_subcommand(1);
   BuildFlags build;
   CLI::App* build_command = app.add_subcommand("build", "write the tiled lane store of an extract");
@@ -185,6 +236,18 @@ int main(int argc, char** argv) {
       ->required()
       ->check(CLI::ExistingFile);
   frame_command->add_option("--name", frame_name, "region name (default: the file's stem)");
+  Lanelet2Flags lanelet2;
+  CLI::App* lanelet2_command =
+      app.add_subcommand("lanelet2", "write an AV2 log map as a Lanelet2 file (parity, demos)");
+  // Not CLI::ExistingFile: a missing archive is a failure (exit 1) naming it, as for any unreadable
+  // map.
+  lanelet2_command->add_option("--from-av2", lanelet2.av2_archive, "log_map_archive_*.json")
+      ->required();
+  lanelet2_command->add_option("--city", lanelet2.city,
+                               "AV2 city code or name (default: from the archive's name)");
+  lanelet2_command
+      ->add_option("--out", lanelet2.out, "the Lanelet2 .osm file (replaced atomically)")
+      ->required();
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& error) {
@@ -193,5 +256,6 @@ int main(int argc, char** argv) {
   }
   if (build_command->parsed()) return Build(build);
   if (frame_command->parsed()) return Frame(frame_osm, frame_name);
+  if (lanelet2_command->parsed()) return Lanelet2(lanelet2);
   return Info(store);
 }
