@@ -56,6 +56,8 @@ struct CommonOptions {
 struct PredictOptions {
   std::string scene_path;
   std::string map_path;
+  std::string lanelet2_map_path;
+  std::string lanelet2_name;
   std::string map_source = "auto";
   std::string svg_path;
   int horizon_steps = 60;
@@ -282,6 +284,8 @@ int RunPredict(const CommonOptions& options, const PredictOptions& predict) {
   hivt::client::SceneRequestOptions request_options;
   request_options.map_source = MapSourceOfFlag(predict.map_source);
   if (!predict.map_path.empty()) request_options.map_json = predict.map_path;
+  if (!predict.lanelet2_map_path.empty()) request_options.lanelet2_map = predict.lanelet2_map_path;
+  request_options.lanelet2_name = predict.lanelet2_name;
   request_options.horizon_steps = predict.horizon_steps;
   request_options.num_modes = predict.num_modes;
   absl::StatusOr<v1::Scene> scene = hivt::client::SceneFromScenario(*scenario, request_options);
@@ -554,9 +558,17 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingFile);
   predict_cmd->add_option("--map", predict.map_path, "AV2 map JSON to send inline")
       ->check(CLI::ExistingFile);
-  predict_cmd->add_option("--map-source", predict.map_source, "hd, osm, none or auto")
+  predict_cmd->add_option("--map-source", predict.map_source, "hd, lanelet2, osm, none or auto")
       ->capture_default_str()
-      ->check(CLI::IsMember({"hd", "osm", "none", "auto"}));
+      ->check(CLI::IsMember({"hd", "lanelet2", "osm", "none", "auto"}));
+  CLI::Option* lanelet2_map = predict_cmd
+                                  ->add_option("--lanelet2-map", predict.lanelet2_map_path,
+                                               "Lanelet2 .osm file to send inline")
+                                  ->check(CLI::ExistingFile);
+  predict_cmd
+      ->add_option("--lanelet2-name", predict.lanelet2_name,
+                   "a Lanelet2 map the server preloads (maps.lanelet2.maps)")
+      ->excludes(lanelet2_map);
   predict_cmd->add_option("--svg", predict.svg_path, "write a picture of the forecast");
   predict_cmd
       ->add_option("--frame", predict.frame,

@@ -13,6 +13,18 @@
 #include "common/status_macros.h"
 
 namespace hivt::client {
+namespace {
+
+absl::StatusOr<std::string> ReadMapFile(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return absl::NotFoundError(absl::StrCat(path.string(), ": cannot open"));
+  std::ostringstream bytes;
+  bytes << in.rdbuf();
+  return bytes.str();
+}
+
+}  // namespace
+
 v1::AgentSelection AgentSelectionFromName(const std::string& name) {
   if (name == "focal") return v1::AGENT_SELECTION_FOCAL;
   if (name == "scored") return v1::AGENT_SELECTION_SCORED;
@@ -21,6 +33,10 @@ v1::AgentSelection AgentSelectionFromName(const std::string& name) {
 
 absl::StatusOr<v1::Scene> SceneFromScenario(const scene::ScenarioFile& scenario,
                                             const SceneRequestOptions& options) {
+  if (options.lanelet2_map && !options.lanelet2_name.empty()) {
+    return absl::InvalidArgumentError(
+        "a Lanelet2 map is either a file sent inline or a preloaded map's name, not both");
+  }
   v1::Scene out;
   out.set_scene_id(scenario.scenario_id);
   if (scenario.scene.city) {
@@ -54,11 +70,14 @@ absl::StatusOr<v1::Scene> SceneFromScenario(const scene::ScenarioFile& scenario,
     }
   }
   if (options.map_json) {
-    std::ifstream in(*options.map_json, std::ios::binary);
-    if (!in) return absl::NotFoundError(absl::StrCat(options.map_json->string(), ": cannot open"));
-    std::ostringstream bytes;
-    bytes << in.rdbuf();
-    out.mutable_hd_map()->set_av2_map_json(bytes.str());
+    HIVT_ASSIGN_OR_RETURN(*out.mutable_hd_map()->mutable_av2_map_json(),
+                          ReadMapFile(*options.map_json));
+  }
+  if (options.lanelet2_map) {
+    HIVT_ASSIGN_OR_RETURN(*out.mutable_lanelet2_map()->mutable_osm_xml(),
+                          ReadMapFile(*options.lanelet2_map));
+  } else if (!options.lanelet2_name.empty()) {
+    out.mutable_lanelet2_map()->set_name(options.lanelet2_name);
   }
   return out;
 }

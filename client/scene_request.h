@@ -19,6 +19,10 @@ namespace hivt::client {
 struct SceneRequestOptions {
   v1::MapSource map_source = v1::MAP_SOURCE_AUTO;
   std::optional<std::filesystem::path> map_json;  // inline this AV2 map archive (scene_dir.h)
+  // A Lanelet2 map, at most one of: this .osm file inline, or the server's preloaded map of this
+  // name (ListRegions).
+  std::optional<std::filesystem::path> lanelet2_map;
+  std::string lanelet2_name;
   int horizon_steps = 60;
   int num_modes = 6;
   v1::AgentSelection predict_agents = v1::AGENT_SELECTION_ALL;
@@ -27,7 +31,8 @@ struct SceneRequestOptions {
 // "all", "scored" or "focal" (the clients' --predict); anything else is all.
 v1::AgentSelection AgentSelectionFromName(const std::string& name);
 
-// Agents without any valid history state are left out (they cannot be forecast).
+// Agents without any valid history state are left out (they cannot be forecast). NOT_FOUND when a
+// map file cannot be read, INVALID_ARGUMENT when both a Lanelet2 file and name are given.
 absl::StatusOr<v1::Scene> SceneFromScenario(const scene::ScenarioFile& scenario,
                                             const SceneRequestOptions& options);
 

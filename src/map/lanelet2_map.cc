@@ -712,6 +712,8 @@ class Lanelet2Builder {
 
     std::vector<DirectedLane> lanes;
     std::vector<geo::LonLat> kept_points;
+    // Opposite directions are numbered on from the largest lanelet id.
+    int64_t next_opposite_id = raw_.lanelets.empty() ? 1 : raw_.lanelets.back().id;
     for (size_t i = 0; i < map.lanelets.size(); ++i) {
       if (!bounds_of[i].has_value()) continue;
       LaneletInfo& info = map.lanelets[i];
@@ -731,10 +733,15 @@ class Lanelet2Builder {
       lanes.push_back(MakeLane(info.id, i, bounds.left, bounds.right, info.pieces));
       if (!info.one_way) {
         ++report.num_two_way;
+        if (next_opposite_id == std::numeric_limits<int64_t>::max()) {
+          return Invalid(absl::StrCat("relation ", info.id),
+                         "no lane id is left above the lanelet ids for its opposite direction");
+        }
+        info.opposite_lane_id = ++next_opposite_id;
         Bound opposite_left(bounds.right.rbegin(), bounds.right.rend());
         Bound opposite_right(bounds.left.rbegin(), bounds.left.rend());
-        lanes.push_back(MakeLane(-info.id, i, std::move(opposite_left), std::move(opposite_right),
-                                 info.pieces));
+        lanes.push_back(MakeLane(info.opposite_lane_id, i, std::move(opposite_left),
+                                 std::move(opposite_right), info.pieces));
       }
     }
     MarkIntersections(lanes, map.lanelets, raw_, raw_of_info);

@@ -68,6 +68,10 @@ struct LaneletInfo {
   std::vector<std::string> traffic_control;  // their subtypes: traffic_light, right_of_way, ...
   double length_m = 0.0;  // the mean of its two bounds' lengths, in the map's frame
   int pieces = 0;         // centreline pieces per direction (0 when not kept)
+  // A kept two-way lanelet's lane in the opposite direction: an id above every lanelet id of the
+  // file, given in lanelet id order (ids may be negative: editors number new objects so); 0 when
+  // it has none.
+  int64_t opposite_lane_id = 0;
 };
 
 // What a read found, for logs, inspect and the tests.
@@ -93,9 +97,10 @@ struct Lanelet2Report {
 // A Lanelet2 map built in one frame. Plain immutable data once built.
 struct Lanelet2Map {
   geo::CityFrameParams frame;  // the frame its lanes are in
-  // The lanes as an HD map: one HdLaneSegment per kept lanelet and direction (the opposite
-  // direction of a two-way lanelet N is lane -N), its centreline in one or more pieces sharing the
-  // lane's id (LanePolyline::first_segment_index counts on along the lanelet).
+  // The lanes as an HD map: one HdLaneSegment per kept lanelet and direction (the lanelet's id,
+  // LaneletInfo::opposite_lane_id for the opposite direction of a two-way one), its centreline in
+  // one or more pieces sharing the lane's id (LanePolyline::first_segment_index counts on along
+  // the lanelet).
   HdMap lanes;
   std::vector<LaneletInfo> lanelets;  // every lanelet relation, by id
   RegionArea area;                    // the hull of the kept lanes' nodes, in WGS84

@@ -93,7 +93,8 @@ scene::SceneForecast ForecastScene(const scene::SceneInput& input) {
   scene::SceneForecast forecast;
   forecast.scene_id = input.scene_id;
   forecast.map_source_used = scene::MapSource::kNone;
-  if (input.map_source == scene::MapSource::kHd || input.map_source == scene::MapSource::kOsm) {
+  if (input.map_source == scene::MapSource::kHd || input.map_source == scene::MapSource::kOsm ||
+      input.map_source == scene::MapSource::kLanelet2) {
     forecast.fallback = true;
     forecast.fallback_reason = "the constant-velocity predictor uses no map";
   }

@@ -4,13 +4,16 @@ hivt_add_test(hivt_client_test
   SOURCES eval_report_test.cc measurement_test.cc replay_test.cc
   DEPS hivt::client_support hivt::scene)
 
-# hivt_client_cli_test: the hivt-client binary's usage errors.
+# hivt_client_cli_test: the hivt-client binary's usage errors, and predict with a Lanelet2 map
+# (converted by hivt-map) against the real hivt-server.
 hivt_add_test(hivt_client_cli_test
   SOURCES client_cli_test.cc
-  DEPS hivt::common)
-add_dependencies(hivt_client_cli_test hivt-client)
+  DEPS hivt::test_support hivt::common nlohmann_json::nlohmann_json
+  LABEL integration)
+add_dependencies(hivt_client_cli_test hivt-client hivt-map)
 target_compile_definitions(hivt_client_cli_test PRIVATE
-                           HIVT_CLIENT_BINARY="$<TARGET_FILE:hivt-client>")
+                           HIVT_CLIENT_BINARY="$<TARGET_FILE:hivt-client>"
+                           HIVT_MAP_BINARY="$<TARGET_FILE:hivt-map>")
 
 # hivt_client_replay_test: hivt-client replay against the real hivt-server (deploy/server.yaml).
 hivt_add_test(hivt_client_replay_test

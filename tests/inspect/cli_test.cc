@@ -1,9 +1,13 @@
 // The hivt-inspect binary end to end: exit codes (0 ok, 1 failure or mismatch, 2 usage), results on
-// stdout, one-line errors on stderr naming the file, row and column.
+// stdout, one-line errors on stderr naming the file, row and column; the lanelet2 subcommand on the
+// shared Lanelet2 maps and on a bundled scene's HD map converted to Lanelet2.
 #include <algorithm>
+#include <cctype>
 #include <cstdlib>
 #include <filesystem>
+#include <set>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <absl/strings/str_cat.h>
@@ -14,7 +18,15 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include "common/csv.h"
+#include "common/error_reason.h"
+#include "geo/city_frame.h"
 #include "inspect/inspect_test_support.h"
+#include "map/hd_map_loader.h"
+#include "map/lanelet2_from_av2.h"
+#include "map/lanelet2_map.h"
+#include "scene/scenario_csv.h"
+#include "scene/scene_dir.h"
 #include "support/fixture_paths.h"
 
 namespace hivt::inspect {
@@ -29,6 +41,8 @@ using testing::WriteFile;
 
 constexpr const char* kAv2Scene = "data/av2/0a1e6f0a-1817-4a98-b02e-db8c9327d151";
 constexpr const char* kPitScene = "data/av2_sensor/7fab2350-7eaf-3b7e-a39d-6937a4c1bede_s000";
+constexpr const char* kKarlsruheMap = "data/lanelet2/karlsruhe_mapping_example.osm";
+constexpr const char* kAutowareMap = "data/lanelet2/autoware_test_map.osm";
 
 struct Result {
   int exit_code = -1;
@@ -79,6 +93,9 @@ TEST_F(CliTest, PrintsHelpAndVersionAndRejectsUsageErrorsWithExitTwo) {
   EXPECT_EQ(RunInspect("preprocess --scene x --out y --map-source osm").exit_code, 2)
       << "--osm is required with --map-source osm";
   EXPECT_EQ(RunInspect("svg --scene x --out y.svg --map-source lidar").exit_code, 2);
+  EXPECT_EQ(RunInspect("preprocess --scene x --out y --map-source lanelet2").exit_code, 2)
+      << "--lanelet2 is required with --map-source lanelet2";
+  EXPECT_EQ(RunInspect("lanelet2 --out y").exit_code, 2) << "--map is required";
 }
 
 TEST_F(CliTest, PreprocessesASceneDirectoryThatComparesCleanWithItsFixture) {
@@ -219,6 +236,173 @@ TEST_F(CliTest, ReportsACompareInputCellThatIsNotNumeric) {
   EXPECT_EQ(result.exit_code, 1);
   EXPECT_EQ(Lines(result.err), 1) << result.err;
   EXPECT_THAT(result.err, HasSubstr("lanes.csv:3: column lane"));
+}
+
+// The map as the lanelet2 subcommand reads it without a scene: in the frame its nodes declare.
+map::Lanelet2Map ReadInOwnFrame(const std::filesystem::path& file) {
+  const absl::StatusOr<geo::CityFrameParams> frame = map::Lanelet2OwnFrame(ReadFile(file));
+  EXPECT_TRUE(frame.ok()) << frame.status();
+  absl::StatusOr<map::Lanelet2Map> lanelet2 =
+      map::LoadLanelet2File(file, frame.value_or(geo::CityFrameParams{}));
+  EXPECT_TRUE(lanelet2.ok()) << lanelet2.status();
+  return lanelet2.ok() ? *std::move(lanelet2) : map::Lanelet2Map{};
+}
+
+CsvTable ReadTable(const std::filesystem::path& file) {
+  absl::StatusOr<CsvTable> table = CsvTable::Read(file);
+  EXPECT_TRUE(table.ok()) << table.status();
+  return table.ok() ? *std::move(table) : CsvTable{};
+}
+
+// Whether the SVG parses as XML (Python's parser) and names no NaN.
+void ExpectWellFormedSvg(const std::filesystem::path& svg) {
+  const std::string check = absl::StrCat(
+      "/usr/bin/python3 -c 'import sys, xml.etree.ElementTree as E; E.parse(sys.argv[1])' ",
+      Q(svg));
+  EXPECT_EQ(std::system(check.c_str()), 0) << svg << " is not well-formed XML";
+  std::string text = ReadFile(svg);
+  std::transform(text.begin(), text.end(), text.begin(), [](char c) { return std::tolower(c); });
+  EXPECT_THAT(text, ::testing::Not(HasSubstr("nan")));
+}
+
+class Lanelet2CliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    for (const char* file : {kKarlsruheMap, kAutowareMap, kAv2Scene}) {
+      if (!std::filesystem::exists(FixturePath(file))) {
+        GTEST_SKIP() << "shared data missing (set HIVT_SHARED_DIR): " << FixturePath(file);
+      }
+    }
+  }
+};
+
+TEST_F(Lanelet2CliTest, WritesEveryLaneletAndEverySegmentOfTheKarlsruheMapAndAnSvg) {
+  const std::filesystem::path map_file = FixturePath(kKarlsruheMap);
+  const std::filesystem::path out = FreshTempDir();
+  const Result result = RunInspect(absl::StrCat("lanelet2 --map ", Q(map_file), " --out ", Q(out)));
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_EQ(result.err, "");
+  EXPECT_THAT(result.out, HasSubstr("the map's own"));
+  EXPECT_THAT(result.out, HasSubstr("crosswalk 8"));
+  const map::Lanelet2Map lanelet2 = ReadInOwnFrame(map_file);
+
+  const CsvTable lanelets = ReadTable(out / "lanelets.csv");
+  EXPECT_EQ(lanelets.num_rows(), 371u) << "one row per lanelet relation of the file";
+  ASSERT_EQ(lanelets.num_rows(), lanelet2.lanelets.size());
+  std::set<int64_t> kept;
+  for (size_t row = 0; row < lanelets.num_rows(); ++row) {
+    const map::LaneletInfo& info = lanelet2.lanelets[row];
+    EXPECT_EQ(lanelets.Int(row, "id").value_or(0), info.id);
+    EXPECT_EQ(lanelets.Text(row, "subtype"), info.subtype);
+    EXPECT_EQ(lanelets.Text(row, "intersection_rule"),
+              map::IntersectionRuleName(info.intersection_rule));
+    EXPECT_EQ(lanelets.Int(row, "kept").value_or(-1), info.kept ? 1 : 0);
+    EXPECT_EQ(lanelets.Int(row, "opposite_lane_id").value_or(-1), info.opposite_lane_id);
+    if (info.kept) kept.insert(info.id);
+    if (info.opposite_lane_id != 0) kept.insert(info.opposite_lane_id);
+  }
+
+  const CsvTable features = ReadTable(out / "lane_features.csv");
+  EXPECT_EQ(features.num_rows(), static_cast<size_t>(lanelet2.lanes.index.num_segments()));
+  for (size_t row = 0; row < features.num_rows(); ++row) {
+    const int64_t lane = features.Int(row, "polyline_id").value_or(0);
+    ASSERT_EQ(kept.count(lane), 1u) << "lane " << lane << " is no kept lanelet's";
+  }
+  ExpectWellFormedSvg(out / "map.svg");
+  EXPECT_THAT(ReadFile(out / "map.svg"), HasSubstr("crosswalk"));
+}
+
+TEST_F(Lanelet2CliTest, ReadsTheAutowareMapFromLocalXyInItsOwnMgrsFrame) {
+  const std::filesystem::path map_file = FixturePath(kAutowareMap);
+  const std::filesystem::path out = FreshTempDir();
+  const Result result = RunInspect(absl::StrCat("lanelet2 --map ", Q(map_file), " --out ", Q(out)));
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  const map::Lanelet2Map lanelet2 = ReadInOwnFrame(map_file);
+  ASSERT_GT(lanelet2.report.nodes_from_local_xy, 0);
+  EXPECT_THAT(result.out, HasSubstr(absl::StrCat(lanelet2.report.nodes_from_local_xy,
+                                                 " from local_x/local_y, 0 from lat/lon")));
+  EXPECT_THAT(result.out, HasSubstr(absl::StrCat("frame ", lanelet2.frame.code)));
+  EXPECT_EQ(ReadTable(out / "lanelets.csv").num_rows(), lanelet2.lanelets.size());
+  ExpectWellFormedSvg(out / "map.svg");
+}
+
+TEST_F(Lanelet2CliTest, GivesASceneTheLaneFeaturesOfItsHdMapThroughItsLanelet2Conversion) {
+  const std::filesystem::path scene_dir = FixturePath(kAv2Scene);
+  const std::filesystem::path scenario = scene_dir / "scenario.csv";
+  const absl::StatusOr<scene::ScenarioFile> scene = scene::ReadScenarioCsv(scenario);
+  ASSERT_TRUE(scene.ok()) << scene.status();
+  const absl::StatusOr<std::filesystem::path> hd_file = scene::FindHdMapFile(scene_dir);
+  ASSERT_TRUE(hd_file.ok()) << hd_file.status();
+  const absl::StatusOr<map::HdMap> hd_map = map::LoadHdMapFile(*hd_file);
+  ASSERT_TRUE(hd_map.ok()) << hd_map.status();
+  const absl::StatusOr<geo::CityFrameParams> frame = geo::FindAv2CityFrame(scene->scene.region);
+  ASSERT_TRUE(frame.ok()) << frame.status();
+  const absl::StatusOr<map_tool::Lanelet2Conversion> converted =
+      map_tool::ConvertAv2ToLanelet2(*hd_map, *frame);
+  ASSERT_TRUE(converted.ok()) << converted.status();
+  const std::filesystem::path map_file = FreshTempDir() / "scene_map.osm";
+  WriteFile(map_file, converted->osm_xml);
+
+  const std::filesystem::path out = FreshTempDir();
+  const Result result = RunInspect(
+      absl::StrCat("lanelet2 --map ", Q(map_file), " --scene ", Q(scenario), " --out ", Q(out)));
+  ASSERT_EQ(result.exit_code, 0) << result.err;
+  EXPECT_THAT(result.out, HasSubstr("the scene's city"));
+  EXPECT_THAT(result.out, HasSubstr(" from local_x/local_y, 0 from lat/lon"));
+  // Lanelet2 lanes reach the model as HD lanes do: the same features, bit for bit.
+  const std::filesystem::path hd_out = FreshTempDir();
+  const Result hd =
+      RunInspect(absl::StrCat("preprocess --scene ", Q(scene_dir), " --out ", Q(hd_out)));
+  ASSERT_EQ(hd.exit_code, 0) << hd.err;
+  const std::string features = ReadFile(out / "lane_features.csv");
+  EXPECT_GT(Lines(features), 100);
+  EXPECT_EQ(features, ReadFile(hd_out / "lanes.csv"));
+  ExpectWellFormedSvg(out / "map.svg");
+  EXPECT_THAT(ReadFile(out / "map.svg"), HasSubstr("reference"));
+}
+
+TEST(Lanelet2CliErrorTest, ReportsAMissingMapFileOnOneLine) {
+  const std::filesystem::path missing = FreshTempDir() / "no_such_map.osm";
+  const Result result =
+      RunInspect(absl::StrCat("lanelet2 --map ", Q(missing), " --out ", Q(FreshTempDir())));
+  EXPECT_EQ(result.exit_code, 1);
+  EXPECT_EQ(Lines(result.err), 1) << result.err;
+  EXPECT_THAT(result.err, HasSubstr(missing.string()));
+  EXPECT_EQ(result.out, "");
+}
+
+TEST(Lanelet2CliErrorTest, ReportsAMalformedMapWithTheParsersMessage) {
+  const std::filesystem::path dir = FreshTempDir();
+  // XML that does not parse, and a lanelet with a left bound only.
+  const std::filesystem::path broken = dir / "broken.osm";
+  WriteFile(broken, "<osm version='0.6'><node id='1' lat='49.0' lon='8.4'>");
+  const std::filesystem::path one_bound = dir / "one_bound.osm";
+  WriteFile(one_bound,
+            "<osm version='0.6'>\n"
+            "<node id='1' lat='49.0' lon='8.4'/><node id='2' lat='49.0001' lon='8.4'/>\n"
+            "<way id='10'><nd ref='1'/><nd ref='2'/></way>\n"
+            "<relation id='100'><member type='way' ref='10' role='left'/>"
+            "<tag k='type' v='lanelet'/><tag k='subtype' v='road'/></relation>\n"
+            "</osm>\n");
+  const absl::Status broken_status = map::Lanelet2OwnFrame(ReadFile(broken)).status();
+  ASSERT_FALSE(broken_status.ok());
+  const absl::StatusOr<geo::CityFrameParams> one_bound_frame =
+      map::Lanelet2OwnFrame(ReadFile(one_bound));
+  ASSERT_TRUE(one_bound_frame.ok()) << one_bound_frame.status();
+  const absl::Status one_bound_status = map::LoadLanelet2File(one_bound, *one_bound_frame).status();
+  ASSERT_FALSE(one_bound_status.ok());
+  EXPECT_THAT(one_bound_status.message(), HasSubstr("relation 100"));
+
+  for (const auto& [file, message] :
+       {std::pair(broken, std::string(StatusDetail(broken_status))),
+        std::pair(one_bound, std::string(one_bound_status.message()))}) {
+    const Result result =
+        RunInspect(absl::StrCat("lanelet2 --map ", Q(file), " --out ", Q(FreshTempDir())));
+    EXPECT_EQ(result.exit_code, 1) << file;
+    EXPECT_EQ(Lines(result.err), 1) << result.err;
+    EXPECT_THAT(result.err, HasSubstr(file.string()));
+    EXPECT_THAT(result.err, HasSubstr(message));
+  }
 }
 
 }  // namespace

@@ -141,11 +141,13 @@ TEST(Lanelet2MapTest, KarlsruheCountsItsLaneletsBySubtypeAndKeepsTheDrivableOnes
   EXPECT_EQ(report.nodes_from_local_xy, 0);
   EXPECT_GT(report.nodes_from_lat_lon, 0);
   EXPECT_GT(map->lanes.index.num_segments(), 0);
-  // The opposite direction of a two-way lanelet is its own lane, -id, along the reversed bounds.
+  // The opposite direction of a two-way lanelet is its own lane, numbered above every lanelet id,
+  // along the reversed bounds.
   for (const LaneletInfo& info : map->lanelets) {
     if (!info.kept || info.one_way) continue;
     const HdLaneSegment* forward = FindLane(*map, info.id);
-    const HdLaneSegment* backward = FindLane(*map, -info.id);
+    EXPECT_GT(info.opposite_lane_id, map->lanelets.back().id);
+    const HdLaneSegment* backward = FindLane(*map, info.opposite_lane_id);
     ASSERT_NE(forward, nullptr) << info.id;
     ASSERT_NE(backward, nullptr) << info.id;
     EXPECT_EQ(backward->left_boundary_city_m.front().x_m,
@@ -185,7 +187,12 @@ TEST(Lanelet2MapTest, KarlsruheWithoutTurnTagsFindsItsIntersectionsByTopology) {
   // Every segment of an intersection lane carries the flag, and no other segment does.
   int flagged = 0;
   for (const LaneSegment& segment : map->lanes.index.AllSegments()) {
-    const LaneletInfo* info = FindLanelet(*map, std::abs(segment.polyline_id));
+    const LaneletInfo* info = FindLanelet(*map, segment.polyline_id);
+    if (info == nullptr) {
+      for (const LaneletInfo& candidate : map->lanelets) {
+        if (candidate.opposite_lane_id == segment.polyline_id) info = &candidate;
+      }
+    }
     ASSERT_NE(info, nullptr);
     EXPECT_EQ(segment.is_intersection, info->is_intersection) << segment.polyline_id;
     flagged += segment.is_intersection ? 1 : 0;

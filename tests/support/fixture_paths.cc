@@ -14,8 +14,8 @@ namespace hivt::testing {
 namespace {
 
 // What the repository carries of the shared root, as path prefixes: tests/fixtures mirrors
-// fixtures/, and data/ holds the scenes of data/av2 and data/av2_sensor in one folder and the OSM
-// files of data/osm/<kind>/ in another, byte for byte.
+// fixtures/, and data/ holds the scenes of data/av2 and data/av2_sensor in one folder, the OSM
+// files of data/osm/<kind>/ in another and the Lanelet2 maps of data/lanelet2, byte for byte.
 struct RepositoryCopy {
   std::string_view shared_prefix;
   std::string_view repository_prefix;
@@ -24,6 +24,7 @@ constexpr RepositoryCopy kRepositoryCopies[] = {
     {"fixtures/", "tests/fixtures/"},     {"data/av2/", "data/scenes/"},
     {"data/av2_sensor/", "data/scenes/"}, {"data/osm/real/", "data/osm/"},
     {"data/osm/navmap/", "data/osm/"},    {"data/osm/derived/", "data/osm/"},
+    {"data/lanelet2/", "data/lanelet2/"},
 };
 
 std::optional<std::filesystem::path> RepositoryPath(std::string_view relative) {

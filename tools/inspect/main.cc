@@ -1,17 +1,21 @@
 // hivt-inspect: what the model sees. Preprocesses a scene with the server's library code and
 // writes it in the reference formats of fixtures/preprocess and fixtures/osm, compares two such
-// directories with the READMEs' tolerances, and draws a scene as SVG. Results on stdout, errors on
-// stderr (one line naming the file); exit 0 ok, 1 failure or mismatch, 2 usage.
+// directories with the READMEs' tolerances, draws a scene as SVG, and shows how a Lanelet2 map is
+// read (lanelets, lane features, SVG). Results on stdout, errors on stderr (one line naming the
+// file); exit 0 ok, 1 failure or mismatch, 2 usage.
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <string>
+#include <tuple>
 
 #include <CLI/CLI.hpp>
 #include <absl/status/status.h>
+#include <absl/strings/str_cat.h>
 
 #include "inspect/compare.h"
+#include "inspect/lanelet2_inspect.h"
 #include "inspect/reference_writer.h"
 #include "inspect/scene_source.h"
 #include "inspect/scene_svg.h"
@@ -36,6 +40,7 @@ struct SceneFlags {
   std::filesystem::path map;
   std::string map_source = "hd";
   std::filesystem::path osm;
+  std::filesystem::path lanelet2;
   double map_radius_m = 100.0;
 };
 
@@ -79,10 +84,12 @@ void AddSceneFlags(CLI::App* command, SceneFlags* flags) {
                       "scenario CSV (default: <scene>/scenario.csv)");
   command->add_option("--map", flags->map,
                       "HD map JSON (default: the log_map_archive_*.json in <scene>)");
-  command->add_option("--map-source", flags->map_source, "map: hd, osm or none")
+  command->add_option("--map-source", flags->map_source, "map: hd, osm, lanelet2 or none")
       ->capture_default_str()
-      ->check(CLI::IsMember({"hd", "osm", "none"}));
+      ->check(CLI::IsMember({"hd", "osm", "lanelet2", "none"}));
   command->add_option("--osm", flags->osm, "OSM file (.osm, .osm.pbf, ...) for --map-source osm");
+  command->add_option("--lanelet2", flags->lanelet2,
+                      "Lanelet2 map (.osm) for --map-source lanelet2, in the scene's city frame");
   command
       ->add_option("--map-radius", flags->map_radius_m,
                    "receptive field in metres (docs/spec/preprocessing.md 7.4)")
@@ -97,6 +104,7 @@ inspect::SceneSourceOptions SourceOptions(const SceneFlags& flags) {
   options.hd_map_file = flags.map;
   options.map_source = *hivt::scene::MapSourceFromName(flags.map_source);  // checked by CLI11
   options.osm_file = flags.osm;
+  options.lanelet2_file = flags.lanelet2;
   options.map_radius_m = flags.map_radius_m;
   return options;
 }
@@ -150,6 +158,14 @@ int RunCompare(const CompareFlags& flags) {
               << flags.expected.string() << " and " << flags.actual.string() << "\n";
     return kExitFailure;
   }
+  return kExitOk;
+}
+
+int RunLanelet2(const inspect::Lanelet2InspectOptions& options,
+                const std::filesystem::path& out_dir) {
+  absl::StatusOr<inspect::WriteSummary> summary = inspect::InspectLanelet2(options, out_dir);
+  if (!summary.ok()) return Fail(summary.status());
+  PrintSummary(*summary);
   return kExitOk;
 }
 
@@ -235,14 +251,39 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(200, 10000));
   svg_cmd->add_flag("--future", svg.future, "also draw the ground-truth futures (dashed)");
 
+  inspect::Lanelet2InspectOptions lanelet2;
+  std::filesystem::path lanelet2_out;
+  CLI::App* lanelet2_cmd = app.add_subcommand(
+      "lanelet2",
+      "read a Lanelet2 map as the server does: write lanelets.csv, lane_features.csv (lanes.csv "
+      "of fixtures/preprocess with lanelet ids) and map.svg, and print what was read");
+  lanelet2_cmd->add_option("--map", lanelet2.map_file, "Lanelet2 map (.osm)")->required();
+  lanelet2_cmd->add_option(
+      "--scene", lanelet2.scenario_file,
+      "scenario CSV: read the map in its city frame and write the lane features of that scene "
+      "(default: the whole map in its own frame)");
+  lanelet2_cmd
+      ->add_option("--map-radius", lanelet2.map_radius_m,
+                   "receptive field in metres with --scene (docs/spec/preprocessing.md 7.4)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  lanelet2_cmd->add_option("--width", lanelet2.width_px, "map.svg width in pixels")
+      ->capture_default_str()
+      ->check(CLI::Range(200, 10000));
+  lanelet2_cmd->add_option("--out", lanelet2_out, "output directory")->required();
+
   try {
     app.parse(argc, argv);
     for (SceneFlags* flags : {&preprocess.scene, &svg.scene}) {
-      if (flags->map_source == "osm" && flags->osm.empty()) {
-        throw CLI::ValidationError("--osm", "required with --map-source osm");
-      }
-      if (flags->map_source != "osm" && !flags->osm.empty()) {
-        throw CLI::ValidationError("--osm", "only with --map-source osm");
+      for (const auto& [source, file, flag] :
+           {std::tuple("osm", &flags->osm, "--osm"),
+            std::tuple("lanelet2", &flags->lanelet2, "--lanelet2")}) {
+        if (flags->map_source == source && file->empty()) {
+          throw CLI::ValidationError(flag, absl::StrCat("required with --map-source ", source));
+        }
+        if (flags->map_source != source && !file->empty()) {
+          throw CLI::ValidationError(flag, absl::StrCat("only with --map-source ", source));
+        }
       }
     }
   } catch (const CLI::ParseError& e) {
@@ -252,5 +293,6 @@ int main(int argc, char** argv) {
   if (osm_cmd->parsed()) return RunOsmLanes(osm_lanes);
   if (compare_cmd->parsed()) return RunCompare(compare);
   if (svg_cmd->parsed()) return RunSvg(svg);
+  if (lanelet2_cmd->parsed()) return RunLanelet2(lanelet2, lanelet2_out);
   return kExitUsage;
 }

@@ -41,16 +41,6 @@ class OutputFile {
   std::ofstream out_;
 };
 
-absl::Status MakeOutputDir(const std::filesystem::path& dir) {
-  std::error_code error;
-  std::filesystem::create_directories(dir, error);
-  if (error || !std::filesystem::is_directory(dir)) {
-    return absl::PermissionDeniedError(
-        absl::StrCat(dir.string(), ": cannot create the output directory: ", error.message()));
-  }
-  return absl::OkStatus();
-}
-
 absl::StatusOr<std::unique_ptr<OutputFile>> Open(const std::filesystem::path& path) {
   auto file = std::make_unique<OutputFile>(path);
   if (!file->opened()) {
@@ -96,6 +86,23 @@ double Sum(const std::vector<double>& values) {
 }
 
 }  // namespace
+
+absl::Status MakeOutputDir(const std::filesystem::path& dir) {
+  std::error_code error;
+  std::filesystem::create_directories(dir, error);
+  if (error || !std::filesystem::is_directory(dir)) {
+    return absl::PermissionDeniedError(
+        absl::StrCat(dir.string(), ": cannot create the output directory: ", error.message()));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status WriteTextFile(const std::filesystem::path& file, absl::string_view text) {
+  absl::StatusOr<std::unique_ptr<OutputFile>> output = Open(file);
+  if (!output.ok()) return output.status();
+  (*output)->stream() << text;
+  return (*output)->Close();
+}
 
 AgentAgentSteps CountAgentAgentEdges(const scene::EncodedScene& encoded, double local_radius_m) {
   const int64_t n = encoded.num_nodes;
@@ -145,6 +152,64 @@ AgentAgentSteps CountAgentAgentEdges(const scene::EncodedScene& encoded, double 
   return result;
 }
 
+std::vector<LaneFeatureRow> SceneLaneFeatures(const scene::EncodedScene& encoded) {
+  const std::vector<double> positions = Doubles(encoded.lane_positions);
+  const std::vector<double> vectors = Doubles(encoded.input.lane_vectors);
+  const std::vector<int64_t> is_intersection = Longs(encoded.input.is_intersections);
+  const std::vector<int64_t> turn_direction = Longs(encoded.input.turn_directions);
+  const std::vector<int64_t> traffic_control = Longs(encoded.input.traffic_controls);
+  std::vector<LaneFeatureRow> rows(encoded.lane_segments.size());
+  for (size_t l = 0; l < rows.size(); ++l) {
+    LaneFeatureRow& row = rows[l];
+    row.polyline_id = encoded.lane_segments[l].polyline_id;
+    row.segment_index = encoded.lane_segments[l].segment_index;
+    row.position = map::Point2{positions[2 * l], positions[2 * l + 1]};
+    row.vector = map::Point2{vectors[2 * l], vectors[2 * l + 1]};
+    row.is_intersection = is_intersection[l];
+    row.turn_direction = turn_direction[l];
+    row.traffic_control = traffic_control[l];
+    row.agents.assign(static_cast<size_t>(encoded.num_nodes), '0');
+  }
+  const LaneActorPairs pairs = PairsOf(encoded);
+  for (size_t e = 0; e < pairs.lane.size(); ++e) {
+    LaneFeatureRow& row = rows[pairs.lane[e]];
+    ++row.num_agent_edges;
+    row.agents[pairs.node[e]] = '1';
+  }
+  return rows;
+}
+
+std::vector<LaneFeatureRow> MapLaneFeatures(const map::LaneIndex& lanes) {
+  std::vector<LaneFeatureRow> rows;
+  for (const map::LaneSegment& segment : lanes.AllSegments()) {
+    LaneFeatureRow& row = rows.emplace_back();
+    row.polyline_id = segment.polyline_id;
+    row.segment_index = segment.segment_index;
+    row.position = segment.start_city_m;
+    row.vector = map::Point2{segment.end_city_m.x_m - segment.start_city_m.x_m,
+                             segment.end_city_m.y_m - segment.start_city_m.y_m};
+    row.is_intersection = segment.is_intersection;
+  }
+  return rows;
+}
+
+absl::Status WriteLaneFeaturesCsv(absl::Span<const LaneFeatureRow> rows,
+                                  const std::filesystem::path& file) {
+  absl::StatusOr<std::unique_ptr<OutputFile>> output = Open(file);
+  if (!output.ok()) return output.status();
+  std::ofstream& out = (*output)->stream();
+  out << "lane,polyline_id,segment,pos_x,pos_y,vec_x,vec_y,is_intersection,turn_direction,"
+         "traffic_control,num_agent_edges,agents\n";
+  for (size_t l = 0; l < rows.size(); ++l) {
+    const LaneFeatureRow& row = rows[l];
+    out << absl::StrCat(l, ",", row.polyline_id, ",", row.segment_index, ",", M6(row.position.x_m),
+                        ",", M6(row.position.y_m), ",", M6(row.vector.x_m), ",", M6(row.vector.y_m),
+                        ",", row.is_intersection, ",", row.turn_direction, ",", row.traffic_control,
+                        ",", row.num_agent_edges, ",", row.agents, "\n");
+  }
+  return (*output)->Close();
+}
+
 absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
                                                       const std::filesystem::path& out_dir,
                                                       const PreprocessWriteOptions& options) {
@@ -165,27 +230,18 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
   const std::vector<int64_t> predict = Longs(encoded.predict_mask);
   const std::vector<double> lane_positions = Doubles(encoded.lane_positions);
   const std::vector<double> lane_vectors = Doubles(encoded.input.lane_vectors);
-  const std::vector<int64_t> is_intersection = Longs(encoded.input.is_intersections);
-  const std::vector<int64_t> turn_direction = Longs(encoded.input.turn_directions);
-  const std::vector<int64_t> traffic_control = Longs(encoded.input.traffic_controls);
   const LaneActorPairs pairs = PairsOf(encoded);
   const AgentAgentSteps aa = CountAgentAgentEdges(encoded, options.local_radius_m);
 
-  // Per node and per lane views of the lane-actor pairs.
+  // Per node views of the lane-actor pairs (the per lane ones are in lanes.csv).
   std::vector<int64_t> node_edges(static_cast<size_t>(n), 0);
   std::vector<double> node_sum_x(static_cast<size_t>(n), 0.0);
   std::vector<double> node_sum_y(static_cast<size_t>(n), 0.0);
-  std::vector<int64_t> lane_edges(static_cast<size_t>(num_lanes), 0);
-  std::vector<std::string> lane_agents(static_cast<size_t>(num_lanes),
-                                       std::string(static_cast<size_t>(n), '0'));
   for (size_t e = 0; e < pairs.lane.size(); ++e) {
-    const int64_t l = pairs.lane[e];
     const int64_t a = pairs.node[e];
     ++node_edges[a];
     node_sum_x[a] += pairs.vector[2 * e];
     node_sum_y[a] += pairs.vector[2 * e + 1];
-    ++lane_edges[l];
-    lane_agents[l][a] = '1';
   }
   // Lane-actor decisions within kNearThresholdM of map_radius, from the float32 tensors.
   nlohmann::json near_lane_actor = nlohmann::json::array();
@@ -259,22 +315,13 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
     }
     if (absl::Status status = finish(*std::move(file)); !status.ok()) return status;
   }
-  {  // lanes.csv
-    absl::StatusOr<std::unique_ptr<OutputFile>> file = Open(out_dir / "lanes.csv");
-    if (!file.ok()) return file.status();
-    std::ofstream& out = (*file)->stream();
-    out << "lane,polyline_id,segment,pos_x,pos_y,vec_x,vec_y,is_intersection,turn_direction,"
-           "traffic_control,num_agent_edges,agents\n";
-    const std::vector<map::LaneSegment>& kept = encoded.lane_segments;
-    for (int64_t l = 0; l < num_lanes; ++l) {
-      const map::LaneSegment& segment = kept[l];
-      out << absl::StrCat(l, ",", segment.polyline_id, ",", segment.segment_index, ",",
-                          M6(lane_positions[2 * l]), ",", M6(lane_positions[2 * l + 1]), ",",
-                          M6(lane_vectors[2 * l]), ",", M6(lane_vectors[2 * l + 1]), ",",
-                          is_intersection[l], ",", turn_direction[l], ",", traffic_control[l], ",",
-                          lane_edges[l], ",", lane_agents[l], "\n");
+  {
+    const std::filesystem::path lanes_file = out_dir / "lanes.csv";
+    summary.files.push_back(lanes_file);
+    if (absl::Status status = WriteLaneFeaturesCsv(SceneLaneFeatures(encoded), lanes_file);
+        !status.ok()) {
+      return status;
     }
-    if (absl::Status status = finish(*std::move(file)); !status.ok()) return status;
   }
   {  // aa_steps.csv
     absl::StatusOr<std::unique_ptr<OutputFile>> file = Open(out_dir / "aa_steps.csv");
@@ -317,6 +364,8 @@ absl::StatusOr<WriteSummary> WritePreprocessReference(const LoadedScene& scene,
                                      ? nlohmann::json(source.hd_map_file.string())
                                  : source.map_source == scene::MapSource::kOsm
                                      ? nlohmann::json(source.osm_file.string())
+                                 : source.map_source == scene::MapSource::kLanelet2
+                                     ? nlohmann::json(source.lanelet2_file.string())
                                      : nlohmann::json(nullptr)},
                          {"map_source", std::string(scene::MapSourceName(source.map_source))},
                          {"written_by", "hivt-inspect preprocess"}};

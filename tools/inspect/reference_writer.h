@@ -12,14 +12,21 @@
 
 #include <absl/status/status.h>
 #include <absl/status/statusor.h>
+#include <absl/strings/string_view.h>
 #include <absl/types/span.h>
 
 #include "inspect/scene_source.h"
+#include "map/lane_index.h"
 #include "map/lane_polyline.h"
 #include "map/osm_lanes.h"
 #include "scene/preprocess.h"
 
 namespace hivt::inspect {
+
+// Creates `dir` and its parents for output files; PERMISSION_DENIED naming it when that fails.
+absl::Status MakeOutputDir(const std::filesystem::path& dir);
+// Writes `text` to `file` in one go; an error names the file.
+absl::Status WriteTextFile(const std::filesystem::path& file, absl::string_view text);
 
 // Pairs whose distance is within this of a radius are listed in meta.json (fixture README).
 inline constexpr double kNearThresholdM = 1e-3;
@@ -39,6 +46,29 @@ struct AgentAgentSteps {
   std::vector<std::vector<double>> near_threshold;
 };
 AgentAgentSteps CountAgentAgentEdges(const scene::EncodedScene& encoded, double local_radius_m);
+
+// One row of lanes.csv (fixtures/preprocess/README.md): a lane segment as the model reads it.
+struct LaneFeatureRow {
+  // Its lane: HD lane segment, OSM way, Lanelet2 lanelet (or the opposite_lane_id of a two-way
+  // one, lanelets.csv).
+  int64_t polyline_id = 0;
+  int segment_index = 0;
+  map::Point2 position;  // start; in the scene frame for a scene, the city frame for a whole map
+  map::Point2 vector;    // end minus start, in the same frame
+  int64_t is_intersection = 0;
+  int64_t turn_direction = 0;
+  int64_t traffic_control = 0;
+  int64_t num_agent_edges = 0;  // lane-actor pairs of this segment
+  std::string agents;           // one character per node: '1' where it pairs with this segment
+};
+
+// The lane features of a preprocessed scene, in lane order.
+std::vector<LaneFeatureRow> SceneLaneFeatures(const scene::EncodedScene& encoded);
+// Every segment of a map in preprocessing order, in its city frame, without agents (no pairs).
+std::vector<LaneFeatureRow> MapLaneFeatures(const map::LaneIndex& lanes);
+// Writes `rows` as lanes.csv to `file`.
+absl::Status WriteLaneFeaturesCsv(absl::Span<const LaneFeatureRow> rows,
+                                  const std::filesystem::path& file);
 
 struct PreprocessWriteOptions {
   double local_radius_m =

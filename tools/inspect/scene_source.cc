@@ -17,12 +17,14 @@ absl::Status SceneSourceOptions::Validate() const {
   if (scene_dir.empty() && scenario_file.empty()) {
     return absl::InvalidArgumentError("--scene: a scene directory is required");
   }
-  if (map_source != scene::MapSource::kHd && map_source != scene::MapSource::kOsm &&
-      map_source != scene::MapSource::kNone) {
-    return absl::InvalidArgumentError("--map-source: expected hd, osm or none");
+  if (map_source == scene::MapSource::kAuto) {
+    return absl::InvalidArgumentError("--map-source: expected hd, osm, lanelet2 or none");
   }
   if (map_source == scene::MapSource::kOsm && osm_file.empty()) {
     return absl::InvalidArgumentError("--osm: required with --map-source osm");
+  }
+  if (map_source == scene::MapSource::kLanelet2 && lanelet2_file.empty()) {
+    return absl::InvalidArgumentError("--lanelet2: required with --map-source lanelet2");
   }
   if (!(map_radius_m > 0.0)) return absl::InvalidArgumentError("--map-radius: must be positive");
   return absl::OkStatus();
@@ -36,6 +38,29 @@ std::vector<map::Point2> AgentsNow(const scene::ScenarioFile& scenario) {
   }
   return points;
 }
+
+map::Lanelet2Options InspectLanelet2Options() {
+  map::Lanelet2Options options;
+  options.hd = map::HdMapStoreOptions().map;
+  return options;
+}
+
+namespace {
+
+// The AV2 city frame a map file of `kind` ("OSM", "Lanelet2") is read into for the scene.
+absl::StatusOr<geo::CityFrameParams> SceneCityFrame(const LoadedScene& loaded,
+                                                    absl::string_view kind) {
+  const std::string& region = loaded.scenario.scene.region;
+  absl::StatusOr<geo::CityFrameParams> frame = geo::FindAv2CityFrame(region);
+  if (!frame.ok()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(loaded.options.scenario_file.string(), ": ", kind, " lanes of the region ",
+                     region, " need its frame; inspect reads ", kind, " lanes in the AV2 cities"));
+  }
+  return frame;
+}
+
+}  // namespace
 
 absl::StatusOr<std::unique_ptr<LoadedScene>> LoadScene(const SceneSourceOptions& options) {
   if (absl::Status status = options.Validate(); !status.ok()) return status;
@@ -67,18 +92,25 @@ absl::StatusOr<std::unique_ptr<LoadedScene>> LoadScene(const SceneSourceOptions&
     }
     case scene::MapSource::kOsm: {
       const std::string& region = loaded->scenario.scene.region;
-      absl::StatusOr<geo::CityFrameParams> frame = geo::FindAv2CityFrame(region);
-      if (!frame.ok()) {
-        return absl::InvalidArgumentError(
-            absl::StrCat(resolved.scenario_file.string(), ": OSM lanes of the region ", region,
-                         " need its frame; inspect reads OSM lanes in the AV2 cities"));
-      }
-      absl::StatusOr<std::shared_ptr<const map::OsmRegion>> osm =
+      absl::StatusOr<geo::CityFrameParams> frame = SceneCityFrame(*loaded, "OSM");
+      if (!frame.ok()) return frame.status();
+      absl::StatusOr<std::shared_ptr<const map::MapRegion>> osm =
           map::LoadOsmRegion(resolved.osm_file, region, *frame, map::RegionCacheOptions().region);
       if (!osm.ok()) return osm.status();
       loaded->osm = *std::move(osm);
       loaded->lanes = &loaded->osm->index;
       loaded->num_map_polylines = static_cast<int>(loaded->osm->report.num_polylines);
+      break;
+    }
+    case scene::MapSource::kLanelet2: {
+      absl::StatusOr<geo::CityFrameParams> frame = SceneCityFrame(*loaded, "Lanelet2");
+      if (!frame.ok()) return frame.status();
+      absl::StatusOr<map::Lanelet2Map> lanelet2 =
+          map::LoadLanelet2File(resolved.lanelet2_file, *frame, InspectLanelet2Options());
+      if (!lanelet2.ok()) return lanelet2.status();
+      loaded->lanelet2 = *std::move(lanelet2);
+      loaded->lanes = &loaded->lanelet2->lanes.index;
+      loaded->num_map_polylines = static_cast<int>(loaded->lanelet2->lanes.centerlines.size());
       break;
     }
     default:
@@ -95,12 +127,16 @@ absl::StatusOr<std::unique_ptr<LoadedScene>> LoadScene(const SceneSourceOptions&
                                                               encoded.status().message()));
   }
   loaded->encoded = *std::move(encoded);
-  if (resolved.map_source == scene::MapSource::kOsm && loaded->encoded.lane_segments.empty()) {
+  // An HD map is the scene's own; an OSM or Lanelet2 file may be of somewhere else.
+  const bool osm = resolved.map_source == scene::MapSource::kOsm;
+  if ((osm || resolved.map_source == scene::MapSource::kLanelet2) &&
+      loaded->encoded.lane_segments.empty()) {
     return absl::FailedPreconditionError(absl::StrFormat(
-        "%s: does not cover the scene: no road segment within %g m of its %d agents in the %s "
-        "city frame (%d road polylines in the file)",
-        resolved.osm_file.string(), resolved.map_radius_m, loaded->encoded.num_nodes,
-        loaded->scenario.scene.region, loaded->num_map_polylines));
+        "%s: does not cover the scene: no %s segment within %g m of its %d agents in the %s "
+        "city frame (%d %s polylines in the file)",
+        (osm ? resolved.osm_file : resolved.lanelet2_file).string(), osm ? "road" : "lane",
+        resolved.map_radius_m, loaded->encoded.num_nodes, loaded->scenario.scene.region,
+        loaded->num_map_polylines, osm ? "road" : "lane"));
   }
   return loaded;
 }

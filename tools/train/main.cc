@@ -157,9 +157,9 @@ class OsmRegions {
  public:
   explicit OsmRegions(const std::map<std::string, std::filesystem::path>& files) : files_(files) {}
 
-  absl::StatusOr<std::shared_ptr<const hivt::map::OsmRegion>> Of(
+  absl::StatusOr<std::shared_ptr<const hivt::map::MapRegion>> Of(
       const std::string& code, const std::filesystem::path& scene_dir) {
-    std::shared_ptr<const hivt::map::OsmRegion>& region = regions_[code];
+    std::shared_ptr<const hivt::map::MapRegion>& region = regions_[code];
     if (region) return region;
     const auto file = files_.find(code);
     if (file == files_.end()) {
@@ -176,7 +176,7 @@ class OsmRegions {
 
  private:
   const std::map<std::string, std::filesystem::path>& files_;
-  std::map<std::string, std::shared_ptr<const hivt::map::OsmRegion>> regions_;  // by city code
+  std::map<std::string, std::shared_ptr<const hivt::map::MapRegion>> regions_;  // by city code
 };
 
 // The scenes of `dirs`, preprocessed on the lanes the server would give them: the scene's own HD
@@ -195,7 +195,7 @@ absl::StatusOr<std::vector<hivt::training::TrainingScene>> LoadScenes(
     HIVT_ASSIGN_OR_RETURN(const hivt::scene::ScenarioFile scenario,
                           hivt::scene::ReadScenarioCsv(scenario_file));
     std::optional<hivt::map::HdMap> hd_map;
-    std::shared_ptr<const hivt::map::OsmRegion> osm_region;
+    std::shared_ptr<const hivt::map::MapRegion> osm_region;
     const hivt::map::LaneIndex* lanes = nullptr;
     if (map_source == hivt::scene::MapSource::kHd) {
       HIVT_ASSIGN_OR_RETURN(const std::filesystem::path map_file, hivt::scene::FindHdMapFile(dir));
