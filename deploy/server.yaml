@@ -43,12 +43,13 @@ predictor:
   kind: hivt                         # hivt, or constant_velocity (map-free baseline; --predictor)
   models:
     # model directories (card.json + weights.pt, docs/model-card.md) per map source a scene ends up
-    # with; osm or none left out: the hd model serves those scenes
+    # with; osm, none or lanelet2 left out: the hd model serves those scenes
     hd: "../models/hivt64-hd"        # HD map lanes; required for kind hivt
     osm: "../models/hivt64-osm"      # OpenStreetMap lanes
     none: "../models/hivt64-nomap"   # no map
   device: cpu                        # cpu, cuda or cuda:N (CUDA needs a CUDA libtorch)
-  on_missing_map: fallback           # fallback: HD->OSM->none, flagged; fail: FAILED_PRECONDITION
+  # fallback: next rung (HD, Lanelet2, OSM, none), flagged; fail: FAILED_PRECONDITION
+  on_missing_map: fallback
   # failed forward: constant_velocity (flagged) or fail (INTERNAL)
   on_model_failure: constant_velocity
 maps:
@@ -71,6 +72,17 @@ maps:
     reload_on_change: true           # a changed file is reloaded; requests keep their version
     max_waiters: 1                   # prepare threads that may wait for a load; others: "loading"
     while_loading: wait              # wait (until the request's deadline), unavailable, fallback
+  lanelet2:
+    # Lanelet2 maps (map source LANELET2 and AUTO), inline and preloaded
+    # preloaded maps: name -> {file: FILE.osm, region: REGION}, built in that OSM region's (or AV2
+    # city's) frame; none by default
+    maps: {}
+    # comma-separated lanelet subtypes that become lanes; others are dropped
+    lane_subtypes: road,highway,road_shoulder,bus_lane,bicycle_lane,emergency_lane,play_street,exit
+    # a longer lanelet is cut into pieces no longer, as AV2 lane segments are
+    max_piece_length_m: 90
+    # a changed preloaded file is reloaded; requests keep their version
+    reload_on_change: true
 sessions:                            # planner sessions (StreamForecasts, docs/api.md section 5)
   max_sessions: 64                   # open StreamForecasts sessions; more: RESOURCE_EXHAUSTED
   # live tracks per session; a frame that would pass it is refused

@@ -729,7 +729,7 @@ std::vector<Field> PredictorFields() {
           std::vector<Name<serving::MissingMapPolicy>>{
               {"fallback", serving::MissingMapPolicy::kFallback},
               {"fail", serving::MissingMapPolicy::kFailedPrecondition}},
-          "fallback: HD->Lanelet2->OSM->none, flagged; fail: FAILED_PRECONDITION"),
+          "fallback: next rung (HD, Lanelet2, OSM, none), flagged; fail: FAILED_PRECONDITION"),
       Names(
           "on_model_failure",
           [](auto& d) -> auto& { return d.config.predictor.hivt.on_model_failure; },

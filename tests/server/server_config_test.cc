@@ -370,6 +370,52 @@ TEST(ServerConfigTest, ReadsANamedRegionWithItsPinnedFrameBesideAv2Cities) {
   }
 }
 
+TEST(ServerConfigTest, ReadsPreloadedLanelet2MapsEachBuiltInItsRegionsFrame) {
+  absl::StatusOr<ServerConfig> config = ParseServerConfig(
+      "maps:\n  osm:\n    regions:\n      liechtenstein:\n        file: /osm/li.osm.pbf\n"
+      "        frame: {utm_zone: 32, origin_lat: 47.14, origin_lon: 9.52}\n"
+      "  lanelet2:\n    lane_subtypes: road,highway\n    max_piece_length_m: 60\n"
+      "    maps:\n      vaduz-hd: {file: /l2/vaduz.osm, region: liechtenstein}\n"
+      "      pit-log: {file: /l2/pit.osm, region: PIT}\n",
+      "t.yaml");
+  ASSERT_TRUE(config.ok()) << config.status();
+  const Lanelet2Config& lanelet2 = config->maps.lanelet2;
+  ASSERT_EQ(lanelet2.maps.size(), 2u);
+  EXPECT_EQ(lanelet2.maps[0].name, "vaduz-hd");
+  EXPECT_EQ(lanelet2.maps[0].file, "/l2/vaduz.osm");
+  EXPECT_EQ(lanelet2.maps[1].region, "PIT");
+  EXPECT_EQ(lanelet2.Options().lane_subtypes, (std::vector<std::string>{"road", "highway"}));
+  EXPECT_EQ(lanelet2.Options().max_piece_length_m, 60.0);
+  const map::RegionCacheOptions cache = config->maps.Lanelet2CacheOptions();
+  ASSERT_EQ(cache.regions.size(), 2u);
+  EXPECT_TRUE(cache.preload) << "preloaded maps load at start";
+  EXPECT_TRUE(static_cast<bool>(cache.load));
+  ASSERT_TRUE(cache.regions[0].frame.has_value());
+  EXPECT_EQ(cache.regions[0].frame->origin_lat_deg, 47.14) << "liechtenstein's frame";
+  ASSERT_TRUE(cache.regions[1].frame.has_value());
+  EXPECT_EQ(cache.regions[1].frame->origin_easting_m,
+            geo::FindAv2CityFrame("PIT")->origin_easting_m);
+  ExpectRoundTrip(*config);
+
+  EXPECT_TRUE(ServerConfig().maps.lanelet2.maps.empty()) << "none by default";
+  EXPECT_EQ(ServerConfig().maps.lanelet2.Options().lane_subtypes,
+            map::Lanelet2Options().lane_subtypes);
+  for (const auto& [bad, message] : std::vector<std::pair<std::string, std::string>>{
+           {"      x: {file: /a.osm, region: nowhere}\n",
+            "\"nowhere\" is neither a region of maps.osm.regions nor an AV2 code"},
+           {"      PIT: {file: /a.osm, region: PIT}\n", "an AV2 code names an OSM region"},
+           {"      x: {file: /a.osm}\n", "maps.lanelet2.maps.x.region: required"},
+           {"      x: /a.osm\n", "expected {file: FILE, region: REGION}"},
+           {"      x: {file: /a.osm, region: PIT, frame: 1}\n", "frame"},
+       }) {
+    const absl::StatusOr<ServerConfig> refused =
+        ParseServerConfig(absl::StrCat("maps:\n  lanelet2:\n    maps:\n", bad), "t.yaml");
+    EXPECT_EQ(refused.status().code(), absl::StatusCode::kInvalidArgument) << bad;
+    EXPECT_NE(refused.status().message().find(message), std::string::npos) << refused.status();
+  }
+  EXPECT_FALSE(ParseServerConfig("maps:\n  lanelet2:\n    lane_subtypes: \"\"\n", "t.yaml").ok());
+}
+
 // The deprecated predictor keys (deployed configs have them) keep their meaning.
 
 TEST(ServerConfigTest, DeprecatedModelKeysStillDescribeTheModelWithOneDeprecationEach) {
