@@ -38,6 +38,7 @@ class GatedPredictor final : public serving::Predictor {
     {
       hivt::MutexLock lock(&mu_);
       agents_seen_.push_back(scene.agents);
+      last_scene_ = scene;
     }
     return inner_.Prepare(scene, deadline);
   }
@@ -60,6 +61,11 @@ class GatedPredictor final : public serving::Predictor {
   std::vector<std::vector<scene::AgentInput>> AgentsSeen() {
     hivt::MutexLock lock(&mu_);
     return agents_seen_;
+  }
+  // The last scene prepared.
+  scene::SceneInput LastScene() {
+    hivt::MutexLock lock(&mu_);
+    return last_scene_;
   }
 
  private:
@@ -89,6 +95,7 @@ class GatedPredictor final : public serving::Predictor {
   hivt::Mutex mu_;
   int batches_started_ ABSL_GUARDED_BY(mu_) = 0;
   std::vector<std::vector<scene::AgentInput>> agents_seen_ ABSL_GUARDED_BY(mu_);
+  scene::SceneInput last_scene_ ABSL_GUARDED_BY(mu_);
 };
 
 using Stream = grpc::ClientReaderWriter<v1::SessionRequest, v1::SessionResponse>;
@@ -265,6 +272,33 @@ TEST_F(SessionServiceTest, TheOpenNamesTheSessionsRegionInItsAnswerAndInitialMet
   EXPECT_EQ(Metric("hivt_scene_region_resolutions_total", {{"result", "city"}}), 1);
   stream->WritesDone();
   EXPECT_TRUE(stream->Finish().ok());
+}
+
+TEST_F(SessionServiceTest, EveryFrameOfASessionCarriesItsLanelet2MapInTheSessionsFrame) {
+  Start();
+  for (const bool inline_bytes : {false, true}) {
+    SCOPED_TRACE(inline_bytes ? "inline" : "by name");
+    v1::SessionRequest open = Open();
+    v1::Scene* scene = open.mutable_open()->mutable_scene();
+    scene->set_map_source(v1::MAP_SOURCE_LANELET2);
+    if (inline_bytes) {
+      scene->mutable_lanelet2_map()->set_osm_xml("<osm version='0.6'/>");
+    } else {
+      scene->mutable_lanelet2_map()->set_name("bloomfield");
+    }
+    grpc::ClientContext context;
+    std::unique_ptr<Stream> stream = OpenSession(&context, open);
+    Send(*stream, 0);
+    Send(*stream, 1);
+    const scene::SceneInput seen = predictor_.LastScene();
+    EXPECT_EQ(seen.map_source, scene::MapSource::kLanelet2);
+    EXPECT_EQ(seen.lanelet2_name, inline_bytes ? "" : "bloomfield");
+    EXPECT_EQ(seen.lanelet2_xml, inline_bytes ? "<osm version='0.6'/>" : "");
+    ASSERT_TRUE(seen.frame.has_value()) << "the frame an inline map is built in";
+    EXPECT_EQ(seen.frame->code, "PIT");
+    stream->WritesDone();
+    EXPECT_TRUE(stream->Finish().ok());
+  }
 }
 
 TEST_F(SessionServiceTest, ModeIdsStayWithTheirHypothesisFromFrameToFrame) {
