@@ -7,7 +7,8 @@
 // parse), what a request pays for its lanes as HivtPredictor::Prepare pays it (MapResolver::Resolve
 // then PreprocessScene), next to the same scene's lanes from its HD map (by id, or inline again)
 // and the forward of the served HiVT-64 (models/hivt64-hd, ForwardScenes of one scene, as the
-// batcher runs it) at one and at the served two intra-op threads. Prints, never asserts.
+// batcher runs it) at one and at the served two intra-op threads. Wall time throughout: libosmium
+// parses on threads of its own, the forward on the intra-op threads. Prints, never asserts.
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -279,6 +280,7 @@ void BM_Forward(benchmark::State& state, const serving::MapResolver* resolver,
     return;
   }
   model::SetIntraOpThreads(threads);
+  benchmark::DoNotOptimize(model->ForwardScenes(absl::MakeConstSpan(&encoded->input, 1)));  // warm
   for (auto _ : state) {
     std::vector<absl::StatusOr<model::HivtOutput>> outputs =
         model->ForwardScenes(absl::MakeConstSpan(&encoded->input, 1));
@@ -321,12 +323,15 @@ int RunBenchmarks(int argc, char** argv) {
   const std::vector<BundledLanelet2Map> maps = LoadBundledLanelet2Maps();
   for (const BundledLanelet2Map& map : maps) {
     benchmark::RegisterBenchmark(("Load/parse/" + map.name).c_str(), BM_ParseLanelet2, &map)
-        ->Unit(benchmark::kMillisecond);
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime();
     benchmark::RegisterBenchmark(("Load/preload_file/" + map.name).c_str(), BM_PreloadLanelet2,
                                  &map)
-        ->Unit(benchmark::kMillisecond);
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime();
     benchmark::RegisterBenchmark(("Load/own_frame/" + map.name).c_str(), BM_OwnFrame, &map)
-        ->Unit(benchmark::kMillisecond);
+        ->Unit(benchmark::kMillisecond)
+        ->UseRealTime();
   }
 
   const fs::path lanelet2_dir =
@@ -346,13 +351,15 @@ int RunBenchmarks(int argc, char** argv) {
         benchmark::RegisterBenchmark(
             absl::StrCat("Features/", MapFormName(form), "/", scene->name).c_str(), BM_Features,
             held->resolver.get(), scene.get(), form, model->get())
-            ->Unit(benchmark::kMicrosecond);
+            ->Unit(benchmark::kMicrosecond)
+            ->UseRealTime();
       }
       for (int threads : {kFeatureThreads, kServedForwardThreads}) {
         benchmark::RegisterBenchmark(
             absl::StrCat("Forward/hivt64-hd/threads:", threads, "/", scene->name).c_str(),
             BM_Forward, held->resolver.get(), scene.get(), model->get(), threads)
-            ->Unit(benchmark::kMillisecond);
+            ->Unit(benchmark::kMillisecond)
+            ->UseRealTime();
       }
     }
   }

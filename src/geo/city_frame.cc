@@ -70,6 +70,11 @@ double MeridionalRadiusM(double lat_rad) {
 
 }  // namespace
 
+bool SameGrid(const CityFrameParams& a, const CityFrameParams& b) {
+  return a.utm_zone == b.utm_zone && a.origin_easting_m == b.origin_easting_m &&
+         a.origin_northing_m == b.origin_northing_m;
+}
+
 absl::Span<const CityFrameParams> Av2CityFrames() { return Av2Frames(); }
 
 absl::StatusOr<CityFrameParams> FindAv2CityFrame(std::string_view code_or_city_name) {

@@ -28,6 +28,10 @@ struct CityFrameParams {
   double origin_northing_m = 0.0;
 };
 
+// Whether two frames are the same grid: zone and origin alike (names aside), so that coordinates
+// in one are coordinates in the other bit for bit.
+bool SameGrid(const CityFrameParams& a, const CityFrameParams& b);
+
 // The six AV2 frames, ordered by code.
 absl::Span<const CityFrameParams> Av2CityFrames();
 

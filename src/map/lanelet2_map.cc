@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <fstream>
 #include <iterator>
 #include <limits>
@@ -232,18 +231,21 @@ absl::Status CheckXmlShape(absl::string_view xml, const Lanelet2Options& options
 // at byte `offset`, or at the first place a bad coordinate value appears.
 std::string ElementAround(absl::string_view xml, size_t offset) {
   offset = std::min(offset, xml.size());
+  std::string element = "osm_xml";
+  size_t nearest = 0;
   for (const absl::string_view kind : {"node", "way", "relation"}) {
     const size_t open = xml.rfind(absl::StrCat("<", kind, " "), offset);
-    if (open == absl::string_view::npos) continue;
+    if (open == absl::string_view::npos || (element != "osm_xml" && open < nearest)) continue;
     const size_t id = xml.find("id=", open);
     if (id == absl::string_view::npos || id > xml.find('>', open)) continue;
     const size_t begin = id + 4;
     const size_t end = xml.find_first_of("\"'", begin);
     if (end == absl::string_view::npos) continue;
-    // The innermost open element wins: a later open is nearer.
-    return absl::StrCat(kind, " ", xml.substr(begin, end - begin));
+    // The innermost open element wins: the one opened last before the offset.
+    element = absl::StrCat(kind, " ", xml.substr(begin, end - begin));
+    nearest = open;
   }
-  return "osm_xml";
+  return element;
 }
 
 // The byte offset of line `line` (1-based).
@@ -620,11 +622,6 @@ void MarkIntersections(std::vector<DirectedLane>& lanes, std::vector<LaneletInfo
   }
 }
 
-bool SameFrame(const geo::CityFrameParams& a, const geo::CityFrameParams& b) {
-  return a.utm_zone == b.utm_zone && a.origin_easting_m == b.origin_easting_m &&
-         a.origin_northing_m == b.origin_northing_m;
-}
-
 // The frame a node's local_x / local_y are in, by its declaration.
 absl::StatusOr<geo::CityFrameParams> DeclaredFrame(absl::string_view declaration) {
   const bool mgrs = absl::ConsumePrefix(&declaration, "mgrs:");
@@ -655,7 +652,7 @@ class Lanelet2Builder {
         return Invalid(absl::StrCat("relation ", raw_.lanelets[i].id), "appears twice");
       }
     }
-    HIVT_RETURN_IF_ERROR(ResolveLocalFrames());
+    ResolveLocalFrames();
 
     const std::set<std::string> kept_subtypes(options_.lane_subtypes.begin(),
                                               options_.lane_subtypes.end());
@@ -790,13 +787,12 @@ class Lanelet2Builder {
 
  private:
   // Which declared local frames are the frame asked for.
-  absl::Status ResolveLocalFrames() {
+  void ResolveLocalFrames() {
     local_frame_matches_.assign(raw_.local_frames.size(), false);
     for (size_t k = 0; k < raw_.local_frames.size(); ++k) {
       absl::StatusOr<geo::CityFrameParams> declared = DeclaredFrame(raw_.local_frames[k]);
-      local_frame_matches_[k] = declared.ok() && SameFrame(*declared, frame_);
+      local_frame_matches_[k] = declared.ok() && geo::SameGrid(*declared, frame_);
     }
-    return absl::OkStatus();
   }
 
   absl::StatusOr<Bound> ReadBound(const std::string& lanelet, int64_t way_id) {

@@ -85,9 +85,7 @@ absl::StatusOr<std::unique_ptr<RegionCache>> RegionCache::Create(const RegionCac
       HIVT_RETURN_IF_ERROR(ValidateRegionName(config.name, field + ".name"));
       absl::StatusOr<geo::CityFrameParams> av2 = geo::FindAv2CityFrame(config.name);
       if (av2.ok()) {
-        if (config.frame && (config.frame->utm_zone != av2->utm_zone ||
-                             config.frame->origin_easting_m != av2->origin_easting_m ||
-                             config.frame->origin_northing_m != av2->origin_northing_m)) {
+        if (config.frame && !geo::SameGrid(*config.frame, *av2)) {
           return absl::InvalidArgumentError(
               absl::StrCat(field, ".frame: ", config.name,
                            " is an AV2 city, served in its AV2 frame; leave "

@@ -82,11 +82,6 @@ absl::StatusOr<geo::CityFrameParams> SceneFrame(const scene::SceneInput& scene) 
   return absl::InternalError("the scene has no frame to build its Lanelet2 map in");
 }
 
-bool SameFrame(const geo::CityFrameParams& a, const geo::CityFrameParams& b) {
-  return a.utm_zone == b.utm_zone && a.origin_easting_m == b.origin_easting_m &&
-         a.origin_northing_m == b.origin_northing_m;
-}
-
 // Inline Lanelet2 maps built in one frame: their own namespace in the store.
 std::string Lanelet2KeyPrefix(const geo::CityFrameParams& frame) {
   return absl::StrFormat("lanelet2@%d:%.17g:%.17g/", frame.utm_zone, frame.origin_easting_m,
@@ -117,7 +112,7 @@ absl::StatusOr<Lanelet2Lookup> LookupLanelet2Map(const scene::SceneInput& scene,
     HIVT_ASSIGN_OR_RETURN(std::shared_ptr<const map::MapRegion> map,
                           maps.preloaded(scene.lanelet2_name, wait_until));
     HIVT_ASSIGN_OR_RETURN(const geo::CityFrameParams frame, SceneFrame(scene));
-    if (!SameFrame(map->frame, frame)) {
+    if (!geo::SameGrid(map->frame, frame)) {
       return absl::InvalidArgumentError(
           absl::StrCat("map \"", map->name, "\" is built in ", DescribeFrame(map->frame),
                        ", the frame of its region; the scene is served in ", DescribeFrame(frame),
