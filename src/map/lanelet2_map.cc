@@ -484,7 +484,7 @@ LaneType LaneTypeOfSubtype(absl::string_view subtype) {
 
 // A directed lane: a kept lanelet in its direction, or the opposite direction of a two-way one.
 struct DirectedLane {
-  int64_t lane_id = 0;  // the lanelet id, negated for the opposite direction
+  int64_t lane_id = 0;  // the lanelet id, or its opposite_lane_id for the opposite direction
   size_t lanelet = 0;   // index into the lanelets
   Bound left;
   Bound right;
@@ -717,6 +717,7 @@ class Lanelet2Builder {
       Bounds& bounds = *bounds_of[i];
       HIVT_RETURN_IF_ERROR(Place(bounds.left, kept_points));
       HIVT_RETURN_IF_ERROR(Place(bounds.right, kept_points));
+      Elevate(bounds.left, bounds.right);
       AlignBounds(bounds.left, bounds.right);
       const std::vector<Point3> left = PointsOf(bounds.left);
       const std::vector<Point3> right = PointsOf(bounds.right);
@@ -857,13 +858,11 @@ class Lanelet2Builder {
     return absl::OkStatus();
   }
 
-  // The bound's points in the frame, z from `ele` when all of them have one.
+  // The bound's points in the frame (z still 0), checked against the map's bounds.
   absl::Status Place(Bound& bound, std::vector<geo::LonLat>& kept_points) {
-    bool all_ele = true;
     for (BoundNode& node : bound) {
       const RawNode& raw = raw_.nodes.at(node.id);
       node.point = wanted_.at(node.id);
-      all_ele = all_ele && raw.ele_m.has_value();
       if (!(std::abs(node.point.x_m) <= kMaxMapCoordinateM &&
             std::abs(node.point.y_m) <= kMaxMapCoordinateM)) {
         return Invalid(
@@ -874,10 +873,20 @@ class Lanelet2Builder {
       }
       kept_points.push_back(geo::LonLat{raw.lon_deg, raw.lat_deg});
     }
-    if (all_ele) {
-      for (BoundNode& node : bound) node.point.z_m = *raw_.nodes.at(node.id).ele_m;
-    }
     return absl::OkStatus();
+  }
+
+  // z from `ele` when every node of both bounds has one: a lanelet half in 3D would resample its
+  // bounds at different arc lengths.
+  void Elevate(Bound& left, Bound& right) const {
+    for (const Bound* bound : {&left, &right}) {
+      for (const BoundNode& node : *bound) {
+        if (!raw_.nodes.at(node.id).ele_m.has_value()) return;
+      }
+    }
+    for (Bound* bound : {&left, &right}) {
+      for (BoundNode& node : *bound) node.point.z_m = *raw_.nodes.at(node.id).ele_m;
+    }
   }
 
   DirectedLane MakeLane(int64_t lane_id, size_t lanelet, Bound left, Bound right, int pieces) {
