@@ -240,6 +240,9 @@ absl::StatusOr<scene::EncodedScene> PrepareLanes(const serving::MapResolver& res
                                                  const model::HivtModel& model) {
   HIVT_ASSIGN_OR_RETURN(serving::ResolvedMap resolved,
                         resolver.Resolve(request, absl::InfiniteFuture()));
+  if (!resolved.fallback_reason.empty()) {
+    return absl::FailedPreconditionError(absl::StrCat("fell back: ", resolved.fallback_reason));
+  }
   scene::PreprocessOptions preprocess;
   preprocess.map_radius_m = model.Options().map_radius;
   preprocess.map_field = serving::MapField(request, resolved.source);
