@@ -289,8 +289,7 @@ class SessionService::Session final
                       std::string* pinned_id) {
     const v1::Scene& scene = open.scene();
     if (!scene.has_hd_map() || scene.map_source() == v1::MAP_SOURCE_NONE ||
-        scene.map_source() == v1::MAP_SOURCE_OSM ||
-        scene.map_source() == v1::MAP_SOURCE_LANELET2) {
+        scene.map_source() == v1::MAP_SOURCE_OSM || scene.map_source() == v1::MAP_SOURCE_LANELET2) {
       return absl::OkStatus();
     }
     const v1::HdMap& hd_map = scene.hd_map();
