@@ -22,11 +22,8 @@ constexpr NamedValue<ObjectType> kObjectTypeNames[] = {
 };
 
 constexpr NamedValue<MapSource> kMapSourceNames[] = {
-    {MapSource::kHd, "hd"},
-    {MapSource::kOsm, "osm"},
-    {MapSource::kNone, "none"},
-    {MapSource::kAuto, "auto"},
-    {MapSource::kLanelet2, "lanelet2"},
+    {MapSource::kHd, "hd"},     {MapSource::kOsm, "osm"},           {MapSource::kNone, "none"},
+    {MapSource::kAuto, "auto"}, {MapSource::kLanelet2, "lanelet2"},
 };
 
 struct CityNames {
