@@ -32,25 +32,39 @@ const std::vector<BundledMap>& BundledMaps() {
   return *kMaps;
 }
 
+// A bundled scene's HD map and its Lanelet2 conversion (hivt-map lanelet2 --from-av2).
+struct Converted {
+  HdMap hd;
+  geo::CityFrameParams frame;
+  std::string osm_xml;
+};
+
+void Convert(const BundledMap& bundled, Converted* out) {
+  absl::StatusOr<scene::SceneDir> dir =
+      scene::ReadSceneDir(SourceDir() / "data/scenes" / bundled.scene);
+  ASSERT_TRUE(dir.ok()) << dir.status();
+  ASSERT_TRUE(dir->hd_map_file.has_value());
+  absl::StatusOr<HdMap> hd = LoadHdMapFile(*dir->hd_map_file);
+  ASSERT_TRUE(hd.ok()) << hd.status();
+  out->frame = *geo::FindAv2CityFrame(bundled.city);
+  absl::StatusOr<map_tool::Lanelet2Conversion> converted =
+      map_tool::ConvertAv2ToLanelet2(*hd, out->frame);
+  ASSERT_TRUE(converted.ok()) << converted.status();
+  out->hd = *std::move(hd);
+  out->osm_xml = std::move(converted->osm_xml);
+}
+
 TEST(Lanelet2ParityTest, EveryBundledHdMapGivesTheSameLaneSegmentsThroughLanelet2) {
   for (const BundledMap& bundled : BundledMaps()) {
     SCOPED_TRACE(bundled.scene);
-    absl::StatusOr<scene::SceneDir> dir =
-        scene::ReadSceneDir(SourceDir() / "data/scenes" / bundled.scene);
-    ASSERT_TRUE(dir.ok()) << dir.status();
-    ASSERT_TRUE(dir->hd_map_file.has_value());
-    absl::StatusOr<HdMap> hd = LoadHdMapFile(*dir->hd_map_file);
-    ASSERT_TRUE(hd.ok()) << hd.status();
-    const geo::CityFrameParams frame = *geo::FindAv2CityFrame(bundled.city);
-    absl::StatusOr<map_tool::Lanelet2Conversion> converted =
-        map_tool::ConvertAv2ToLanelet2(*hd, frame);
-    ASSERT_TRUE(converted.ok()) << converted.status();
-    absl::StatusOr<Lanelet2Map> lanelet2 = ParseLanelet2Map(converted->osm_xml, frame);
+    Converted converted;
+    ASSERT_NO_FATAL_FAILURE(Convert(bundled, &converted));
+    absl::StatusOr<Lanelet2Map> lanelet2 = ParseLanelet2Map(converted.osm_xml, converted.frame);
     ASSERT_TRUE(lanelet2.ok()) << lanelet2.status();
     EXPECT_EQ(lanelet2->report.nodes_from_lat_lon, 0) << "the city frame's own coordinates";
     EXPECT_EQ(lanelet2->report.num_cut, 0) << "no AV2 lane is longer than a piece";
 
-    const std::vector<LaneSegment> want = hd->index.AllSegments();
+    const std::vector<LaneSegment> want = converted.hd.index.AllSegments();
     const std::vector<LaneSegment> got = lanelet2->lanes.index.AllSegments();
     ASSERT_EQ(got.size(), want.size());
     ASSERT_GT(want.size(), 100u);
@@ -74,22 +88,14 @@ TEST(Lanelet2ParityTest, EveryBundledHdMapGivesTheSameLaneSegmentsThroughLanelet
 // Read through lat / lon instead (another frame than the one the local coordinates are in), the
 // same map lies within libosmium's 1e-7 degrees of the HD lanes.
 TEST(Lanelet2ParityTest, ThroughLatLonTheLanesAgreeToTheCentimetre) {
-  const BundledMap& bundled = BundledMaps()[2];
-  absl::StatusOr<scene::SceneDir> dir =
-      scene::ReadSceneDir(SourceDir() / "data/scenes" / bundled.scene);
-  ASSERT_TRUE(dir.ok()) << dir.status();
-  absl::StatusOr<HdMap> hd = LoadHdMapFile(*dir->hd_map_file);
-  ASSERT_TRUE(hd.ok()) << hd.status();
-  const geo::CityFrameParams frame = *geo::FindAv2CityFrame(bundled.city);
-  absl::StatusOr<map_tool::Lanelet2Conversion> converted =
-      map_tool::ConvertAv2ToLanelet2(*hd, frame);
-  ASSERT_TRUE(converted.ok()) << converted.status();
-  geo::CityFrameParams shifted = frame;
+  Converted converted;
+  ASSERT_NO_FATAL_FAILURE(Convert(BundledMaps()[2], &converted));
+  geo::CityFrameParams shifted = converted.frame;
   shifted.origin_easting_m += 1e-9;  // not the declared frame: every node is projected
-  absl::StatusOr<Lanelet2Map> lanelet2 = ParseLanelet2Map(converted->osm_xml, shifted);
+  absl::StatusOr<Lanelet2Map> lanelet2 = ParseLanelet2Map(converted.osm_xml, shifted);
   ASSERT_TRUE(lanelet2.ok()) << lanelet2.status();
   EXPECT_EQ(lanelet2->report.nodes_from_local_xy, 0);
-  const std::vector<LaneSegment> want = hd->index.AllSegments();
+  const std::vector<LaneSegment> want = converted.hd.index.AllSegments();
   const std::vector<LaneSegment> got = lanelet2->lanes.index.AllSegments();
   ASSERT_EQ(got.size(), want.size());
   double worst_m = 0.0;
