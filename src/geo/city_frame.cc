@@ -2,7 +2,6 @@
 #include "geo/city_frame.h"
 
 #include <array>
-#include <charconv>
 #include <cmath>
 #include <utility>
 #include <vector>
@@ -10,6 +9,7 @@
 #include <absl/strings/str_cat.h>
 #include <proj.h>
 
+#include "common/shortest_decimal.h"
 #include "geo/proj_handles.h"
 
 namespace hivt::geo {
@@ -35,15 +35,6 @@ const std::array<CityFrameParams, 6>& Av2Frames() {
        4306469.987038729},
   }};
   return frames;
-}
-
-// Shortest decimal that reads back as the same double (what Python's repr wrote into the JSON),
-// so the pipeline string carries the exact origin.
-std::string ShortestDouble(double value) {
-  std::array<char, 32> buffer{};
-  const std::to_chars_result result =
-      std::to_chars(buffer.data(), buffer.data() + buffer.size(), value);
-  return std::string(buffer.data(), result.ptr);
 }
 
 // Debian's abseil keeps its own string_view type, which StrCat needs.
@@ -88,8 +79,8 @@ absl::StatusOr<CityFrameParams> FindAv2CityFrame(std::string_view code_or_city_n
 
 std::string CityToLonLatPipeline(const CityFrameParams& params) {
   return absl::StrCat(
-      "+proj=pipeline +step +proj=affine +xoff=", ShortestDouble(params.origin_easting_m),
-      " +yoff=", ShortestDouble(params.origin_northing_m),
+      "+proj=pipeline +step +proj=affine +xoff=", ShortestDecimal(params.origin_easting_m),
+      " +yoff=", ShortestDecimal(params.origin_northing_m),
       " +step +inv +proj=utm +zone=", params.utm_zone,
       " +ellps=WGS84 +step +proj=unitconvert +xy_in=rad +xy_out=deg");
 }

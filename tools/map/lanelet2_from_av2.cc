@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <array>
-#include <charconv>
 #include <cmath>
 #include <map>
 #include <memory>
@@ -16,6 +15,7 @@
 #include <absl/strings/strip.h>
 #include <absl/types/span.h>
 
+#include "common/shortest_decimal.h"
 #include "common/status_macros.h"
 #include "common/xml_escape.h"
 
@@ -23,15 +23,6 @@ namespace hivt::map_tool {
 namespace {
 
 constexpr double kTurnThresholdRad = 30.0 * M_PI / 180.0;
-
-// The decimal that reads back as the same double, so `local_x` / `local_y` / `ele` carry the AV2
-// coordinates bit for bit (absl::StrCat keeps 6 significant digits).
-std::string ShortestDouble(double value) {
-  std::array<char, 32> buffer{};
-  const std::to_chars_result result =
-      std::to_chars(buffer.data(), buffer.data() + buffer.size(), value);
-  return std::string(buffer.data(), result.ptr);
-}
 
 absl::string_view SubtypeOf(map::LaneType type) {
   switch (type) {
@@ -137,9 +128,9 @@ absl::StatusOr<Lanelet2Conversion> ConvertAv2ToLanelet2(const map::HdMap& map,
     const map::Point3& point = nodes.points[i];
     absl::StrAppendFormat(&out, "  <node id=\"%d\" lat=\"%.10f\" lon=\"%.10f\" version=\"1\">\n",
                           i + 1, wgs84[i].lat_deg, wgs84[i].lon_deg);
-    absl::StrAppend(&out, "    <tag k=\"local_x\" v=\"", ShortestDouble(point.x_m), "\"/>\n",
-                    "    <tag k=\"local_y\" v=\"", ShortestDouble(point.y_m), "\"/>\n",
-                    "    <tag k=\"ele\" v=\"", ShortestDouble(point.z_m), "\"/>\n", city_frame_tag,
+    absl::StrAppend(&out, "    <tag k=\"local_x\" v=\"", ShortestDecimal(point.x_m), "\"/>\n",
+                    "    <tag k=\"local_y\" v=\"", ShortestDecimal(point.y_m), "\"/>\n",
+                    "    <tag k=\"ele\" v=\"", ShortestDecimal(point.z_m), "\"/>\n", city_frame_tag,
                     "  </node>\n");
   }
   for (size_t lane = 0; lane < bounds.size(); ++lane) {
