@@ -962,6 +962,24 @@ size_t Lanelet2Map::ApproximateBytes() const {
   return bytes;
 }
 
+namespace {
+
+// The value of attribute `name` of the element opening at `open`, or empty.
+std::string AttributeOf(absl::string_view xml, size_t open, absl::string_view name) {
+  const size_t close = xml.find('>', open);
+  const absl::string_view element =
+      xml.substr(open, close == absl::string_view::npos ? absl::string_view::npos : close - open);
+  const size_t at = element.find(absl::StrCat(" ", name, "="));
+  if (at == absl::string_view::npos) return "";
+  const size_t begin = at + name.size() + 3;
+  if (begin > element.size()) return "";
+  const size_t end = element.find(element[begin - 1], begin);
+  if (end == absl::string_view::npos) return "";
+  return std::string(element.substr(begin, std::min<size_t>(end - begin, 64)));
+}
+
+}  // namespace
+
 absl::StatusOr<Lanelet2Map> ParseLanelet2Map(absl::string_view osm_xml,
                                              const geo::CityFrameParams& frame,
                                              const Lanelet2Options& options) {
@@ -970,6 +988,10 @@ absl::StatusOr<Lanelet2Map> ParseLanelet2Map(absl::string_view osm_xml,
   HIVT_ASSIGN_OR_RETURN(RawMap raw, ReadRawMap(osm_xml));
   HIVT_ASSIGN_OR_RETURN(Lanelet2Map map, Lanelet2Builder(std::move(raw), frame, options).Build());
   map.report.source_sha256 = Sha256Hex(osm_xml);
+  if (const size_t meta = osm_xml.find("<MetaInfo"); meta != absl::string_view::npos) {
+    map.report.meta_format_version = AttributeOf(osm_xml, meta, "format_version");
+    map.report.meta_map_version = AttributeOf(osm_xml, meta, "map_version");
+  }
   return map;
 }
 

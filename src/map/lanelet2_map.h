@@ -91,6 +91,10 @@ struct Lanelet2Report {
   int64_t nodes_from_local_xy = 0;
   int64_t nodes_from_lat_lon = 0;
   int64_t nodes_with_ele = 0;
+  // Autoware's `<MetaInfo format_version=".." map_version=".."/>`, which libosmium does not read;
+  // empty when the file has none.
+  std::string meta_format_version;
+  std::string meta_map_version;
   std::string source_sha256;
 };
 

@@ -208,6 +208,8 @@ TEST(Lanelet2MapTest, AutowareMapsDeclareTheirIntersectionsByTurnDirection) {
   EXPECT_EQ(map->report.lanelets_by_subtype.at("road_shoulder"), 4);
   EXPECT_EQ(map->report.lanelets_by_subtype.at("crosswalk"), 4);
   EXPECT_EQ(map->report.num_kept, 44);
+  EXPECT_EQ(map->report.meta_format_version, "1");
+  EXPECT_EQ(map->report.meta_map_version, "49");
   EXPECT_EQ(map->report.num_intersection, 18);
   for (const LaneletInfo& info : map->lanelets) {
     EXPECT_EQ(info.is_intersection, !info.turn_direction.empty()) << info.id;

@@ -12,7 +12,9 @@
 #include "common/mutex.h"
 #include "common/paths.h"
 #include "common/sha256.h"
+#include "geo/mgrs.h"
 #include "geo/utm_frame.h"
+#include "map/lanelet2_map.h"
 #include "map/tiled_lane_store_builder.h"
 
 namespace hivt::map {
@@ -379,6 +381,42 @@ TEST(RegionCacheTest, GetReloadsAChangedFileWhileEarlierRequestsKeepTheirVersion
   EXPECT_EQ((*old_version)->version, 1) << "a request's region never changes under it";
   EXPECT_EQ((*old_version)->source_sha256, *FileSha256Hex(kPittsburghA));
   EXPECT_GT((*old_version)->index.num_segments(), 0);
+}
+
+// The preloaded Lanelet2 maps' cache: its loader builds each map in its region's frame at start,
+// and a changed file is reloaded as an OSM region's is.
+TEST(RegionCacheTest, ACacheWithItsOwnLoaderPreloadsLanelet2MapsAndReloadsAChangedOne) {
+  const std::filesystem::path file =
+      TempCopy(SourceDir() / "data/lanelet2/autoware_test_map.osm", "reloads_kashiwa.osm");
+  const geo::CityFrameParams grid = *geo::MgrsFrame("54SVE");
+  RegionCacheOptions options;
+  options.regions = {{"kashiwa", file, grid}};
+  options.preload = true;
+  options.load = [](const RegionConfig& config, int64_t version) {
+    return LoadLanelet2Region(config.osm_path, config.name, *config.frame, Lanelet2Options(),
+                              version);
+  };
+  LoadWatcher watcher;
+  auto cache = RegionCache::Create(options, &watcher);
+  ASSERT_TRUE(cache.ok()) << cache.status();
+  ASSERT_TRUE(watcher.AwaitLoads(1)) << "loaded at start";
+  absl::StatusOr<std::shared_ptr<const MapRegion>> first = (*cache)->Get("kashiwa", Soon());
+  ASSERT_TRUE(first.ok()) << first.status();
+  EXPECT_EQ((*first)->version, 1);
+  EXPECT_GT((*first)->num_segments(), 100);
+  EXPECT_EQ((*first)->frame.origin_easting_m, grid.origin_easting_m);
+  EXPECT_EQ((*first)->source_sha256, *FileSha256Hex(file));
+  ASSERT_TRUE((*cache)->Area("kashiwa").has_value()) << "the hull of its lanes' nodes";
+  EXPECT_NEAR((*cache)->Area("kashiwa")->box.min_lat_deg, 35.9, 0.1);
+
+  std::ofstream(file, std::ios::app) << "<!-- edited -->\n";
+  ASSERT_TRUE((*cache)->Get("kashiwa", Soon()).ok());  // notices the change
+  ASSERT_TRUE(watcher.AwaitLoads(2)) << "the changed file was not reloaded";
+  absl::StatusOr<std::shared_ptr<const MapRegion>> second = (*cache)->Get("kashiwa", Soon());
+  ASSERT_TRUE(second.ok()) << second.status();
+  EXPECT_EQ((*second)->version, 2);
+  EXPECT_NE((*second)->source_sha256, (*first)->source_sha256);
+  EXPECT_EQ((*second)->num_segments(), (*first)->num_segments());
 }
 
 // Three regions, a budget for two: the one used least recently goes, which is neither the first

@@ -281,6 +281,10 @@ std::vector<std::string> ReportFacts(const map::Lanelet2Map& lanelet2, bool scen
       absl::StrCat("kept lanes' nodes: ", report.nodes_from_local_xy, " from local_x/local_y, ",
                    report.nodes_from_lat_lon, " from lat/lon, ", report.nodes_with_ele,
                    " with ele"),
+      report.meta_map_version.empty()
+          ? std::string("no MetaInfo")
+          : absl::StrCat("MetaInfo: format_version ", report.meta_format_version, ", map_version ",
+                         report.meta_map_version),
   };
 }
 
