@@ -136,7 +136,8 @@ TEST_F(HivtServerTest, EachSceneNamesTheModelOfItsMapSource) {
     std::vector<int>& listed = sources[model.name()];
     for (const int source : model.map_sources()) listed.push_back(source);
   }
-  EXPECT_EQ(sources["hivt64-hd"], std::vector<int>{v1::MAP_SOURCE_HD});
+  EXPECT_EQ(sources["hivt64-hd"], (std::vector<int>{v1::MAP_SOURCE_HD, v1::MAP_SOURCE_LANELET2}))
+      << "Lanelet2 lanes are served by the hd model unless predictor.models.lanelet2 names one";
   EXPECT_EQ(sources["hivt64-osm"], std::vector<int>{v1::MAP_SOURCE_OSM});
   EXPECT_EQ(sources["hivt64-nomap"], std::vector<int>{v1::MAP_SOURCE_NONE});
   ASSERT_TRUE(sources.count("constant-velocity")) << "it answers model failures";

@@ -12,6 +12,7 @@
 #include <absl/strings/str_cat.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include "common/paths.h"
 #include "geo/city_frame.h"
@@ -53,9 +54,12 @@ class Lanelet2ServerTest : public ::testing::Test {
         map_tool::ConvertAv2ToLanelet2(*hd, *geo::FindAv2CityFrame("PIT"));
     ASSERT_TRUE(converted.ok()) << converted.status();
     lanelet2_xml_ = new std::string(converted->osm_xml);
-    const fs::path file = fs::path(::testing::TempDir()) / "lanelet2_server_bloomfield.osm";
+    // ctest runs each test in a process of its own, side by side: each writes its own files, so
+    // that no server sees its map change (and reload) under it.
+    const std::string own = absl::StrCat("lanelet2_server_", ::getpid());
+    const fs::path file = fs::path(::testing::TempDir()) / (own + "_bloomfield.osm");
     std::ofstream(file, std::ios::binary) << *lanelet2_xml_;
-    const fs::path config = fs::path(::testing::TempDir()) / "lanelet2_server.yaml";
+    const fs::path config = fs::path(::testing::TempDir()) / (own + ".yaml");
     std::ofstream(config) << "maps:\n  osm:\n    regions: {}\n  lanelet2:\n    maps:\n      "
                           << kPreloadedName << ": {file: \"" << file.string()
                           << "\", region: PIT}\n";

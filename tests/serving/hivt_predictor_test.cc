@@ -453,7 +453,8 @@ TEST_F(HivtPredictorTest, EachMapSourceUsedIsAnsweredByItsOwnModel) {
   ASSERT_EQ(models.size(), 3u) << "hd, none, then the baseline that answers model failures";
   EXPECT_EQ(models[0]->name, "hivt64-hd");
   EXPECT_EQ(models[0]->map_sources,
-            (std::vector<scene::MapSource>{scene::MapSource::kHd, scene::MapSource::kOsm}));
+            (std::vector<scene::MapSource>{scene::MapSource::kHd, scene::MapSource::kOsm,
+                                           scene::MapSource::kLanelet2}));
   EXPECT_EQ(models[1]->name, "scaled-no-map");
   EXPECT_EQ(models[1]->map_sources, std::vector<scene::MapSource>{scene::MapSource::kNone});
   EXPECT_EQ(models[1]->weights_sha256.size(), 64u);
