@@ -903,7 +903,8 @@ class Lanelet2Builder {
       piece.id = lane_id;
       piece.points_city_m = LaneCenterline(left_runs[k], right_runs[k], points);
       piece.first_segment_index = k * (points - 1);
-      const size_t from = lane.centerline.empty() ? 0 : 1;
+      // Consecutive pieces share their joint: it is kept once.
+      const std::ptrdiff_t from = lane.centerline.empty() ? 0 : 1;
       lane.centerline.insert(lane.centerline.end(), piece.points_city_m.begin() + from,
                              piece.points_city_m.end());
       lane.pieces.push_back(std::move(piece));

@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include "common/paths.h"
+#include "common/status_macros.h"
 #include "geo/city_frame.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "hivt/v1/prediction_service.grpc.pb.h"
@@ -42,41 +43,49 @@ std::string ReadBytes(const fs::path& path) {
   return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
 }
 
+// One server for the suite's tests (ctest runs each test in a process of its own, side by side:
+// each process writes its own files, so that no server sees its map change, and reload, under it).
+struct SuiteServer {
+  std::unique_ptr<testing::ServerProcess> server;
+  std::string hd_json;       // the PIT scene's HD map
+  std::string lanelet2_xml;  // the same map converted to Lanelet2, preloaded as kPreloadedName
+  absl::Status status;       // why there is no server
+};
+
+absl::Status StartSuiteServer(SuiteServer& suite) {
+  HIVT_ASSIGN_OR_RETURN(scene::SceneDir dir, scene::ReadSceneDir(kPittsburghScene));
+  suite.hd_json = ReadBytes(*dir.hd_map_file);
+  HIVT_ASSIGN_OR_RETURN(map::HdMap hd, map::LoadHdMapFile(*dir.hd_map_file));
+  HIVT_ASSIGN_OR_RETURN(map_tool::Lanelet2Conversion converted,
+                        map_tool::ConvertAv2ToLanelet2(hd, *geo::FindAv2CityFrame("PIT")));
+  suite.lanelet2_xml = std::move(converted.osm_xml);
+  const std::string own = absl::StrCat("lanelet2_server_", ::getpid());
+  const fs::path file = fs::path(::testing::TempDir()) / (own + "_bloomfield.osm");
+  std::ofstream(file, std::ios::binary) << suite.lanelet2_xml;
+  const fs::path config = fs::path(::testing::TempDir()) / (own + ".yaml");
+  std::ofstream(config) << "maps:\n  osm:\n    regions: {}\n  lanelet2:\n    maps:\n      "
+                        << kPreloadedName << ": {file: \"" << file.string() << "\", region: PIT}\n";
+  HIVT_ASSIGN_OR_RETURN(suite.server, testing::ServerProcess::Start({"--config", config.string()}));
+  return absl::OkStatus();
+}
+
+// Started on first use; stopped (the server process with it) when the test process exits.
+const SuiteServer& Suite() {
+  static const SuiteServer suite = [] {
+    SuiteServer started;
+    started.status = StartSuiteServer(started);
+    return started;
+  }();
+  return suite;
+}
+
 class Lanelet2ServerTest : public ::testing::Test {
  protected:
-  static void SetUpTestSuite() {
-    absl::StatusOr<scene::SceneDir> dir = scene::ReadSceneDir(kPittsburghScene);
-    ASSERT_TRUE(dir.ok()) << dir.status();
-    hd_json_ = new std::string(ReadBytes(*dir->hd_map_file));
-    absl::StatusOr<map::HdMap> hd = map::LoadHdMapFile(*dir->hd_map_file);
-    ASSERT_TRUE(hd.ok()) << hd.status();
-    absl::StatusOr<map_tool::Lanelet2Conversion> converted =
-        map_tool::ConvertAv2ToLanelet2(*hd, *geo::FindAv2CityFrame("PIT"));
-    ASSERT_TRUE(converted.ok()) << converted.status();
-    lanelet2_xml_ = new std::string(converted->osm_xml);
-    // ctest runs each test in a process of its own, side by side: each writes its own files, so
-    // that no server sees its map change (and reload) under it.
-    const std::string own = absl::StrCat("lanelet2_server_", ::getpid());
-    const fs::path file = fs::path(::testing::TempDir()) / (own + "_bloomfield.osm");
-    std::ofstream(file, std::ios::binary) << *lanelet2_xml_;
-    const fs::path config = fs::path(::testing::TempDir()) / (own + ".yaml");
-    std::ofstream(config) << "maps:\n  osm:\n    regions: {}\n  lanelet2:\n    maps:\n      "
-                          << kPreloadedName << ": {file: \"" << file.string()
-                          << "\", region: PIT}\n";
-    absl::StatusOr<std::unique_ptr<testing::ServerProcess>> server =
-        testing::ServerProcess::Start({"--config", config.string()});
-    ASSERT_TRUE(server.ok()) << server.status();
-    server_ = server->release();
-  }
-
-  static void TearDownTestSuite() {
-    delete server_;
-    delete hd_json_;
-    delete lanelet2_xml_;
-  }
-
   void SetUp() override {
-    if (server_ == nullptr) GTEST_SKIP() << "the server did not start";
+    ASSERT_TRUE(Suite().status.ok()) << Suite().status;
+    server_ = Suite().server.get();
+    hd_json_ = &Suite().hd_json;
+    lanelet2_xml_ = &Suite().lanelet2_xml;
     channel_ = grpc::CreateChannel(server_->grpc_address(), grpc::InsecureChannelCredentials());
   }
 
@@ -100,15 +109,11 @@ class Lanelet2ServerTest : public ::testing::Test {
     return stub->Predict(&context, request, response);
   }
 
-  static testing::ServerProcess* server_;
-  static std::string* hd_json_;
-  static std::string* lanelet2_xml_;
+  const testing::ServerProcess* server_ = nullptr;
+  const std::string* hd_json_ = nullptr;
+  const std::string* lanelet2_xml_ = nullptr;
   std::shared_ptr<grpc::Channel> channel_;
 };
-
-testing::ServerProcess* Lanelet2ServerTest::server_ = nullptr;
-std::string* Lanelet2ServerTest::hd_json_ = nullptr;
-std::string* Lanelet2ServerTest::lanelet2_xml_ = nullptr;
 
 // Every point of `got` equals `want`'s, agent for agent and mode for mode.
 void ExpectSameForecasts(const v1::SceneForecast& want, const v1::SceneForecast& got) {
