@@ -99,6 +99,22 @@ class PreprocessFixtureTest : public ::testing::TestWithParam<std::string> {
   }
   std::string What(const std::string& item) const { return GetParam() + ": " + item; }
 
+ public:
+  // The checks of one scene, each stating the behaviour it checks (run by the test below).
+  void KeepsTheFixtureNodesInTheFixtureOrder();
+  void PlacesTheSceneFrameOnTheReferenceAgent();
+  void MatchesTheHistoryTensors();
+  void MatchesTheFutureTargets();
+  void MatchesRotateAnglesHeadingsAndTheirSources();
+  void MatchesClassesCategoriesAndPredictMask();
+  void BuildsTheFullOrderedAgentGraph();
+  void SelectsTheFixtureLaneSegmentsInOrder();
+  void MatchesTheLaneTensors();
+  void MatchesTheLaneActorPairsExactly();
+  void MatchesTheLaneActorVectors();
+  void GivesThePerStepAgentAgentCountsOfTheFixture();
+
+ protected:
   const FixtureScene* fixture_ = nullptr;
   // Loaded once per fixture scene for the whole suite.
   static std::map<std::string, std::unique_ptr<FixtureScene>>& Scenes() {
@@ -111,7 +127,7 @@ class PreprocessFixtureTest : public ::testing::TestWithParam<std::string> {
   }
 };
 
-TEST_P(PreprocessFixtureTest, KeepsTheFixtureNodesInTheFixtureOrder) {
+void PreprocessFixtureTest::KeepsTheFixtureNodesInTheFixtureOrder() {
   const CsvTable agents = Table("agents.csv");
   ASSERT_EQ(encoded().meta.nodes.size(), agents.rows.size()) << What("node count");
   for (size_t i = 0; i < agents.rows.size(); ++i) {
@@ -122,7 +138,7 @@ TEST_P(PreprocessFixtureTest, KeepsTheFixtureNodesInTheFixtureOrder) {
   EXPECT_EQ(encoded().av_index, Expected("av_index").item<int64_t>()) << What("av_index");
 }
 
-TEST_P(PreprocessFixtureTest, PlacesTheSceneFrameOnTheReferenceAgent) {
+void PreprocessFixtureTest::PlacesTheSceneFrameOnTheReferenceAgent() {
   // Both sides compute origin and theta in float64 from the same decimal inputs: 1e-9 is rounding.
   const at::Tensor origin = Expected("origin").to(at::kDouble).reshape({2});
   EXPECT_NEAR(encoded().meta.origin_x_city_m, origin[0].item<double>(), 1e-9) << What("origin");
@@ -130,7 +146,7 @@ TEST_P(PreprocessFixtureTest, PlacesTheSceneFrameOnTheReferenceAgent) {
   EXPECT_NEAR(encoded().meta.theta_rad, Expected("theta").item<double>(), 1e-9) << What("theta");
 }
 
-TEST_P(PreprocessFixtureTest, MatchesTheHistoryTensors) {
+void PreprocessFixtureTest::MatchesTheHistoryTensors() {
   ExpectAllClose(encoded().input.positions, Expected("positions"), kPositionTolM,
                  What("positions"));
   ExpectAllClose(encoded().input.x, Expected("x"), kPositionTolM, What("x"));
@@ -138,11 +154,11 @@ TEST_P(PreprocessFixtureTest, MatchesTheHistoryTensors) {
   ExpectEqualTensors(encoded().input.padding_mask, Expected("padding_mask"), What("padding_mask"));
 }
 
-TEST_P(PreprocessFixtureTest, MatchesTheFutureTargets) {
+void PreprocessFixtureTest::MatchesTheFutureTargets() {
   ExpectAllClose(encoded().input.y, Expected("y"), kPositionTolM, What("y"));
 }
 
-TEST_P(PreprocessFixtureTest, MatchesRotateAnglesHeadingsAndTheirSources) {
+void PreprocessFixtureTest::MatchesRotateAnglesHeadingsAndTheirSources() {
   const at::Tensor expected = Expected("rotate_angles");
   ASSERT_EQ(encoded().input.rotate_angles.sizes(), expected.sizes()) << What("rotate_angles");
   const CsvTable agents = Table("agents.csv");
@@ -160,17 +176,17 @@ TEST_P(PreprocessFixtureTest, MatchesRotateAnglesHeadingsAndTheirSources) {
   }
 }
 
-TEST_P(PreprocessFixtureTest, MatchesClassesCategoriesAndPredictMask) {
+void PreprocessFixtureTest::MatchesClassesCategoriesAndPredictMask() {
   ExpectEqualTensors(encoded().input.agent_type, Expected("agent_type"), What("agent_type"));
   ExpectEqualTensors(encoded().agent_category, Expected("agent_category"), What("agent_category"));
   ExpectEqualTensors(encoded().predict_mask, Expected("predict_mask"), What("predict_mask"));
 }
 
-TEST_P(PreprocessFixtureTest, BuildsTheFullOrderedAgentGraph) {
+void PreprocessFixtureTest::BuildsTheFullOrderedAgentGraph() {
   ExpectEqualTensors(encoded().input.edge_index, Expected("edge_index"), What("edge_index"));
 }
 
-TEST_P(PreprocessFixtureTest, SelectsTheFixtureLaneSegmentsInOrder) {
+void PreprocessFixtureTest::SelectsTheFixtureLaneSegmentsInOrder() {
   const CsvTable lanes = Table("lanes.csv");
   ASSERT_EQ(encoded().lane_segments.size(), lanes.rows.size()) << What("lane count");
   ASSERT_NE(fixture_->map == nullptr, !lanes.rows.empty()) << What("map presence");
@@ -184,7 +200,7 @@ TEST_P(PreprocessFixtureTest, SelectsTheFixtureLaneSegmentsInOrder) {
             fixture_->meta["num_lane_segments"].get<int64_t>());
 }
 
-TEST_P(PreprocessFixtureTest, MatchesTheLaneTensors) {
+void PreprocessFixtureTest::MatchesTheLaneTensors() {
   ExpectAllClose(encoded().lane_positions, Expected("lane_positions"), kPositionTolM,
                  What("lane_positions"));
   ExpectAllClose(encoded().input.lane_vectors, Expected("lane_vectors"), kPositionTolM,
@@ -197,7 +213,7 @@ TEST_P(PreprocessFixtureTest, MatchesTheLaneTensors) {
                      What("traffic_controls"));
 }
 
-TEST_P(PreprocessFixtureTest, MatchesTheLaneActorPairsExactly) {
+void PreprocessFixtureTest::MatchesTheLaneActorPairsExactly() {
   // README: lane_actor_index = nonzero(lane_actor_mask), lane-major. Both sides decide in float64,
   // so even the near-threshold pairs listed in meta.json must agree.
   const at::Tensor expected_index = Expected("lane_actor_mask").nonzero().t().contiguous();
@@ -206,7 +222,7 @@ TEST_P(PreprocessFixtureTest, MatchesTheLaneActorPairsExactly) {
             fixture_->meta["num_lane_actor_edges"].get<int64_t>());
 }
 
-TEST_P(PreprocessFixtureTest, MatchesTheLaneActorVectors) {
+void PreprocessFixtureTest::MatchesTheLaneActorVectors() {
   const at::Tensor expected_index = Expected("lane_actor_mask").nonzero().t();
   ASSERT_EQ(encoded().input.lane_actor_index.sizes(), expected_index.sizes());
   // The reference vectors from the float32 fixture tensors, as the README defines them.
@@ -220,7 +236,7 @@ TEST_P(PreprocessFixtureTest, MatchesTheLaneActorVectors) {
 // Spec 6.2 is model-side; the counts that follow from our positions must equal aa_steps.csv. Pairs
 // within 1e-3 m of local_radius (meta.json) are decided by their listed float64 distance, since
 // float32 positions may round them either way.
-TEST_P(PreprocessFixtureTest, GivesThePerStepAgentAgentCountsOfTheFixture) {
+void PreprocessFixtureTest::GivesThePerStepAgentAgentCountsOfTheFixture() {
   const double local_radius_m = fixture_->meta["config"]["local_radius"].get<double>();
   std::map<std::tuple<int64_t, int64_t, int64_t>, double> near;
   for (const auto& entry : fixture_->meta["near_threshold_agent_agent"]) {
@@ -263,6 +279,37 @@ TEST_P(PreprocessFixtureTest, GivesThePerStepAgentAgentCountsOfTheFixture) {
 
 std::string TestName(const ::testing::TestParamInfo<std::string>& info) {
   return absl::StrReplaceAll(info.param, {{"-", "_"}});
+}
+
+// One test per fixture scene runs its checks: ctest runs every test in a process of its own, and
+// each process reads and preprocesses its scene (seconds under the sanitizers), so one scene's
+// checks share that work. A failure names its check.
+TEST_P(PreprocessFixtureTest, MatchesTheFixtureInEveryTensorAndTable) {
+  using Check = void (PreprocessFixtureTest::*)();
+  const std::vector<std::pair<const char*, Check>> checks = {
+      {"KeepsTheFixtureNodesInTheFixtureOrder",
+       &PreprocessFixtureTest::KeepsTheFixtureNodesInTheFixtureOrder},
+      {"PlacesTheSceneFrameOnTheReferenceAgent",
+       &PreprocessFixtureTest::PlacesTheSceneFrameOnTheReferenceAgent},
+      {"MatchesTheHistoryTensors", &PreprocessFixtureTest::MatchesTheHistoryTensors},
+      {"MatchesTheFutureTargets", &PreprocessFixtureTest::MatchesTheFutureTargets},
+      {"MatchesRotateAnglesHeadingsAndTheirSources",
+       &PreprocessFixtureTest::MatchesRotateAnglesHeadingsAndTheirSources},
+      {"MatchesClassesCategoriesAndPredictMask",
+       &PreprocessFixtureTest::MatchesClassesCategoriesAndPredictMask},
+      {"BuildsTheFullOrderedAgentGraph", &PreprocessFixtureTest::BuildsTheFullOrderedAgentGraph},
+      {"SelectsTheFixtureLaneSegmentsInOrder",
+       &PreprocessFixtureTest::SelectsTheFixtureLaneSegmentsInOrder},
+      {"MatchesTheLaneTensors", &PreprocessFixtureTest::MatchesTheLaneTensors},
+      {"MatchesTheLaneActorPairsExactly", &PreprocessFixtureTest::MatchesTheLaneActorPairsExactly},
+      {"MatchesTheLaneActorVectors", &PreprocessFixtureTest::MatchesTheLaneActorVectors},
+      {"GivesThePerStepAgentAgentCountsOfTheFixture",
+       &PreprocessFixtureTest::GivesThePerStepAgentAgentCountsOfTheFixture},
+  };
+  for (const auto& [name, check] : checks) {
+    SCOPED_TRACE(name);
+    (this->*check)();
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(EveryFixtureScene, PreprocessFixtureTest,
