@@ -33,11 +33,6 @@
 namespace hivt::map {
 namespace {
 
-absl::Status Invalid(absl::string_view element, absl::string_view what) {
-  return MakeError(absl::StatusCode::kInvalidArgument, ErrorReason::kInvalidMap,
-                   absl::StrCat(element, ": ", what));
-}
-
 // ---- What the file holds, as read ----
 
 struct RawNode {
@@ -81,8 +76,8 @@ struct RawMap {
 absl::StatusOr<double> NodeNumber(int64_t node, const char* key, const char* value) {
   double number = 0.0;
   if (!absl::SimpleAtod(value, &number) || !std::isfinite(number)) {
-    return Invalid(
-        absl::StrCat("node ", node),
+    return InvalidArgument(
+        ErrorReason::kInvalidMap, absl::StrCat("node ", node),
         absl::StrCat(key, " \"", absl::string_view(value).substr(0, 64), "\" is not a number"));
   }
   return number;
@@ -192,8 +187,9 @@ class RawMapReader {
 // attribute values may hold '>'.
 absl::Status CheckXmlShape(absl::string_view xml, const Lanelet2Options& options) {
   if (xml.size() > options.max_bytes) {
-    return Invalid("osm_xml",
-                   absl::StrCat(xml.size(), " bytes, over the limit of ", options.max_bytes));
+    return InvalidArgument(
+        ErrorReason::kInvalidMap, "osm_xml",
+        absl::StrCat(xml.size(), " bytes, over the limit of ", options.max_bytes));
   }
   int depth = 0;
   for (size_t at = 0; at < xml.size(); ++at) {
@@ -219,8 +215,8 @@ absl::Status CheckXmlShape(absl::string_view xml, const Lanelet2Options& options
     }
     const bool self_closing = end < xml.size() && xml[end - 1] == '/';
     if (!self_closing && ++depth > options.max_xml_depth) {
-      return Invalid("osm_xml",
-                     absl::StrCat("elements nested deeper than ", options.max_xml_depth));
+      return InvalidArgument(ErrorReason::kInvalidMap, "osm_xml",
+                             absl::StrCat("elements nested deeper than ", options.max_xml_depth));
     }
     at = end;
   }
@@ -307,8 +303,8 @@ absl::StatusOr<RawMap> ReadRawMap(absl::string_view original) {
     }
     osm.close();
   } catch (const osmium::xml_error& e) {
-    return Invalid(ElementAround(xml, OffsetOfLine(xml, e.line)),
-                   absl::StrCat("line ", e.line, ": ", e.error_string));
+    return InvalidArgument(ErrorReason::kInvalidMap, ElementAround(xml, OffsetOfLine(xml, e.line)),
+                           absl::StrCat("line ", e.line, ": ", e.error_string));
   } catch (const osmium::invalid_location& e) {
     // "wrong format for coordinate: '...'": find the value to name its element.
     const absl::string_view what = e.what();
@@ -317,16 +313,18 @@ absl::StatusOr<RawMap> ReadRawMap(absl::string_view original) {
       const absl::string_view value = what.substr(quote + 1, what.rfind('\'') - quote - 1);
       if (!value.empty()) at = std::min(xml.find(value), xml.size());
     }
-    return Invalid(ElementAround(xml, at), absl::StrCat("lat / lon: ", what));
+    return InvalidArgument(ErrorReason::kInvalidMap, ElementAround(xml, at),
+                           absl::StrCat("lat / lon: ", what));
   } catch (const std::bad_alloc&) {
     return MakeError(absl::StatusCode::kResourceExhausted, ErrorReason::kInvalidMap,
                      "osm_xml: out of memory while reading");
   } catch (const std::exception& e) {
-    return Invalid("osm_xml", absl::StrCat("cannot read as OSM XML: ", e.what()));
+    return InvalidArgument(ErrorReason::kInvalidMap, "osm_xml",
+                           absl::StrCat("cannot read as OSM XML: ", e.what()));
   }
   if (reader.map().nodes.empty() && reader.map().ways.empty() && reader.map().num_relations == 0 &&
       xml.find("<osm") == absl::string_view::npos) {
-    return Invalid("osm_xml", "not OSM XML (no <osm> element)");
+    return InvalidArgument(ErrorReason::kInvalidMap, "osm_xml", "not OSM XML (no <osm> element)");
   }
   return std::move(reader.map());
 }
@@ -467,8 +465,8 @@ absl::StatusOr<bool> OneWayOf(const RawLanelet& lanelet) {
   const std::string value = absl::AsciiStrToLower(lanelet.one_way);
   if (value == "yes" || value == "true" || value == "1") return true;
   if (value == "no" || value == "false" || value == "0") return false;
-  return Invalid(
-      absl::StrCat("relation ", lanelet.id),
+  return InvalidArgument(
+      ErrorReason::kInvalidMap, absl::StrCat("relation ", lanelet.id),
       absl::StrCat("one_way \"", lanelet.one_way.substr(0, 32), "\": expected yes or no"));
 }
 
@@ -513,7 +511,7 @@ struct PairHash {
 
 // is_intersection by the rules of docs/maps.md, per lanelet.
 void MarkIntersections(std::vector<DirectedLane>& lanes, std::vector<LaneletInfo>& lanelets,
-                       const RawMap& raw, const std::vector<size_t>& raw_of_info) {
+                       const std::unordered_map<int64_t, RawRegulatoryElement>& elements) {
   auto mark = [&lanelets](size_t lanelet, IntersectionRule rule) {
     LaneletInfo& info = lanelets[lanelet];
     if (!info.kept || info.is_intersection) return;
@@ -534,9 +532,9 @@ void MarkIntersections(std::vector<DirectedLane>& lanes, std::vector<LaneletInfo
 
   // Right of way: the element's lanelets, and the lanelets referencing it.
   for (size_t i = 0; i < lanelets.size(); ++i) {
-    for (const int64_t element_id : raw.lanelets[raw_of_info[i]].regulatory_elements) {
-      const auto element = raw.regulatory_elements.find(element_id);
-      if (element == raw.regulatory_elements.end() || element->second.subtype != "right_of_way") {
+    for (const int64_t element_id : lanelets[i].regulatory_elements) {
+      const auto element = elements.find(element_id);
+      if (element == elements.end() || element->second.subtype != "right_of_way") {
         continue;
       }
       mark(i, IntersectionRule::kRightOfWay);
@@ -649,21 +647,20 @@ class Lanelet2Builder {
               [](const RawLanelet& a, const RawLanelet& b) { return a.id < b.id; });
     for (size_t i = 1; i < raw_.lanelets.size(); ++i) {
       if (raw_.lanelets[i].id == raw_.lanelets[i - 1].id) {
-        return Invalid(absl::StrCat("relation ", raw_.lanelets[i].id), "appears twice");
+        return InvalidArgument(ErrorReason::kInvalidMap,
+                               absl::StrCat("relation ", raw_.lanelets[i].id), "appears twice");
       }
     }
     ResolveLocalFrames();
 
     const std::set<std::string> kept_subtypes(options_.lane_subtypes.begin(),
                                               options_.lane_subtypes.end());
-    std::vector<size_t> raw_of_info;
     struct Bounds {
       Bound left;
       Bound right;
     };
     std::vector<std::optional<Bounds>> bounds_of;
-    for (size_t r = 0; r < raw_.lanelets.size(); ++r) {
-      const RawLanelet& raw = raw_.lanelets[r];
+    for (const RawLanelet& raw : raw_.lanelets) {
       LaneletInfo info;
       info.id = raw.id;
       info.subtype = raw.subtype;
@@ -674,8 +671,9 @@ class Lanelet2Builder {
       for (const auto* ways : {&raw.left_ways, &raw.right_ways}) {
         const char* role = ways == &raw.left_ways ? "left" : "right";
         if (ways->size() != 1 || ways->front() == 0) {
-          return Invalid(element, absl::StrCat("has ", ways->size(), " ", role,
-                                               " way members; a lanelet needs exactly one"));
+          return InvalidArgument(ErrorReason::kInvalidMap, element,
+                                 absl::StrCat("has ", ways->size(), " ", role,
+                                              " way members; a lanelet needs exactly one"));
         }
       }
       info.left_way = raw.left_ways.front();
@@ -697,12 +695,12 @@ class Lanelet2Builder {
         // Dropped lanelets are checked as far as their members exist.
         for (const int64_t way : {info.left_way, info.right_way}) {
           if (raw_.ways.count(way) == 0) {
-            return Invalid(element, absl::StrCat("member way ", way, " is not in the file"));
+            return InvalidArgument(ErrorReason::kInvalidMap, element,
+                                   absl::StrCat("member way ", way, " is not in the file"));
           }
         }
       }
       map.lanelets.push_back(std::move(info));
-      raw_of_info.push_back(r);
       bounds_of.push_back(std::move(bounds));
     }
     HIVT_RETURN_IF_ERROR(ProjectNodes(report));
@@ -732,8 +730,9 @@ class Lanelet2Builder {
       if (!info.one_way) {
         ++report.num_two_way;
         if (next_opposite_id == std::numeric_limits<int64_t>::max()) {
-          return Invalid(absl::StrCat("relation ", info.id),
-                         "no lane id is left above the lanelet ids for its opposite direction");
+          return InvalidArgument(
+              ErrorReason::kInvalidMap, absl::StrCat("relation ", info.id),
+              "no lane id is left above the lanelet ids for its opposite direction");
         }
         info.opposite_lane_id = ++next_opposite_id;
         Bound opposite_left(bounds.right.rbegin(), bounds.right.rend());
@@ -742,7 +741,7 @@ class Lanelet2Builder {
                                  std::move(opposite_right), info.pieces));
       }
     }
-    MarkIntersections(lanes, map.lanelets, raw_, raw_of_info);
+    MarkIntersections(lanes, map.lanelets, raw_.regulatory_elements);
 
     std::unordered_map<std::pair<int64_t, int64_t>, std::vector<int64_t>, PairHash> lanes_from;
     for (const DirectedLane& lane : lanes) lanes_from[StartKey(lane)].push_back(lane.lane_id);
@@ -799,22 +798,24 @@ class Lanelet2Builder {
   absl::StatusOr<Bound> ReadBound(const std::string& lanelet, int64_t way_id) {
     const auto way = raw_.ways.find(way_id);
     if (way == raw_.ways.end()) {
-      return Invalid(lanelet, absl::StrCat("member way ", way_id, " is not in the file"));
+      return InvalidArgument(ErrorReason::kInvalidMap, lanelet,
+                             absl::StrCat("member way ", way_id, " is not in the file"));
     }
     if (way->second.size() < 2) {
-      return Invalid(absl::StrCat("way ", way_id),
-                     absl::StrCat("has ", way->second.size(), " nodes; a bound needs two"));
+      return InvalidArgument(ErrorReason::kInvalidMap, absl::StrCat("way ", way_id),
+                             absl::StrCat("has ", way->second.size(), " nodes; a bound needs two"));
     }
     Bound bound;
     bound.reserve(way->second.size());
     for (const int64_t node_id : way->second) {
       const auto node = raw_.nodes.find(node_id);
       if (node == raw_.nodes.end()) {
-        return Invalid(absl::StrCat("way ", way_id),
-                       absl::StrCat("node ", node_id, " is not in the file"));
+        return InvalidArgument(ErrorReason::kInvalidMap, absl::StrCat("way ", way_id),
+                               absl::StrCat("node ", node_id, " is not in the file"));
       }
       if (!node->second.valid_location) {
-        return Invalid(absl::StrCat("node ", node_id), "lat / lon missing or off the globe");
+        return InvalidArgument(ErrorReason::kInvalidMap, absl::StrCat("node ", node_id),
+                               "lat / lon missing or off the globe");
       }
       bound.push_back(BoundNode{node_id, Point3{}});
       wanted_.emplace(node_id, Point3{});
@@ -849,8 +850,9 @@ class Lanelet2Builder {
     }
     std::vector<geo::CityPoint> city(wgs84.size());
     if (absl::Status projected = projection->ToCity(wgs84, absl::MakeSpan(city)); !projected.ok()) {
-      return Invalid("osm_xml", absl::StrCat("a node does not project into frame ", frame_.code,
-                                             ": ", projected.message()));
+      return InvalidArgument(ErrorReason::kInvalidMap, "osm_xml",
+                             absl::StrCat("a node does not project into frame ", frame_.code, ": ",
+                                          projected.message()));
     }
     for (size_t k = 0; k < to_project.size(); ++k) {
       wanted_.at(to_project[k]) = Point3{city[k].x_m, city[k].y_m, 0.0};
@@ -865,8 +867,8 @@ class Lanelet2Builder {
       node.point = wanted_.at(node.id);
       if (!(std::abs(node.point.x_m) <= kMaxMapCoordinateM &&
             std::abs(node.point.y_m) <= kMaxMapCoordinateM)) {
-        return Invalid(
-            absl::StrCat("node ", node.id),
+        return InvalidArgument(
+            ErrorReason::kInvalidMap, absl::StrCat("node ", node.id),
             absl::StrCat("lies ", std::max(std::abs(node.point.x_m), std::abs(node.point.y_m)),
                          " m from the origin of frame ", frame_.code, ", beyond the map limit of ",
                          kMaxMapCoordinateM, " m"));
@@ -1006,8 +1008,8 @@ absl::StatusOr<Lanelet2Map> LoadLanelet2File(const std::filesystem::path& path,
                      absl::StrCat(path.string(), ": cannot open: ", error.message()));
   }
   if (size > options.max_bytes) {
-    return Invalid(path.string(),
-                   absl::StrCat(size, " bytes, over the limit of ", options.max_bytes));
+    return InvalidArgument(ErrorReason::kInvalidMap, path.string(),
+                           absl::StrCat(size, " bytes, over the limit of ", options.max_bytes));
   }
   std::ifstream in(path, std::ios::binary);
   if (!in) {
@@ -1050,7 +1052,8 @@ absl::StatusOr<geo::CityFrameParams> Lanelet2OwnFrame(absl::string_view osm_xml)
     }
   }
   if (!raw.first_node.has_value() || !raw.nodes.at(*raw.first_node).valid_location) {
-    return Invalid("osm_xml", "no node with a location to make a frame around");
+    return InvalidArgument(ErrorReason::kInvalidMap, "osm_xml",
+                           "no node with a location to make a frame around");
   }
   const RawNode& first = raw.nodes.at(*raw.first_node);
   return geo::FrameAroundPoint(geo::LonLat{first.lon_deg, first.lat_deg}, "lanelet2");
