@@ -990,7 +990,6 @@ absl::StatusOr<Lanelet2Map> ParseLanelet2Map(absl::string_view osm_xml,
   HIVT_RETURN_IF_ERROR(CheckXmlShape(osm_xml, options));
   HIVT_ASSIGN_OR_RETURN(RawMap raw, ReadRawMap(osm_xml));
   HIVT_ASSIGN_OR_RETURN(Lanelet2Map map, Lanelet2Builder(std::move(raw), frame, options).Build());
-  map.report.source_sha256 = Sha256Hex(osm_xml);
   if (const size_t meta = osm_xml.find("<MetaInfo"); meta != absl::string_view::npos) {
     map.report.meta_format_version = AttributeOf(osm_xml, meta, "format_version");
     map.report.meta_map_version = AttributeOf(osm_xml, meta, "map_version");
@@ -1022,6 +1021,7 @@ absl::StatusOr<Lanelet2Map> LoadLanelet2File(const std::filesystem::path& path,
     return MakeError(map.status().code(), ReasonOf(map.status()),
                      absl::StrCat(path.string(), ": ", StatusDetail(map.status())));
   }
+  map->report.source_sha256 = Sha256Hex(bytes);
   return map;
 }
 

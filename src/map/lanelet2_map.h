@@ -95,6 +95,8 @@ struct Lanelet2Report {
   // empty when the file has none.
   std::string meta_format_version;
   std::string meta_map_version;
+  // Of the file LoadLanelet2File read; empty for bytes parsed in memory, which the HD map store
+  // has hashed already (their content id).
   std::string source_sha256;
 };
 

@@ -8,6 +8,7 @@
 #include <absl/strings/str_cat.h>
 #include <gtest/gtest.h>
 
+#include "common/sha256.h"
 #include "geo/city_frame.h"
 #include "map/hd_map_loader.h"
 #include "map/hd_map_store.h"
@@ -317,7 +318,7 @@ Lanelet2Maps Preloaded(const geo::CityFrameParams& frame,
     region->name = name;
     region->frame = frame;
     region->version = 2;
-    region->source_sha256 = parsed->report.source_sha256;
+    region->source_sha256 = Sha256Hex(Lanelet2Xml());
     region->index = std::move(parsed->lanes.index);
     return region;
   };
