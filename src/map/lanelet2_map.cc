@@ -981,6 +981,32 @@ std::string AttributeOf(absl::string_view xml, size_t open, absl::string_view na
   return std::string(element.substr(begin, std::min<size_t>(end - begin, 64)));
 }
 
+// The frame a file's nodes declare, else one made around its first node.
+absl::StatusOr<geo::CityFrameParams> OwnFrameOf(const RawMap& raw) {
+  for (const std::string& declaration : raw.local_frames) {
+    if (absl::StatusOr<geo::CityFrameParams> frame = DeclaredFrame(declaration); frame.ok()) {
+      return frame;
+    }
+  }
+  if (!raw.first_node.has_value() || !raw.nodes.at(*raw.first_node).valid_location) {
+    return InvalidArgument(ErrorReason::kInvalidMap, "osm_xml",
+                           "no node with a location to make a frame around");
+  }
+  const RawNode& first = raw.nodes.at(*raw.first_node);
+  return geo::FrameAroundPoint(geo::LonLat{first.lon_deg, first.lat_deg}, "lanelet2");
+}
+
+absl::StatusOr<Lanelet2Map> BuildFromRaw(absl::string_view osm_xml, RawMap raw,
+                                         const geo::CityFrameParams& frame,
+                                         const Lanelet2Options& options) {
+  HIVT_ASSIGN_OR_RETURN(Lanelet2Map map, Lanelet2Builder(std::move(raw), frame, options).Build());
+  if (const size_t meta = osm_xml.find("<MetaInfo"); meta != absl::string_view::npos) {
+    map.report.meta_format_version = AttributeOf(osm_xml, meta, "format_version");
+    map.report.meta_map_version = AttributeOf(osm_xml, meta, "map_version");
+  }
+  return map;
+}
+
 }  // namespace
 
 absl::StatusOr<Lanelet2Map> ParseLanelet2Map(absl::string_view osm_xml,
@@ -989,12 +1015,7 @@ absl::StatusOr<Lanelet2Map> ParseLanelet2Map(absl::string_view osm_xml,
   HIVT_RETURN_IF_ERROR(options.Validate());
   HIVT_RETURN_IF_ERROR(CheckXmlShape(osm_xml, options));
   HIVT_ASSIGN_OR_RETURN(RawMap raw, ReadRawMap(osm_xml));
-  HIVT_ASSIGN_OR_RETURN(Lanelet2Map map, Lanelet2Builder(std::move(raw), frame, options).Build());
-  if (const size_t meta = osm_xml.find("<MetaInfo"); meta != absl::string_view::npos) {
-    map.report.meta_format_version = AttributeOf(osm_xml, meta, "format_version");
-    map.report.meta_map_version = AttributeOf(osm_xml, meta, "map_version");
-  }
-  return map;
+  return BuildFromRaw(osm_xml, std::move(raw), frame, options);
 }
 
 absl::StatusOr<Lanelet2Map> LoadLanelet2File(const std::filesystem::path& path,
@@ -1045,18 +1066,17 @@ absl::StatusOr<std::shared_ptr<const MapRegion>> LoadLanelet2Region(
 
 absl::StatusOr<geo::CityFrameParams> Lanelet2OwnFrame(absl::string_view osm_xml) {
   HIVT_RETURN_IF_ERROR(CheckXmlShape(osm_xml, Lanelet2Options()));
+  HIVT_ASSIGN_OR_RETURN(const RawMap raw, ReadRawMap(osm_xml));
+  return OwnFrameOf(raw);
+}
+
+absl::StatusOr<Lanelet2Map> ParseLanelet2MapInOwnFrame(absl::string_view osm_xml,
+                                                       const Lanelet2Options& options) {
+  HIVT_RETURN_IF_ERROR(options.Validate());
+  HIVT_RETURN_IF_ERROR(CheckXmlShape(osm_xml, options));
   HIVT_ASSIGN_OR_RETURN(RawMap raw, ReadRawMap(osm_xml));
-  for (const std::string& declaration : raw.local_frames) {
-    if (absl::StatusOr<geo::CityFrameParams> frame = DeclaredFrame(declaration); frame.ok()) {
-      return frame;
-    }
-  }
-  if (!raw.first_node.has_value() || !raw.nodes.at(*raw.first_node).valid_location) {
-    return InvalidArgument(ErrorReason::kInvalidMap, "osm_xml",
-                           "no node with a location to make a frame around");
-  }
-  const RawNode& first = raw.nodes.at(*raw.first_node);
-  return geo::FrameAroundPoint(geo::LonLat{first.lon_deg, first.lat_deg}, "lanelet2");
+  HIVT_ASSIGN_OR_RETURN(const geo::CityFrameParams frame, OwnFrameOf(raw));
+  return BuildFromRaw(osm_xml, std::move(raw), frame, options);
 }
 
 absl::string_view IntersectionRuleName(IntersectionRule rule) {

@@ -150,6 +150,11 @@ absl::StatusOr<std::shared_ptr<const MapRegion>> LoadLanelet2Region(
 // `city_frame`, else a frame made around its first node (geo::FrameAroundPoint).
 absl::StatusOr<geo::CityFrameParams> Lanelet2OwnFrame(absl::string_view osm_xml);
 
+// ParseLanelet2Map in Lanelet2OwnFrame(osm_xml), reading the bytes once: for tools that read a map
+// without a scene.
+absl::StatusOr<Lanelet2Map> ParseLanelet2MapInOwnFrame(absl::string_view osm_xml,
+                                                       const Lanelet2Options& options = {});
+
 // "none", "turn_direction", "traffic_light", "right_of_way", "crossing", "merge".
 absl::string_view IntersectionRuleName(IntersectionRule rule);
 

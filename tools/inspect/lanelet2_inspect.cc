@@ -52,29 +52,29 @@ absl::StatusOr<std::string> ReadMapFile(const std::filesystem::path& file) {
   return bytes.str();
 }
 
-// A Lanelet2 file read alone, in the frame its nodes declare.
-absl::StatusOr<map::Lanelet2Map> LoadInOwnFrame(const std::filesystem::path& file) {
-  absl::StatusOr<std::string> bytes = ReadMapFile(file);
-  if (!bytes.ok()) return bytes.status();
-  absl::StatusOr<geo::CityFrameParams> frame = map::Lanelet2OwnFrame(*bytes);
-  if (!frame.ok()) {
+// A Lanelet2 file's bytes read alone, in the frame its nodes declare.
+absl::StatusOr<map::Lanelet2Map> ParseInOwnFrame(const std::filesystem::path& file,
+                                                 const std::string& bytes) {
+  absl::StatusOr<map::Lanelet2Map> map =
+      map::ParseLanelet2MapInOwnFrame(bytes, InspectLanelet2Options());
+  if (!map.ok()) {
     // Worded as LoadLanelet2File words the parser's errors.
-    return MakeError(frame.status().code(), ReasonOf(frame.status()),
-                     absl::StrCat(file.string(), ": ", StatusDetail(frame.status())));
+    return MakeError(map.status().code(), ReasonOf(map.status()),
+                     absl::StrCat(file.string(), ": ", StatusDetail(map.status())));
   }
-  return map::LoadLanelet2File(file, *frame, InspectLanelet2Options());
+  return map;
 }
 
-// The bounds of every lanelet, kept or not: the map read again taking each subtype it holds as
+// The bounds of every lanelet, kept or not: the map parsed again taking each subtype it holds as
 // lanes, since a Lanelet2Map keeps the bounds of its kept lanelets only (in their HdLaneSegment).
-absl::StatusOr<map::Lanelet2Map> LoadEveryLanelet(const std::filesystem::path& file,
-                                                  const map::Lanelet2Map& lanelet2) {
+absl::StatusOr<map::Lanelet2Map> ParseEveryLanelet(const std::string& bytes,
+                                                   const map::Lanelet2Map& lanelet2) {
   map::Lanelet2Options options = InspectLanelet2Options();
   options.lane_subtypes.clear();
   for (const auto& [subtype, count] : lanelet2.report.lanelets_by_subtype) {
     options.lane_subtypes.push_back(subtype);
   }
-  return map::LoadLanelet2File(file, lanelet2.frame, options);
+  return map::ParseLanelet2Map(bytes, lanelet2.frame, options);
 }
 
 // A CSV cell, quoted (RFC 4180) when it holds a comma, quote or line break, as a tag value may.
@@ -292,10 +292,12 @@ std::vector<std::string> ReportFacts(const map::Lanelet2Map& lanelet2, bool scen
 
 absl::StatusOr<WriteSummary> InspectLanelet2(const Lanelet2InspectOptions& options,
                                              const std::filesystem::path& out_dir) {
+  absl::StatusOr<std::string> bytes = ReadMapFile(options.map_file);
+  if (!bytes.ok()) return bytes.status();
   std::unique_ptr<LoadedScene> scene;
   std::optional<map::Lanelet2Map> own;
   if (options.scenario_file.empty()) {
-    absl::StatusOr<map::Lanelet2Map> loaded = LoadInOwnFrame(options.map_file);
+    absl::StatusOr<map::Lanelet2Map> loaded = ParseInOwnFrame(options.map_file, *bytes);
     if (!loaded.ok()) return loaded.status();
     own = *std::move(loaded);
   } else {
@@ -312,8 +314,7 @@ absl::StatusOr<WriteSummary> InspectLanelet2(const Lanelet2InspectOptions& optio
 
   WriteSummary summary;
   summary.facts = ReportFacts(lanelet2, scene != nullptr);
-  const absl::StatusOr<map::Lanelet2Map> every_lanelet =
-      LoadEveryLanelet(options.map_file, lanelet2);
+  const absl::StatusOr<map::Lanelet2Map> every_lanelet = ParseEveryLanelet(*bytes, lanelet2);
   if (!every_lanelet.ok()) {
     summary.facts.push_back(absl::StrCat("dropped lanelets not drawn: their bounds do not read: ",
                                          every_lanelet.status().message()));
